@@ -1,0 +1,1 @@
+"""The composition root: the `hri` CLI, the viser scene, the HTTP API, the executor."""

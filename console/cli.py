@@ -1,0 +1,29 @@
+"""The `hri` command line: `hri run` starts the console; subcommand groups do the rest."""
+
+from __future__ import annotations
+
+import importlib
+
+import typer
+
+from .commands.run import run as run_command
+
+app = typer.Typer(
+    name="hri",
+    help="Operator console for a social service robot: live 3D view, perception, speech commands.\n\n"
+    "Start with `hri run` (the simulated home) and open the URL it prints.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command("run")(run_command)
+
+# (module, group name): each module defines a typer `app`. Explicit, in one place.
+SUBCOMMAND_GROUPS: list[tuple[str, str]] = []
+
+for _module, _name in SUBCOMMAND_GROUPS:
+    app.add_typer(importlib.import_module(_module).app, name=_name)
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,57 @@
+"""`hri run`: start the console."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def run(
+    backend: Annotated[str, typer.Option(help="Robot backend: sim (the simulated home).")] = "sim",
+    host: Annotated[
+        str, typer.Option(help="Interface to bind. Anything but loopback needs HRI_TOKEN set.")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="HTTP port of the operator page and the API.")] = 8080,
+    viser_port: Annotated[
+        int | None, typer.Option(help="Port of the 3D view (viser); default: --port + 1.")
+    ] = None,
+    headless: Annotated[
+        bool, typer.Option(help="Do not start the 3D view; the HTTP API still runs.")
+    ] = False,
+    duration_s: Annotated[
+        float | None,
+        typer.Option(help="Run this many seconds, then exit 0 printing a JSON summary line."),
+    ] = None,
+    width: Annotated[int, typer.Option(help="Simulated camera width in pixels (320 or 640).")] = 320,
+    height: Annotated[int, typer.Option(help="Simulated camera height in pixels (240 or 480).")] = 240,
+    camera_rate_hz: Annotated[float, typer.Option(help="Simulated camera frame rate.")] = 15.0,
+    people: Annotated[int, typer.Option(help="Scripted people walking in the simulated home.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seed of the simulation.")] = 0,
+    data_dir: Annotated[
+        Path | None,
+        typer.Option(help="Where the token and databases live (default: $HRI_DATA_DIR or ~/.local/share/hri-console)."),
+    ] = None,
+) -> None:
+    """Start the console: the robot backend behind the safety gate, the 3D view and the API.
+
+    Prints the operator URL (with the access token) and runs until Ctrl-C, or for
+    --duration-s seconds.
+    """
+    from ..app import ConsoleOptions, run_console
+
+    options = ConsoleOptions(
+        backend=backend,
+        host=host,
+        port=port,
+        viser_port=viser_port,
+        headless=headless,
+        duration_s=duration_s,
+        image_size=(width, height),
+        camera_rate_hz=camera_rate_hz,
+        people=people,
+        seed=seed,
+        data_dir=data_dir,
+    )
+    raise typer.Exit(run_console(options))

@@ -1,0 +1,1 @@
+"""Words in, meaning out: ASR, VAD, the frame parser, the dialogue manager, TTS."""

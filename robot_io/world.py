@@ -1,0 +1,86 @@
+"""The static description of a home: walls, areas (rooms), furniture and named places.
+
+A backend that knows its map (the simulator, a robot with a saved map) exposes one so the
+console can draw the floor plan, the executor can plan paths and name places, and the
+dialogue can ground "the kitchen". Everything is in the world frame, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, kw_only=True)
+class Box:
+    """An upright box: furniture or an object's bounding box. ``size_m`` is (dx, dy, dz)."""
+
+    name: str
+    semantic_class: str
+    center_m: tuple[float, float, float]
+    size_m: tuple[float, float, float]
+    yaw_rad: float = 0.0
+    color_rgb: tuple[int, int, int] = (160, 160, 160)
+
+    def footprint_m(self) -> np.ndarray:
+        """The four floor corners (4, 2), counter-clockwise."""
+        hx, hy = self.size_m[0] / 2.0, self.size_m[1] / 2.0
+        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        return corners @ np.array([[c, s], [-s, c]]) + np.array(self.center_m[:2])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Area:
+    """A named region of the floor (a room or part of one), as a polygon (N, 2)."""
+
+    name: str
+    polygon_m: tuple[tuple[float, float], ...]
+
+    def contains(self, x_m: float, y_m: float) -> bool:
+        poly = np.asarray(self.polygon_m)
+        inside = False
+        j = len(poly) - 1
+        for i in range(len(poly)):
+            (xi, yi), (xj, yj) = poly[i], poly[j]
+            if (yi > y_m) != (yj > y_m) and x_m < (xj - xi) * (y_m - yi) / (yj - yi) + xi:
+                inside = not inside
+            j = i
+        return inside
+
+
+@dataclass(frozen=True, kw_only=True)
+class Place:
+    """A named navigation target: where the robot stands to reach something."""
+
+    name: str
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class FloorPlan:
+    """Walls as segments ((x0, y0), (x1, y1)) with a height, plus areas, furniture, places."""
+
+    walls: tuple[tuple[tuple[float, float], tuple[float, float]], ...]
+    wall_height_m: float
+    areas: tuple[Area, ...]
+    furniture: tuple[Box, ...]
+    places: tuple[Place, ...]
+
+    def area_at(self, x_m: float, y_m: float) -> str | None:
+        for area in self.areas:
+            if area.contains(x_m, y_m):
+                return area.name
+        return None
+
+    def place(self, name: str) -> Place | None:
+        key = name.strip().lower()
+        return next((p for p in self.places if p.name.lower() == key), None)
+
+    def bounds_m(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) over all walls."""
+        pts = np.array([p for wall in self.walls for p in wall])
+        return float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()), float(pts[:, 1].max())

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs everything the console and its tests need on a fresh Debian machine:
+# Debian packages (when absent), a .venv with the project and its tools pinned by
+# constraints.txt. Safe to run again: it only does what is missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+DEBIAN_PACKAGES=(libusb-1.0-0 libgomp1 libgl1 libportaudio2 espeak-ng sox chromium)
+missing=()
+for pkg in "${DEBIAN_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing Debian packages: ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+PYTHON="${PYTHON:-python3.11}"
+command -v "$PYTHON" >/dev/null || PYTHON=python3
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating .venv with $($PYTHON --version)"
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip wheel setuptools
+echo "setup: installing the project and its dependencies (pinned by constraints.txt)"
+.venv/bin/python -m pip install -q -c constraints.txt -e '.[dev]'
+echo "setup: done"
