@@ -40,9 +40,7 @@ def _check_array(
     if shape is not None:
         for axis, (want, got) in enumerate(zip(shape, value.shape, strict=True)):
             if want is not None and want != got:
-                raise MessageError(
-                    f"{name} must have size {want} on axis {axis}, got shape {value.shape}"
-                )
+                raise MessageError(f"{name} must have size {want} on axis {axis}, got shape {value.shape}")
 
 
 def _check_finite(name: str, value: float) -> None:
@@ -177,7 +175,9 @@ class LaserScan:
         if self.angle_increment_rad <= 0:
             raise MessageError(f"angle_increment_rad must be positive, got {self.angle_increment_rad}")
         if not 0 <= self.range_min_m < self.range_max_m:
-            raise MessageError(f"need 0 <= range_min_m < range_max_m, got {self.range_min_m}, {self.range_max_m}")
+            raise MessageError(
+                f"need 0 <= range_min_m < range_max_m, got {self.range_min_m}, {self.range_max_m}"
+            )
         _check_transform("world_from_laser", self.world_from_laser)
 
     @property

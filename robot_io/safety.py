@@ -133,7 +133,9 @@ class SafetyGate:
         clipped = actual != requested
         if clipped and reason is None:
             reason = "changed by the backend"
-        result = AppliedCommand(requested=requested, applied=actual, clipped=clipped, reason=reason, source=source)
+        result = AppliedCommand(
+            requested=requested, applied=actual, clipped=clipped, reason=reason, source=source
+        )
         self.last_applied = result
         return result
 

@@ -31,7 +31,9 @@ def run(
     seed: Annotated[int, typer.Option(help="Seed of the simulation.")] = 0,
     data_dir: Annotated[
         Path | None,
-        typer.Option(help="Where the token and databases live (default: $HRI_DATA_DIR or ~/.local/share/hri-console)."),
+        typer.Option(
+            help="Where the token and databases live (default: $HRI_DATA_DIR or ~/.local/share/hri-console)."
+        ),
     ] = None,
 ) -> None:
     """Start the console: the robot backend behind the safety gate, the 3D view and the API.

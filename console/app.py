@@ -1,0 +1,144 @@
+"""`hri run`: wire the backend, the safety gate, the API server and the 3D view together."""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robot_io.backend import BackendError
+
+from .auth import InsecureBindError, default_data_dir, load_token
+from .runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConsoleOptions:
+    backend: str = "sim"
+    host: str = "127.0.0.1"
+    port: int = 8080
+    viser_port: int | None = None
+    headless: bool = False
+    duration_s: float | None = None
+    image_size: tuple[int, int] = (320, 240)
+    camera_rate_hz: float = 15.0
+    people: int = 0
+    seed: int = 0
+    data_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 < self.port < 65536:
+            raise ValueError(f"port must be in 1..65535, got {self.port}")
+        if self.duration_s is not None and self.duration_s <= 0:
+            raise ValueError(f"duration_s must be positive, got {self.duration_s}")
+
+    def backend_options(self) -> dict[str, Any]:
+        if self.backend == "sim":
+            return {
+                "image_size": self.image_size,
+                "camera_rate_hz": self.camera_rate_hz,
+                "people": self.people,
+                "seed": self.seed,
+            }
+        return {}
+
+
+class ApiServer:
+    """uvicorn on a background thread, so the main thread stays free for signals."""
+
+    def __init__(self, app: Any, *, host: str, port: int) -> None:
+        import uvicorn
+
+        config = uvicorn.Config(
+            app, host=host, port=port, log_level="warning", lifespan="off", ws="websockets-sansio"
+        )
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, name="api", daemon=True)
+
+    def start(self, timeout_s: float = 10.0) -> None:
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the HTTP server did not start (see the log above)")
+            time.sleep(0.02)
+
+    def stop(self) -> None:
+        self._server.should_exit = True
+        self._thread.join(timeout=5.0)
+
+
+def _check_port_free(host: str, port: int) -> None:
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError as exc:
+            raise RuntimeError(f"cannot listen on {host}:{port}: {exc.strerror} (use --port)") from None
+
+
+def run_console(options: ConsoleOptions) -> int:
+    """Run until Ctrl-C / SIGTERM or ``duration_s``; returns the process exit code."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    data_dir = options.data_dir or default_data_dir()
+    viser_port = options.viser_port or options.port + 1
+    try:
+        token = load_token(data_dir, host=options.host)
+        _check_port_free(options.host, options.port)
+        if not options.headless:
+            _check_port_free(options.host, viser_port)
+        runtime = ConsoleRuntime.from_name(options.backend, **options.backend_options())
+    except (InsecureBindError, BackendError, RuntimeError, ValueError) as exc:
+        print(f"hri run: {exc}", file=sys.stderr)
+        return 2
+
+    from .api import create_api
+
+    viewer = None
+    api = ApiServer(
+        create_api(runtime, token=token, viser_port=None if options.headless else viser_port),
+        host=options.host,
+        port=options.port,
+    )
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    started = time.monotonic()
+    try:
+        runtime.start()
+        if not options.headless:
+            from .viewer import ViewerApp
+
+            viewer = ViewerApp(runtime, host=options.host, port=viser_port)
+            viewer.start()
+        api.start()
+        started = time.monotonic()
+        shown_host = "127.0.0.1" if options.host in ("0.0.0.0", "::") else options.host
+        print(f"HRI console on backend '{options.backend}'", flush=True)
+        print(f"  operator page: http://{shown_host}:{options.port}/?token={token}", flush=True)
+        if viewer is not None:
+            print(f"  3D view:       http://{shown_host}:{viser_port}/", flush=True)
+        print(f"  API docs:      http://{shown_host}:{options.port}/docs", flush=True)
+        print(f"  access token:  {token}", flush=True)
+        stop.wait(options.duration_s)
+    except (BackendError, RuntimeError) as exc:
+        print(f"hri run: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        elapsed = time.monotonic() - started
+        if viewer is not None:
+            viewer.stop()
+        api.stop()
+        runtime.stop()
+    if options.duration_s is not None:
+        print(json.dumps(runtime.summary(elapsed)), flush=True)
+    return 0

@@ -1,0 +1,3 @@
+"""The viser 3D view and its GUI panels."""
+
+from .app import ViewerApp as ViewerApp

@@ -1,0 +1,76 @@
+"""The viser server and the display loop that feeds it.
+
+The display loop runs on its own thread at up to ``rate_hz`` and only ever reads the latest
+snapshot: a slow browser or a failed render logs a warning and drops a frame; it never
+blocks the ingest loop, the safety watchdog or the robot.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import viser
+
+from ..runtime import ConsoleRuntime
+from .panels import SafetyPanel, StatusPanel, TeleopPanel
+from .scene import SceneView
+
+log = logging.getLogger(__name__)
+
+
+class ViewerApp:
+    def __init__(
+        self, runtime: ConsoleRuntime, *, host: str = "127.0.0.1", port: int = 8081, rate_hz: float = 30.0
+    ) -> None:
+        self.runtime = runtime
+        self.rate_hz = rate_hz
+        self.server = viser.ViserServer(host=host, port=port, label="HRI Console", verbose=False)
+        self.server.gui.configure_theme(control_width="medium", dark_mode=False, show_logo=False)
+        self.safety = SafetyPanel(self.server.gui, runtime)
+        self.status = StatusPanel(self.server.gui, runtime)
+        self.teleop = TeleopPanel(self.server.gui, runtime)
+        self.scene = SceneView(self.server, runtime.backend.floor_plan)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="viewer", daemon=True)
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def start(self) -> None:
+        self.runtime.latency_at_ingest = False
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.server.stop()
+
+    def _loop(self) -> None:
+        period = 1.0 / self.rate_hz
+        state = self.runtime.state
+        shown_frame = shown_scan = shown_odom = None
+        next_panel_s = 0.0
+        while not self._stop.is_set():
+            start = time.monotonic()
+            try:
+                odom, frame, scan = state.latest_odometry, state.latest_rgbd, state.latest_scan
+                if odom is not None and odom is not shown_odom:
+                    self.scene.update_odometry(odom)
+                    shown_odom = odom
+                if frame is not None and frame is not shown_frame:
+                    self.scene.update_rgbd(frame)
+                    state.record_delivery(frame)
+                    shown_frame = frame
+                if scan is not None and scan is not shown_scan:
+                    self.scene.update_scan(scan)
+                    shown_scan = scan
+                if start >= next_panel_s:
+                    self.status.refresh()
+                    self.safety.refresh()
+                    next_panel_s = start + 0.5
+            except Exception:
+                log.warning("display update failed; dropping this frame", exc_info=True)
+            self._stop.wait(max(0.0, period - (time.monotonic() - start)))

@@ -1,0 +1,74 @@
+"""Turning RGB-D frames into the compact point clouds the browser draws.
+
+The expensive parts are done once per camera model (the per-pixel ray grid) and the per-frame
+work is a multiply, a mask and a cast: positions go out as float16 in the camera frame (the
+scene node carries ``world_from_camera``), colours as uint8. Half precision costs < 1 mm
+error within the camera's 4.5 m range and halves the bytes on the wire.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from robot_io.messages import CameraIntrinsics, RgbdFrame
+
+
+@dataclass(frozen=True)
+class EncodedCloud:
+    points_in_camera: npt.NDArray[np.float16]  # (N, 3)
+    colors: npt.NDArray[np.uint8]  # (N, 3)
+    source_points: int  # valid depth pixels before any downsampling
+
+
+class CloudEncoder:
+    """Valid depth pixels -> float16 camera-frame points and uint8 colours."""
+
+    def __init__(self, *, max_points: int = 350_000, voxel_m: float = 0.01) -> None:
+        if max_points < 1:
+            raise ValueError("max_points must be positive")
+        self.max_points = max_points
+        self.voxel_m = voxel_m
+        self._rays: npt.NDArray[np.float32] | None = None
+        self._rays_for: CameraIntrinsics | None = None
+
+    def _ray_grid(self, intrinsics: CameraIntrinsics) -> npt.NDArray[np.float32]:
+        if self._rays is None or self._rays_for != intrinsics:
+            u = (np.arange(intrinsics.width, dtype=np.float32) - intrinsics.cx) / intrinsics.fx
+            v = (np.arange(intrinsics.height, dtype=np.float32) - intrinsics.cy) / intrinsics.fy
+            rays = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float32)
+            rays[..., 0] = u[None, :]
+            rays[..., 1] = v[:, None]
+            rays[..., 2] = 1.0
+            self._rays, self._rays_for = rays, intrinsics
+        return self._rays
+
+    def encode(self, frame: RgbdFrame) -> EncodedCloud:
+        depth = frame.depth_m
+        valid = depth > 0  # NaN compares False, so NaN and 0 both drop out
+        rays = self._ray_grid(frame.intrinsics)[valid]
+        z = depth[valid]
+        points = rays * z[:, None]
+        colors = frame.rgb[valid]
+        source = int(z.size)
+        if source > self.max_points:
+            points, colors = _voxel_downsample(points, colors, self.voxel_m, self.max_points)
+        return EncodedCloud(points.astype(np.float16), np.ascontiguousarray(colors), source)
+
+
+def _voxel_downsample(
+    points: npt.NDArray[np.float32], colors: npt.NDArray[np.uint8], voxel_m: float, max_points: int
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
+    """Keep one point per voxel, growing the voxel until at most ``max_points`` remain."""
+    size = voxel_m
+    while True:
+        keys = np.floor(points / size).astype(np.int64)
+        keys -= keys.min(axis=0)
+        span = keys.max(axis=0) + 1
+        flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+        _, first = np.unique(flat, return_index=True)
+        if first.size <= max_points:
+            return points[first], colors[first]
+        size *= 1.5

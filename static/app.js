@@ -1,0 +1,158 @@
+// Operator page: status and events over the WebSocket, teleop with stop-on-release,
+// keyboard driving, and the emergency stop. The token comes from ?token=... once, then
+// lives in sessionStorage (and leaves the address bar).
+"use strict";
+
+const TELEOP_PERIOD_MS = 100; // resend while held; the server's watchdog stops 300 ms after the last
+const $ = (id) => document.getElementById(id);
+
+function takeToken() {
+  const url = new URL(window.location.href);
+  const fromUrl = url.searchParams.get("token");
+  if (fromUrl) {
+    sessionStorage.setItem("hri-token", fromUrl);
+    url.searchParams.delete("token");
+    history.replaceState(null, "", url.pathname + url.search + url.hash);
+  }
+  return sessionStorage.getItem("hri-token");
+}
+
+let token = takeToken();
+let socket = null;
+let held = null; // direction currently held
+let timer = null;
+
+async function post(path, body) {
+  const response = await fetch(path, {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    body: JSON.stringify(body),
+  });
+  if (response.status === 401) askToken();
+  return response.json();
+}
+
+function velocityFor(dir) {
+  const v = parseFloat($("speed").value), w = parseFloat($("turn").value);
+  return { forward: [v, 0], back: [-v, 0], left: [0, w], right: [0, -w], stop: [0, 0] }[dir];
+}
+
+async function sendTeleop(dir) {
+  const [linear_mps, angular_radps] = velocityFor(dir);
+  const applied = await post("/api/teleop", { linear_mps, angular_radps });
+  if (applied && "linear_mps" in applied) {
+    $("applied").textContent = `applied: ${applied.linear_mps.toFixed(2)} m/s, ${applied.angular_radps.toFixed(2)} rad/s`
+      + (applied.clipped ? ` (clipped: ${applied.reason})` : "");
+  }
+}
+
+function press(dir) {
+  if (held === dir) return;
+  release();
+  held = dir;
+  document.querySelector(`[data-dir="${dir}"]`)?.classList.add("active");
+  sendTeleop(dir);
+  if (dir !== "stop") timer = setInterval(() => sendTeleop(dir), TELEOP_PERIOD_MS);
+}
+
+function release() {
+  if (held === null) return;
+  document.querySelector(`[data-dir="${held}"]`)?.classList.remove("active");
+  clearInterval(timer);
+  timer = null;
+  const wasMoving = held !== "stop";
+  held = null;
+  if (wasMoving) sendTeleop("stop");
+}
+
+for (const button of document.querySelectorAll(".pad button")) {
+  const dir = button.dataset.dir;
+  button.addEventListener("pointerdown", (e) => { e.preventDefault(); press(dir); });
+  button.addEventListener("pointerup", release);
+  button.addEventListener("pointerleave", release);
+  button.addEventListener("pointercancel", release);
+}
+window.addEventListener("blur", release);
+
+const KEYS = { w: "forward", arrowup: "forward", s: "back", arrowdown: "back",
+               a: "left", arrowleft: "left", d: "right", arrowright: "right", " ": "stop" };
+document.addEventListener("keydown", (e) => {
+  if (e.target instanceof HTMLInputElement && e.target.type !== "range") return;
+  if (e.key === "Escape") { post("/api/estop", { engaged: true }); return; }
+  const dir = KEYS[e.key.toLowerCase()];
+  if (dir) { e.preventDefault(); press(dir); }
+});
+document.addEventListener("keyup", (e) => {
+  const dir = KEYS[e.key.toLowerCase()];
+  if (dir && held === dir) release();
+});
+
+$("estop").addEventListener("click", () => post("/api/estop", { engaged: true }));
+$("release").addEventListener("click", () => post("/api/estop", { engaged: false }));
+$("speed").addEventListener("input", () => { $("speed-out").textContent = parseFloat($("speed").value).toFixed(2); });
+$("turn").addEventListener("input", () => { $("turn-out").textContent = parseFloat($("turn").value).toFixed(1); });
+
+function showStatus(s) {
+  $("backend").textContent = `${s.backend}`;
+  $("fps").textContent = `${s.frames_per_s.toFixed(1)} fps`;
+  $("latency").textContent = s.latency_ms === null ? "latency –" : `latency ${s.latency_ms.toFixed(0)} ms`;
+  $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
+  $("room").textContent = s.room ? `room: ${s.room}` : "";
+  $("estop").classList.toggle("engaged", s.estop);
+  $("estop").textContent = s.estop ? "E-STOP ENGAGED" : "EMERGENCY STOP";
+  $("release").hidden = !s.estop;
+  const link = $("link");
+  link.textContent = s.connected ? "robot connected" : "robot DISCONNECTED";
+  link.className = `pill ${s.connected ? "up" : "down"}`;
+}
+
+function addEvents(events) {
+  const list = $("events");
+  for (const ev of events) {
+    const li = document.createElement("li");
+    li.className = ev.kind;
+    li.textContent = `${new Date(ev.stamp_s * 1000).toLocaleTimeString()} ${ev.text}`;
+    list.prepend(li);
+  }
+  while (list.children.length > 200) list.lastChild.remove();
+}
+
+function connect() {
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  socket = new WebSocket(`${scheme}://${location.host}/api/events`, [`bearer.${token}`]);
+  socket.onmessage = (msg) => {
+    const data = JSON.parse(msg.data);
+    if (data.type === "status") { showStatus(data.status); addEvents(data.events); }
+  };
+  socket.onclose = () => {
+    $("link").textContent = "console link down, reconnecting…";
+    $("link").className = "pill down";
+    setTimeout(connect, 1000);
+  };
+}
+
+function askToken() {
+  $("auth").hidden = false;
+}
+
+$("auth-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  token = $("auth-token").value.trim();
+  sessionStorage.setItem("hri-token", token);
+  $("auth").hidden = true;
+  if (socket) socket.close(); else connect();
+});
+
+async function start() {
+  const config = await (await fetch("/api/ui-config")).json();
+  if (config.viser_port) {
+    $("view").src = `${location.protocol}//${location.hostname}:${config.viser_port}/`;
+  }
+  if (config.limits) {
+    $("speed").max = config.limits.max_linear_mps;
+    $("turn").max = config.limits.max_angular_radps;
+  }
+  if (!token) askToken(); else connect();
+}
+
+start();
