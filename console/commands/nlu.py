@@ -1,0 +1,112 @@
+"""`hri nlu`: parse commands into HuRIC frames, train the frame parser, evaluate it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(
+    help="Natural-language understanding: sentences -> HuRIC command frames (CRF over spaCy).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+
+
+@app.command()
+def parse(
+    text: Annotated[str, typer.Argument(help='The command, e.g. "bring me the coffee mug".')],
+    json_output: Annotated[
+        bool, typer.Option("--json", help='Print {"frames": [...], "cfr": ..., "reason"?: ...} as JSON.')
+    ] = False,
+    model: Annotated[
+        Path | None, typer.Option(help="Model directory (default: the model shipped with the package).")
+    ] = None,
+) -> None:
+    """Parse one command and print its frames as a CFR line (or JSON with --json).
+
+    Prints the reason on stderr and exits 1 when nothing was understood (0 with --json).
+    """
+    from dialogue.nlu import FrameParser
+
+    result = FrameParser.load(model).parse(text)
+    if json_output:
+        typer.echo(json.dumps(result.to_dict()))
+        return
+    if result.frames:
+        typer.echo(result.cfr)
+    if result.reason:
+        typer.echo(result.reason, err=True)
+    if not result.frames:
+        raise typer.Exit(1)
+
+
+@app.command()
+def train(
+    corpus: Annotated[
+        list[Path], typer.Option(help="HuRIC directory (searched recursively) or JSONL file; repeatable.")
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Model directory to write (default: the package's shipped model directory)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed recorded in the model (training is deterministic).")] = 0,
+) -> None:
+    """Train the frame parser on a corpus, reproducibly, and write the model directory."""
+    from dialogue.nlu import train_parser
+    from dialogue.nlu.parser import DEFAULT_MODEL_DIR
+
+    target = out if out is not None else DEFAULT_MODEL_DIR
+    path = train_parser(corpus, target, seed, progress=typer.echo)
+    size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
+    typer.echo(f"model written to {path} ({size / 1024:.0f} KiB)")
+
+
+@app.command("eval")
+def evaluate(
+    corpus: Annotated[
+        list[Path],
+        typer.Option(help="HuRIC directory (recursively) or JSONL file of {text, frames}; repeatable."),
+    ],
+    model: Annotated[
+        Path | None, typer.Option(help="Model directory to evaluate (default: the shipped model).")
+    ] = None,
+    folds: Annotated[
+        int | None,
+        typer.Option(help="K-fold cross-validation: train K models on the corpus and pool the scores."),
+    ] = None,
+    by_subcorpus: Annotated[
+        bool,
+        typer.Option(help="Leave one subcorpus (folder, e.g. Rockin1) out: train on the others, test on it."),
+    ] = False,
+    baseline: Annotated[
+        bool, typer.Option(help="Score the keyword baseline parser instead of the CRF.")
+    ] = False,
+    seed: Annotated[int, typer.Option(help="Seed of the fold split.")] = 0,
+    json_output: Annotated[
+        bool, typer.Option("--json", help="Print one JSON object (acc, agc_f1, agc_head_f1, exact, n, ...).")
+    ] = False,
+) -> None:
+    """Score the parser: AcC (frame set exact), AgC F1 (frame+element+span), AgC on heads, exact match.
+
+    Without --folds/--by-subcorpus the given (or shipped) model is scored on the corpus; note the
+    shipped model was trained on all of HuRIC, so use --folds or --by-subcorpus for held-out numbers.
+    """
+    from dialogue.nlu import evaluate as ev
+
+    commands = ev.load_annotated(corpus)
+    if not commands:
+        raise typer.BadParameter("no annotated commands found", param_hint="--corpus")
+    progress = None if json_output else (lambda msg: typer.echo(msg, err=True))
+    if by_subcorpus:
+        report = ev.leave_one_group_out(commands, baseline=baseline, progress=progress)
+    elif folds:
+        report = ev.cross_validate(commands, folds=folds, seed=seed, baseline=baseline, progress=progress)
+    else:
+        report = ev.evaluate_parser(ev.make_parser(model, baseline=baseline), commands)
+    if json_output:
+        typer.echo(json.dumps(report.to_dict()))
+    else:
+        typer.echo(report.format_table())

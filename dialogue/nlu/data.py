@@ -1,0 +1,147 @@
+"""Annotated commands for training and evaluation, read from HuRIC or from JSONL.
+
+HuRIC gives exact token spans (mapped to character offsets), lexical units and semantic
+heads. A JSONL file gives one ``{"text": ..., "frames": [{"frame", "elements"}]}`` object per
+line (optionally ``"lexical_unit": "bring"`` per frame); its spans are located in the text by
+search, which is enough to train and to score.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..frames import CommandFrame
+from ..huric import HuricExample, iter_hrc_files, read_hrc
+
+__all__ = ["AnnotatedCommand", "AnnotatedElement", "AnnotatedFrame", "from_huric", "load_annotated"]
+
+
+@dataclass(frozen=True)
+class AnnotatedElement:
+    """A gold frame element: type, span text, character offsets (None if unknown), head word."""
+
+    type: str
+    text: str
+    start: int | None = None
+    end: int | None = None
+    head: str | None = None
+
+
+@dataclass(frozen=True)
+class AnnotatedFrame:
+    """A gold frame: name, lexical-unit character spans (may be empty) and elements."""
+
+    name: str
+    elements: tuple[AnnotatedElement, ...]
+    lexical_unit: tuple[tuple[int, int], ...] = ()
+
+    def to_command_frame(self) -> CommandFrame:
+        """The frame as the parser would report it."""
+        return CommandFrame(self.name, [(e.type, e.text) for e in self.elements])
+
+
+@dataclass(frozen=True)
+class AnnotatedCommand:
+    """A gold command: text, frames, where it came from (`source`) and its subcorpus (`group`)."""
+
+    text: str
+    frames: tuple[AnnotatedFrame, ...]
+    source: str = ""
+    group: str = ""
+
+    def command_frames(self) -> list[CommandFrame]:
+        """The gold frames as CommandFrames."""
+        return [f.to_command_frame() for f in self.frames]
+
+
+def from_huric(example: HuricExample) -> AnnotatedCommand:
+    """The first command of a HuRIC example with character offsets and semantic heads."""
+    cmd = example.command
+    frames = []
+    for fr in cmd.frames:
+        elements = []
+        for fe in fr.elements:
+            start, end = cmd.char_span(fe.token_ids)
+            # a few corpus heads point outside their element: treat them as unknown
+            ok = fe.semantic_head in fe.token_ids
+            head = cmd.token(fe.semantic_head).surface if ok and fe.semantic_head else None
+            elements.append(AnnotatedElement(fe.type, cmd.sentence[start:end], start, end, head))
+        lu = _runs(fr.lexical_unit)
+        frames.append(AnnotatedFrame(fr.name, tuple(elements), tuple(cmd.char_span(run) for run in lu)))
+    return AnnotatedCommand(
+        cmd.sentence, tuple(frames), source=str(example.path or example.id), group=example.subcorpus
+    )
+
+
+def _runs(ids: tuple[int, ...]) -> list[tuple[int, ...]]:
+    runs: list[list[int]] = []
+    for i in sorted(ids):
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return [tuple(r) for r in runs]
+
+
+def _locate(text: str, span: str, after: int = 0) -> tuple[int | None, int | None]:
+    low, target = text.lower(), span.lower().strip()
+    if not target:
+        return None, None
+    pos = low.find(target, after)
+    if pos < 0:
+        pos = low.find(target)
+    return (pos, pos + len(target)) if pos >= 0 else (None, None)
+
+
+def _from_json(obj: object, where: str) -> AnnotatedCommand:
+    if not isinstance(obj, dict) or not isinstance(obj.get("text"), str):
+        raise ValueError(f"{where}: expected an object with a 'text' string")
+    text: str = obj["text"]
+    frames = []
+    for fd in obj.get("frames") or []:
+        frame = CommandFrame.from_dict(fd)
+        lu: tuple[tuple[int, int], ...] = ()
+        lu_text = fd.get("lexical_unit") if isinstance(fd, dict) else None
+        if isinstance(lu_text, str):
+            s, e = _locate(text, lu_text)
+            if s is not None and e is not None:
+                lu = ((s, e),)
+        after = lu[0][1] if lu else 0
+        elements = []
+        for etype, span in frame.items:
+            s, e = _locate(text, span, after if span.lower() != "you" else 0)
+            elements.append(AnnotatedElement(etype, span, s, e, None))
+        frames.append(AnnotatedFrame(frame.frame, tuple(elements), lu))
+    group = obj.get("group")
+    return AnnotatedCommand(text, tuple(frames), source=where, group=group if isinstance(group, str) else "")
+
+
+def read_jsonl(path: str | Path) -> list[AnnotatedCommand]:
+    """Commands from a JSONL file; raises ValueError naming the file and line when malformed."""
+    path = Path(path)
+    out = []
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        where = f"{path}:{n}"
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{where}: not JSON: {err}") from None
+        out.append(_from_json(obj, where))
+    return out
+
+
+def load_annotated(paths: Iterable[str | Path]) -> list[AnnotatedCommand]:
+    """Commands from HuRIC directories or `.hrc` files (recursively) and `.jsonl` files."""
+    out: list[AnnotatedCommand] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_file() and p.suffix == ".jsonl":
+            out.extend(read_jsonl(p))
+        else:
+            out.extend(from_huric(read_hrc(f)) for f in iter_hrc_files(p))
+    return out

@@ -1,0 +1,312 @@
+"""Scoring frame parsers the HuRIC way.
+
+- AcC: the command's set of frame names is exactly right.
+- AgC F1: micro F1 over (frame, element type, span text) triples; spans compared case- and
+  whitespace-insensitively. The lenient AgC compares (frame, element type, semantic head word).
+- exact: every frame with every element exactly right.
+
+:func:`cross_validate` (stratified k-fold, seeded) and :func:`leave_one_group_out` (train on
+four HuRIC subcorpora, test on the fifth) train a fresh model per fold on the training part
+only, so every score is measured on commands the model never saw.
+"""
+
+from __future__ import annotations
+
+import random
+import tempfile
+import time
+from collections import Counter, defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from .analysis import analyse_cached, semantic_head
+from .data import AnnotatedCommand, load_annotated
+from .parser import FrameParser, ParseResult
+from .training import TrainingConfig, train_parser_on
+
+__all__ = [
+    "Report",
+    "cross_validate",
+    "evaluate_parser",
+    "leave_one_group_out",
+    "load_annotated",
+    "make_parser",
+    "score",
+    "stratified_folds",
+]
+
+
+class Parser(Protocol):
+    """Anything with `parse(text) -> ParseResult` (FrameParser, KeywordParser)."""
+
+    def parse(self, text: str) -> ParseResult: ...
+
+
+def _norm(text: str) -> str:
+    return " ".join(text.lower().strip(" .,;:!?\"'").split())
+
+
+def _gold_head(cmd: AnnotatedCommand, start: int | None, end: int | None, given: str | None) -> str:
+    if given:
+        return _norm(given)
+    if start is None or end is None:
+        return ""
+    tokens = list(analyse_cached(cmd.text))
+    inside = [t.i for t in tokens if t.idx < end and t.idx + len(t.text) > start]
+    if not inside:
+        return ""
+    return _norm(tokens[semantic_head(tokens, inside[0], inside[-1] + 1)].text)
+
+
+@dataclass
+class _Counts:
+    gold: int = 0
+    pred: int = 0
+    tp: int = 0
+    head_tp: int = 0
+    frames_gold: int = 0
+    frames_pred: int = 0
+    frames_tp: int = 0
+
+    def add(self, other: _Counts) -> None:
+        for name in self.__dataclass_fields__:
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+
+def _f1(tp: int, gold: int, pred: int) -> tuple[float, float, float]:
+    p = tp / pred if pred else 0.0
+    r = tp / gold if gold else 0.0
+    return p, r, (2 * p * r / (p + r) if p + r else 0.0)
+
+
+@dataclass
+class Report:
+    """Scores of one evaluation; `groups` holds per-fold or per-subcorpus reports."""
+
+    n: int = 0
+    acc: float = 0.0
+    agc_precision: float = 0.0
+    agc_recall: float = 0.0
+    agc_f1: float = 0.0
+    agc_head_f1: float = 0.0
+    exact: float = 0.0
+    per_frame: dict[str, dict[str, float]] = field(default_factory=dict)
+    groups: dict[str, Report] = field(default_factory=dict)
+    parse_ms: float = 0.0
+    errors: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: acc, agc_f1, agc_head_f1, exact, n, precision/recall, per_frame, groups."""
+        out: dict[str, Any] = {
+            "acc": round(self.acc, 4),
+            "agc_f1": round(self.agc_f1, 4),
+            "agc_head_f1": round(self.agc_head_f1, 4),
+            "exact": round(self.exact, 4),
+            "n": self.n,
+            "agc_precision": round(self.agc_precision, 4),
+            "agc_recall": round(self.agc_recall, 4),
+            "parse_ms": round(self.parse_ms, 3),
+            "per_frame": self.per_frame,
+        }
+        if self.groups:
+            out["groups"] = {
+                k: {kk: vv for kk, vv in v.to_dict().items() if kk != "per_frame"}
+                for k, v in self.groups.items()
+            }
+        return out
+
+    def format_table(self) -> str:
+        """A human-readable summary and per-frame table."""
+        lines = [
+            f"commands {self.n}   AcC {self.acc:.3f}   AgC F1 {self.agc_f1:.3f} "
+            f"(P {self.agc_precision:.3f} R {self.agc_recall:.3f})   AgC head F1 {self.agc_head_f1:.3f}   "
+            f"exact {self.exact:.3f}   parse {self.parse_ms:.2f} ms/command",
+        ]
+        if self.groups:
+            lines.append("")
+            lines.append(f"{'group':<14}{'n':>5}{'AcC':>8}{'AgC F1':>8}{'head F1':>9}{'exact':>8}")
+            for name, g in self.groups.items():
+                lines.append(
+                    f"{name:<14}{g.n:>5}{g.acc:>8.3f}{g.agc_f1:>8.3f}{g.agc_head_f1:>9.3f}{g.exact:>8.3f}"
+                )
+        lines.append("")
+        lines.append(f"{'frame':<26}{'gold':>6}{'pred':>6}{'frame F1':>10}{'AgC F1':>8}")
+        for name, row in sorted(self.per_frame.items(), key=lambda kv: -kv[1]["gold"]):
+            lines.append(
+                f"{name:<26}{int(row['gold']):>6}{int(row['pred']):>6}{row['frame_f1']:>10.3f}{row['agc_f1']:>8.3f}"
+            )
+        return "\n".join(lines)
+
+
+def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: float = 0.0) -> Report:
+    """Score predictions against gold commands."""
+    total = _Counts()
+    per_frame: dict[str, _Counts] = defaultdict(_Counts)
+    acc = exact = 0
+    errors = []
+    for gold, pred in pairs:
+        gold_frames = {f.name for f in gold.frames}
+        pred_frames = {f.frame for f in pred.frames}
+        acc += gold_frames == pred_frames
+        g_exact = Counter(
+            (f.name, frozenset((e.type, _norm(e.text)) for e in f.elements)) for f in gold.frames
+        )
+        p_exact = Counter((f.frame, frozenset((k, _norm(v)) for k, v in f.items)) for f in pred.frames)
+        exact += g_exact == p_exact
+        if g_exact != p_exact:
+            errors.append(
+                {
+                    "text": gold.text,
+                    "gold": [f.to_command_frame().to_cfr() for f in gold.frames],
+                    "pred": pred.cfr,
+                }
+            )
+        g_triples = Counter((f.name, e.type, _norm(e.text)) for f in gold.frames for e in f.elements)
+        p_triples = Counter((f.frame, k, _norm(v)) for f in pred.frames for k, v in f.items)
+        g_heads = Counter(
+            (f.name, e.type, _gold_head(gold, e.start, e.end, e.head))
+            for f in gold.frames
+            for e in f.elements
+        )
+        p_heads = Counter((f.frame, e.type, _norm(e.head)) for f in pred.parsed for e in f.elements)
+        for name in gold_frames | pred_frames:
+            c = per_frame[name]
+            c.frames_gold += sum(1 for f in gold.frames if f.name == name)
+            c.frames_pred += sum(1 for f in pred.frames if f.frame == name)
+            c.frames_tp += min(
+                sum(1 for f in gold.frames if f.name == name), sum(1 for f in pred.frames if f.frame == name)
+            )
+            g = Counter({k: v for k, v in g_triples.items() if k[0] == name})
+            p = Counter({k: v for k, v in p_triples.items() if k[0] == name})
+            c.gold += sum(g.values())
+            c.pred += sum(p.values())
+            c.tp += sum((g & p).values())
+        total.gold += sum(g_triples.values())
+        total.pred += sum(p_triples.values())
+        total.tp += sum((g_triples & p_triples).values())
+        total.head_tp += sum((g_heads & p_heads).values())
+    n = len(pairs)
+    prec, rec, f1 = _f1(total.tp, total.gold, total.pred)
+    table = {}
+    for name, c in per_frame.items():
+        table[name] = {
+            "gold": c.frames_gold,
+            "pred": c.frames_pred,
+            "frame_f1": round(_f1(c.frames_tp, c.frames_gold, c.frames_pred)[2], 4),
+            "agc_f1": round(_f1(c.tp, c.gold, c.pred)[2], 4),
+        }
+    return Report(
+        n=n,
+        acc=acc / n if n else 0.0,
+        agc_precision=prec,
+        agc_recall=rec,
+        agc_f1=f1,
+        agc_head_f1=_f1(total.head_tp, total.gold, total.pred)[2],
+        exact=exact / n if n else 0.0,
+        per_frame=table,
+        parse_ms=parse_ms,
+        errors=errors,
+    )
+
+
+def make_parser(model: str | Path | None = None, *, baseline: bool = False) -> Parser:
+    """The CRF parser from `model` (default: shipped), or the keyword baseline."""
+    if baseline:
+        from .baseline import KeywordParser
+
+        return KeywordParser()
+    return FrameParser.load(model)
+
+
+def evaluate_parser(parser: Parser, commands: Sequence[AnnotatedCommand]) -> Report:
+    """Parse every command's text and score the result; records mean parse time."""
+    t0 = time.perf_counter()
+    preds = [parser.parse(c.text) for c in commands]
+    ms = (time.perf_counter() - t0) * 1000 / max(len(commands), 1)
+    return score(list(zip(commands, preds, strict=True)), parse_ms=ms)
+
+
+def stratified_folds(commands: Sequence[AnnotatedCommand], folds: int, seed: int = 0) -> list[list[int]]:
+    """Indices of `folds` folds, stratified on the command's sorted frame set, seeded shuffle."""
+    if folds < 2:
+        raise ValueError("folds must be >= 2")
+    strata: dict[str, list[int]] = defaultdict(list)
+    for i, c in enumerate(commands):
+        strata["+".join(sorted(f.name for f in c.frames))].append(i)
+    rng = random.Random(seed)
+    out: list[list[int]] = [[] for _ in range(folds)]
+    k = 0
+    for key in sorted(strata):
+        idx = strata[key]
+        rng.shuffle(idx)
+        for i in idx:
+            out[k % folds].append(i)
+            k += 1
+    return [sorted(f) for f in out]
+
+
+def _held_out(
+    commands: Sequence[AnnotatedCommand],
+    splits: dict[str, list[int]],
+    *,
+    baseline: bool,
+    seed: int,
+    config: TrainingConfig | None,
+    progress: Callable[[str], None] | None,
+) -> Report:
+    say = progress or (lambda _m: None)
+    pairs: list[tuple[AnnotatedCommand, ParseResult]] = []
+    groups: dict[str, Report] = {}
+    total_ms = 0.0
+    with tempfile.TemporaryDirectory(prefix="hri-nlu-") as tmp:
+        for name, test_idx in splits.items():
+            test_set = set(test_idx)
+            train = [c for i, c in enumerate(commands) if i not in test_set]
+            test = [commands[i] for i in test_idx]
+            if baseline:
+                parser: Parser = make_parser(baseline=True)
+            else:
+                parser = FrameParser.load(train_parser_on(train, Path(tmp) / name, seed=seed, config=config))
+            rep = evaluate_parser(parser, test)
+            groups[name] = rep
+            total_ms += rep.parse_ms * len(test)
+            pairs.extend(zip(test, [parser.parse(c.text) for c in test], strict=True))
+            say(f"{name}: train {len(train)}, test {len(test)}: AcC {rep.acc:.3f} AgC F1 {rep.agc_f1:.3f}")
+    report = score(pairs, parse_ms=total_ms / max(len(pairs), 1))
+    report.groups = groups
+    return report
+
+
+def cross_validate(
+    commands: Sequence[AnnotatedCommand],
+    *,
+    folds: int = 5,
+    seed: int = 0,
+    baseline: bool = False,
+    config: TrainingConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Report:
+    """Stratified k-fold cross-validation; the pooled report has one group per fold."""
+    splits = {f"fold{k + 1}": idx for k, idx in enumerate(stratified_folds(commands, folds, seed))}
+    return _held_out(commands, splits, baseline=baseline, seed=seed, config=config, progress=progress)
+
+
+def leave_one_group_out(
+    commands: Sequence[AnnotatedCommand],
+    *,
+    baseline: bool = False,
+    seed: int = 0,
+    config: TrainingConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Report:
+    """Train on all subcorpora but one, test on it, for each subcorpus (`AnnotatedCommand.group`)."""
+    splits: dict[str, list[int]] = defaultdict(list)
+    for i, c in enumerate(commands):
+        splits[c.group or "?"].append(i)
+    if len(splits) < 2:
+        raise ValueError("leave-one-subcorpus-out needs commands from at least two subcorpora")
+    return _held_out(
+        commands, dict(sorted(splits.items())), baseline=baseline, seed=seed, config=config, progress=progress
+    )

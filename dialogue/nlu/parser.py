@@ -1,0 +1,224 @@
+"""The frame parser: text -> HuRIC command frames, with two CRFs over spaCy analyses.
+
+>>> parser = FrameParser.load()                       # the model shipped in the package
+>>> parser.parse("go to the kitchen and bring me a glass of water").cfr
+'MOTION(goal:"to the kitchen")#BRINGING(beneficiary:"me",theme:"a glass of water")'
+
+Bad input (empty, huge, binary noise, foreign words, unknown verbs) gives an empty result
+with a `reason`, never an exception. Input longer than MAX_CHARS is cut at a word boundary and
+the result says so.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import unicodedata
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..frames import CommandFrame, format_cfr
+from .analysis import Token, analyse, semantic_head, span_text
+from .features import argument_features, predicate_features
+from .lexicon import FRAME_LEXICON
+from .training import ARGUMENTS_FILE, META_FILE, PREDICATES_FILE, predicate_head
+
+__all__ = ["DEFAULT_MODEL_DIR", "MAX_CHARS", "FrameParser", "ParseResult", "ParsedElement", "ParsedFrame"]
+
+DEFAULT_MODEL_DIR = Path(__file__).parent / "models" / "huric_en"
+#: Longest input parsed; longer text is cut (a spoken command is rarely over 200 characters).
+MAX_CHARS = 500
+NO_COMMAND = "no command understood"
+
+
+@dataclass(frozen=True)
+class ParsedElement:
+    """A frame element found in the text: type, span text, character offsets, semantic head word."""
+
+    type: str
+    text: str
+    start: int
+    end: int
+    head: str
+
+
+@dataclass(frozen=True)
+class ParsedFrame:
+    """A frame found in the text, with its lexical unit ("bring") and the CRF's confidence."""
+
+    frame: str
+    lexical_unit: str
+    elements: tuple[ParsedElement, ...]
+    confidence: float
+
+    def to_command_frame(self) -> CommandFrame:
+        """The frame as a CommandFrame (element type -> span text)."""
+        return CommandFrame(self.frame, [(e.type, e.text) for e in self.elements])
+
+
+@dataclass(frozen=True)
+class ParseResult:
+    """What the parser understood: frames in sentence order, the tokens it saw, and a reason
+    when nothing was understood (or when the input was cut)."""
+
+    text: str
+    frames: tuple[CommandFrame, ...] = ()
+    tokens: tuple[str, ...] = ()
+    reason: str | None = None
+    parsed: tuple[ParsedFrame, ...] = field(default=(), repr=False)
+    truncated: bool = False
+
+    @property
+    def cfr(self) -> str:
+        """The RoCKIn FBM3 CFR line of the frames ("" when none)."""
+        return format_cfr(self.frames)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"frames": [{"frame", "elements"}], "cfr": ..., "reason"?: ...}`` (JSON-ready)."""
+        out: dict[str, Any] = {"frames": [f.to_dict() for f in self.frames], "cfr": self.cfr}
+        if self.reason is not None:
+            out["reason"] = self.reason
+        return out
+
+
+def _clean(text: object) -> tuple[str, bool, str | None]:
+    """Printable text (control characters dropped), whether it was cut, and a rejection reason."""
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="replace")
+    if not isinstance(text, str):
+        return "", False, f"{NO_COMMAND}: input is not text"
+    chars = [c if unicodedata.category(c)[0] != "C" else " " for c in text.replace("\ufffd", " ")]
+    clean = " ".join("".join(chars).split())
+    if not clean:
+        return "", False, f"{NO_COMMAND}: empty input"
+    truncated = False
+    if len(clean) > MAX_CHARS:
+        cut = clean.rfind(" ", 0, MAX_CHARS)
+        clean, truncated = clean[: cut if cut > 0 else MAX_CHARS], True
+    visible = [c for c in clean if not c.isspace()]
+    letters = sum(c.isascii() and c.isalpha() for c in visible)
+    if letters < 0.6 * len(visible):
+        return clean, truncated, f"{NO_COMMAND}: the input does not look like English text"
+    return clean, truncated, None
+
+
+def _spans(labels: list[str]) -> list[tuple[str, int, int]]:
+    """BIO labels -> (type, start, end) token spans."""
+    spans: list[tuple[str, int, int]] = []
+    cur: list[Any] | None = None
+    for i, lab in enumerate(labels):
+        tag, _, name = lab.partition("-")
+        if tag == "B" or (tag == "I" and (cur is None or cur[0] != name)):
+            if cur is not None:
+                spans.append((cur[0], cur[1], i))
+            cur = [name, i]
+        elif tag == "O" and cur is not None:
+            spans.append((cur[0], cur[1], i))
+            cur = None
+    if cur is not None:
+        spans.append((cur[0], cur[1], len(labels)))
+    return spans
+
+
+class FrameParser:
+    """Two-stage CRF parser (predicates, then frame elements per predicate). Thread-safe."""
+
+    def __init__(self, model_dir: Path) -> None:
+        import pycrfsuite
+
+        self.model_dir = model_dir
+        meta_path = model_dir / META_FILE
+        try:
+            self.meta: dict[str, Any] = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as err:
+            raise FileNotFoundError(f"not a frame-parser model directory: {model_dir} ({err})") from None
+        self._predicates = pycrfsuite.Tagger()
+        self._predicates.open(str(model_dir / PREDICATES_FILE))
+        self._arguments = pycrfsuite.Tagger()
+        self._arguments.open(str(model_dir / ARGUMENTS_FILE))
+        known = set(self.meta.get("lexical_units", []))
+        known.update(lemma for lemmas in FRAME_LEXICON.values() for lemma in lemmas)
+        self._known_lemmas = frozenset(known)
+        self._lock = threading.Lock()
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> FrameParser:
+        """Load a model directory (default: the model shipped in the package) and spaCy."""
+        parser = cls(Path(path) if path is not None else DEFAULT_MODEL_DIR)
+        analyse("warm up")  # loads spaCy now rather than on the first command
+        return parser
+
+    def parse(self, text: str) -> ParseResult:
+        """Parse one command (a sentence, possibly with several frames). Never raises on input."""
+        clean, truncated, reason = _clean(text)
+        note = f"input cut to its first {len(clean)} characters" if truncated else None
+        if reason is not None:
+            return ParseResult(text=clean, reason=reason, truncated=truncated)
+        tokens = analyse(clean)
+        words = tuple(t.text for t in tokens)
+        with self._lock:
+            parsed, unknown = self._parse_tokens(tokens)
+        if not parsed:
+            why = NO_COMMAND
+            if unknown:
+                why += f" (unknown verb: {', '.join(repr(u) for u in unknown)})"
+            if note:
+                why += f"; {note}"
+            return ParseResult(text=clean, tokens=words, reason=why, truncated=truncated)
+        return ParseResult(
+            text=clean,
+            frames=tuple(p.to_command_frame() for p in parsed),
+            tokens=words,
+            reason=note,
+            parsed=tuple(parsed),
+            truncated=truncated,
+        )
+
+    def _parse_tokens(self, tokens: list[Token]) -> tuple[list[ParsedFrame], list[str]]:
+        labels = self._predicates.tag(predicate_features(tokens))
+        predicates = []
+        unknown = []
+        for frame, start, end in _spans(labels):
+            lu = list(range(start, end))
+            if not any(tokens[i].lemma in self._known_lemmas for i in lu):
+                unknown.append(span_text(tokens, start, end))
+                continue
+            confidence = self._predicates.marginal(f"B-{frame}", start)
+            predicates.append((frame, lu, predicate_head(tokens, lu), confidence))
+        heads = [p[2] for p in predicates]
+        out = []
+        for frame, lu, head, confidence in predicates:
+            feats = argument_features(
+                tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads
+            )
+            elements = []
+            seen = set()
+            for etype, s0, e0 in _spans(self._arguments.tag(feats)):
+                s, e = _trim(tokens, s0, e0)
+                if etype in seen or s >= e or any(s <= i < e for i in lu):
+                    continue
+                seen.add(etype)
+                h = semantic_head(tokens, s, e)
+                start_char = tokens[s].idx
+                end_char = tokens[e - 1].idx + len(tokens[e - 1].text)
+                elements.append(
+                    ParsedElement(etype, span_text(tokens, s, e), start_char, end_char, tokens[h].text)
+                )
+            out.append(
+                ParsedFrame(
+                    frame, span_text(tokens, lu[0], lu[-1] + 1), tuple(elements), round(confidence, 3)
+                )
+            )
+        if not out and not unknown:
+            unknown = [t.text for t in tokens if t.pos == "VERB" and t.lemma not in self._known_lemmas]
+        return out, unknown
+
+
+def _trim(tokens: list[Token], start: int, end: int) -> tuple[int, int]:
+    """Drop punctuation at the edges of a span (HuRIC spans never include it)."""
+    while start < end and tokens[start].pos == "PUNCT":
+        start += 1
+    while end > start and tokens[end - 1].pos == "PUNCT":
+        end -= 1
+    return start, end

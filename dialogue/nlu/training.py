@@ -1,0 +1,173 @@
+"""Training the two-stage CRF frame parser from annotated commands.
+
+Each command is analysed by spaCy (the same analyser the parser uses at run time); HuRIC's
+character spans are mapped onto spaCy tokens. Stage 1 learns ``B-<Frame>/I-<Frame>/O`` over
+tokens (the lexical units); stage 2 learns ``B-<Element>/I-<Element>/O`` per predicate.
+L-BFGS training is deterministic, so the same corpus gives the same model.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from .analysis import Token, analyse_cached
+from .data import AnnotatedCommand, load_annotated
+from .features import argument_features, predicate_features
+
+__all__ = ["MODEL_FORMAT", "TrainingConfig", "predicate_head", "train_parser", "train_parser_on"]
+
+MODEL_FORMAT = 1
+PREDICATES_FILE = "predicates.crfsuite"
+ARGUMENTS_FILE = "arguments.crfsuite"
+META_FILE = "model.json"
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainingConfig:
+    """CRF hyper-parameters (L-BFGS with elastic-net regularisation)."""
+
+    c1: float = 0.05
+    c2: float = 0.02
+    max_iterations: int = 150
+    min_feature_freq: int = 1
+
+
+def _token_range(tokens: Sequence[Token], start: int, end: int) -> list[int]:
+    return [t.i for t in tokens if t.idx < end and t.idx + len(t.text) > start]
+
+
+def predicate_head(tokens: Sequence[Token], lexical_unit: Sequence[int]) -> int:
+    """The token of a (multi-token) lexical unit that heads it, preferring verbs ("there are" -> are)."""
+    inside = set(lexical_unit)
+    roots = [i for i in lexical_unit if tokens[i].head not in inside or tokens[i].head == i]
+    verbs = [i for i in roots if tokens[i].pos in ("VERB", "AUX")] or [
+        i for i in lexical_unit if tokens[i].pos in ("VERB", "AUX")
+    ]
+    return (verbs or roots or list(lexical_unit))[0]
+
+
+@dataclass
+class _Instance:
+    tokens: list[Token]
+    pred_labels: list[str]
+    frames: list[tuple[str, list[int], list[str]]]  # frame, lexical-unit tokens, element labels
+
+
+def _instance(cmd: AnnotatedCommand) -> _Instance | None:
+    tokens = list(analyse_cached(cmd.text))
+    if not tokens:
+        return None
+    pred_labels = ["O"] * len(tokens)
+    frames = []
+    for fr in cmd.frames:
+        if not fr.lexical_unit:
+            continue
+        lu = _token_range(tokens, *fr.lexical_unit[0])
+        if not lu or any(pred_labels[i] != "O" for i in lu):
+            continue
+        for k, i in enumerate(lu):
+            pred_labels[i] = ("B-" if k == 0 else "I-") + fr.name
+        labels = ["O"] * len(tokens)
+        for el in fr.elements:
+            if el.start is None or el.end is None:
+                continue
+            span = [i for i in _token_range(tokens, el.start, el.end) if labels[i] == "O"]
+            for k, i in enumerate(span):
+                labels[i] = ("B-" if k == 0 else "I-") + el.type
+        frames.append((fr.name, lu, labels))
+    return _Instance(tokens, pred_labels, frames)
+
+
+def _train(path: Path, data: Iterable[tuple[list[list[str]], list[str]]], config: TrainingConfig) -> None:
+    import pycrfsuite
+
+    trainer = pycrfsuite.Trainer(verbose=False)
+    for xseq, yseq in data:
+        trainer.append(xseq, yseq)
+    trainer.set_params(
+        {
+            "c1": config.c1,
+            "c2": config.c2,
+            "max_iterations": config.max_iterations,
+            "feature.minfreq": config.min_feature_freq,
+            "feature.possible_transitions": True,
+        }
+    )
+    trainer.train(str(path))
+
+
+def train_parser_on(
+    commands: Sequence[AnnotatedCommand],
+    out_path: str | Path,
+    *,
+    seed: int = 0,
+    config: TrainingConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
+    """Train a model on these commands into directory `out_path`; returns the directory.
+
+    `seed` is recorded (L-BFGS itself is deterministic; the seed only matters to callers that
+    split data).
+    """
+    config = config or TrainingConfig()
+    say = progress or (lambda _msg: None)
+    out = Path(out_path)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    instances = [inst for cmd in commands if (inst := _instance(cmd)) is not None]
+    say(f"analysed {len(instances)} commands with spaCy in {time.perf_counter() - t0:.1f} s")
+    stage1 = [(predicate_features(inst.tokens), inst.pred_labels) for inst in instances]
+    stage2 = []
+    for inst in instances:
+        heads = [predicate_head(inst.tokens, lu) for _, lu, _ in inst.frames]
+        for (frame, lu, labels), head in zip(inst.frames, heads, strict=True):
+            feats = argument_features(
+                inst.tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads
+            )
+            stage2.append((feats, labels))
+    t1 = time.perf_counter()
+    _train(out / PREDICATES_FILE, stage1, config)
+    say(f"stage 1 (predicates): {len(stage1)} sequences, {time.perf_counter() - t1:.1f} s")
+    t2 = time.perf_counter()
+    _train(out / ARGUMENTS_FILE, stage2, config)
+    say(f"stage 2 (frame elements): {len(stage2)} sequences, {time.perf_counter() - t2:.1f} s")
+    frame_counts = Counter(f for inst in instances for f, _, _ in inst.frames)
+    meta = {
+        "format": MODEL_FORMAT,
+        "seed": seed,
+        "commands": len(instances),
+        "frames": dict(sorted(frame_counts.items())),
+        "lexical_units": sorted(
+            {inst.tokens[i].lemma for inst in instances for _, lu, _ in inst.frames for i in lu}
+        ),
+        "config": {
+            "c1": config.c1,
+            "c2": config.c2,
+            "max_iterations": config.max_iterations,
+            "min_feature_freq": config.min_feature_freq,
+        },
+    }
+    (out / META_FILE).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return out
+
+
+def train_parser(
+    corpus_dirs: Sequence[str | Path],
+    out_path: str | Path,
+    seed: int = 0,
+    *,
+    config: TrainingConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
+    """Train the frame parser on HuRIC directories / JSONL files into directory `out_path`."""
+    commands = load_annotated(corpus_dirs)
+    if not commands:
+        raise ValueError(f"no annotated commands found in {', '.join(map(str, corpus_dirs))}")
+    if progress:
+        progress(f"read {len(commands)} commands from {', '.join(map(str, corpus_dirs))}")
+    return train_parser_on(commands, out_path, seed=seed, config=config, progress=progress)
