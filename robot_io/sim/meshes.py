@@ -1,0 +1,223 @@
+"""Triangle meshes for the simulated home: boxes, furniture, household objects, people.
+
+Everything is a :class:`TriMesh`: float32 vertices (N, 3) in metres, uint32 triangles (M, 3),
+a colour per triangle (M, 3) float32 in [0, 1], and an instance id per triangle (M,) int32
+(0 = structure: walls, floor, furniture). Household objects are built from trimesh
+primitives or loaded from the decimated YCB models in ``assets/ycb`` (CC BY 4.0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+ASSETS = Path(__file__).resolve().parent / "assets"
+
+F32 = npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class TriMesh:
+    """A coloured, labelled triangle soup (see the module docstring for shapes)."""
+
+    vertices: F32
+    triangles: npt.NDArray[np.uint32]
+    colors: F32
+    instance_ids: npt.NDArray[np.int32]
+
+    @staticmethod
+    def of(
+        vertices: npt.ArrayLike,
+        triangles: npt.ArrayLike,
+        color_rgb: tuple[int, int, int] | npt.NDArray[np.float32],
+        instance_id: int = 0,
+    ) -> TriMesh:
+        """A mesh of one colour (0-255 RGB) or per-triangle colours (M, 3) in [0, 1]."""
+        v = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
+        t = np.asarray(triangles, dtype=np.uint32).reshape(-1, 3)
+        if isinstance(color_rgb, tuple):
+            c = np.tile(np.asarray(color_rgb, np.float32) / 255.0, (len(t), 1))
+        else:
+            c = np.asarray(color_rgb, np.float32).reshape(len(t), 3)
+        return TriMesh(v, t, c, np.full(len(t), instance_id, np.int32))
+
+    @staticmethod
+    def concat(meshes: list[TriMesh]) -> TriMesh:
+        if not meshes:
+            return TriMesh(
+                np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32),
+                np.zeros((0, 3), np.float32), np.zeros(0, np.int32),
+            )  # fmt: skip
+        offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+        return TriMesh(
+            np.concatenate([m.vertices for m in meshes]),
+            np.concatenate([m.triangles + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]),
+            np.concatenate([m.colors for m in meshes]),
+            np.concatenate([m.instance_ids for m in meshes]),
+        )
+
+    def transformed(self, x_m: float, y_m: float, z_m: float = 0.0, yaw_rad: float = 0.0) -> TriMesh:
+        """The mesh rotated by ``yaw_rad`` about z, then translated."""
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], np.float32)
+        v = self.vertices @ rot.T + np.array([x_m, y_m, z_m], np.float32)
+        return TriMesh(v.astype(np.float32), self.triangles, self.colors, self.instance_ids)
+
+    def with_instance(self, instance_id: int) -> TriMesh:
+        return TriMesh(
+            self.vertices, self.triangles, self.colors, np.full_like(self.instance_ids, instance_id)
+        )
+
+    def face_normals(self) -> F32:
+        """Unit normals per triangle (M, 3)."""
+        v = self.vertices[self.triangles]
+        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        return (n / np.maximum(norm, 1e-12)).astype(np.float32)
+
+
+_BOX_VERTS = np.array([[x, y, z] for z in (-0.5, 0.5) for y in (-0.5, 0.5) for x in (-0.5, 0.5)], np.float32)
+_BOX_TRIS = np.array(
+    [
+        [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6],  # bottom, top
+        [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7],  # -y, +y
+        [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],  # -x, +x
+    ],
+    np.uint32,
+)  # fmt: skip
+
+
+def box(
+    center: tuple[float, float, float],
+    size: tuple[float, float, float],
+    color_rgb: tuple[int, int, int],
+    *,
+    yaw_rad: float = 0.0,
+    instance_id: int = 0,
+) -> TriMesh:
+    """An upright box with centre ``center`` (x, y, z) and extents ``size`` (dx, dy, dz)."""
+    local = TriMesh.of(_BOX_VERTS * np.asarray(size, np.float32), _BOX_TRIS, color_rgb, instance_id)
+    return local.transformed(*center, yaw_rad=yaw_rad)
+
+
+def _from_trimesh(mesh: object, color_rgb: tuple[int, int, int], instance_id: int = 0) -> TriMesh:
+    return TriMesh.of(mesh.vertices, mesh.faces, color_rgb, instance_id)  # type: ignore[attr-defined]
+
+
+def _shade_by_height(mesh: TriMesh, bands: list[tuple[float, tuple[int, int, int]]]) -> TriMesh:
+    """Recolour triangles by the height of their centroid: ``bands`` of (z_min_m, colour)."""
+    z = mesh.vertices[mesh.triangles].mean(axis=1)[:, 2]
+    colors = mesh.colors.copy()
+    for z_min, rgb in sorted(bands):
+        colors[z >= z_min] = np.asarray(rgb, np.float32) / 255.0
+    return TriMesh(mesh.vertices, mesh.triangles, colors, mesh.instance_ids)
+
+
+# --- household objects, local frame: centred in x/y, bottom at z = 0 ---------------------------
+
+
+def mug() -> TriMesh:
+    """A coffee mug: 8 cm wide, 10 cm tall, with a handle on +x."""
+    import trimesh
+
+    body = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=20)
+    body.apply_translation((0, 0, 0.05))
+    handle = trimesh.creation.box(extents=(0.03, 0.012, 0.06))
+    handle.apply_translation((0.05, 0, 0.05))
+    return TriMesh.concat([_from_trimesh(body, (200, 40, 40)), _from_trimesh(handle, (190, 35, 35))])
+
+
+def water_bottle() -> TriMesh:
+    """A 0.5 l water bottle: 7 cm wide, 24 cm tall, blue cap."""
+    import trimesh
+
+    body = trimesh.creation.cylinder(radius=0.035, height=0.19, sections=16)
+    body.apply_translation((0, 0, 0.095))
+    neck = trimesh.creation.cone(radius=0.035, height=0.04, sections=16)
+    neck.apply_translation((0, 0, 0.19))
+    cap = trimesh.creation.cylinder(radius=0.015, height=0.025, sections=12)
+    cap.apply_translation((0, 0, 0.2275))
+    return TriMesh.concat(
+        [
+            _from_trimesh(body, (150, 200, 230)),
+            _from_trimesh(neck, (150, 200, 230)),
+            _from_trimesh(cap, (20, 60, 200)),
+        ]
+    )
+
+
+def laptop() -> TriMesh:
+    """An open laptop: 33 x 23 cm base, screen tilted back on -x."""
+    import trimesh
+
+    base = trimesh.creation.box(extents=(0.23, 0.33, 0.02))
+    base.apply_translation((0, 0, 0.01))
+    screen = trimesh.creation.box(extents=(0.01, 0.33, 0.22))
+    tilt = trimesh.transformations.rotation_matrix(math.radians(-15), (0, 1, 0))
+    screen.apply_transform(tilt)
+    screen.apply_translation((-0.125, 0, 0.125))
+    return TriMesh.concat([_from_trimesh(base, (60, 60, 65)), _from_trimesh(screen, (30, 30, 35))])
+
+
+def book() -> TriMesh:
+    """A standing book: 3 cm thick (x), 15 cm deep (y), 22 cm tall."""
+    import trimesh
+
+    cover = trimesh.creation.box(extents=(0.03, 0.15, 0.22))
+    cover.apply_translation((0, 0, 0.11))
+    return _from_trimesh(cover, (30, 90, 160))
+
+
+YCB_COLORS: dict[str, list[tuple[float, tuple[int, int, int]]]] = {
+    # (z from the bottom in m, colour) bands: the texture maps are not shipped, these are
+    # the objects' dominant colours.
+    "YcbBanana": [(0.0, (235, 205, 60)), (0.03, (210, 180, 40))],
+    "YcbCrackerBox": [(0.0, (205, 35, 30)), (0.17, (240, 200, 40))],
+    "YcbMustardBottle": [(0.0, (240, 205, 20)), (0.16, (225, 60, 30))],
+    "YcbTomatoSoupCan": [(0.0, (200, 30, 30)), (0.035, (235, 235, 230)), (0.075, (200, 30, 30))],
+    "YcbMasterChefCan": [(0.0, (40, 80, 170)), (0.12, (190, 190, 195))],
+}
+
+
+@cache
+def ycb(name: str) -> TriMesh:
+    """A decimated YCB model (e.g. "YcbBanana") centred in x/y with its bottom at z = 0."""
+    import trimesh
+
+    path = ASSETS / "ycb" / name / "model.obj"
+    mesh = trimesh.load(path, force="mesh", process=False)
+    assert isinstance(mesh, trimesh.Trimesh)
+    v = np.asarray(mesh.vertices, np.float32)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    v = v - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]], np.float32)
+    out = TriMesh.of(v, mesh.faces, (200, 200, 200))
+    return _shade_by_height(out, YCB_COLORS.get(name, [(0.0, (200, 200, 200))]))
+
+
+# --- people -------------------------------------------------------------------------------------
+
+
+@cache
+def person(shirt_rgb: tuple[int, int, int], trousers_rgb: tuple[int, int, int] = (40, 45, 70)) -> TriMesh:
+    """A 1.72 m person in the local frame (feet at z = 0): legs, torso, head."""
+    import trimesh
+
+    legs = trimesh.creation.cylinder(radius=0.16, height=0.85, sections=12)
+    legs.apply_translation((0, 0, 0.425))
+    torso = trimesh.creation.cylinder(radius=0.2, height=0.6, sections=12)
+    torso.apply_scale((0.8, 1.0, 1.0))
+    torso.apply_translation((0, 0, 1.15))
+    head = trimesh.creation.icosphere(subdivisions=1, radius=0.11)
+    head.apply_translation((0, 0, 1.61))
+    return TriMesh.concat(
+        [
+            _from_trimesh(legs, trousers_rgb),
+            _from_trimesh(torso, shirt_rgb),
+            _from_trimesh(head, (225, 180, 150)),
+        ]
+    )

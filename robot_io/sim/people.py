@@ -1,0 +1,149 @@
+"""Scripted people who walk in through the door, visit a few spots, and leave again.
+
+Each walker follows A* paths on a grid inflated by a person's radius (the door is open for
+them, unlike for the robot), dwells a few seconds at each spot, and waits outside in the
+hallway before coming back. Everything is drawn from one seeded generator, so a run is
+reproducible. People pause when the robot stands right in front of them; they walk through
+each other (crossing paths is what the people tracker has to handle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .meshes import TriMesh, person
+from .planner import GridPlanner
+
+PERSON_RADIUS_M = 0.2
+PERSON_ID_BASE = 1000  # instance id of person k (k = 1, 2, ...) is PERSON_ID_BASE + k
+
+_SHIRTS = ((200, 60, 60), (60, 120, 200), (70, 160, 80), (220, 170, 50), (150, 80, 170), (240, 240, 240),
+           (40, 40, 40), (230, 120, 40))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class PersonState:
+    """Ground truth for one scripted person: world position (m), heading, whether they are
+    inside the room, and whether they were seen in the latest rendered camera frame."""
+
+    id: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    in_room: bool
+    visible: bool
+
+
+@dataclass
+class _Walker:
+    id: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float
+    mesh: TriMesh
+    path: list[tuple[float, float]] = field(default_factory=list)
+    wait_s: float = 0.0
+    visits_left: int = 0
+    outside: bool = True
+
+
+class People:
+    """``count`` walkers. ``spots`` are (x, y) places inside the room they like to visit;
+    ``outside`` is where they wait in the hallway and ``door`` a point in the doorway."""
+
+    def __init__(
+        self,
+        count: int,
+        *,
+        seed: int,
+        planner: GridPlanner,
+        spots: list[tuple[float, float]],
+        outside: tuple[float, float],
+        door: tuple[float, float],
+    ) -> None:
+        self._rng = np.random.default_rng([seed, 7])
+        self._planner = planner
+        self._spots = [s for s in spots if planner.nearest_free(*s, max_m=0.3) is not None]
+        self._outside = outside
+        self._door = door
+        self.walkers: list[_Walker] = []
+        for k in range(count):
+            pid = PERSON_ID_BASE + k + 1
+            shirt = _SHIRTS[k % len(_SHIRTS)]
+            w = _Walker(pid, outside[0] + 0.3 * (k % 3 - 1), outside[1], math.pi / 2,
+                        float(self._rng.uniform(0.6, 1.0)), person(shirt).with_instance(pid))  # fmt: skip
+            if k == 0:  # someone is already home
+                w.x_m, w.y_m = self._spots[int(self._rng.integers(len(self._spots)))]
+                w.outside = False
+                w.visits_left = int(self._rng.integers(1, 4))
+                w.wait_s = float(self._rng.uniform(0.5, 2.0))
+            else:
+                w.wait_s = 2.0 * k + float(self._rng.uniform(0.0, 2.0))
+            self.walkers.append(w)
+
+    def _next_leg(self, w: _Walker) -> None:
+        if w.outside:  # come in
+            w.outside = False
+            w.visits_left = int(self._rng.integers(2, 5))
+        if w.visits_left > 0:
+            goal = self._spots[int(self._rng.integers(len(self._spots)))]
+            w.visits_left -= 1
+        else:
+            goal = self._outside
+        path = self._planner.plan((w.x_m, w.y_m), goal)
+        w.path = path or []
+        if not path:
+            w.wait_s = 1.0
+
+    def step(self, dt_s: float, robot_xy: tuple[float, float], robot_radius_m: float) -> None:
+        """Advance every walker by ``dt_s`` seconds."""
+        for w in self.walkers:
+            if w.wait_s > 0:
+                w.wait_s -= dt_s
+                if w.wait_s <= 0:
+                    self._next_leg(w)
+                continue
+            if not w.path:
+                if (
+                    math.hypot(w.x_m - self._outside[0], w.y_m - self._outside[1]) < 0.3
+                    and w.visits_left == 0
+                ):
+                    w.outside = True
+                    w.wait_s = float(self._rng.uniform(3.0, 10.0))
+                else:
+                    w.wait_s = float(self._rng.uniform(2.0, 6.0))
+                continue
+            tx, ty = w.path[0]
+            dx, dy = tx - w.x_m, ty - w.y_m
+            dist = math.hypot(dx, dy)
+            heading = math.atan2(dy, dx) if dist > 1e-6 else w.yaw_rad
+            # pause when the robot is right ahead
+            rx, ry = robot_xy[0] - w.x_m, robot_xy[1] - w.y_m
+            gap = math.hypot(rx, ry) - robot_radius_m - PERSON_RADIUS_M
+            if gap < 0.35 and math.cos(math.atan2(ry, rx) - heading) > 0.3:
+                continue
+            w.yaw_rad = heading
+            step = min(dist, w.speed_mps * dt_s)
+            if dist > 1e-9:
+                w.x_m += dx / dist * step
+                w.y_m += dy / dist * step
+            if dist - step < 1e-3:
+                w.path.pop(0)
+
+    def discs(self) -> list[tuple[float, float, float]]:
+        """(x, y, radius) of every walker, for collisions."""
+        return [(w.x_m, w.y_m, PERSON_RADIUS_M) for w in self.walkers]
+
+    def mesh(self) -> TriMesh:
+        """All walkers' meshes in the world frame."""
+        return TriMesh.concat([w.mesh.transformed(w.x_m, w.y_m, 0.0, w.yaw_rad) for w in self.walkers])
+
+    def states(self, *, visible_ids: frozenset[int], in_room: list[bool]) -> list[PersonState]:
+        return [
+            PersonState(w.id, w.x_m, w.y_m, w.yaw_rad, inside, w.id in visible_ids)
+            for w, inside in zip(self.walkers, in_room, strict=True)
+        ]

@@ -1,0 +1,149 @@
+"""CPU ray casting of the simulated home with open3d's ``RaycastingScene``.
+
+Static geometry (structure and the objects at rest) lives in one scene that is rebuilt only
+when an object is picked or placed; moving geometry (people, a carried object) goes into a
+small scene rebuilt per frame, and each ray takes the nearer of the two hits. Colour is the
+hit triangle's colour with Lambertian shading (a light from above plus a headlight); depth
+is measured along the optical axis, in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ..messages import CameraIntrinsics
+from .meshes import TriMesh
+
+try:
+    import open3d as o3d
+except ImportError as exc:  # pragma: no cover - open3d is a required dependency
+    raise ImportError("the simulated home needs open3d: pip install open3d") from exc
+
+_LIGHT = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])).astype(np.float32)
+_BACKGROUND = np.array([0.0, 0.0, 0.0], np.float32)
+
+
+class _Scene:
+    """One ``RaycastingScene`` plus per-triangle colour, key-light term and instance id.
+
+    The per-triangle tables have one extra last row for "no hit", so a missed ray's index -1
+    looks up the background without masking.
+    """
+
+    def __init__(self, mesh: TriMesh) -> None:
+        self.empty = len(mesh.triangles) == 0
+        self.scene = o3d.t.geometry.RaycastingScene()
+        if not self.empty:
+            self.scene.add_triangles(
+                o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices)),
+                o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.triangles)),
+            )
+        # Two-sided Lambertian term for the key light, precomputed per triangle.
+        key = np.abs(mesh.face_normals() @ _LIGHT)
+        self.key = np.append(key, 0.0).astype(np.float32)
+        self.colors = np.vstack([mesh.colors, _BACKGROUND]).astype(np.float32)
+        self.ids = np.append(mesh.instance_ids, 0).astype(np.int32)
+
+    def cast(
+        self, rays: npt.NDArray[np.float32], *, normals: bool = False
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32] | None]:
+        """Hit distance (in units of the ray direction's length; inf = miss), triangle index
+        (-1 = miss) and, if asked, the hit triangles' unit normals (N, 3)."""
+        shape = rays.shape[:-1]
+        if self.empty:
+            nrm = np.zeros((*shape, 3), np.float32) if normals else None
+            return np.full(shape, np.inf, np.float32), np.full(shape, -1, np.int64), nrm
+        ans = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
+        t = ans["t_hit"].numpy()
+        # INVALID_ID is 2**32 - 1, which reads as -1 through an int32 view.
+        prim = ans["primitive_ids"].numpy().view(np.int32).astype(np.int64)
+        return t, prim, ans["primitive_normals"].numpy() if normals else None
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """rgb uint8 (H, W, 3); depth_m float32 (H, W) along the optical axis, inf = no hit;
+    instance_ids int32 (H, W), 0 = structure or nothing."""
+
+    rgb: npt.NDArray[np.uint8]
+    depth_m: npt.NDArray[np.float32]
+    instance_ids: npt.NDArray[np.int32]
+
+
+class Renderer:
+    """Renders RGB-D images and laser scans of a static scene plus per-frame moving meshes."""
+
+    def __init__(self, static: TriMesh) -> None:
+        self._static = _Scene(static)
+        self._dirs_cache: dict[CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = {}
+
+    def set_static(self, static: TriMesh) -> None:
+        """Replace the static scene (after an object moved)."""
+        self._static = _Scene(static)
+
+    def _camera_dirs(self, k: CameraIntrinsics) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """Per-pixel ray directions in the optical frame with z = 1, and their inverse lengths."""
+        if k not in self._dirs_cache:
+            u, v = np.meshgrid(np.arange(k.width, dtype=np.float32), np.arange(k.height, dtype=np.float32))
+            d = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+            self._dirs_cache[k] = (d.astype(np.float32), (1.0 / np.linalg.norm(d, axis=1)).astype(np.float32))
+        return self._dirs_cache[k]
+
+    def render(
+        self,
+        intrinsics: CameraIntrinsics,
+        world_from_camera: npt.NDArray[np.float64],
+        moving: TriMesh | None = None,
+    ) -> RenderResult:
+        """Render the camera at ``world_from_camera`` (optical frame, 4x4)."""
+        dirs_cam, inv_len = self._camera_dirs(intrinsics)
+        rot = world_from_camera[:3, :3].astype(np.float32)
+        n = len(dirs_cam)
+        rays = np.empty((n, 6), np.float32)
+        rays[:, :3] = world_from_camera[:3, 3]
+        np.matmul(dirs_cam, rot.T, out=rays[:, 3:])
+        scene = self._static
+        t, prim, nrm = scene.cast(rays, normals=True)
+        assert nrm is not None
+        colors = np.take(scene.colors, prim, axis=0)
+        key = np.take(scene.key, prim)
+        ids = np.take(scene.ids, prim)
+        if moving is not None and len(moving.triangles):
+            dyn = _Scene(moving)
+            t2, prim2, nrm2 = dyn.cast(rays, normals=True)
+            near = t2 < t
+            if near.any():
+                assert nrm2 is not None
+                p2 = prim2[near]
+                t = np.where(near, t2, t)
+                colors[near] = dyn.colors[p2]
+                key[near] = dyn.key[p2]
+                ids[near] = dyn.ids[p2]
+                nrm = np.where(near[:, None], nrm2, nrm)
+        head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
+        shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
+        rgb = (colors * shade[:, None]).astype(np.uint8)
+        h, w = intrinsics.height, intrinsics.width
+        # Directions have z = 1 in the optical frame, so t_hit is already depth along z.
+        return RenderResult(rgb.reshape(h, w, 3), t.reshape(h, w), ids.reshape(h, w))
+
+    def cast_planar(
+        self,
+        origin_m: npt.ArrayLike,
+        angles_world_rad: npt.ArrayLike,
+        moving: TriMesh | None = None,
+    ) -> npt.NDArray[np.float32]:
+        """Horizontal ray lengths (inf = no hit) from ``origin_m`` at the given world yaw angles."""
+        angles = np.asarray(angles_world_rad, np.float64)
+        n = len(angles)
+        rays = np.zeros((n, 6), np.float32)
+        rays[:, :3] = np.asarray(origin_m, np.float32)
+        rays[:, 3] = np.cos(angles)
+        rays[:, 4] = np.sin(angles)
+        t, _, _ = self._static.cast(rays)
+        if moving is not None and len(moving.triangles):
+            t = np.minimum(t, _Scene(moving).cast(rays)[0])
+        return t.astype(np.float32)
