@@ -61,11 +61,11 @@ def transform_points(
     p = np.asarray(points)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points must be (N, 3), got shape {p.shape}")
-    dtype = np.float32 if p.dtype == np.float32 else np.float64
-    rot = t[:3, :3].astype(dtype)
-    out: npt.NDArray[np.floating] = p.astype(dtype, copy=False) @ rot.T
-    out += t[:3, 3].astype(dtype)
-    return out
+    if p.dtype == np.float32:
+        p32 = p.astype(np.float32, copy=False)
+        return p32 @ t[:3, :3].astype(np.float32).T + t[:3, 3].astype(np.float32)
+    p64 = p.astype(np.float64, copy=False)
+    return p64 @ t[:3, :3].astype(np.float64).T + t[:3, 3].astype(np.float64)
 
 
 def project_points(
