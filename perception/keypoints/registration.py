@@ -1,0 +1,228 @@
+"""Pose of a known 3D object model in a scene cloud: SBP matches, RANSAC, ICP.
+
+`register_model(model, scene)` returns `scene_from_model` (4x4, metres) such that
+`scene_from_model[:3, :3] @ p_model + scene_from_model[:3, 3]` lies on the scene surface.
+
+Pipeline: voxel-downsample both clouds; SBP keypoints (with LRF) and SBP descriptors on
+both; Hamming nearest neighbours model -> scene (the best `k_matches` per model keypoint);
+a vectorised RANSAC over triplets of correspondences (edge-length pre-check, batched Kabsch);
+then point-to-plane ICP (open3d) on the downsampled clouds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._cloud import CloudError, FloatArray, as_points, cloud_resolution, voxel_sample
+from .descriptor import DescriptorConfig, compute_descriptors
+from .matching import as_words
+from .sbp import SbpConfig, detect_keypoints
+
+
+@dataclass(frozen=True, kw_only=True)
+class RegistrationConfig:
+    """Registration settings. Lengths in metres; None derives them from the model.
+
+    voxel_m: downsampling voxel (default: 1/60 of the model's bounding-box diagonal, at least
+    the model's point spacing). radius_m: SBP support radius (default 8 voxels).
+    k_matches: scene neighbours kept per model keypoint. ransac_iterations: hypotheses.
+    inlier_m: RANSAC inlier distance (default 1.5 voxels). icp_distance_m: ICP correspondence
+    distance (default 1.5 voxels). min_fitness: below it the pose is reported as not found.
+    """
+
+    voxel_m: float | None = None
+    radius_m: float | None = None
+    k_matches: int = 3
+    ransac_iterations: int = 20000
+    inlier_m: float | None = None
+    icp_distance_m: float | None = None
+    icp_iterations: int = 50
+    min_fitness: float = 0.3
+    rare_fraction: float = 0.6
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class RegistrationResult:
+    """scene_from_model: (4, 4); fitness: fraction of model points with a scene point within the
+    ICP distance; inlier_rmse_m: RMSE of those; inlier_ratio: RANSAC inliers / correspondences;
+    found: fitness >= min_fitness; timing_ms: per stage."""
+
+    scene_from_model: FloatArray
+    fitness: float
+    inlier_rmse_m: float
+    inlier_ratio: float
+    n_correspondences: int
+    n_model_keypoints: int
+    n_scene_keypoints: int
+    found: bool
+    timing_ms: dict[str, float] = field(default_factory=dict)
+
+
+def kabsch(src: FloatArray, dst: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Batched least-squares rigid fit dst ~ R src + t for (H, K, 3) point sets -> R (H,3,3), t (H,3)."""
+    cs = src.mean(axis=1, keepdims=True)
+    cd = dst.mean(axis=1, keepdims=True)
+    h = np.einsum("hki,hkj->hij", src - cs, dst - cd)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("hij,hjk->hik", u, vt)))
+    fix = np.ones((len(h), 3))
+    fix[:, 2] = d
+    rot = np.einsum("hji,hj,hkj->hik", vt, fix, u)
+    t = cd[:, 0] - np.einsum("hij,hj->hi", rot, cs[:, 0])
+    return rot, t
+
+
+def ransac_pose(
+    src: FloatArray,
+    dst: FloatArray,
+    *,
+    inlier_m: float,
+    iterations: int,
+    seed: int = 0,
+    batch: int = 4000,
+    edge_tolerance: float = 0.1,
+) -> tuple[FloatArray, np.ndarray]:
+    """Rigid transform (4x4) dst ~ T src from putative correspondences src[i] <-> dst[i] (K, 3).
+
+    Hypotheses come from random triplets whose three pairwise distances agree within
+    `edge_tolerance` (relative); each is scored by its inlier count over all correspondences.
+    Returns the pose refitted on the best inlier set, and that inlier mask.
+    """
+    n = len(src)
+    best_mask = np.zeros(n, dtype=bool)
+    pose = np.eye(4)
+    if n < 3:
+        return pose, best_mask
+    rng = np.random.default_rng(seed)
+    for _ in range(0, iterations, batch):
+        idx = rng.integers(0, n, size=(batch, 3))
+        s, d = src[idx], dst[idx]
+        es = np.linalg.norm(s - np.roll(s, 1, axis=1), axis=2)
+        ed = np.linalg.norm(d - np.roll(d, 1, axis=1), axis=2)
+        ok = (np.abs(es - ed) <= edge_tolerance * np.maximum(es, ed)).all(axis=1)
+        ok &= (es > inlier_m).all(axis=1)
+        if not ok.any():
+            continue
+        rot, t = kabsch(s[ok], d[ok])
+        residual = np.linalg.norm(np.einsum("hij,kj->hki", rot, src) + t[:, None, :] - dst[None], axis=2)
+        inliers = residual < inlier_m
+        counts = inliers.sum(axis=1)
+        b = int(np.argmax(counts))
+        if counts[b] > best_mask.sum():
+            best_mask = inliers[b]
+    if best_mask.sum() >= 3:
+        rot, t = kabsch(src[best_mask][None], dst[best_mask][None])
+        pose[:3, :3] = rot[0]
+        pose[:3, 3] = t[0]
+    return pose, best_mask
+
+
+def _knn_hamming(query: np.ndarray, train: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (M, k) and distances of the k nearest train descriptors by Hamming distance."""
+    wq, wt = as_words(query), as_words(train)
+    dist = np.zeros((len(wq), len(wt)), dtype=np.uint16)
+    for w in range(wq.shape[1]):
+        dist += np.bitwise_count(wq[:, w, None] ^ wt[None, :, w])
+    k = min(k, len(wt))
+    idx = np.argpartition(dist, k - 1, axis=1)[:, :k]
+    return idx, np.take_along_axis(dist, idx, axis=1)
+
+
+def register_model(
+    model_points: object, scene_points: object, config: RegistrationConfig | None = None
+) -> RegistrationResult:
+    """Find the pose of the object `model_points` (N, 3) in `scene_points` (M, 3), metres.
+
+    Raises CloudError for empty, non-finite or wrongly shaped clouds, and when the model is
+    much larger than the scene. A pose is always returned; `found` says whether it is
+    confident (fitness >= config.min_fitness).
+    """
+    import open3d as o3d
+
+    cfg = config or RegistrationConfig()
+    timing: dict[str, float] = {}
+    t0 = time.perf_counter()
+    model = as_points(model_points, name="model", min_points=10)
+    scene = as_points(scene_points, name="scene", min_points=10)
+    model_diag = float(np.linalg.norm(np.ptp(model, axis=0)))
+    scene_diag = float(np.linalg.norm(np.ptp(scene, axis=0)))
+    if model_diag > 1.5 * scene_diag:
+        raise CloudError(
+            f"model ({model_diag:.3f} m across) is larger than the scene ({scene_diag:.3f} m across)"
+        )
+    voxel = cfg.voxel_m or max(model_diag / 60.0, cloud_resolution(model))
+    radius = cfg.radius_m or 8.0 * voxel
+    inlier_m = cfg.inlier_m or 1.5 * voxel
+    icp_m = cfg.icp_distance_m or 1.5 * voxel
+    model_ds = voxel_sample(model, voxel).centroids_m
+    scene_ds = voxel_sample(scene, voxel).centroids_m
+    timing["downsample"] = (time.perf_counter() - t0) * 1e3
+
+    t1 = time.perf_counter()
+    det = SbpConfig(radius_m=radius, rare_fraction=cfg.rare_fraction, nms_radius=0.5)
+    desc = DescriptorConfig(radius_m=radius)
+    km = detect_keypoints(model_ds, det)
+    ks = detect_keypoints(scene_ds, det)
+    dm = compute_descriptors(model_ds, km.points_m, desc)
+    ds = compute_descriptors(scene_ds, ks.points_m, desc)
+    timing["features"] = (time.perf_counter() - t1) * 1e3
+
+    t2 = time.perf_counter()
+    src = np.zeros((0, 3))
+    dst = np.zeros((0, 3))
+    if len(km) and len(ks):
+        idx, _ = _knn_hamming(dm.packed, ds.packed, cfg.k_matches)
+        src = np.repeat(km.points_m, idx.shape[1], axis=0)
+        dst = ks.points_m[idx.ravel()]
+    timing["matching"] = (time.perf_counter() - t2) * 1e3
+
+    t3 = time.perf_counter()
+    pose, mask = ransac_pose(src, dst, inlier_m=inlier_m, iterations=cfg.ransac_iterations, seed=cfg.seed)
+    timing["ransac"] = (time.perf_counter() - t3) * 1e3
+
+    t4 = time.perf_counter()
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model_ds))
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene_ds))
+    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
+    reg = o3d.pipelines.registration
+    icp = reg.registration_icp(
+        source,
+        target,
+        icp_m,
+        pose,
+        reg.TransformationEstimationPointToPlane(),
+        reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations),
+    )
+    pose = np.asarray(icp.transformation).copy()
+    timing["icp"] = (time.perf_counter() - t4) * 1e3
+    timing["total"] = (time.perf_counter() - t0) * 1e3
+    fitness = float(icp.fitness)
+    return RegistrationResult(
+        scene_from_model=pose,
+        fitness=fitness,
+        inlier_rmse_m=float(icp.inlier_rmse),
+        inlier_ratio=float(mask.mean()) if len(mask) else 0.0,
+        n_correspondences=len(src),
+        n_model_keypoints=len(km),
+        n_scene_keypoints=len(ks),
+        found=fitness >= cfg.min_fitness and int(mask.sum()) >= 3,
+        timing_ms=timing,
+    )
+
+
+def pose_error(estimate: FloatArray, truth: FloatArray) -> tuple[float, float]:
+    """Translation error (m) and rotation error (deg) between two 4x4 poses."""
+    dt = float(np.linalg.norm(estimate[:3, 3] - truth[:3, 3]))
+    r = estimate[:3, :3].T @ truth[:3, :3]
+    angle = np.degrees(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
+    return dt, float(angle)
+
+
+def nearest_distance(points_m: FloatArray, reference_m: FloatArray) -> FloatArray:
+    """Distance (m) from each point to its nearest reference point."""
+    return np.asarray(cKDTree(reference_m).query(points_m)[0])

@@ -1,0 +1,293 @@
+"""Shape Binary Patterns (SBP): 3x3x3 occupancy patterns and the SBP keypoint detector.
+
+For a point p and its neighbourhood of radius r, a 3x3x3 grid of cubic bins of side 2r/3 is
+laid over [-r, r]^3 in p's local reference frame (lrf.py; or in the cloud's own axes for the
+variant without LRF). Bit c of the 27-bit pattern is 1 when bin c holds a neighbour
+(c = ix + 3 iy + 9 iz; the centre bin 13 always holds p).
+
+Detection classifies patterns into *uniform types*, as uniform LBPs do: each of the three
+layers along the frame's z axis (the normal) has a ring of 8 bins around its centre bin;
+a ring is uniform when it has at most two 0/1 transitions going round, and its code is then
+its number of ones (0..8), otherwise 9 (LBP's riu2). A layer type is (ring code, centre
+bit) and a point's type the triple of layer types. The ring codes do not change when the
+grid turns about z, so the type depends on the normal only, the most repeatable part of an
+LRF. Flat surface is the commonest type; keypoints are the points whose type is rare in the
+cloud, thinned by non-maximum suppression so that no two lie closer than the NMS radius.
+
+Without an LRF the grid is axis-aligned and the type is made invariant to the 24 rotations of
+the cube (and mirror images) by taking the smallest type code over the 6 choices of "up" axis,
+as rotation-invariant LBPs take the smallest code over circular shifts.
+
+Speed: patterns are evaluated on a voxel-grid subsample of side `support_spacing * r`
+(centroids), against that same subsample as support, so the cost per input point falls as
+the radius grows instead of rising like a full radius search (ISS) does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._cloud import (
+    CloudError,
+    FloatArray,
+    IntArray,
+    Neighbours,
+    as_points,
+    check_radius,
+    radius_neighbours,
+    voxel_sample,
+)
+from .lrf import local_frames, neighbour_offsets, to_local
+
+N_BINS = 27
+CENTRE_BIN = 13
+# Bins of one 3x3 layer (index ix + 3 iy) going round the ring, and its centre.
+RING_ORDER = np.array([0, 1, 2, 5, 8, 7, 6, 3])
+LAYER_CENTRE = 4
+N_LAYER_TYPES = 20  # ring code 0..9 times centre bit
+
+
+def _layer_type_lut() -> IntArray:
+    """Layer type (0..19) of each 9-bit layer code: 2 * riu2 ring code + centre bit."""
+    codes = np.arange(512)
+    ring = (codes[:, None] >> RING_ORDER[None, :]) & 1
+    transitions = (ring != np.roll(ring, 1, axis=1)).sum(axis=1)
+    riu2 = np.where(transitions <= 2, ring.sum(axis=1), 9)
+    centre = (codes >> LAYER_CENTRE) & 1
+    return (2 * riu2 + centre).astype(np.int64)
+
+
+LAYER_TYPE_LUT = _layer_type_lut()
+N_TYPES = N_LAYER_TYPES**3
+
+
+def pattern_type(codes: IntArray) -> IntArray:
+    """Uniform type (0..7999) of 27-bit patterns (z-layers bottom, middle, top)."""
+    t = [LAYER_TYPE_LUT[(codes >> (9 * k)) & 511] for k in range(3)]
+    return (t[0] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[2]
+
+
+def is_uniform(codes: IntArray) -> np.ndarray:
+    """True where all three z-layer rings of a pattern have at most two 0/1 transitions."""
+    t = [LAYER_TYPE_LUT[(codes >> (9 * k)) & 511] // 2 for k in range(3)]
+    return (t[0] < 9) & (t[1] < 9) & (t[2] < 9)
+
+
+def occupancy_codes(local_m: FloatArray, nb: Neighbours, radius_m: float) -> IntArray:
+    """27-bit occupancy pattern per query from neighbour offsets in its grid's frame (metres)."""
+    cell = np.clip(np.floor((local_m + radius_m) * (1.5 / radius_m)), 0, 2).astype(np.int64)
+    occ = np.zeros((nb.n_query, N_BINS), dtype=bool)
+    occ[nb.query, cell[:, 0] + 3 * cell[:, 1] + 9 * cell[:, 2]] = True
+    occ[:, CENTRE_BIN] = True
+    return occ.astype(np.int64) @ (np.int64(1) << np.arange(N_BINS, dtype=np.int64))
+
+
+# For the axis-aligned variant: bit permutations that make the x, y or z axis the "up" axis.
+def _axis_permutations() -> list[IntArray]:
+    ix, iy, iz = np.meshgrid(np.arange(3), np.arange(3), np.arange(3), indexing="ij")
+    src = (ix + 3 * iy + 9 * iz).ravel()
+    perms = []
+    for a, b, up in ((1, 2, 0), (2, 0, 1), (0, 1, 2)):
+        idx = np.stack([ix, iy, iz])
+        dst = (idx[a] + 3 * idx[b] + 9 * idx[up]).ravel()
+        perm = np.empty(N_BINS, dtype=np.int64)
+        perm[dst] = src  # new bit dst comes from old bit src
+        perms.append(perm)
+    return perms
+
+
+AXIS_PERMUTATIONS = _axis_permutations()
+
+
+def invariant_type(codes: IntArray) -> IntArray:
+    """Type of axis-aligned patterns, invariant to the cube's rotations and mirror images."""
+    bits = (codes[:, None] >> np.arange(N_BINS)[None, :]) & 1
+    weights = np.int64(1) << np.arange(N_BINS, dtype=np.int64)
+    best = np.full(len(codes), np.iinfo(np.int64).max)
+    for perm in AXIS_PERMUTATIONS:
+        permuted = bits[:, perm] @ weights
+        t = [LAYER_TYPE_LUT[(permuted >> (9 * k)) & 511] for k in range(3)]
+        up = (t[0] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[2]
+        down = (t[2] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[0]
+        best = np.minimum(best, np.minimum(up, down))
+    return best
+
+
+@dataclass(frozen=True, kw_only=True)
+class SbpConfig:
+    """SBP detector settings. Distances are fractions of `radius_m` unless named `_m`.
+
+    radius_m: support radius r of the pattern (metres). use_lrf: grid in each point's LRF
+    (True) or in the cloud's axes (False). support_spacing: voxel side of the subsample the
+    patterns are computed on, as a fraction of r; None evaluates every input point against the
+    full cloud (exact, slow). rare_fraction: keep the points of the rarest types that together
+    make up at most this fraction of the cloud. nms_radius: non-maximum suppression radius as
+    a fraction of r. saliency_weight: weight of the continuous tie-breaker (surface variation,
+    or centroid shift without LRF) added to the rarity -log p(type).
+    """
+
+    radius_m: float
+    use_lrf: bool = True
+    support_spacing: float | None = 1.0 / 3.0
+    rare_fraction: float = 0.3
+    nms_radius: float = 1.0
+    saliency_weight: float = 1.0
+    rarity_weight: float = 0.0
+    refine_radius: float = 1.5
+    min_neighbours: int = 5
+    batch: int = 20000
+
+    def __post_init__(self) -> None:
+        check_radius(self.radius_m)
+        if self.support_spacing is not None and not 0.0 < self.support_spacing <= 1.0:
+            raise ValueError("support_spacing must be in (0, 1] (a fraction of the radius) or None")
+        if not 0.0 < self.rare_fraction <= 1.0:
+            raise ValueError("rare_fraction must be in (0, 1]")
+        if self.nms_radius < 0:
+            raise ValueError("nms_radius must be >= 0")
+
+
+@dataclass(frozen=True)
+class Patterns:
+    """SBP patterns of a set of query points.
+
+    points_m: (M, 3) where each pattern was evaluated; source_index: (M,) nearest input point;
+    codes: (M,) 27-bit patterns; types: (M,) uniform types; saliency: (M,) tie-breaker in
+    [0, 1]; valid: (M,) enough neighbours; rotation: (M, 3, 3) LRF columns x, y, z, or None.
+    """
+
+    points_m: FloatArray
+    source_index: IntArray
+    codes: IntArray
+    types: IntArray
+    saliency: FloatArray
+    valid: np.ndarray
+    rotation: FloatArray | None
+
+
+def compute_patterns(points_m: object, config: SbpConfig) -> Patterns:
+    """SBP patterns for the (subsampled) cloud `points_m` (N, 3), metres."""
+    pts = as_points(points_m, min_points=1)
+    r = config.radius_m
+    if config.support_spacing is None:
+        queries = pts
+        source = np.arange(len(pts), dtype=np.int64)
+    else:
+        vs = voxel_sample(pts, config.support_spacing * r)
+        queries = vs.centroids_m
+        source = vs.representative
+    tree = cKDTree(queries)
+    nb = radius_neighbours(queries, tree, r, batch=config.batch)
+    counts = np.bincount(nb.query, minlength=len(queries))
+    diff = neighbour_offsets(queries, queries, nb)
+    if config.use_lrf:
+        frames = local_frames(queries, queries, nb, r, min_neighbours=config.min_neighbours, diff=diff)
+        rotation: FloatArray | None = frames.rotation
+        valid = frames.valid
+        saliency = np.clip(3.0 * frames.surface_variation, 0.0, 1.0)
+        codes = occupancy_codes(to_local(diff, nb, frames.rotation), nb, r)
+        types = pattern_type(codes)
+    else:
+        rotation = None
+        valid = counts >= config.min_neighbours
+        shift: FloatArray = np.stack(
+            [np.bincount(nb.query, weights=diff[:, k], minlength=len(queries)) for k in range(3)], 1
+        ) / np.maximum(counts, 1)[:, None].astype(np.float64)
+        saliency = np.clip(np.linalg.norm(shift, axis=1) / r, 0.0, 1.0)
+        codes = occupancy_codes(diff, nb, r)
+        types = invariant_type(codes)
+    return Patterns(queries, source, codes, types, saliency, valid, rotation)
+
+
+@dataclass(frozen=True)
+class Keypoints:
+    """Detected keypoints. points_m: (K, 3) positions (metres, input frame); indices: (K,) nearest
+    input point; types, scores: (K,); rotation: (K, 3, 3) LRFs (None without LRF)."""
+
+    points_m: FloatArray
+    indices: IntArray
+    types: IntArray
+    scores: FloatArray
+    rotation: FloatArray | None
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+
+def rarity_scores(types: IntArray, valid: np.ndarray, rare_fraction: float) -> tuple[FloatArray, np.ndarray]:
+    """-log p(type) per point and the mask of points whose type is among the rarest types that
+    together hold at most `rare_fraction` of the valid points (at least the rarest type)."""
+    n_valid = max(int(valid.sum()), 1)
+    hist = np.bincount(types[valid], minlength=N_TYPES).astype(np.float64)
+    rarity = -np.log(np.maximum(hist[types], 1.0) / n_valid)
+    present = np.flatnonzero(hist)
+    order = present[np.argsort(hist[present], kind="stable")]
+    cumulative = np.cumsum(hist[order]) / n_valid
+    n_rare = max(int(np.searchsorted(cumulative, rare_fraction, side="right")), 1)
+    rare_type = np.zeros(N_TYPES, dtype=bool)
+    rare_type[order[:n_rare]] = True
+    return rarity, valid & rare_type[types]
+
+
+def non_max_suppression(points_m: FloatArray, scores: FloatArray, radius_m: float) -> IntArray:
+    """Indices of points whose score is a strict local maximum within `radius_m`.
+
+    Ties are broken by index, so for every pair closer than the radius one of the two is
+    suppressed: the survivors are pairwise at least `radius_m` apart.
+    """
+    if len(points_m) == 0 or radius_m <= 0:
+        return np.arange(len(points_m), dtype=np.int64)
+    tree = cKDTree(points_m)
+    pairs = tree.query_pairs(radius_m, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]  # i < j
+    i_wins = (scores[i] > scores[j]) | ((scores[i] == scores[j]) & (i < j))
+    suppressed = np.zeros(len(points_m), dtype=bool)
+    suppressed[np.where(i_wins, j, i)] = True
+    return np.flatnonzero(~suppressed).astype(np.int64)
+
+
+def detect_keypoints(points_m: object, config: SbpConfig) -> Keypoints:
+    """SBP keypoints of a cloud (N, 3), metres: rare uniform types, then NMS (see module doc)."""
+    pats = compute_patterns(points_m, config)
+    if not pats.valid.any():
+        raise CloudError(
+            f"radius {config.radius_m:g} m is too small: no point has {config.min_neighbours} neighbours"
+        )
+    rarity, candidate = rarity_scores(pats.types, pats.valid, config.rare_fraction)
+    scores = config.rarity_weight * rarity + config.saliency_weight * pats.saliency
+    cand = np.flatnonzero(candidate)
+    keep = cand[non_max_suppression(pats.points_m[cand], scores[cand], config.nms_radius * config.radius_m)]
+    rotation = None if pats.rotation is None else pats.rotation[keep]
+    positions = pats.points_m[keep]
+    if config.refine_radius > 0 and config.support_spacing is not None:
+        positions = refine_positions(
+            pats.points_m,
+            pats.saliency,
+            positions,
+            config.refine_radius * config.support_spacing * config.radius_m,
+        )
+    return Keypoints(positions, pats.source_index[keep], pats.types[keep], scores[keep], rotation)
+
+
+def refine_positions(
+    support_m: FloatArray, saliency: FloatArray, keypoints_m: FloatArray, radius_m: float
+) -> FloatArray:
+    """Sub-voxel keypoint positions: the saliency-weighted mean of support points within radius_m.
+
+    Voxel centroids sit on a lattice that moves with the cloud's pose; averaging the saliency
+    peak over its neighbours, as sub-pixel refinement does in 2D, takes most of that jitter out.
+    """
+    if len(keypoints_m) == 0:
+        return keypoints_m
+    nb = radius_neighbours(keypoints_m, cKDTree(support_m), radius_m)
+    w = saliency[nb.support] ** 2 * np.maximum(radius_m - nb.dist_m, 0.0)
+    wsum = np.bincount(nb.query, weights=w, minlength=len(keypoints_m))
+    out = keypoints_m.copy()
+    ok = wsum > 0
+    for k in range(3):
+        s = np.bincount(nb.query, weights=w * support_m[nb.support, k], minlength=len(keypoints_m))
+        out[ok, k] = s[ok] / wsum[ok]
+    return out
