@@ -60,6 +60,7 @@ log = logging.getLogger(__name__)
 
 _MAX_SUBSTEP_S = 0.02
 _CARRY_M = (0.0, 0.0, 0.85)  # where a carried object rides, in base_link
+_PLACE_AHEAD_M = 0.9  # objects are put down about here in front of the base, in the camera's view
 
 
 class SimBackend(RobotBackend):
@@ -265,7 +266,7 @@ class SimBackend(RobotBackend):
 
     def place(self, on: str | None = None) -> bool:
         """Put the held object down on furniture ``on`` (name or class; None = the nearest
-        reachable surface) at the free spot nearest the robot. False when nothing fits."""
+        reachable surface) at the free spot nearest to a point in front of the robot. False when nothing fits."""
         with self._lock:
             obj = self._held
             if obj is None:
@@ -274,8 +275,18 @@ class SimBackend(RobotBackend):
             if on is not None:
                 key = on.strip().lower().removeprefix("the ")
                 surfaces = [s for s in surfaces if key in (s.furniture.lower(), self._class_of(s.furniture))]
+            b = self._base
+            ahead = (
+                b.x_m + _PLACE_AHEAD_M * math.cos(b.yaw_rad),
+                b.y_m + _PLACE_AHEAD_M * math.sin(b.yaw_rad),
+            )
             spot = free_spot_on(
-                surfaces, obj, self._objects, (self._base.x_m, self._base.y_m), self._reach_m()
+                surfaces,
+                obj,
+                self._objects,
+                robot_xy=(b.x_m, b.y_m),
+                prefer_xy=ahead,
+                reach_m=self._reach_m(),
             )
             if spot is None:
                 return False
@@ -298,11 +309,12 @@ class SimBackend(RobotBackend):
     def _static_mesh(self) -> TriMesh:
         return TriMesh.concat([self._structure, *(o.world_mesh() for o in self._objects if not o.held)])
 
-    def _moving_mesh(self) -> TriMesh:
-        parts = [self._people.mesh()] if self._people.walkers else []
+    def _moving_meshes(self) -> list[TriMesh]:
+        """People and the carried object, each a separate world-frame mesh."""
+        parts = self._people.meshes()
         if self._held is not None:
             parts.append(self._held.world_mesh())
-        return TriMesh.concat(parts)
+        return parts
 
     # --- simulation ----------------------------------------------------------------------
 
@@ -385,7 +397,7 @@ class SimBackend(RobotBackend):
         with self._lock:
             p = self.pose
             world_from_laser = world_from_base(p.x_m, p.y_m, p.yaw_rad) @ self._base_from_laser
-            moving = self._moving_mesh()
+            moving = self._moving_meshes()
             stamp = self._stamp()
         ranges = self._renderer.cast_planar(world_from_laser[:3, 3], self._laser_angles + p.yaw_rad, moving)
         ranges[(ranges < cfg.laser_range_min_m) | (ranges > cfg.laser_range_max_m)] = np.inf
@@ -404,7 +416,7 @@ class SimBackend(RobotBackend):
         cfg = self.config
         with self._lock:
             world_from_camera = self.world_from_camera()
-            moving = self._moving_mesh()
+            moving = self._moving_meshes()
             stamp = self._stamp()
             room = self._plan.area_at(self._base.x_m, self._base.y_m) or "outside"
             classes = {o.id: o.semantic_class for o in self._objects}

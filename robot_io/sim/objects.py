@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..world import Box
 from . import meshes
-from .home import OBJECTS, ObjectSpec, surface_of
+from .home import OBJECTS, ObjectSpec, Surface, surface_of
 from .meshes import TriMesh
 
 _BUILDERS: dict[str, Callable[[], TriMesh]] = {
@@ -104,10 +104,16 @@ def initial_objects() -> list[SimObject]:
 
 
 def free_spot_on(
-    surfaces: list, obj: SimObject, others: list[SimObject], near_xy: tuple[float, float], reach_m: float
+    surfaces: Sequence[Surface],
+    obj: SimObject,
+    others: Sequence[SimObject],
+    *,
+    robot_xy: tuple[float, float],
+    prefer_xy: tuple[float, float],
+    reach_m: float,
 ) -> tuple[str, float, float, float] | None:
-    """The free spot (furniture, x, y, z) on one of ``surfaces`` nearest to ``near_xy`` within
-    ``reach_m`` of it, keeping clear of ``others``; None when there is none."""
+    """The free spot (furniture, x, y, z) on one of ``surfaces`` within ``reach_m`` of
+    ``robot_xy`` and nearest to ``prefer_xy``, clear of ``others``; None when there is none."""
     best: tuple[float, tuple[str, float, float, float]] | None = None
     r = obj.radius_m
     for s in surfaces:
@@ -119,8 +125,10 @@ def free_spot_on(
             for v in np.linspace(-hy, hy, max(2, int(2 * hy / 0.05) + 1)):
                 x = s.center_xy_m[0] + c * u - sn * v
                 y = s.center_xy_m[1] + sn * u + c * v
-                d = math.hypot(x - near_xy[0], y - near_xy[1])
-                if d > reach_m or (best is not None and d >= best[0]):
+                d = math.hypot(x - prefer_xy[0], y - prefer_xy[1])
+                if math.hypot(x - robot_xy[0], y - robot_xy[1]) > reach_m or (
+                    best is not None and d >= best[0]
+                ):
                     continue
                 clear = all(
                     o.held

@@ -138,9 +138,9 @@ class People:
         """(x, y, radius) of every walker, for collisions."""
         return [(w.x_m, w.y_m, PERSON_RADIUS_M) for w in self.walkers]
 
-    def mesh(self) -> TriMesh:
-        """All walkers' meshes in the world frame."""
-        return TriMesh.concat([w.mesh.transformed(w.x_m, w.y_m, 0.0, w.yaw_rad) for w in self.walkers])
+    def meshes(self) -> list[TriMesh]:
+        """Each walker's mesh in the world frame."""
+        return [w.mesh.transformed(w.x_m, w.y_m, 0.0, w.yaw_rad) for w in self.walkers]
 
     def states(self, *, visible_ids: frozenset[int], in_room: list[bool]) -> list[PersonState]:
         return [

@@ -9,6 +9,7 @@ is measured along the optical axis, in metres.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,9 +97,10 @@ class Renderer:
         self,
         intrinsics: CameraIntrinsics,
         world_from_camera: npt.NDArray[np.float64],
-        moving: TriMesh | None = None,
+        moving: Sequence[TriMesh] = (),
     ) -> RenderResult:
-        """Render the camera at ``world_from_camera`` (optical frame, 4x4)."""
+        """Render the camera at ``world_from_camera`` (optical frame, 4x4) with the static scene
+        and the ``moving`` meshes (world frame; cast only where they can appear)."""
         dirs_cam, inv_len = self._camera_dirs(intrinsics)
         rot = world_from_camera[:3, :3].astype(np.float32)
         n = len(dirs_cam)
@@ -107,22 +109,26 @@ class Renderer:
         np.matmul(dirs_cam, rot.T, out=rays[:, 3:])
         scene = self._static
         t, prim, nrm = scene.cast(rays, normals=True)
+        t = t.copy()
         assert nrm is not None
         colors = np.take(scene.colors, prim, axis=0)
         key = np.take(scene.key, prim)
         ids = np.take(scene.ids, prim)
-        if moving is not None and len(moving.triangles):
-            dyn = _Scene(moving)
-            t2, prim2, nrm2 = dyn.cast(rays, normals=True)
-            near = t2 < t
+        roi = self._moving_roi(intrinsics, world_from_camera, moving)
+        if roi is not None:
+            dyn = _Scene(TriMesh.concat(list(moving)))
+            sel = np.flatnonzero(roi)
+            t2, prim2, nrm2 = dyn.cast(np.ascontiguousarray(rays[sel]), normals=True)
+            assert nrm2 is not None
+            near = t2 < t[sel]
             if near.any():
-                assert nrm2 is not None
-                p2 = prim2[near]
-                t = np.where(near, t2, t)
-                colors[near] = dyn.colors[p2]
-                key[near] = dyn.key[p2]
-                ids[near] = dyn.ids[p2]
-                nrm = np.where(near[:, None], nrm2, nrm)
+                idx, p2 = sel[near], prim2[near]
+                t[idx] = t2[near]
+                colors[idx] = dyn.colors[p2]
+                key[idx] = dyn.key[p2]
+                ids[idx] = dyn.ids[p2]
+                nrm = nrm.copy()
+                nrm[idx] = nrm2[near]
         head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
         shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
         rgb = (colors * shade[:, None]).astype(np.uint8)
@@ -130,11 +136,38 @@ class Renderer:
         # Directions have z = 1 in the optical frame, so t_hit is already depth along z.
         return RenderResult(rgb.reshape(h, w, 3), t.reshape(h, w), ids.reshape(h, w))
 
+    @staticmethod
+    def _moving_roi(
+        k: CameraIntrinsics, world_from_camera: npt.NDArray[np.float64], moving: Sequence[TriMesh]
+    ) -> npt.NDArray[np.bool_] | None:
+        """Pixels (H*W,) the moving meshes may cover: the union of their projected bounding
+        rectangles (the whole image for a mesh that straddles the camera plane); None if none."""
+        mask = np.zeros((k.height, k.width), bool)
+        camera_from_world = np.linalg.inv(world_from_camera)
+        any_roi = False
+        for mesh in moving:
+            if not len(mesh.triangles):
+                continue
+            p = mesh.vertices.astype(np.float64) @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+            z = p[:, 2]
+            if z.max() <= 1e-3:
+                continue  # behind the camera
+            if z.min() <= 1e-3:
+                mask[:] = True
+                return mask.ravel()
+            u, v = k.fx * p[:, 0] / z + k.cx, k.fy * p[:, 1] / z + k.cy
+            u0, u1 = max(int(np.floor(u.min())), 0), min(int(np.ceil(u.max())) + 1, k.width)
+            v0, v1 = max(int(np.floor(v.min())), 0), min(int(np.ceil(v.max())) + 1, k.height)
+            if u0 < u1 and v0 < v1:
+                mask[v0:v1, u0:u1] = True
+                any_roi = True
+        return mask.ravel() if any_roi else None
+
     def cast_planar(
         self,
         origin_m: npt.ArrayLike,
         angles_world_rad: npt.ArrayLike,
-        moving: TriMesh | None = None,
+        moving: Sequence[TriMesh] = (),
     ) -> npt.NDArray[np.float32]:
         """Horizontal ray lengths (inf = no hit) from ``origin_m`` at the given world yaw angles."""
         angles = np.asarray(angles_world_rad, np.float64)
@@ -144,6 +177,6 @@ class Renderer:
         rays[:, 3] = np.cos(angles)
         rays[:, 4] = np.sin(angles)
         t, _, _ = self._static.cast(rays)
-        if moving is not None and len(moving.triangles):
-            t = np.minimum(t, _Scene(moving).cast(rays)[0])
+        if any(len(m.triangles) for m in moving):
+            t = np.minimum(t, _Scene(TriMesh.concat(list(moving))).cast(rays)[0])
         return t.astype(np.float32)
