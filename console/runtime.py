@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,6 +72,7 @@ class ConsoleRuntime:
         self._ingest_thread: threading.Thread | None = None
         self._running = threading.Event()
         self._queue = backend.subscribe(maxsize=256)
+        self.viewer_stats: Callable[[], dict[str, int]] | None = None
         # Without a display, latency is measured where frames are consumed: at ingest.
         self.latency_at_ingest = True
 
@@ -163,6 +165,7 @@ class ConsoleRuntime:
             "estop_reason": self.gate.estop_reason,
             "room": snap.room,
             "last_command_reason": None if last is None else last.reason,
+            "viewer": None if self.viewer_stats is None else self.viewer_stats(),
             "counts": {
                 "observations": snap.observations,
                 "frames": snap.frames,

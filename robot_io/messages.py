@@ -182,7 +182,7 @@ class LaserScan:
 
     @property
     def angles_rad(self) -> npt.NDArray[np.float64]:
-        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.ranges_m.size)
+        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.ranges_m.size, dtype=np.float64)
 
     def points_in_world(self) -> npt.NDArray[np.float64]:
         """Valid returns as (M, 3) points in the world frame."""
@@ -190,7 +190,8 @@ class LaserScan:
         valid = np.isfinite(r) & (r >= self.range_min_m) & (r <= self.range_max_m)
         a = self.angles_rad[valid]
         pts = np.stack([r[valid] * np.cos(a), r[valid] * np.sin(a), np.zeros(a.size)], axis=1)
-        return pts @ self.world_from_laser[:3, :3].T + self.world_from_laser[:3, 3]
+        world: npt.NDArray[np.float64] = pts @ self.world_from_laser[:3, :3].T + self.world_from_laser[:3, 3]
+        return world
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -39,8 +39,16 @@ class ViewerApp:
     def port(self) -> int:
         return self.server.get_port()
 
+    def stats(self) -> dict[str, int]:
+        return {
+            "clients": len(self.server.get_clients()),
+            "frames_sent": self.scene.frames_sent,
+            "points_sent": self.scene.points_sent,
+        }
+
     def start(self) -> None:
         self.runtime.latency_at_ingest = False
+        self.runtime.viewer_stats = self.stats
         self._thread.start()
 
     def stop(self) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import viser
 
@@ -87,9 +88,12 @@ class TeleopPanel:
             self.stop = gui.add_button("Stop", icon=viser.Icon.PLAYER_STOP)
         for direction, button in self.buttons.items():
             button.on_hold(self._drive_callback(direction), callback_hz=TELEOP_HZ)
-        self.stop.on_click(lambda _event: runtime.teleop(0.0, 0.0))
+        self.stop.on_click(lambda _event: self._stop())
 
-    def _drive_callback(self, direction: str):  # type: ignore[no-untyped-def]
+    def _stop(self) -> None:
+        self._runtime.teleop(0.0, 0.0)
+
+    def _drive_callback(self, direction: str) -> Callable[[object], None]:
         def drive(_event: object) -> None:
             v, w = float(self.speed.value), float(self.turn.value)
             linear, angular = {

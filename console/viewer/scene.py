@@ -50,6 +50,12 @@ class SceneView:
         scene.set_up_direction("+z")
         if floor_plan is not None:
             self._draw_floor_plan(floor_plan)
+            x0, y0, x1, y1 = floor_plan.bounds_m()
+            centre = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0)
+            # A bird's-eye view from the room's south side, the whole home in sight.
+            server.initial_camera.up = (0.0, 0.0, 1.0)
+            server.initial_camera.look_at = centre
+            server.initial_camera.position = (centre[0], y0 - 0.6 * (y1 - y0), 1.3 * max(x1 - x0, y1 - y0))
         else:
             scene.add_grid("/world/grid", width=10.0, height=10.0, cell_size=0.5)
         self._robot = scene.add_frame("/world/robot", axes_length=0.3, axes_radius=0.01)
@@ -112,7 +118,7 @@ class SceneView:
     def update_rgbd(self, frame: RgbdFrame) -> int:
         """Show ``frame``'s coloured cloud; returns the number of points sent."""
         cloud = self._encoder.encode(frame)
-        position = tuple(float(v) for v in frame.world_from_camera[:3, 3])
+        position = frame.world_from_camera[:3, 3].copy()
         wxyz = _wxyz(frame.world_from_camera[:3, :3])
         if self._camera is None:
             intr = frame.intrinsics

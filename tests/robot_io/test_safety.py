@@ -90,7 +90,7 @@ def test_estop_latches_until_released(rig):
 
 
 def test_say_and_stop_pass_during_estop(rig):
-    backend, _, gate = rig
+    _, _, gate = rig
     gate.engage_estop()
     assert gate.send(Say(text="hello")).applied == Say(text="hello")
     assert isinstance(gate.send(Stop()).applied, Stop)

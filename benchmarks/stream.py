@@ -1,0 +1,281 @@
+"""Point-cloud delivery from the backend to a viser client: ours vs the naive baseline.
+
+For 320x240 and 640x480 RGB-D frames from the simulated home (pre-rendered, so rendering
+cost is not measured), a producer publishes frames at a target rate into a viser server
+through one of two paths:
+
+- ``baseline``: what one writes first: back-project to the world frame in float32 and call
+  ``scene.add_point_cloud`` with float32 positions every frame;
+- ``console``: the console's path (console/viewer/scene.py): a cached ray grid, float16
+  positions in the camera frame, the node's pose set to ``world_from_camera``, and
+  in-place updates of one point-cloud handle inside ``server.atomic()``.
+
+A client in a separate process speaks viser's WebSocket protocol (the same bytes a browser
+gets), decodes every message and records when each frame arrived. Each frame's sequence
+number travels in a label updated in the same atomic block, so latency is measured per
+delivered frame from its sensor stamp. Server CPU is the producer process's CPU time per
+published frame. Writes ``report.json`` and ``report.md`` to --out.
+
+    python benchmarks/stream.py [--seconds 8] [--rate-hz 30] [--out benchmarks/results/stream]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+SEQ_LABEL = "/bench/seq"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def render_frames(width: int, height: int, count: int) -> list[Any]:
+    """Frames from the simulated home while the robot turns on the spot."""
+    from robot_io.messages import VelocityCommand
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(image_size=(width, height), realtime=False, seed=0)
+    sim.send(VelocityCommand(linear_mps=0.0, angular_radps=0.6))
+    frames = []
+    for _ in range(count):
+        sim.step(1.0 / 15.0)
+        frames.append(sim.render_rgbd())
+    return frames
+
+
+# --- the client (separate process) -------------------------------------------------------
+
+
+def client_main(port: int, seconds: float, result_queue: Any) -> None:
+    """Receive viser messages and log (seq, receive time) for every delivered frame."""
+    import asyncio
+
+    import msgspec
+    import viser
+    import websockets
+    import zstandard
+
+    arrivals: list[tuple[int, float]] = []
+    received_bytes = 0
+
+    async def run() -> None:
+        nonlocal received_bytes
+        decompressor = zstandard.ZstdDecompressor()
+        uri = f"ws://127.0.0.1:{port}"
+        async with websockets.connect(
+            uri, subprotocols=[f"viser-v{viser.__version__}"], max_size=None, compression=None
+        ) as ws:
+            deadline = time.monotonic() + seconds
+            while time.monotonic() < deadline:
+                try:
+                    raw = await asyncio.wait_for(ws.recv(), timeout=max(0.01, deadline - time.monotonic()))
+                except TimeoutError:
+                    break
+                now = time.time()
+                assert isinstance(raw, bytes)
+                received_bytes += len(raw)
+                size = int.from_bytes(raw[0:8], "little")
+                compressed_size = int.from_bytes(raw[8:16], "little")
+                inner = decompressor.decompress(raw[16 : 16 + compressed_size], max_output_size=size)
+                payload = msgspec.msgpack.decode(inner)
+                for message in payload["messages"]:
+                    seq = _seq_from_message(message)
+                    if seq is not None:
+                        arrivals.append((seq, now))
+
+    asyncio.run(run())
+    result_queue.put({"arrivals": arrivals, "bytes": received_bytes})
+
+
+def _seq_from_message(message: dict[str, Any]) -> int | None:
+    """The frame number carried by the sequence label, in either message form."""
+    text = None
+    if message.get("name") == SEQ_LABEL:
+        props = message.get("props") or {}
+        text = props.get("text") if isinstance(props, dict) else None
+        updates = message.get("updates") or {}
+        if text is None and isinstance(updates, dict):
+            text = updates.get("text")
+    if isinstance(text, str) and text.isdigit():
+        return int(text)
+    return None
+
+
+# --- the producer (this process) ---------------------------------------------------------
+
+
+class BaselinePath:
+    name = "baseline"
+
+    def __init__(self, server: Any) -> None:
+        self.server = server
+
+    def publish(self, frame: Any, seq: int) -> None:
+        from perception.geometry import depth_to_points
+
+        points, valid = depth_to_points(frame.depth_m, frame.intrinsics)
+        world = points @ frame.world_from_camera[:3, :3].T + frame.world_from_camera[:3, 3]
+        colors = frame.rgb.reshape(-1, 3)[valid.reshape(-1)] if valid.ndim else frame.rgb.reshape(-1, 3)
+        with self.server.atomic():
+            self.server.scene.add_point_cloud(
+                "/bench/points",
+                points=world.astype(np.float32),
+                colors=colors,
+                precision="float32",
+                point_size=0.01,
+            )
+            self.server.scene.add_label(SEQ_LABEL, str(seq))
+
+
+class ConsolePath:
+    name = "console"
+
+    def __init__(self, server: Any) -> None:
+        from console.viewer.scene import SceneView
+
+        self.server = server
+        self.view = SceneView(server, None)
+        self.label = server.scene.add_label(SEQ_LABEL, "0")
+
+    def publish(self, frame: Any, seq: int) -> None:
+        with self.server.atomic():
+            self.view.update_rgbd(frame)
+            self.label.text = str(seq)
+
+
+def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float) -> dict[str, Any]:
+    import viser
+
+    port = free_port()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    path = BaselinePath(server) if path_name == "baseline" else ConsolePath(server)
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    client = ctx.Process(target=client_main, args=(port, seconds + 1.5, queue))
+    client.start()
+    deadline = time.monotonic() + 30
+    while len(server.get_clients()) == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    stamps: dict[int, float] = {}
+    cpu_start, wall_start = time.process_time(), time.monotonic()
+    period = 1.0 / rate_hz
+    seq = 0
+    while time.monotonic() - wall_start < seconds:
+        tick = wall_start + seq * period
+        delay = tick - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        seq += 1
+        stamps[seq] = time.time()  # the frame's sensor stamp: it is "captured" now
+        path.publish(frames[seq % len(frames)], seq)
+    published_s = time.monotonic() - wall_start
+    cpu_ms = (time.process_time() - cpu_start) * 1000.0
+    result = queue.get(timeout=60)
+    client.join(timeout=10)
+    server.stop()
+
+    seen: dict[int, float] = {}
+    for s, t in result["arrivals"]:
+        seen.setdefault(s, t)
+    latencies = np.array([(t - stamps[s]) * 1000.0 for s, t in seen.items() if s in stamps])
+    delivered = len(seen)
+    points = int(np.count_nonzero(frames[0].depth_m > 0))
+    return {
+        "path": path_name,
+        "points_per_frame": points,
+        "published": seq,
+        "published_fps": seq / published_s,
+        "delivered": delivered,
+        "delivered_fps": delivered / published_s,
+        "latency_p50_ms": float(np.percentile(latencies, 50)) if latencies.size else math.nan,
+        "latency_p95_ms": float(np.percentile(latencies, 95)) if latencies.size else math.nan,
+        "server_cpu_ms_per_frame": cpu_ms / max(seq, 1),
+        "mbytes_per_s": result["bytes"] / 1e6 / published_s,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seconds", type=float, default=8.0, help="measurement time per configuration")
+    parser.add_argument("--rate-hz", type=float, default=30.0, help="frame rate the producer publishes at")
+    parser.add_argument("--sizes", default="320x240,640x480", help="comma-separated WIDTHxHEIGHT list")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "stream")
+    args = parser.parse_args(argv)
+
+    rows = []
+    for size in args.sizes.split(","):
+        width, height = (int(v) for v in size.lower().split("x"))
+        print(f"rendering {width}x{height} frames…", flush=True)
+        frames = render_frames(width, height, 20)
+        for path_name in ("baseline", "console"):
+            row = measure(path_name, frames, rate_hz=args.rate_hz, seconds=args.seconds)
+            row["size"] = f"{width}x{height}"
+            rows.append(row)
+            print(
+                f"  {path_name:8s} delivered {row['delivered_fps']:5.1f} fps, p50 {row['latency_p50_ms']:6.1f} ms, "
+                f"p95 {row['latency_p95_ms']:6.1f} ms, cpu {row['server_cpu_ms_per_frame']:5.1f} ms/frame",
+                flush=True,
+            )
+
+    ratios = {}
+    for size in {r["size"] for r in rows}:
+        base = next(r for r in rows if r["size"] == size and r["path"] == "baseline")
+        ours = next(r for r in rows if r["size"] == size and r["path"] == "console")
+        ratios[size] = {
+            "delivered_fps_ratio": ours["delivered_fps"] / max(base["delivered_fps"], 1e-9),
+            "latency_p95_ratio": ours["latency_p95_ms"] / base["latency_p95_ms"],
+            "cpu_ratio": ours["server_cpu_ms_per_frame"] / base["server_cpu_ms_per_frame"],
+        }
+    report = {
+        "benchmark": "stream",
+        "rate_hz": args.rate_hz,
+        "seconds": args.seconds,
+        "machine": {"cpus": mp.cpu_count(), "python": sys.version.split()[0]},
+        "rows": rows,
+        "ratios_console_over_baseline": ratios,
+        "targets": {"640x480_fps": 30, "640x480_p95_ms": 150, "fps_ratio_vs_baseline": 2.0},
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "report.json").write_text(json.dumps(report, indent=2))
+    lines = [
+        f"# Point-cloud delivery ({args.rate_hz:.0f} Hz target, {args.seconds:.0f} s per row, {mp.cpu_count()} CPUs)",
+        "",
+        "| size | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['size']} | {r['path']} | {r['points_per_frame']} | {r['delivered_fps']:.1f} | "
+            f"{r['latency_p50_ms']:.1f} | {r['latency_p95_ms']:.1f} | {r['server_cpu_ms_per_frame']:.1f} | {r['mbytes_per_s']:.1f} |"
+        )
+    lines += ["", "| size | fps ratio (console / baseline) | p95 ratio | CPU ratio |", "|---|---|---|---|"]
+    for size, ratio in sorted(ratios.items()):
+        lines.append(
+            f"| {size} | {ratio['delivered_fps_ratio']:.2f} | {ratio['latency_p95_ratio']:.2f} | {ratio['cpu_ratio']:.2f} |"
+        )
+    (args.out / "report.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,154 @@
+"""The operator page in real headless Chromium, driven by Playwright, against `hri run`."""
+
+import os
+import subprocess
+import time
+
+import httpx
+import numpy as np
+import pytest
+
+from tests.support import ARTIFACTS, HRI, free_port
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+TOKEN = "browser-test-token-0123456789"
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def console(tmp_path_factory):
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: run scripts/setup.sh (it installs Debian's chromium)")
+    port, viser_port = free_port(), free_port()
+    env = {**os.environ, "HRI_TOKEN": TOKEN, "HRI_DATA_DIR": str(tmp_path_factory.mktemp("data"))}
+    proc = subprocess.Popen(
+        [
+            HRI,
+            "run",
+            "--port",
+            str(port),
+            "--viser-port",
+            str(viser_port),
+            "--width",
+            "160",
+            "--height",
+            "120",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if httpx.get(f"{base}/api/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            out = proc.stdout.read() if proc.stdout else ""
+            proc.kill()
+            pytest.fail(f"hri run did not come up:\n{out}")
+        time.sleep(0.2)
+    yield base
+    proc.terminate()
+    try:
+        proc.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def status(base: str) -> dict:
+    return httpx.get(f"{base}/api/status", timeout=5).json()
+
+
+def wait_until(predicate, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    pytest.fail(f"timed out waiting for {what}")
+
+
+def test_operator_drives_and_stops_the_robot(console):
+    from playwright.sync_api import sync_playwright
+
+    out_dir = ARTIFACTS / "browser"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.goto(f"{console}/?token={TOKEN}")
+        assert "token=" not in page.url  # the token leaves the address bar
+
+        # The 3D view comes up and the point cloud reaches the browser.
+        view = page.frame_locator("#view")
+        view.locator("canvas").first.wait_for(state="visible", timeout=60_000)
+        wait_until(lambda: (status(console)["viewer"] or {}).get("clients", 0) >= 1, 30, "a viser client")
+        sent_before = status(console)["viewer"]["frames_sent"]
+        wait_until(
+            lambda: status(console)["viewer"]["frames_sent"] > sent_before + 5, 30, "point cloud frames"
+        )
+        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=10_000)
+        time.sleep(2.0)  # let WebGL draw a few frames before the screenshot
+        shot = page.locator("#view").screenshot(path=str(out_dir / "console.png"))
+        import cv2
+
+        pixels = cv2.imdecode(np.frombuffer(shot, np.uint8), cv2.IMREAD_COLOR)
+        assert pixels.std() > 10, "the 3D view looks blank"
+
+        # Hold the forward button: the robot moves; release it: the robot stops.
+        start = status(console)["pose"]
+        forward = page.locator("#btn-forward").bounding_box()
+        assert forward is not None
+        page.mouse.move(forward["x"] + forward["width"] / 2, forward["y"] + forward["height"] / 2)
+        page.mouse.down()
+        speeds = []
+        for _ in range(12):
+            time.sleep(0.1)
+            speeds.append(status(console)["velocity"]["linear_mps"])
+        page.mouse.up()
+        assert max(speeds) == pytest.approx(0.3), speeds
+        wait_until(lambda: status(console)["velocity"]["linear_mps"] == 0.0, 2, "the stop on release")
+        end = status(console)["pose"]
+        moved = np.hypot(end["x_m"] - start["x_m"], end["y_m"] - start["y_m"])
+        assert moved > 0.05, f"robot moved only {moved:.3f} m"
+
+        # EMERGENCY STOP: velocity is zero and stays zero while teleop keeps sending.
+        page.locator("#estop").click()
+        wait_until(lambda: status(console)["estop"], 5, "the e-stop")
+        page.mouse.move(forward["x"] + forward["width"] / 2, forward["y"] + forward["height"] / 2)
+        page.mouse.down()
+        before = status(console)["pose"]
+        for _ in range(8):
+            time.sleep(0.15)
+            s = status(console)
+            assert s["estop"] is True
+            assert s["velocity"] == {"linear_mps": 0.0, "angular_radps": 0.0}
+        page.mouse.up()
+        after = status(console)["pose"]
+        assert np.hypot(after["x_m"] - before["x_m"], after["y_m"] - before["y_m"]) < 0.01
+        page.wait_for_selector("#estop.engaged", timeout=5_000)
+        page.screenshot(path=str(out_dir / "estop.png"))
+
+        # Release from the page; engage again from the 3D view's own GUI button.
+        page.locator("#release").click()
+        wait_until(lambda: not status(console)["estop"], 5, "the release")
+        view.get_by_role("button", name="EMERGENCY STOP").click()
+        wait_until(lambda: status(console)["estop"], 5, "the e-stop from the 3D view")
+        browser.close()

@@ -1,0 +1,81 @@
+"""`hri` as a user runs it: real processes, real ports."""
+
+import json
+import os
+import subprocess
+
+from tests.support import HRI, free_port
+
+
+def run_hri(
+    *args: str, env: dict[str, str] | None = None, timeout_s: float = 60
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [HRI, *args], capture_output=True, text=True, timeout=timeout_s, env={**os.environ, **(env or {})}
+    )
+
+
+def test_help_is_useful():
+    top = run_hri("--help")
+    assert top.returncode == 0 and "run" in top.stdout
+    sub = run_hri("run", "--help")
+    assert sub.returncode == 0
+    for flag in ("--backend", "--host", "--port", "--headless", "--duration-s"):
+        assert flag in sub.stdout
+
+
+def test_headless_run_prints_a_json_summary(tmp_path):
+    result = run_hri(
+        "run",
+        "--headless",
+        "--duration-s",
+        "3",
+        "--port",
+        str(free_port()),
+        env={"HRI_DATA_DIR": str(tmp_path)},
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert set(summary) >= {"observations", "frames", "scans", "mean_fps", "mean_latency_ms"}
+    assert summary["frames"] >= 20  # 15 Hz for ~3 s
+    assert summary["scans"] >= 15
+    assert summary["observations"] > summary["frames"] + summary["scans"]  # odometry too
+    assert 5 < summary["mean_fps"] < 25
+    assert summary["mean_latency_ms"] is not None and summary["mean_latency_ms"] < 500
+    token_file = tmp_path / "token"
+    assert token_file.stat().st_mode & 0o777 == 0o600
+    assert token_file.read_text().strip() in result.stdout
+
+
+def test_binding_elsewhere_without_a_token_is_refused(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "HRI_TOKEN"}
+    env["HRI_DATA_DIR"] = str(tmp_path)
+    result = subprocess.run(
+        [HRI, "run", "--headless", "--host", "0.0.0.0", "--duration-s", "1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
+    assert result.returncode == 2
+    assert "HRI_TOKEN" in result.stderr
+
+
+def test_unknown_backend_is_a_clear_error(tmp_path):
+    result = run_hri(
+        "run", "--headless", "--backend", "nope", "--duration-s", "1", env={"HRI_DATA_DIR": str(tmp_path)}
+    )
+    assert result.returncode == 2 and "unknown backend 'nope'" in result.stderr
+
+
+def test_busy_port_is_a_clear_error(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        result = run_hri(
+            "run", "--headless", "--port", str(port), "--duration-s", "1", env={"HRI_DATA_DIR": str(tmp_path)}
+        )
+    assert result.returncode == 2 and f"127.0.0.1:{port}" in result.stderr
