@@ -16,7 +16,17 @@ from pathlib import Path
 from ..frames import CommandFrame
 from ..huric import HuricExample, iter_hrc_files, read_hrc
 
-__all__ = ["AnnotatedCommand", "AnnotatedElement", "AnnotatedFrame", "from_huric", "load_annotated"]
+__all__ = [
+    "SUPPLEMENT_PATH",
+    "AnnotatedCommand",
+    "AnnotatedElement",
+    "AnnotatedFrame",
+    "from_huric",
+    "load_annotated",
+    "read_json_list",
+    "read_jsonl",
+    "supplement_commands",
+]
 
 
 @dataclass(frozen=True)
@@ -135,13 +145,38 @@ def read_jsonl(path: str | Path) -> list[AnnotatedCommand]:
     return out
 
 
+def read_json_list(path: str | Path) -> list[AnnotatedCommand]:
+    """Commands from a JSON file holding a list of the JSONL objects."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"{path}: cannot read JSON: {err}") from None
+    if not isinstance(data, list):
+        raise ValueError(f"{path}: expected a JSON list of commands")
+    return [_from_json(obj, f"{path}[{i}]") for i, obj in enumerate(data)]
+
+
+#: Hand-written commands for the frames HuRIC has (almost) no examples of (Manipulation,
+#: Perception_active, Attaching, Giving, Releasing, ...) and for questions ("where is ...").
+#: Written for this project following HuRIC's span conventions; none is a HuRIC sentence.
+SUPPLEMENT_PATH = Path(__file__).parent / "supplement" / "supplement_en.json"
+
+
+def supplement_commands() -> list[AnnotatedCommand]:
+    """The packaged supplementary training commands (added to training, never to test sets)."""
+    return read_json_list(SUPPLEMENT_PATH)
+
+
 def load_annotated(paths: Iterable[str | Path]) -> list[AnnotatedCommand]:
-    """Commands from HuRIC directories or `.hrc` files (recursively) and `.jsonl` files."""
+    """Commands from HuRIC directories or `.hrc` files (recursively), `.jsonl` and `.json` files."""
     out: list[AnnotatedCommand] = []
     for p in paths:
         p = Path(p)
         if p.is_file() and p.suffix == ".jsonl":
             out.extend(read_jsonl(p))
+        elif p.is_file() and p.suffix == ".json":
+            out.extend(read_json_list(p))
         else:
             out.extend(from_huric(read_hrc(f)) for f in iter_hrc_files(p))
     return out

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from .analysis import analyse_cached, semantic_head
-from .data import AnnotatedCommand, load_annotated
+from .data import AnnotatedCommand, load_annotated, supplement_commands
 from .parser import FrameParser, ParseResult
 from .training import TrainingConfig, train_parser_on
 
@@ -254,16 +254,18 @@ def _held_out(
     baseline: bool,
     seed: int,
     config: TrainingConfig | None,
+    supplement: bool,
     progress: Callable[[str], None] | None,
 ) -> Report:
     say = progress or (lambda _m: None)
+    extra = supplement_commands() if supplement and not baseline else []
     pairs: list[tuple[AnnotatedCommand, ParseResult]] = []
     groups: dict[str, Report] = {}
     total_ms = 0.0
     with tempfile.TemporaryDirectory(prefix="hri-nlu-") as tmp:
         for name, test_idx in splits.items():
             test_set = set(test_idx)
-            train = [c for i, c in enumerate(commands) if i not in test_set]
+            train = [c for i, c in enumerate(commands) if i not in test_set] + extra
             test = [commands[i] for i in test_idx]
             if baseline:
                 parser: Parser = make_parser(baseline=True)
@@ -286,11 +288,23 @@ def cross_validate(
     seed: int = 0,
     baseline: bool = False,
     config: TrainingConfig | None = None,
+    supplement: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Report:
-    """Stratified k-fold cross-validation; the pooled report has one group per fold."""
+    """Stratified k-fold cross-validation; the pooled report has one group per fold.
+
+    With `supplement`, the packaged supplementary commands join every training part.
+    """
     splits = {f"fold{k + 1}": idx for k, idx in enumerate(stratified_folds(commands, folds, seed))}
-    return _held_out(commands, splits, baseline=baseline, seed=seed, config=config, progress=progress)
+    return _held_out(
+        commands,
+        splits,
+        baseline=baseline,
+        seed=seed,
+        config=config,
+        supplement=supplement,
+        progress=progress,
+    )
 
 
 def leave_one_group_out(
@@ -299,14 +313,24 @@ def leave_one_group_out(
     baseline: bool = False,
     seed: int = 0,
     config: TrainingConfig | None = None,
+    supplement: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Report:
-    """Train on all subcorpora but one, test on it, for each subcorpus (`AnnotatedCommand.group`)."""
+    """Train on all subcorpora but one, test on it, for each subcorpus (`AnnotatedCommand.group`).
+
+    With `supplement`, the packaged supplementary commands join every training part.
+    """
     splits: dict[str, list[int]] = defaultdict(list)
     for i, c in enumerate(commands):
         splits[c.group or "?"].append(i)
     if len(splits) < 2:
         raise ValueError("leave-one-subcorpus-out needs commands from at least two subcorpora")
     return _held_out(
-        commands, dict(sorted(splits.items())), baseline=baseline, seed=seed, config=config, progress=progress
+        commands,
+        dict(sorted(splits.items())),
+        baseline=baseline,
+        seed=seed,
+        config=config,
+        supplement=supplement,
+        progress=progress,
     )

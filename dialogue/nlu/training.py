@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .analysis import Token, analyse_cached
-from .data import AnnotatedCommand, load_annotated
+from .data import AnnotatedCommand, load_annotated, supplement_commands
 from .features import argument_features, predicate_features
 
 __all__ = ["MODEL_FORMAT", "TrainingConfig", "predicate_head", "train_parser", "train_parser_on"]
@@ -162,12 +162,21 @@ def train_parser(
     seed: int = 0,
     *,
     config: TrainingConfig | None = None,
+    supplement: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Path:
-    """Train the frame parser on HuRIC directories / JSONL files into directory `out_path`."""
+    """Train the frame parser on HuRIC directories / JSONL files into directory `out_path`.
+
+    With `supplement`, the packaged supplementary commands (rare frames, questions) are added.
+    """
     commands = load_annotated(corpus_dirs)
     if not commands:
         raise ValueError(f"no annotated commands found in {', '.join(map(str, corpus_dirs))}")
     if progress:
         progress(f"read {len(commands)} commands from {', '.join(map(str, corpus_dirs))}")
+    if supplement:
+        extra = supplement_commands()
+        commands = commands + extra
+        if progress:
+            progress(f"added {len(extra)} supplementary commands")
     return train_parser_on(commands, out_path, seed=seed, config=config, progress=progress)

@@ -1,0 +1,289 @@
+"""Grounding frame elements on a semantic map, and the WorldModel protocol the console implements.
+
+Each argument span ("the coffee mug on the table") is linked to the map entity its semantic
+head names (mug -> the entity whose lexical references include "mug" or "coffee mug"), with
+a confidence in [0, 1]. Nothing is guessed silently: a span whose head matches no entity is
+`unresolved` and its content words are listed as `unknown_words`; a tie between entities is
+`ambiguous` with its candidates; pronouns, directions and manners are `not_a_reference`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+from .frames import CommandFrame
+from .huric import HuricExample
+
+__all__ = [
+    "Entity",
+    "Grounding",
+    "StaticWorld",
+    "WorldModel",
+    "entities_from_huric",
+    "ground_element",
+    "ground_frame",
+]
+
+Status = Literal["grounded", "ambiguous", "unresolved", "not_a_reference"]
+
+#: Element types whose fillers are not things in the map.
+NON_REFERENTIAL = frozenset(
+    {
+        "Manner",
+        "Speed",
+        "Direction",
+        "Operational_state",
+        "Angle",
+        "Distance",
+        "Degree",
+        "Desired_state",
+        "Reason",
+    }
+)
+_DEICTIC = {
+    "me",
+    "you",
+    "us",
+    "him",
+    "her",
+    "them",
+    "it",
+    "this",
+    "that",
+    "here",
+    "there",
+    "one",
+    "some",
+    "i",
+}
+_PRONOUNS = {"it", "them", "this", "that", "one", "some", "they", "those", "these"}
+_STOP = {
+    "the", "a", "an", "my", "your", "his", "her", "our", "their", "this", "that", "these", "those", "some",
+    "any", "to", "in", "on", "into", "onto", "at", "of", "for", "from", "near", "with", "by", "and", "or",
+    "please", "front", "left", "right", "side", "top", "next", "behind", "under", "over", "inside", "back",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Entity:
+    """A thing or place of a semantic map: id, class (`type`), names people use, position.
+
+    `position_m` is (x, y, z) in the map's frame (metres in our worlds; HuRIC's own units for
+    its maps), or None when unknown.
+    """
+
+    id: str
+    type: str
+    lexical_references: tuple[str, ...] = ()
+    position_m: tuple[float, float, float] | None = None
+
+    def names(self) -> tuple[str, ...]:
+        """Lower-case names: the lexical references, else the type split into words."""
+        refs = tuple(r.lower() for r in self.lexical_references if r)
+        return refs or (self.type.replace("_", " ").lower(),)
+
+
+@runtime_checkable
+class WorldModel(Protocol):
+    """What dialogue may ask of the world (the console implements it over its WorldState)."""
+
+    def entities(self) -> Sequence[Entity]:
+        """All entities of the current semantic map."""
+        ...
+
+    def where_is(self, name: str) -> Entity | None:
+        """The most likely entity a name refers to ("mug"), or None."""
+        ...
+
+    def who_is(self, track_id: int) -> str | None:
+        """The identity of a tracked person ("doctor", "Annie"), or None if unknown."""
+        ...
+
+
+@dataclass(frozen=True)
+class Grounding:
+    """The link of one frame element to the map."""
+
+    element: str
+    text: str
+    status: Status
+    entity: Entity | None = None
+    confidence: float = 0.0
+    candidates: tuple[tuple[Entity, float], ...] = ()
+    unknown_words: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready summary (entity id, not the whole entity)."""
+        return {
+            "element": self.element,
+            "text": self.text,
+            "status": self.status,
+            "entity": self.entity.id if self.entity else None,
+            "confidence": round(self.confidence, 3),
+            "candidates": [e.id for e, _ in self.candidates],
+            "unknown_words": list(self.unknown_words),
+        }
+
+
+def _singular(word: str) -> str:
+    if len(word) > 4 and word.endswith("ies"):
+        return word[:-3] + "y"
+    if len(word) > 3 and word.endswith(("ses", "xes", "ches", "shes")):
+        return word[:-2]
+    if len(word) > 3 and word.endswith("s") and not word.endswith("ss"):
+        return word[:-1]
+    return word
+
+
+def _words(text: str) -> list[str]:
+    return [_singular(w) for w in "".join(c if c.isalnum() else " " for c in text.lower()).split()]
+
+
+def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tuple[str, ...]]) -> float:
+    """How well a span (words, semantic head) names an entity, in [0, 1]."""
+    best = 0.0
+    phrase = " ".join(words)
+    names = (*entity.names(), entity.type.replace("_", " ").lower())
+    for name in (*names, *(syn for n in names for syn in synonyms.get(n, ()))):
+        ref = _words(name)
+        if not ref:
+            continue
+        joined = " ".join(ref)
+        if f" {joined} " in f" {phrase} " and head in ref:
+            best = max(best, 1.0)
+        elif head == ref[-1]:
+            best = max(best, 0.9 if len(ref) == 1 else 0.8)
+        elif head in ref:
+            best = max(best, 0.7)
+        elif head and "".join(ref) in ("".join(words), head):  # "livingroom" vs "living room"
+            best = max(best, 0.9)
+        else:
+            ratio = difflib.SequenceMatcher(None, head, ref[-1]).ratio()
+            if ratio >= 0.8:
+                best = max(best, 0.75 * ratio)
+    if best:  # modifiers that the entity's names share break ties ("the side table")
+        ref_words = {w for n in names for w in _words(n)}
+        best += 0.01 * len(ref_words & (set(words) - {head}))
+    return min(best, 1.0)
+
+
+#: Household synonyms (both directions), used when a map's own references miss a word.
+SYNONYMS: dict[str, tuple[str, ...]] = {}
+for _group in (
+    ("laptop", "computer", "pc", "notebook"),
+    ("couch", "sofa"),
+    ("mug", "cup"),
+    ("tv", "television"),
+    ("fridge", "refrigerator"),
+    ("glasses", "spectacles", "eyeglasses"),
+    ("phone", "cellphone", "mobile phone", "smartphone"),
+    ("trash bin", "garbage can", "bin", "dustbin"),
+    ("bathroom", "restroom", "toilet"),
+    ("living room", "livingroom", "lounge"),
+    ("bottle", "flask"),
+):
+    for _word in _group:
+        SYNONYMS[_word] = tuple(w for w in _group if w != _word)
+
+
+def ground_element(
+    element: str,
+    text: str,
+    entities: Sequence[Entity],
+    *,
+    head: str | None = None,
+    threshold: float = 0.6,
+    synonyms: dict[str, tuple[str, ...]] | None = None,
+) -> Grounding:
+    """Ground one element span on `entities`; `head` is its semantic head word if known.
+
+    `synonyms` extends entity names (default: :data:`SYNONYMS`; pass {} for names only).
+    """
+    synonyms = SYNONYMS if synonyms is None else synonyms
+    words = _words(text)
+    content = [w for w in words if w not in _STOP]
+    if element in NON_REFERENTIAL or not words:
+        return Grounding(element, text, "not_a_reference")
+    h = _singular(head.lower()) if head else (content[-1] if content else words[-1])
+    deictic = all(w in _DEICTIC or w in _STOP for w in words)
+    floor = 0.9 if deictic else threshold  # "you"/"me" only by an entity literally named so
+    scored = sorted(((_score(words, h, e, synonyms), e) for e in entities), key=lambda se: -se[0])
+    scored = [(s, e) for s, e in scored if s >= floor]
+    if deictic and not scored:
+        if any(w in _PRONOUNS for w in words):
+            return Grounding(element, text, "unresolved")  # anaphora: needs the dialogue context
+        return Grounding(element, text, "not_a_reference")
+    known = {
+        w
+        for e in entities
+        for n in (*e.names(), e.type.lower())
+        for m in (n, *synonyms.get(n, ()))
+        for w in _words(m)
+    }
+    unknown = tuple(w for w in content if w not in known)
+    if not scored:
+        return Grounding(element, text, "unresolved", unknown_words=unknown or (h,))
+    top = scored[0][0]
+    tied = [(e, s) for s, e in scored if s >= top - 1e-9]
+    if len(tied) > 1:
+        return Grounding(
+            element, text, "ambiguous", None, top / len(tied), tuple(tied), unknown_words=unknown
+        )
+    return Grounding(
+        element,
+        text,
+        "grounded",
+        scored[0][1],
+        top,
+        tuple((e, s) for s, e in scored[:3]),
+        unknown_words=unknown,
+    )
+
+
+def ground_frame(
+    frame: CommandFrame,
+    entities: Sequence[Entity],
+    *,
+    heads: dict[str, str] | None = None,
+    threshold: float = 0.6,
+) -> list[Grounding]:
+    """Ground every element of a frame; `heads` maps element type -> semantic head word."""
+    heads = heads or {}
+    return [ground_element(k, v, entities, head=heads.get(k), threshold=threshold) for k, v in frame.items]
+
+
+def entities_from_huric(example: HuricExample) -> list[Entity]:
+    """The semantic map of a HuRIC example as entities."""
+    return [
+        Entity(
+            id=e.atom,
+            type=e.type,
+            lexical_references=e.lexical_references,
+            position_m=(e.coordinate.x, e.coordinate.y, e.coordinate.z) if e.coordinate else None,
+        )
+        for e in example.entities
+    ]
+
+
+class StaticWorld:
+    """A fixed list of entities as a WorldModel (tests, HuRIC maps, replay without perception)."""
+
+    def __init__(self, entities: Iterable[Entity], people: dict[int, str] | None = None) -> None:
+        self._entities = tuple(entities)
+        self._people = dict(people or {})
+
+    def entities(self) -> Sequence[Entity]:
+        """All entities."""
+        return self._entities
+
+    def where_is(self, name: str) -> Entity | None:
+        """The entity a name grounds to without ambiguity, or None."""
+        g = ground_element("Theme", name, self._entities)
+        return g.entity if g.status == "grounded" else None
+
+    def who_is(self, track_id: int) -> str | None:
+        """The identity given for a person track, or None."""
+        return self._people.get(track_id)
