@@ -1,0 +1,221 @@
+"""Train and evaluate the leg classifier on the real leg_tracker bags.
+
+Data (``../shared/data/laser/leg_tracker``, Leigh et al., ICRA 2015, BSD-3-Clause):
+
+* ``positive_N_extracted.bag``: ``/training_scan`` with ``/leg_cluster_positions``, the
+  centroids of all clusters inside a fixed arc in front of the laser (-15..15 deg, -15..10 deg
+  for bag 4, closer than 5 m) where a person walked. Those clusters are the positives.
+* ``negative_2.bag``: three lasers of a robot moving through rooms with no people; every
+  cluster is a negative.
+* Clusters of a positive bag well outside its arc (10 deg margin, >1 m from any labelled leg)
+  are used as *assumed* negatives: the room's furniture and walls. This is an assumption
+  (nobody else walked there), documented in the metrics as ``background``.
+
+Splits are by bag, never by frame: the model is trained on some positive bags and tested on
+another; negatives train on ``negative_2``'s left and right lasers and test on its rear laser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .bags import BagError, read_labelled_scans, read_scans
+from .forest import Forest, forest_from_sklearn, save_forest
+from .laser_clusters import FEATURE_NAMES, scan_cluster_features
+
+DEFAULT_DATA_DIR = Path("../shared/data/laser/leg_tracker")
+LABEL_ARCS_DEG: dict[str, tuple[float, float]] = {
+    "positive_1": (-15.0, 15.0),
+    "positive_2": (-15.0, 15.0),
+    "positive_3": (-15.0, 15.0),
+    "positive_4": (-15.0, 10.0),
+}
+LABEL_MAX_RANGE_M = 5.0
+NEGATIVE_BAG = "negative_2"
+TRAIN_NEGATIVE_TOPICS = ("/left_scan", "/right_scan")
+TEST_NEGATIVE_TOPICS = ("/rear_scan",)
+DEFAULT_TRAIN_BAGS = ("positive_1", "positive_2", "positive_3")
+DEFAULT_TEST_BAGS = ("positive_4",)
+MATCH_RADIUS_M = 0.05
+"""A cluster is the labelled leg when its centroid lies this close (labels are centroids)."""
+BACKGROUND_MARGIN_DEG = 10.0
+BACKGROUND_MIN_LEG_DISTANCE_M = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClusterSet:
+    """Features (N, F) with labels (N,) and the kind of each row: "leg", "background" (assumed
+    negative of a positive bag) or "empty" (negative bag)."""
+
+    features: npt.NDArray[np.float64]
+    labels: npt.NDArray[np.bool_]
+    kinds: npt.NDArray[np.str_]
+
+    @staticmethod
+    def concat(sets: list[ClusterSet]) -> ClusterSet:
+        return ClusterSet(
+            features=np.concatenate([s.features for s in sets]),
+            labels=np.concatenate([s.labels for s in sets]),
+            kinds=np.concatenate([s.kinds for s in sets]),
+        )
+
+
+def arc_mask(
+    xy_m: npt.NDArray[np.float64],
+    arc_deg: tuple[float, float],
+    *,
+    margin_deg: float = 0.0,
+    max_range_m: float = LABEL_MAX_RANGE_M,
+) -> npt.NDArray[np.bool_]:
+    """Points (N, 2, laser frame) inside the labelled arc widened by ``margin_deg``."""
+    ang = np.degrees(np.arctan2(xy_m[:, 1], xy_m[:, 0]))
+    rng = np.hypot(xy_m[:, 0], xy_m[:, 1])
+    return (ang > arc_deg[0] - margin_deg) & (ang < arc_deg[1] + margin_deg) & (rng < max_range_m)
+
+
+def positive_bag_clusters(bag: Path, arc_deg: tuple[float, float]) -> ClusterSet:
+    """Leg clusters (labelled) and assumed-negative background clusters of one extracted bag."""
+    feats, labels, kinds = [], [], []
+    for item in read_labelled_scans(bag):
+        clusters, f = scan_cluster_features(item.scan)
+        if not clusters:
+            continue
+        c = np.stack([k.centroid for k in clusters])
+        d = np.hypot(*(c[:, None, :] - item.legs_xy_m[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        leg = d < MATCH_RADIUS_M
+        far_out = ~arc_mask(c, arc_deg, margin_deg=BACKGROUND_MARGIN_DEG, max_range_m=np.inf)
+        background = far_out & (d > BACKGROUND_MIN_LEG_DISTANCE_M)
+        keep = leg | background
+        feats.append(f[keep])
+        labels.append(leg[keep])
+        kinds.append(np.where(leg[keep], "leg", "background"))
+    if not feats:
+        raise BagError(f"{bag.name}: no labelled scans")
+    return ClusterSet(
+        features=np.concatenate(feats), labels=np.concatenate(labels), kinds=np.concatenate(kinds)
+    )
+
+
+def negative_bag_clusters(bag: Path, topics: tuple[str, ...]) -> ClusterSet:
+    """Every cluster of the given laser topics of a bag without people."""
+    feats = [f for _, scan in read_scans(bag, topics=list(topics)) for f in [scan_cluster_features(scan)[1]]]
+    x = np.concatenate(feats) if feats else np.zeros((0, len(FEATURE_NAMES)))
+    return ClusterSet(features=x, labels=np.zeros(len(x), dtype=bool), kinds=np.full(len(x), "empty"))
+
+
+def _bag(bag_dir: Path, name: str) -> Path:
+    path = bag_dir / f"{name}_extracted.bag" if name.startswith("positive") else bag_dir / f"{name}.bag"
+    if not path.is_file():
+        raise BagError(f"bag not found: {path} (is ../shared/data/laser/leg_tracker there?)")
+    return path
+
+
+def prf(labels: npt.NDArray[np.bool_], predicted: npt.NDArray[np.bool_]) -> dict[str, float]:
+    """Precision, recall and F1 of boolean predictions, with the counts."""
+    tp = int((labels & predicted).sum())
+    fp = int((~labels & predicted).sum())
+    fn = int((labels & ~predicted).sum())
+    p = tp / (tp + fp) if tp + fp else 0.0
+    r = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * p * r / (p + r) if p + r else 0.0
+    return {"precision": p, "recall": r, "f1": f1, "tp": tp, "fp": fp, "fn": fn}
+
+
+def cluster_metrics(forest: Forest, data: ClusterSet) -> dict[str, Any]:
+    """P/R/F1 of the forest on held-out clusters: overall and per negative kind."""
+    pred = forest.predict(data.features)
+    out: dict[str, Any] = {"all": prf(data.labels, pred), "n_positive": int(data.labels.sum())}
+    for kind in ("background", "empty"):
+        sel = (data.kinds == "leg") | (data.kinds == kind)
+        if (data.kinds == kind).any():
+            out[f"vs_{kind}"] = prf(data.labels[sel], pred[sel])
+            out[f"n_{kind}"] = int((data.kinds == kind).sum())
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """Forest size (kept small: the file ships in the repository, < 3 MB)."""
+
+    n_trees: int = 60
+    max_depth: int = 12
+    min_samples_leaf: int = 2
+    threshold: float = 0.5
+    train_bags: tuple[str, ...] = DEFAULT_TRAIN_BAGS
+    test_bags: tuple[str, ...] = DEFAULT_TEST_BAGS
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def fit_forest(train: ClusterSet, *, seed: int, config: TrainConfig) -> Forest:
+    """Fit a scikit-learn random forest with balanced class weights (legs are ~2% of the
+    clusters); decide at probability 0.5. (An out-of-bag-F1 threshold was tried and
+    over-fitted: consecutive scans of one walk make out-of-bag samples look unseen.)"""
+    try:
+        from sklearn.ensemble import RandomForestClassifier
+    except ImportError as exc:  # pragma: no cover
+        raise ImportError("training the leg model needs scikit-learn: pip install scikit-learn") from exc
+    model = RandomForestClassifier(
+        n_estimators=config.n_trees,
+        max_depth=config.max_depth,
+        min_samples_leaf=config.min_samples_leaf,
+        class_weight="balanced_subsample",
+        random_state=seed,
+        n_jobs=1,
+    )
+    model.fit(train.features.astype(np.float32), train.labels.astype(np.int64))
+    threshold = config.threshold
+    forest = forest_from_sklearn(model, feature_names=FEATURE_NAMES, threshold=threshold)
+    sample = train.features[:: max(1, len(train.features) // 2000)]
+    if not np.allclose(
+        forest.predict_proba(sample), model.predict_proba(sample.astype(np.float32))[:, 1], atol=1e-5
+    ):
+        raise RuntimeError("numpy forest disagrees with scikit-learn; the conversion is broken")
+    return forest
+
+
+def load_split(bag_dir: Path, positive_bags: tuple[str, ...], negative_topics: tuple[str, ...]) -> ClusterSet:
+    """Clusters of the named positive bags plus the negative bag's given lasers."""
+    sets = [
+        positive_bag_clusters(_bag(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0))) for b in positive_bags
+    ]
+    sets.append(negative_bag_clusters(_bag(bag_dir, NEGATIVE_BAG), negative_topics))
+    return ClusterSet.concat(sets)
+
+
+def train_laser_model(
+    bag_dir: Path = DEFAULT_DATA_DIR,
+    out_path: Path | None = None,
+    seed: int = 0,
+    *,
+    config: TrainConfig | None = None,
+) -> dict[str, Any]:
+    """Train the leg forest on ``config.train_bags`` (+ negative_2 left/right lasers), test it on
+    ``config.test_bags`` (+ negative_2 rear laser), write it to ``out_path`` with its metadata
+    and SHA-256. Returns the metadata (held-out metrics included). Deterministic for a seed."""
+    from .laser_legs import DEFAULT_MODEL_PATH
+
+    config = config or TrainConfig()
+    out_path = out_path or DEFAULT_MODEL_PATH
+    train = load_split(bag_dir, config.train_bags, TRAIN_NEGATIVE_TOPICS)
+    test = load_split(bag_dir, config.test_bags, TEST_NEGATIVE_TOPICS)
+    forest = fit_forest(train, seed=seed, config=config)
+    meta: dict[str, Any] = {
+        "what": "random forest leg/not-leg classifier over laser cluster features",
+        "feature_names": list(FEATURE_NAMES),
+        "seed": seed,
+        "n_trees": config.n_trees,
+        "max_depth": config.max_depth,
+        "threshold": forest.threshold,
+        "train_bags": list(config.train_bags) + [f"{NEGATIVE_BAG}:{t}" for t in TRAIN_NEGATIVE_TOPICS],
+        "test_bags": list(config.test_bags) + [f"{NEGATIVE_BAG}:{t}" for t in TEST_NEGATIVE_TOPICS],
+        "n_train": {"leg": int(train.labels.sum()), "not_leg": int((~train.labels).sum())},
+        "held_out": cluster_metrics(forest, test),
+        "data": "github.com/angusleigh/leg_tracker training bags (Leigh et al., ICRA 2015), BSD-3-Clause",
+    }
+    save_forest(forest, out_path, meta=meta)
+    return meta
