@@ -44,7 +44,7 @@ from .config import SimConfig, SimConfigError
 from .meshes import TriMesh
 from .navigation import Navigator
 from .objects import ObjectState, SimObject, free_spot_on, initial_objects
-from .people import PERSON_RADIUS_M, People, PersonState
+from .people import PERSON_ID_BASE, PERSON_RADIUS_M, People, PersonState
 from .planner import GridPlanner
 from .render import Renderer
 from .robot import (
@@ -109,7 +109,7 @@ class SimBackend(RobotBackend):
                 bounds_m=(x0, y0 - home.HALLWAY_DEPTH_M, x1, y1),
                 inflation_m=PERSON_RADIUS_M + 0.05,
             ),
-            spots=[(p.x_m, p.y_m) for p in self._plan.places if p.name not in ("door",)],
+            spots=list(home.PEOPLE_SPOTS),
             outside=((d0 + d1) / 2, -1.2),
             door=((d0 + d1) / 2, 0.0),
         )
@@ -210,6 +210,11 @@ class SimBackend(RobotBackend):
     def goal_status(self) -> str:
         """The last GoTo: "idle", "active", "reached", "blocked" or "unreachable"."""
         return self._navigator.status
+
+    @property
+    def goal_failure(self) -> str | None:
+        """Why the last GoTo ended "blocked" or "unreachable"; None otherwise."""
+        return self._navigator.reason if self._navigator.status in ("blocked", "unreachable") else None
 
     def set_pose(self, pose: Pose2D) -> None:
         """Teleport the base (tests, scenario setup); stops it and cancels any goal."""
@@ -349,9 +354,10 @@ class SimBackend(RobotBackend):
         others = self._people.discs()
         self._navigator.control(self._base, dt, others, self.config.robot_radius_m)
         hit = integrate(self._base, dt, self._robot_world, self.config.robot_radius_m, others)
-        if hit:
+        if hit is not None:
             self.bumped = True
-            self._navigator.bumped()
+            if hit == "static":  # a person in the way only makes GoTo wait
+                self._navigator.bumped()
         self._update_held()
         self._people.step(dt, (self._base.x_m, self._base.y_m), self.config.robot_radius_m)
         self._time_s += dt
@@ -429,7 +435,8 @@ class SimBackend(RobotBackend):
             depth[finite] += noise * np.float32(cfg.depth_noise_m) * depth[finite] ** 2
         depth[~((depth >= cfg.depth_min_m) & (depth <= cfg.depth_max_m))] = 0.0
         ids = res.instance_ids
-        people = tuple(sorted(int(i) for i in np.unique(ids) if classes.get(int(i)) == "person"))
+        person_px = ids[ids > PERSON_ID_BASE]
+        people = tuple(int(i) for i in np.unique(person_px)) if person_px.size else ()
         with self._lock:
             self._visible_people = frozenset(people)
         return RgbdFrame(

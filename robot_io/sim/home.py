@@ -82,6 +82,12 @@ PLACES = (
 )
 
 
+# Where the scripted people like to stand (kept off the robot's places).
+PEOPLE_SPOTS: tuple[tuple[float, float], ...] = (
+    (1.0, 3.6), (2.75, 4.2), (3.9, 2.5), (5.2, 2.3), (1.3, 0.45), (5.4, 3.3), (2.2, 2.9), (0.4, 3.4),
+)  # fmt: skip
+
+
 def floor_plan() -> FloorPlan:
     """The room as a :class:`robot_io.world.FloorPlan` (world frame, metres)."""
     return FloorPlan(

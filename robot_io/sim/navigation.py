@@ -2,8 +2,9 @@
 
 The follower turns on the spot toward the next waypoint when it is far off, drives with a
 proportional heading correction otherwise, stops within 5 cm of the goal, and finally turns
-to the requested heading. It waits while a person stands right ahead and gives up (status
-"blocked") when it bumps into something or has waited too long.
+to the requested heading. It waits while a person stands right ahead, re-plans around people
+every 1.5 s of waiting, and gives up (status "blocked") when it bumps into furniture or a
+wall or has waited 15 s in all.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from .robot import BaseState, wrap_angle
 GOAL_TOLERANCE_M = 0.05
 WAYPOINT_TOLERANCE_M = 0.15
 YAW_TOLERANCE_RAD = 0.03
-MAX_WAIT_S = 10.0
+MAX_WAIT_S = 15.0
+REPLAN_AFTER_S = 1.5
 
 
 class Navigator:
@@ -31,7 +33,9 @@ class Navigator:
         self._path: list[tuple[float, float]] = []
         self._goal: GoTo | None = None
         self._waited_s = 0.0
+        self._replanned_at_s = 0.0
         self.status = "idle"
+        self.reason: str | None = None  # why the last goal failed
 
     @property
     def path(self) -> list[tuple[float, float]]:
@@ -44,9 +48,11 @@ class Navigator:
         if path is None:
             self.cancel()
             self.status = "unreachable"
+            self.reason = f"no path to ({goal.x_m:.2f}, {goal.y_m:.2f})"
             return False
-        self._goal, self._path, self._waited_s = goal, path, 0.0
+        self._goal, self._path, self._waited_s, self._replanned_at_s = goal, path, 0.0, 0.0
         self.status = "active"
+        self.reason = None
         return True
 
     def cancel(self) -> None:
@@ -54,10 +60,11 @@ class Navigator:
             self.status = "idle"
         self._goal, self._path = None, []
 
-    def bumped(self) -> None:
+    def bumped(self, reason: str = "bumped into an obstacle") -> None:
         if self.status == "active":
             self._goal, self._path = None, []
             self.status = "blocked"
+            self.reason = reason
 
     def control(
         self, base: BaseState, dt_s: float, people: Sequence[tuple[float, float, float]], radius_m: float
@@ -89,21 +96,32 @@ class Navigator:
             base.linear_mps, base.angular_radps = 0.0, w
             return
         v = min(self._v_max, 0.8 * dist + 0.05) * math.cos(err)
-        if self._person_ahead(base, people, radius_m):
+        if self._person_ahead(base, people, radius_m, dist):
             self._waited_s += dt_s
             if self._waited_s > MAX_WAIT_S:
-                self.bumped()
+                self.bumped(f"waited {MAX_WAIT_S:.0f} s for a person to clear the way")
                 base.linear_mps = base.angular_radps = 0.0
                 return
             v = 0.0
+            if self._waited_s - self._replanned_at_s > REPLAN_AFTER_S:  # try to go round them
+                self._replanned_at_s = self._waited_s
+                goal = self._path[-1]
+                path = self._planner.plan((base.x_m, base.y_m), goal, avoid=people)
+                if path is not None and path[-1] == goal:
+                    self._path = path
         base.linear_mps, base.angular_radps = v, w
 
     @staticmethod
-    def _person_ahead(base: BaseState, people: Sequence[tuple[float, float, float]], radius_m: float) -> bool:
+    def _person_ahead(
+        base: BaseState, people: Sequence[tuple[float, float, float]], radius_m: float, dist_m: float
+    ) -> bool:
+        """Whether someone stands in the corridor the base sweeps over the next ``dist_m``
+        (at most 0.3 m beyond contact)."""
+        hx, hy = math.cos(base.yaw_rad), math.sin(base.yaw_rad)
         for px, py, pr in people:
             dx, dy = px - base.x_m, py - base.y_m
-            gap = math.hypot(dx, dy) - radius_m - pr
-            if gap < 0.3 and math.cos(math.atan2(dy, dx) - base.yaw_rad) > 0.5:
+            along, lateral = dx * hx + dy * hy, abs(dx * hy - dy * hx)
+            if 0.0 < along < radius_m + pr + min(0.3, dist_m + 0.05) and lateral < radius_m + pr + 0.05:
                 return True
         return False
 

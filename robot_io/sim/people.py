@@ -3,7 +3,7 @@
 Each walker follows A* paths on a grid inflated by a person's radius (the door is open for
 them, unlike for the robot), dwells a few seconds at each spot, and waits outside in the
 hallway before coming back. Everything is drawn from one seeded generator, so a run is
-reproducible. People pause when the robot stands right in front of them; they walk through
+reproducible. People pause when the robot stands right in front of them (and pick another goal if it stays); they walk through
 each other (crossing paths is what the people tracker has to handle).
 """
 
@@ -18,7 +18,8 @@ from .meshes import TriMesh, person
 from .planner import GridPlanner
 
 PERSON_RADIUS_M = 0.2
-PERSON_ID_BASE = 1000  # instance id of person k (k = 1, 2, ...) is PERSON_ID_BASE + k
+PERSON_ID_BASE = 1000
+_GIVE_WAY_S = 2.0  # instance id of person k (k = 1, 2, ...) is PERSON_ID_BASE + k
 
 _SHIRTS = ((200, 60, 60), (60, 120, 200), (70, 160, 80), (220, 170, 50), (150, 80, 170), (240, 240, 240),
            (40, 40, 40), (230, 120, 40))  # fmt: skip
@@ -49,6 +50,7 @@ class _Walker:
     wait_s: float = 0.0
     visits_left: int = 0
     outside: bool = True
+    paused_s: float = 0.0
 
 
 class People:
@@ -125,7 +127,13 @@ class People:
             rx, ry = robot_xy[0] - w.x_m, robot_xy[1] - w.y_m
             gap = math.hypot(rx, ry) - robot_radius_m - PERSON_RADIUS_M
             if gap < 0.35 and math.cos(math.atan2(ry, rx) - heading) > 0.3:
+                w.paused_s += dt_s
+                if w.paused_s > _GIVE_WAY_S:  # the robot stays put: go somewhere else
+                    w.paused_s = 0.0
+                    w.visits_left += 1
+                    self._next_leg(w)
                 continue
+            w.paused_s = 0.0
             w.yaw_rad = heading
             step = min(dist, w.speed_mps * dt_s)
             if dist > 1e-9:

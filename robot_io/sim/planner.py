@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +41,8 @@ class GridPlanner:
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         clearance = world.clearance(np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(self.nx, self.ny)
         self.clearance = clearance
+        self.inflation_m = inflation_m
+        self._xs, self._ys = xs, ys
         self.free: npt.NDArray[np.bool_] = clearance > inflation_m
 
     def cell(self, x_m: float, y_m: float) -> tuple[int, int]:
@@ -76,9 +79,26 @@ class GridPlanner:
         j = np.clip(((ys - self.y0) / self.res).astype(int), 0, self.ny - 1)
         return bool(self.free[i, j].all())
 
-    def plan(self, start: tuple[float, float], goal: tuple[float, float]) -> list[tuple[float, float]] | None:
+    def plan(
+        self,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        *,
+        avoid: Sequence[tuple[float, float, float]] = (),
+    ) -> list[tuple[float, float]] | None:
         """Waypoints from ``start`` to ``goal`` (world metres; the last one is ``goal`` itself
-        unless it is blocked, then the nearest free cell), or None when unreachable."""
+        unless it is blocked, then the nearest free cell), or None when unreachable.
+        ``avoid`` adds temporary round obstacles (x, y, radius), inflated like the rest."""
+        if avoid:
+            saved = self.free
+            self.free = saved.copy()
+            for ox, oy, r in avoid:
+                d2 = (self._xs[:, None] - ox) ** 2 + (self._ys[None, :] - oy) ** 2
+                self.free &= d2 > (r + self.inflation_m) ** 2
+            try:
+                return self.plan(start, goal)
+            finally:
+                self.free = saved
         s = self.nearest_free(*start)
         g = self.nearest_free(*goal)
         if s is None or g is None:

@@ -92,12 +92,15 @@ def integrate(
     world: CollisionWorld,
     radius_m: float,
     others: Sequence[tuple[float, float, float]] = (),
-) -> bool:
+) -> str | None:
     """Advance ``state`` by ``dt_s`` (unicycle model). On contact the base stops at the obstacle
-    (found by bisection to ~1 mm), its velocity is zeroed, and True is returned."""
+    (found by bisection to ~1 mm), its velocity is zeroed, and what it hit is returned:
+    "static" (wall, furniture) or "other" (one of ``others``); None when it moved freely."""
     v, w = state.linear_mps, state.angular_radps
     if v == 0.0 and w == 0.0:
-        return False
+        return None
+    # Someone who already overlaps the base (walked into it) does not trap it.
+    others = [o for o in others if math.hypot(state.x_m - o[0], state.y_m - o[1]) >= radius_m + o[2]]
     yaw_mid = state.yaw_rad + 0.5 * w * dt_s
     dx, dy = v * dt_s * math.cos(yaw_mid), v * dt_s * math.sin(yaw_mid)
     new_yaw = wrap_angle(state.yaw_rad + w * dt_s)
@@ -105,7 +108,8 @@ def integrate(
         state.x_m += dx
         state.y_m += dy
         state.yaw_rad = new_yaw
-        return False
+        return None
+    what = "static" if float(world.clearance((state.x_m + dx, state.y_m + dy))[0]) < radius_m else "other"
     lo, hi = 0.0, 1.0
     if disc_hits(world, state.x_m, state.y_m, radius_m, others):
         hi = 0.0  # already touching: do not move further in
@@ -120,7 +124,7 @@ def integrate(
     state.yaw_rad = wrap_angle(state.yaw_rad + lo * w * dt_s)
     state.linear_mps = 0.0
     state.angular_radps = 0.0
-    return True
+    return what
 
 
 def world_from_base(x_m: float, y_m: float, yaw_rad: float) -> npt.NDArray[np.float64]:

@@ -10,7 +10,7 @@ from robot_io.sim.home import ROOM_X_M
 
 
 def run(sim: SimBackend, seconds: float, dt_s: float = 0.05) -> None:
-    for _ in range(int(round(seconds / dt_s))):
+    for _ in range(round(seconds / dt_s)):
         sim.step(dt_s)
 
 
@@ -118,3 +118,12 @@ def test_say_is_recorded() -> None:
     run(sim, 0.5)
     assert sim.send(Say(text="Hello Annie")) == Say(text="Hello Annie")
     assert sim.spoken == [(pytest.approx(0.5), "Hello Annie")]
+
+
+def test_goto_gets_there_with_people_walking_about() -> None:
+    sim = SimBackend(realtime=False, people=3, seed=0)
+    for name in ("sink", "door"):
+        place = sim.floor_plan.place(name)
+        assert place is not None
+        drive_to_goal(sim, GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad), timeout_s=40.0)
+        assert sim.goal_status == "reached", sim.goal_failure

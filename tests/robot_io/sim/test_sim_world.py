@@ -67,7 +67,7 @@ def test_pick_and_place_change_the_scene() -> None:
 
 
 def test_people_walk_in_and_appear_in_laser_and_ground_truth() -> None:
-    sim = SimBackend(realtime=False, people=3, seed=4)
+    sim = SimBackend(realtime=False, people=3, seed=4, image_size=(160, 120))
     sim.set_pose(Pose2D(x_m=3.15, y_m=2.6, yaw_rad=-math.pi / 2))  # watching the door
     states0 = {p.id: p for p in sim.people_states()}
     assert len(states0) == 3 and all(pid > 1000 for pid in states0)
@@ -76,8 +76,8 @@ def test_people_walk_in_and_appear_in_laser_and_ground_truth() -> None:
     seen_frames = 0
     entered: set[int] = set()
     laser_hits = 0
-    for _ in range(60):
-        for _ in range(10):
+    for _ in range(40):
+        for _ in range(15):
             sim.step(0.05)
         entered |= {p.id for p in sim.people_states() if p.in_room and p.id in outside0}
         frame = sim.render_rgbd()
