@@ -69,9 +69,10 @@ def local_frames(
     cov[~valid] = np.eye(3)
     eigenvalues, x, z = symmetric_eig3(cov)
     eigenvalues *= radius_m**2
-    # Sign disambiguation: point each axis towards the majority of the neighbours.
-    sx = np.bincount(nb.query, weights=np.sign(np.einsum("pk,pk->p", diff, x[nb.query])), minlength=n)
-    sz = np.bincount(nb.query, weights=np.sign(np.einsum("pk,pk->p", diff, z[nb.query])), minlength=n)
+    # Sign disambiguation: point each axis towards the (r - d)-weighted majority of the
+    # neighbours; the continuous weights make exact ties, where the sign would be arbitrary, rare.
+    sx = np.bincount(nb.query, weights=w * np.sign(np.einsum("pk,pk->p", diff, x[nb.query])), minlength=n)
+    sz = np.bincount(nb.query, weights=w * np.sign(np.einsum("pk,pk->p", diff, z[nb.query])), minlength=n)
     x = np.where((sx < 0)[:, None], -x, x)
     z = np.where((sz < 0)[:, None], -z, z)
     y = np.cross(z, x)

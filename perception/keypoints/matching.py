@@ -58,8 +58,8 @@ class Matches:
     """Nearest-neighbour matches from query to train descriptors.
 
     query, train: (M,) indices; distance, second: (M,) best and second-best distances (bits for
-    Hamming, feature units for float descriptors). `ratio` = distance / second (0 when both
-    are 0, 1 when there is no second neighbour).
+    Hamming, feature units for float descriptors). `ratio` = distance / second (1 when the second
+    distance is 0, i.e. an exact tie, which the ratio test rejects).
     """
 
     query: NDArray[np.int64]
@@ -70,7 +70,7 @@ class Matches:
     @property
     def ratio(self) -> NDArray[np.float64]:
         with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(self.second > 0, self.distance / self.second, np.where(self.distance > 0, 1.0, 0.0))
+            r = np.where(self.second > 0, self.distance / self.second, 1.0)
         return r
 
     def filtered(self, max_ratio: float) -> Matches:

@@ -131,7 +131,7 @@ class SbpConfig:
 
     radius_m: float
     use_lrf: bool = True
-    support_spacing: float | None = 1.0 / 3.0
+    support_spacing: float | None = 0.5
     rare_fraction: float = 0.3
     nms_radius: float = 1.0
     saliency_weight: float = 1.0

@@ -1,0 +1,28 @@
+"""Smoke run of benchmarks/keypoints.py on a tiny configuration."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[3] / "benchmarks" / "keypoints.py"
+
+
+def test_benchmark_tiny_run(tmp_path: Path, shared_data: Path) -> None:
+    spec = importlib.util.spec_from_file_location("bench_keypoints", BENCH)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench
+    spec.loader.exec_module(bench)
+    cfg = bench.BenchConfig(
+        models=("bunny", "teapot"), model_points=800, scales_mr=(8.0,), noise_mr=(0.3,),
+        n_scenes=1, n_views=1, models_per_scene=2, pr_scale_mr=8.0,
+    )  # fmt: skip
+    report = bench.run(cfg, tmp_path, log=lambda *_: None)
+    saved = json.loads((tmp_path / "report.json").read_text())
+    assert set(saved["detector_us_per_point"]) == {"SBP", "SBP-noLRF", "ISS"}
+    assert "iss_over_sbp_time_per_point" in report["ratios"]
+    for name in ("report.md", "repeatability.png", "precision_recall.png", "time_per_point.png"):
+        assert (tmp_path / name).stat().st_size > 0

@@ -1,0 +1,75 @@
+"""Descriptor packing, Hamming distances and ratio-test matching (matching.py, descriptor.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.keypoints import (
+    DescriptorConfig,
+    compute_descriptors,
+    hamming_matrix,
+    match_hamming,
+    pack_bits,
+)
+from perception.keypoints.matching import as_words, match_float, unpack_bits
+
+
+def _naive_hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(a), len(b)), dtype=int)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i, j] = sum(bin(int(u) ^ int(v)).count("1") for u, v in zip(x, y, strict=True))
+    return out
+
+
+def test_pack_roundtrip_and_word_view() -> None:
+    rng = np.random.default_rng(0)
+    bits = rng.uniform(size=(7, 77)) < 0.5
+    packed = pack_bits(bits)
+    assert packed.shape == (7, 10) and packed.dtype == np.uint8
+    np.testing.assert_array_equal(unpack_bits(packed, 77), bits)
+    assert as_words(packed).shape == (7, 2)
+    assert bool(packed[0, 0] & 1) == bits[0, 0]  # little-endian bit order
+
+
+def test_hamming_matrix_matches_naive() -> None:
+    rng = np.random.default_rng(1)
+    a = rng.integers(0, 256, size=(13, 40), dtype=np.uint8)
+    b = rng.integers(0, 256, size=(9, 40), dtype=np.uint8)
+    np.testing.assert_array_equal(hamming_matrix(a, b), _naive_hamming(a, b))
+
+
+def test_match_hamming_ratio_test() -> None:
+    rng = np.random.default_rng(2)
+    train = rng.integers(0, 256, size=(50, 40), dtype=np.uint8)
+    # Queries: train rows with 3 flipped bits -> clear nearest neighbour.
+    query = train[:20].copy()
+    query[:, 0] ^= 0b111
+    m = match_hamming(query, train, max_ratio=0.8, block=7)
+    np.testing.assert_array_equal(m.train, np.arange(20))
+    np.testing.assert_array_equal(m.distance, 3)
+    # Ambiguous: two identical train rows -> ratio 1 -> rejected.
+    dup = np.vstack([train[:1], train[:1], train[1:]])
+    assert len(match_hamming(train[:1], dup, max_ratio=0.8)) == 0
+    assert len(match_hamming(train[:1], dup, max_ratio=None)) == 1
+    naive = _naive_hamming(query, train)
+    full = match_hamming(query, train, max_ratio=None)
+    np.testing.assert_array_equal(full.distance, naive.min(axis=1))
+    np.testing.assert_array_equal(full.second, np.sort(naive, axis=1)[:, 1])
+
+
+def test_match_float_nearest() -> None:
+    rng = np.random.default_rng(3)
+    train = rng.normal(size=(30, 33))
+    m = match_float(train[:5] + 1e-3, train, max_ratio=0.8)
+    np.testing.assert_array_equal(m.train, np.arange(5))
+
+
+def test_descriptor_size_and_self_match(bunny_res3: np.ndarray) -> None:
+    cfg = DescriptorConfig(radius_m=0.015)
+    assert cfg.n_bytes == 40 and cfg.n_bits == 320
+    kps = bunny_res3[::50]
+    d = compute_descriptors(bunny_res3, kps, cfg)
+    assert d.packed.shape == (len(kps), 40)
+    m = match_hamming(d.packed, d.packed, max_ratio=None)
+    np.testing.assert_array_equal(m.distance, 0)
