@@ -19,7 +19,10 @@ app = typer.Typer(
 app.command("run")(run_command)
 
 # (module, group name): each module defines a typer `app`. Explicit, in one place.
-SUBCOMMAND_GROUPS: list[tuple[str, str]] = [("console.commands.nlu", "nlu")]
+SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
+    ("console.commands.nlu", "nlu"),
+    ("console.commands.keypoints", "keypoints"),
+]
 
 for _module, _name in SUBCOMMAND_GROUPS:
     app.add_typer(importlib.import_module(_module).app, name=_name)
