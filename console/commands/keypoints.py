@@ -69,11 +69,11 @@ def _load_cloud(path: Path) -> object:
         import trimesh
 
         mesh = trimesh.load(path, force="mesh")
-        pts = np.asarray(mesh.vertices, dtype=np.float64)
+        pts = np.asarray(mesh.vertices, dtype=np.float64)  # type: ignore[attr-defined]
     else:
-        pts = np.asarray(o3d.io.read_point_cloud(str(path)).points)
+        pts = np.asarray(o3d.io.read_point_cloud(path).points)
         if len(pts) == 0:
-            mesh3 = o3d.io.read_triangle_mesh(str(path))
+            mesh3 = o3d.io.read_triangle_mesh(path)
             pts = np.asarray(mesh3.vertices)
     return finite_points(pts)
 
