@@ -61,11 +61,15 @@ def transform_points(
     p = np.asarray(points)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points must be (N, 3), got shape {p.shape}")
-    if p.dtype == np.float32:
-        p32 = p.astype(np.float32, copy=False)
-        return p32 @ t[:3, :3].astype(np.float32).T + t[:3, 3].astype(np.float32)
-    p64 = p.astype(np.float64, copy=False)
-    return p64 @ t[:3, :3].astype(np.float64).T + t[:3, 3].astype(np.float64)
+    dtype = np.float32 if p.dtype == np.float32 else np.float64
+    src = p.astype(dtype, copy=False)
+    rot, trans = t[:3, :3].astype(dtype), t[:3, 3].astype(dtype)
+    # Column by column rather than ``src @ rot.T``: for (N, 3) x (3, 3) BLAS spins up threads
+    # and is many times slower on a busy machine.
+    out = np.empty((len(src), 3), dtype)
+    for i in range(3):
+        out[:, i] = src[:, 0] * rot[i, 0] + src[:, 1] * rot[i, 1] + src[:, 2] * rot[i, 2] + trans[i]
+    return out
 
 
 def project_points(

@@ -25,6 +25,7 @@ except ImportError as exc:  # pragma: no cover - open3d is a required dependency
 
 _LIGHT = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])).astype(np.float32)
 _BACKGROUND = np.array([0.0, 0.0, 0.0], np.float32)
+_CHUNK_RAYS = 76_800  # one 320x240 image
 
 
 class _Scene:
@@ -57,11 +58,23 @@ class _Scene:
         if self.empty:
             nrm = np.zeros((*shape, 3), np.float32) if normals else None
             return np.full(shape, np.inf, np.float32), np.full(shape, -1, np.int64), nrm
-        ans = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
-        t = ans["t_hit"].numpy()
-        # INVALID_ID is 2**32 - 1, which reads as -1 through an int32 view.
-        prim = ans["primitive_ids"].numpy().view(np.int32).astype(np.int64)
-        return t, prim, ans["primitive_normals"].numpy() if normals else None
+        flat = rays.reshape(-1, 6)
+        n = len(flat)
+        t = np.empty(n, np.float32)
+        prim = np.empty(n, np.int64)
+        nrm = np.empty((n, 3), np.float32) if normals else None
+        # open3d holds the GIL while it casts: chunks let other Python threads (the console's
+        # servers, the safety watchdog) run between them.
+        for i in range(0, n, _CHUNK_RAYS):
+            ans = self.scene.cast_rays(
+                o3d.core.Tensor.from_numpy(np.ascontiguousarray(flat[i : i + _CHUNK_RAYS]))
+            )
+            t[i : i + _CHUNK_RAYS] = ans["t_hit"].numpy()
+            # INVALID_ID is 2**32 - 1, which reads as -1 through an int32 view.
+            prim[i : i + _CHUNK_RAYS] = ans["primitive_ids"].numpy().view(np.int32)
+            if nrm is not None:
+                nrm[i : i + _CHUNK_RAYS] = ans["primitive_normals"].numpy()
+        return t.reshape(shape), prim.reshape(shape), None if nrm is None else nrm.reshape(*shape, 3)
 
 
 @dataclass(frozen=True)
@@ -80,10 +93,23 @@ class Renderer:
     def __init__(self, static: TriMesh) -> None:
         self._static = _Scene(static)
         self._dirs_cache: dict[CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = {}
+        self._cols_cache: dict[
+            CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]
+        ] = {}
 
     def set_static(self, static: TriMesh) -> None:
         """Replace the static scene (after an object moved)."""
         self._static = _Scene(static)
+
+    def _dirs_columns(
+        self, k: CameraIntrinsics
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        d = self._camera_dirs(k)[0]
+        if k not in self._cols_cache:
+            self._cols_cache[k] = (
+                np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]), np.ascontiguousarray(d[:, 2])
+            )  # fmt: skip
+        return self._cols_cache[k]
 
     def _camera_dirs(self, k: CameraIntrinsics) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """Per-pixel ray directions in the optical frame with z = 1, and their inverse lengths."""
@@ -101,15 +127,18 @@ class Renderer:
     ) -> RenderResult:
         """Render the camera at ``world_from_camera`` (optical frame, 4x4) with the static scene
         and the ``moving`` meshes (world frame; cast only where they can appear)."""
-        dirs_cam, inv_len = self._camera_dirs(intrinsics)
+        _, inv_len = self._camera_dirs(intrinsics)
         rot = world_from_camera[:3, :3].astype(np.float32)
-        n = len(dirs_cam)
+        n = len(inv_len)
         rays = np.empty((n, 6), np.float32)
         rays[:, :3] = world_from_camera[:3, 3]
-        np.matmul(dirs_cam, rot.T, out=rays[:, 3:])
+        # Column by column: a BLAS matmul of (N, 3) x (3, 3) spins up threads that cost
+        # milliseconds on a busy machine; this is 0.5 ms for 320x240.
+        dx, dy, dz = self._dirs_columns(intrinsics)
+        for i in range(3):
+            rays[:, 3 + i] = dx * rot[i, 0] + dy * rot[i, 1] + dz * rot[i, 2]
         scene = self._static
         t, prim, nrm = scene.cast(rays, normals=True)
-        t = t.copy()
         assert nrm is not None
         colors = np.take(scene.colors, prim, axis=0)
         key = np.take(scene.key, prim)
@@ -127,7 +156,6 @@ class Renderer:
                 colors[idx] = dyn.colors[p2]
                 key[idx] = dyn.key[p2]
                 ids[idx] = dyn.ids[p2]
-                nrm = nrm.copy()
                 nrm[idx] = nrm2[near]
         head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
         shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
