@@ -22,6 +22,7 @@ app.command("run")(run_command)
 SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
     ("console.commands.nlu", "nlu"),
     ("console.commands.keypoints", "keypoints"),
+    ("console.commands.people", "people"),
 ]
 
 for _module, _name in SUBCOMMAND_GROUPS:

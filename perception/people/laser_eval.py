@@ -71,12 +71,16 @@ def evaluate_detection(detector: LegDetector, bags: list[Path]) -> dict[str, Any
             "precision": b_tp / (b_tp + b_fp) if b_tp + b_fp else 0.0,
             "recall": b_tp / b_n if b_n else 0.0,
             "n": b_n,
+            "tp": b_tp,
+            "fp": b_fp,
         }
         tp, fp, n = tp + b_tp, fp + b_fp, n + b_n
     return {
         "precision": tp / (tp + fp) if tp + fp else 0.0,
         "recall": tp / n if n else 0.0,
         "n": n,
+        "tp": tp,
+        "fp": fp,
         "per_bag": per_bag,
     }
 

@@ -17,6 +17,7 @@ another; negatives train on ``negative_2``'s left and right lasers and test on i
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,14 @@ from .bags import BagError, read_labelled_scans, read_scans
 from .forest import Forest, forest_from_sklearn, save_forest
 from .laser_clusters import FEATURE_NAMES, scan_cluster_features
 
-DEFAULT_DATA_DIR = Path("../shared/data/laser/leg_tracker")
+
+def default_data_dir() -> Path:
+    """``$HRI_SHARED_DATA/laser/leg_tracker``, else ``../shared/data/laser/leg_tracker`` beside
+    the repository."""
+    root = Path(os.environ.get("HRI_SHARED_DATA", Path(__file__).resolve().parents[3] / "shared" / "data"))
+    return root / "laser" / "leg_tracker"
+
+
 LABEL_ARCS_DEG: dict[str, tuple[float, float]] = {
     "positive_1": (-15.0, 15.0),
     "positive_2": (-15.0, 15.0),
@@ -108,7 +116,8 @@ def negative_bag_clusters(bag: Path, topics: tuple[str, ...]) -> ClusterSet:
     return ClusterSet(features=x, labels=np.zeros(len(x), dtype=bool), kinds=np.full(len(x), "empty"))
 
 
-def _bag(bag_dir: Path, name: str) -> Path:
+def bag_path(bag_dir: Path, name: str) -> Path:
+    """The file of a bag named like ``positive_4`` (its extracted version) or ``negative_2``."""
     path = bag_dir / f"{name}_extracted.bag" if name.startswith("positive") else bag_dir / f"{name}.bag"
     if not path.is_file():
         raise BagError(f"bag not found: {path} (is ../shared/data/laser/leg_tracker there?)")
@@ -181,14 +190,15 @@ def fit_forest(train: ClusterSet, *, seed: int, config: TrainConfig) -> Forest:
 def load_split(bag_dir: Path, positive_bags: tuple[str, ...], negative_topics: tuple[str, ...]) -> ClusterSet:
     """Clusters of the named positive bags plus the negative bag's given lasers."""
     sets = [
-        positive_bag_clusters(_bag(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0))) for b in positive_bags
+        positive_bag_clusters(bag_path(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0)))
+        for b in positive_bags
     ]
-    sets.append(negative_bag_clusters(_bag(bag_dir, NEGATIVE_BAG), negative_topics))
+    sets.append(negative_bag_clusters(bag_path(bag_dir, NEGATIVE_BAG), negative_topics))
     return ClusterSet.concat(sets)
 
 
 def train_laser_model(
-    bag_dir: Path = DEFAULT_DATA_DIR,
+    bag_dir: Path | None = None,
     out_path: Path | None = None,
     seed: int = 0,
     *,
@@ -200,6 +210,7 @@ def train_laser_model(
     from .laser_legs import DEFAULT_MODEL_PATH
 
     config = config or TrainConfig()
+    bag_dir = bag_dir or default_data_dir()
     out_path = out_path or DEFAULT_MODEL_PATH
     train = load_split(bag_dir, config.train_bags, TRAIN_NEGATIVE_TOPICS)
     test = load_split(bag_dir, config.test_bags, TEST_NEGATIVE_TOPICS)
@@ -219,3 +230,24 @@ def train_laser_model(
     }
     save_forest(forest, out_path, meta=meta)
     return meta
+
+
+def cross_validate(
+    bag_dir: Path | None = None, *, seed: int = 0, config: TrainConfig | None = None
+) -> list[dict[str, Any]]:
+    """Leave-one-positive-bag-out: for each labelled bag, train on the others (+ negative_2
+    left/right lasers) and test on it (+ negative_2 rear laser). Returns one entry per fold
+    with the held-out cluster metrics and the fold's forest (key ``forest``)."""
+    config = config or TrainConfig()
+    bag_dir = bag_dir or default_data_dir()
+    names = tuple(LABEL_ARCS_DEG)
+    pos = {b: positive_bag_clusters(bag_path(bag_dir, b), LABEL_ARCS_DEG[b]) for b in names}
+    neg_train = negative_bag_clusters(bag_path(bag_dir, NEGATIVE_BAG), TRAIN_NEGATIVE_TOPICS)
+    neg_test = negative_bag_clusters(bag_path(bag_dir, NEGATIVE_BAG), TEST_NEGATIVE_TOPICS)
+    folds = []
+    for held in names:
+        train = ClusterSet.concat([pos[b] for b in names if b != held] + [neg_train])
+        forest = fit_forest(train, seed=seed, config=config)
+        metrics = cluster_metrics(forest, ClusterSet.concat([pos[held], neg_test]))
+        folds.append({"held_out": held, "clusters": metrics, "forest": forest})
+    return folds
