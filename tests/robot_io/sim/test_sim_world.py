@@ -7,6 +7,7 @@ import time
 import numpy as np
 import pytest
 
+from perception.geometry import depth_to_points, transform_points
 from robot_io import LaserScan, Odometry, RgbdFrame, VelocityCommand, create_backend
 from robot_io.messages import Pose2D, Stop
 from robot_io.sim import SimBackend, SimConfig, SimConfigError
@@ -93,8 +94,6 @@ def test_people_walk_in_and_appear_in_laser_and_ground_truth() -> None:
             assert gt.instance_classes[pid] == "person" and states[pid].visible
             p = states[pid]
             # pixels of this person lie on their body
-            from perception.geometry import depth_to_points, transform_points
-
             xyz, valid = depth_to_points(frame.depth_m, frame.intrinsics)
             sel = (gt.instance_ids.ravel() == pid) & valid
             world = transform_points(frame.world_from_camera, xyz[sel])
@@ -168,3 +167,19 @@ def test_realtime_thread_publishes_all_streams() -> None:
     x = sim.pose
     time.sleep(0.1)
     assert sim.pose == x  # stopped with the thread
+
+
+def test_a_failing_render_does_not_stop_the_loop(caplog: pytest.LogCaptureFixture) -> None:
+    sim = SimBackend(image_size=(160, 120), camera_rate_hz=30.0)
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("renderer exploded")
+
+    sim._renderer.render = broken  # type: ignore[method-assign,assignment]
+    queue = sim.subscribe(kinds=(Odometry,), maxsize=1000)
+    with caplog.at_level("ERROR", logger="robot_io.sim.backend"):
+        sim.connect()
+        time.sleep(0.5)
+        sim.disconnect()
+    assert len(queue) >= 5
+    assert "renderer exploded" in caplog.text
