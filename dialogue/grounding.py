@@ -147,23 +147,24 @@ def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tupl
     best = 0.0
     phrase = " ".join(words)
     names = (*entity.names(), entity.type.replace("_", " ").lower())
-    for name in (*names, *(syn for n in names for syn in synonyms.get(n, ()))):
+    synonyms_of = tuple(syn for n in names for syn in synonyms.get(n, ()) if syn not in names)
+    for weight, name in (*((1.0, n) for n in names), *((0.9, n) for n in synonyms_of)):
         ref = _words(name)
         if not ref:
             continue
         joined = " ".join(ref)
         if f" {joined} " in f" {phrase} " and head in ref:
-            best = max(best, 1.0)
+            score = 1.0 if len(ref) > 1 else 0.95  # "coffee table" beats a bare "table"
         elif head == ref[-1]:
-            best = max(best, 0.9 if len(ref) == 1 else 0.8)
+            score = 0.9 if len(ref) == 1 else 0.8
         elif head in ref:
-            best = max(best, 0.7)
+            score = 0.7
         elif head and "".join(ref) in ("".join(words), head):  # "livingroom" vs "living room"
-            best = max(best, 0.9)
+            score = 0.9
         else:
             ratio = difflib.SequenceMatcher(None, head, ref[-1]).ratio()
-            if ratio >= 0.8:
-                best = max(best, 0.75 * ratio)
+            score = 0.75 * ratio if ratio >= 0.8 else 0.0
+        best = max(best, weight * score)
     if best:  # modifiers that the entity's names share break ties ("the side table")
         ref_words = {w for n in names for w in _words(n)}
         best += 0.01 * len(ref_words & (set(words) - {head}))

@@ -53,13 +53,16 @@ def train(
         typer.Option(help="Model directory to write (default: the package's shipped model directory)."),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed recorded in the model (training is deterministic).")] = 0,
+    supplement: Annotated[
+        bool, typer.Option(help="Add the packaged supplementary commands (rare frames, questions).")
+    ] = True,
 ) -> None:
     """Train the frame parser on a corpus, reproducibly, and write the model directory."""
     from dialogue.nlu import train_parser
     from dialogue.nlu.parser import DEFAULT_MODEL_DIR
 
     target = out if out is not None else DEFAULT_MODEL_DIR
-    path = train_parser(corpus, target, seed, progress=typer.echo)
+    path = train_parser(corpus, target, seed, supplement=supplement, progress=typer.echo)
     size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     typer.echo(f"model written to {path} ({size / 1024:.0f} KiB)")
 
@@ -84,6 +87,12 @@ def evaluate(
     baseline: Annotated[
         bool, typer.Option(help="Score the keyword baseline parser instead of the CRF.")
     ] = False,
+    supplement: Annotated[
+        bool,
+        typer.Option(
+            help="With --folds/--by-subcorpus: add the packaged supplementary commands to each training part."
+        ),
+    ] = True,
     seed: Annotated[int, typer.Option(help="Seed of the fold split.")] = 0,
     json_output: Annotated[
         bool, typer.Option("--json", help="Print one JSON object (acc, agc_f1, agc_head_f1, exact, n, ...).")
@@ -101,9 +110,11 @@ def evaluate(
         raise typer.BadParameter("no annotated commands found", param_hint="--corpus")
     progress = None if json_output else (lambda msg: typer.echo(msg, err=True))
     if by_subcorpus:
-        report = ev.leave_one_group_out(commands, baseline=baseline, progress=progress)
+        report = ev.leave_one_group_out(commands, baseline=baseline, supplement=supplement, progress=progress)
     elif folds:
-        report = ev.cross_validate(commands, folds=folds, seed=seed, baseline=baseline, progress=progress)
+        report = ev.cross_validate(
+            commands, folds=folds, seed=seed, baseline=baseline, supplement=supplement, progress=progress
+        )
     else:
         report = ev.evaluate_parser(ev.make_parser(model, baseline=baseline), commands)
     if json_output:

@@ -18,6 +18,46 @@ __all__ = ["argument_features", "predicate_features"]
 FeatureSeq = list[list[str]]
 
 
+_DIRECTIONS = frozenset(
+    [
+        "left",
+        "right",
+        "forward",
+        "forwards",
+        "backward",
+        "backwards",
+        "back",
+        "ahead",
+        "straight",
+        "around",
+        "up",
+        "down",
+    ]
+)
+_DEICTIC = frozenset(["here", "there", "this", "that", "these", "those"])
+_STATES = frozenset(["on", "off"])
+
+
+def _word_class(tok: Token) -> str:
+    """A coarse class that generalises across words: direction, deictic, -ly adverb, number, ..."""
+    w = tok.lower
+    if w in _DIRECTIONS:
+        return "DIR"
+    if w in _STATES:
+        return "STATE"
+    if w in _DEICTIC:
+        return "DEIXIS"
+    if tok.pos == "ADV" and w.endswith("ly"):
+        return "LYADV"
+    if tok.pos == "NUM" or w.isdigit():
+        return "NUM"
+    if tok.pos == "PRON":
+        return "PRON-" + (
+            "2" if w in ("you", "your") else ("1" if w in ("i", "me", "my", "us", "our") else "3")
+        )
+    return tok.pos
+
+
 def _shape(text: str) -> str:
     if text.isalpha():
         return "lower" if text.islower() else ("title" if text.istitle() else "mixed")
@@ -65,6 +105,7 @@ def predicate_features(tokens: Sequence[Token]) -> FeatureSeq:
     for tok in tokens:
         head = tokens[tok.head]
         f = ["bias", *_lexical(tok), f"shape={_shape(tok.text)}", f"pl={tok.pos}|{tok.lemma}"]
+        f.append(f"cls={_word_class(tok)}")
         f += [f"hl={head.lemma}", f"hp={head.pos}", f"hd={head.dep}", f"dl={tok.dep}|{tok.lemma}"]
         if tok.head == tok.i:
             f.append("root")
@@ -121,6 +162,10 @@ def argument_features(
         head = tokens[tok.head]
         f = ["bias", *_lexical(tok), f"F={frame}", f"Fl={frame}|{pred.lemma}"]
         f += [f"hl={head.lemma}", f"hp={head.pos}", f"Fp={frame}|{tok.pos}", f"Fd={frame}|{tok.dep}"]
+        cls = _word_class(tok)
+        f += [f"cls={cls}", f"Fcls={frame}|{cls}", f"suf={tok.lower[-3:]}"]
+        if tok.pos not in ("NOUN", "PROPN", "ADJ", "NUM"):
+            f.append(f"Fw={frame}|{tok.lower}")
         if i in lu:
             f.append("inLU")
         rel = _bucket(i - predicate) if i != predicate else "0"
@@ -131,7 +176,9 @@ def argument_features(
             k = chain.index(predicate)
             anchor = tokens[chain[k - 1]] if k > 0 else tok
             a = f"{anchor.dep}|{anchor.lemma}" if anchor.pos in ("ADP", "PART", "ADV", "PRON") else anchor.dep
+            acls = _word_class(anchor)
             f += [f"a={a}", f"Fa={frame}|{a}", f"Fal={frame}|{anchor.dep}|{pred.lemma}", f"depth={min(k, 3)}"]
+            f += [f"Facls={frame}|{anchor.dep}|{acls}"]
             f.append(f"Fad={frame}|{a}|{min(k, 3)}")
             if anchor.i == i:
                 f.append("anchor")

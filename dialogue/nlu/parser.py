@@ -140,6 +140,10 @@ class FrameParser:
         known = set(self.meta.get("lexical_units", []))
         known.update(lemma for lemmas in FRAME_LEXICON.values() for lemma in lemmas)
         self._known_lemmas = frozenset(known)
+        # element types seen with each frame in training: others are never reported for it
+        self._allowed: dict[str, frozenset[str]] = {
+            k: frozenset(v) for k, v in self.meta.get("frame_elements", {}).items()
+        }
         self._lock = threading.Lock()
 
     @classmethod
@@ -197,6 +201,9 @@ class FrameParser:
             for etype, s0, e0 in _spans(self._arguments.tag(feats)):
                 s, e = _trim(tokens, s0, e0)
                 if etype in seen or s >= e or any(s <= i < e for i in lu):
+                    continue
+                allowed = self._allowed.get(frame)
+                if allowed is not None and etype not in allowed:
                     continue
                 seen.add(etype)
                 h = semantic_head(tokens, s, e)

@@ -137,11 +137,16 @@ def train_parser_on(
     _train(out / ARGUMENTS_FILE, stage2, config)
     say(f"stage 2 (frame elements): {len(stage2)} sequences, {time.perf_counter() - t2:.1f} s")
     frame_counts = Counter(f for inst in instances for f, _, _ in inst.frames)
+    frame_elements: dict[str, set[str]] = {}
+    for inst in instances:
+        for frame, _, labels in inst.frames:
+            frame_elements.setdefault(frame, set()).update(lab[2:] for lab in labels if lab != "O")
     meta = {
         "format": MODEL_FORMAT,
         "seed": seed,
         "commands": len(instances),
         "frames": dict(sorted(frame_counts.items())),
+        "frame_elements": {k: sorted(v) for k, v in sorted(frame_elements.items())},
         "lexical_units": sorted(
             {inst.tokens[i].lemma for inst in instances for _, lu, _ in inst.frames for i in lu}
         ),

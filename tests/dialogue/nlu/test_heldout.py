@@ -1,0 +1,48 @@
+"""Accuracy on a HuRIC subcorpus the model never saw, and training reproducibility.
+
+The shipped model is trained on all of HuRIC, so it is not scored here: this test trains its
+own model on four subcorpora (plus the packaged supplement) and tests on the fifth (Rockin2).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dialogue.nlu import FrameParser
+from dialogue.nlu.baseline import KeywordParser
+from dialogue.nlu.data import load_annotated, supplement_commands
+from dialogue.nlu.evaluate import evaluate_parser, stratified_folds
+from dialogue.nlu.training import train_parser, train_parser_on
+
+pytestmark = pytest.mark.slow
+
+
+def test_unseen_subcorpus_accuracy(huric_en: Path, tmp_path: Path) -> None:
+    commands = load_annotated([huric_en])
+    train = [c for c in commands if c.group != "Rockin2"]
+    test = [c for c in commands if c.group == "Rockin2"]
+    assert len(test) == 120 and not {c.text for c in test} & {c.text for c in train}
+    model = train_parser_on(train + supplement_commands(), tmp_path / "model")
+    crf = evaluate_parser(FrameParser.load(model), test)
+    keyword = evaluate_parser(KeywordParser(), test)
+    # measured at commit time: AcC 0.88, AgC F1 0.82 (keyword baseline: see the report)
+    assert crf.acc >= 0.82 and crf.agc_f1 >= 0.75 and crf.agc_head_f1 >= 0.75
+    assert crf.acc > keyword.acc and crf.agc_f1 > keyword.agc_f1 + 0.1
+    assert set(crf.per_frame) >= {"Bringing", "Motion", "Change_operational_state"}
+
+
+def test_training_is_reproducible(huric_en: Path, tmp_path: Path) -> None:
+    a = train_parser([huric_en / "Simpleset"], tmp_path / "a", seed=3)
+    b = train_parser([huric_en / "Simpleset"], tmp_path / "b", seed=3)
+    for name in ("predicates.crfsuite", "arguments.crfsuite", "model.json"):
+        assert (a / name).read_bytes() == (b / name).read_bytes()
+
+
+def test_folds_are_seeded_and_stratified(huric_en: Path) -> None:
+    commands = load_annotated([huric_en / "Rockin1", huric_en / "Simpleset"])
+    folds = stratified_folds(commands, 5, seed=1)
+    assert folds == stratified_folds(commands, 5, seed=1) != stratified_folds(commands, 5, seed=2)
+    assert sorted(i for f in folds for i in f) == list(range(len(commands)))
+    assert max(map(len, folds)) - min(map(len, folds)) <= 1

@@ -1,0 +1,101 @@
+"""The shipped frame parser: golden commands (not in HuRIC), bad input, speed."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from dialogue.frames import CommandFrame, parse_cfr
+from dialogue.huric import read_corpus
+from dialogue.nlu import FrameParser
+from dialogue.nlu.data import supplement_commands
+from dialogue.nlu.parser import MAX_CHARS
+
+GOLDEN = Path(__file__).parents[1] / "golden" / "commands.json"
+CASES = json.loads(GOLDEN.read_text(encoding="utf-8"))
+
+
+def test_golden_sentences_are_new(huric_en: Path) -> None:
+    seen = {e.command.sentence.lower() for e in read_corpus(huric_en)}
+    seen |= {c.text.lower() for c in supplement_commands()}
+    assert len(CASES) >= 12
+    assert not [c["text"] for c in CASES if c["text"].lower() in seen]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c["text"] for c in CASES])
+def test_golden(parser: FrameParser, case: dict) -> None:
+    result = parser.parse(case["text"])
+    assert result.cfr == case["cfr"]
+    assert [f.to_dict() for f in result.frames] == case["frames"]
+    assert list(result.frames) == parse_cfr(case["cfr"])
+
+
+def test_result_details(parser: FrameParser) -> None:
+    r = parser.parse("Go to the kitchen, and bring me a glass of water!")
+    assert r.reason is None and len(r.parsed) == 2
+    motion, bringing = r.parsed
+    assert motion.lexical_unit == "Go" and 0 < motion.confidence <= 1
+    theme = next(e for e in bringing.elements if e.type == "Theme")
+    assert theme.text == "a glass of water" and theme.head == "glass"
+    assert r.text[theme.start : theme.end] == "a glass of water"
+    assert motion.elements[0].head == "kitchen"
+    assert r.to_dict()["frames"][0] == {"frame": "Motion", "elements": {"Goal": "to the kitchen"}}
+    assert "reason" not in r.to_dict()
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["", "   \n\t ", "\x00\x01\x02\x7f", "\ufffd\ufffd", "#@!$%^&*()_+=", "12345 678", "ciao, portami il bicchiere",
+     "blorf the zibble", "hello", "你好，请给我拿杯水"],
+)  # fmt: skip
+def test_bad_input_gives_a_reason(parser: FrameParser, text: str) -> None:
+    r = parser.parse(text)
+    assert r.frames == () and r.reason is not None and r.reason.startswith("no command understood")
+    assert r.to_dict()["frames"] == [] and r.cfr == ""
+
+
+def test_binary_and_non_str_input(parser: FrameParser) -> None:
+    assert parser.parse(bytes(range(256)) * 4).reason is not None  # type: ignore[arg-type]
+    assert parser.parse(None).reason == "no command understood: input is not text"  # type: ignore[arg-type]
+
+
+def test_unknown_verb_is_named(parser: FrameParser) -> None:
+    r = parser.parse("please defenestrate the television")
+    assert r.frames == () and r.reason is not None and "defenestrate" in r.reason
+
+
+def test_long_input_is_cut_and_said(parser: FrameParser) -> None:
+    r = parser.parse("bring me the mug " + "and so on " * 1000)
+    assert r.truncated and len(r.text) <= MAX_CHARS
+    assert r.reason is not None and "cut" in r.reason
+    assert r.frames and r.frames[0].frame == "Bringing"
+    noise = parser.parse("x" * 10_000)
+    assert noise.frames == () and noise.truncated and noise.reason is not None
+
+
+def test_parse_is_fast(parser: FrameParser) -> None:
+    sentences = [c["text"] for c in CASES] * 3
+    parser.parse("warm up the parser")
+    t0 = time.perf_counter()
+    for s in sentences:
+        parser.parse(s)
+    ms = (time.perf_counter() - t0) * 1000 / len(sentences)
+    assert ms < 25, f"{ms:.1f} ms per sentence"  # ~4 ms on an idle core; loose for shared CI
+
+
+def test_thread_safe(parser: FrameParser) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    texts = ["follow me", "turn on the lamp", "open the fridge"] * 4
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(parser.parse, texts))
+    assert [r.frames[0].frame for r in results[:3]] == ["Cotheme", "Change_operational_state", "Closure"]
+    assert [r.frames for r in results[:3]] * 4 == [r.frames for r in results]
+
+
+def test_frames_are_command_frames(parser: FrameParser) -> None:
+    (frame,) = parser.parse("put the book on the shelf").frames
+    assert frame == CommandFrame("Placing", {"Theme": "the book", "Goal": "on the shelf"})

@@ -1,0 +1,88 @@
+"""Grounding frame elements on semantic maps (HuRIC's own and hand-made)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dialogue.frames import CommandFrame
+from dialogue.grounding import (
+    Entity,
+    StaticWorld,
+    WorldModel,
+    entities_from_huric,
+    ground_element,
+    ground_frame,
+)
+from dialogue.huric import read_corpus, read_hrc
+
+HOME = [
+    Entity("mug_1", "Cup", ("mug", "coffee mug", "cup"), (1.0, 2.0, 0.8)),
+    Entity("table_1", "Table", ("table", "dining table"), (1.5, 2.0, 0.0)),
+    Entity("table_2", "Table", ("table", "coffee table"), (4.0, 1.0, 0.0)),
+    Entity("kitchen", "Kitchen", ("kitchen",), (0.5, 0.5, 0.0)),
+    Entity("couch_1", "Sofa", ("sofa",), (4.0, 2.0, 0.0)),
+]
+
+
+def test_grounds_real_huric_map(huric_en: Path) -> None:
+    ex = read_hrc(huric_en / "Release1" / "3554.hrc")
+    entities = entities_from_huric(ex)
+    frame = CommandFrame("Bringing", {"Theme": "the cover", "Goal": "on the bed in the bedroom"})
+    theme, goal = ground_frame(frame, entities, heads={"Goal": "bed"})
+    assert theme.status == "grounded" and theme.entity is not None and theme.entity.type == "Cover"
+    assert goal.entity is not None and goal.entity.type == "Bed" and goal.confidence >= 0.9
+    assert theme.entity.position_m == (6.0, 14.0, 0.0)
+
+
+def test_agrees_with_huric_gold_groundings(huric_en: Path) -> None:
+    """On the corpus's gold heads, most lexical groundings are reproduced.
+
+    Pronouns ("it", "them") HuRIC links to the antecedent; we report them unresolved instead.
+    """
+    ok = total = 0
+    for ex in read_corpus(huric_en / "Rockin1"):
+        cmd, gold = ex.command, {g.token_id: g.atom for g in ex.groundings}
+        entities = entities_from_huric(ex)
+        for f in cmd.frames:
+            for e in f.elements:
+                text = cmd.text_of(e.token_ids)
+                if text in ("it", "them", "one", "that", "this"):
+                    assert ground_element(e.type, text, entities).status in ("unresolved", "not_a_reference")
+                elif e.semantic_head in gold and e.semantic_head in e.token_ids:
+                    assert e.semantic_head is not None
+                    g = ground_element(
+                        e.type, cmd.text_of(e.token_ids), entities, head=cmd.token(e.semantic_head).surface
+                    )
+                    total += 1
+                    ok += g.entity is not None and g.entity.id == gold[e.semantic_head]
+    assert total > 100 and ok / total >= 0.85
+
+
+def test_synonyms_modifiers_and_ambiguity() -> None:
+    assert ground_element("Theme", "the cup", HOME).entity == HOME[0]
+    couch = ground_element("Goal", "on the couch", HOME, head="couch")
+    assert couch.status == "grounded" and couch.entity == HOME[4] and couch.confidence < 1.0
+    coffee = ground_element("Goal", "on the coffee table", HOME, head="table")
+    assert coffee.status == "grounded" and coffee.entity is not None and coffee.entity.id == "table_2"
+    anyt = ground_element("Goal", "to the table", HOME, head="table")
+    assert anyt.status == "ambiguous" and anyt.entity is None
+    assert {e.id for e, _ in anyt.candidates} == {"table_1", "table_2"}
+
+
+def test_unknown_words_are_reported_not_guessed() -> None:
+    g = ground_element("Theme", "the flux capacitor", HOME, head="capacitor")
+    assert g.status == "unresolved" and g.entity is None
+    assert set(g.unknown_words) == {"flux", "capacitor"}
+    assert ground_element("Theme", "it", HOME).status == "unresolved"  # anaphora
+    assert ground_element("Beneficiary", "me", HOME).status == "not_a_reference"
+    assert ground_element("Manner", "slowly", HOME).status == "not_a_reference"
+    assert ground_element("Operational_state", "on", HOME).status == "not_a_reference"
+
+
+def test_static_world_is_a_world_model() -> None:
+    world = StaticWorld(HOME, people={3: "doctor"})
+    assert isinstance(world, WorldModel)
+    assert world.where_is("the mug") == HOME[0]
+    assert world.where_is("table") is None  # two tables: not guessed
+    assert world.who_is(3) == "doctor" and world.who_is(4) is None
+    assert ground_element("Theme", "the mug", world.entities()).to_dict()["entity"] == "mug_1"
