@@ -1,7 +1,7 @@
 """CLEAR MOT metrics (Bernardin & Stiefelhagen, 2008) for people on the floor plane.
 
-Per frame: correspondences from the previous frame are kept while still within
-``threshold_m``; the rest are matched by minimum total distance (Hungarian) within the
+Per frame: each object's last correspondence is kept while still within ``threshold_m``
+(as in py-motmetrics, also across frames where the object was missed); the rest are matched by minimum total distance (Hungarian) within the
 threshold. A ground-truth object matched to a different hypothesis than the one it was last
 matched to is an identity switch. MOTA = 1 - (misses + false positives + switches) / number
 of ground-truth objects; MOTP = mean distance of the matches, in metres (lower is better).
@@ -63,7 +63,6 @@ class MotAccumulator:
             raise PeopleInputError(f"threshold_m must be positive, got {threshold_m}")
         self.threshold_m = threshold_m
         self._last_match: dict[int, int] = {}  # gt id -> hypothesis id it was last matched to
-        self._prev: dict[int, int] = {}  # correspondences of the previous frame
         self.misses = self.false_positives = self.id_switches = self.matches = 0
         self.n_ground_truth = self.n_frames = 0
         self.total_distance_m = 0.0
@@ -96,12 +95,16 @@ class MotAccumulator:
         gi = {gid: i for i, gid in enumerate(gts)}
         hi = {hid: j for j, hid in enumerate(hyps)}
         matches: dict[int, int] = {}
-        for gid, hid in self._prev.items():
-            if gid in gi and hid in hi and d[gi[gid], hi[hid]] <= self.threshold_m:
+        used: set[int] = set()
+        # Re-establish each object's last correspondence (even across frames it was missed),
+        # as py-motmetrics does, so a gap in a track is a miss, not an identity switch.
+        for gid in gts:
+            hid = self._last_match.get(gid)
+            if hid is not None and hid in hi and hid not in used and d[gi[gid], hi[hid]] <= self.threshold_m:
                 matches[gid] = hid
+                used.add(hid)
         free_g = [i for i, gid in enumerate(gts) if gid not in matches]
-        used_h = set(matches.values())
-        free_h = [j for j, hid in enumerate(hyps) if hid not in used_h]
+        free_h = [j for j, hid in enumerate(hyps) if hid not in used]
         if free_g and free_h:
             sub = d[np.ix_(free_g, free_h)]
             big = 1e6
@@ -123,7 +126,6 @@ class MotAccumulator:
         )
         self.n_ground_truth += len(gts)
         self.n_frames += 1
-        self._prev = matches
         return matches
 
     def summary(self) -> MotSummary:

@@ -1,0 +1,153 @@
+"""Depth and colour people detection on ray-cast synthetic RGB-D frames, and fusion."""
+
+import numpy as np
+import pytest
+
+from perception.people.colour import ColourPeopleDetector, HogPeopleDetector, ImageBox, box_to_person
+from perception.people.depth import DepthPeopleDetector
+from perception.people.fusion import fuse_detections
+from perception.people.types import PeopleInputError, PersonDetection
+from robot_io.messages import CameraIntrinsics, RgbdFrame
+
+K = CameraIntrinsics.from_fov(width=320, height=240, hfov_rad=np.radians(58))
+CAMERA_Z_M = 1.1
+# Optical frame (z forward, x right, y down) looking along world +x from (0, 0, 1.1).
+WORLD_FROM_CAMERA = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, CAMERA_Z_M], [0.0, 0.0, 0.0, 1.0]]
+)
+
+Box = tuple[tuple[float, float, float], tuple[float, float, float]]  # (min xyz, max xyz), world
+
+
+def _person(x: float, y: float, height: float = 1.75) -> list[Box]:
+    """Body 0.45 m wide and 0.25 m deep up to the shoulders, a 0.2 m head on top."""
+    head = 0.24
+    return [
+        ((x - 0.125, y - 0.225, 0.0), (x + 0.125, y + 0.225, height - head)),
+        ((x - 0.1, y - 0.09, height - head), (x + 0.1, y + 0.09, height)),
+    ]
+
+
+def _table(x: float, y: float) -> list[Box]:
+    return [((x - 0.4, y - 0.6, 0.7), (x + 0.4, y + 0.6, 0.76))] + [
+        ((x + dx - 0.03, y + dy - 0.03, 0.0), (x + dx + 0.03, y + dy + 0.03, 0.7))
+        for dx in (-0.35, 0.35)
+        for dy in (-0.55, 0.55)
+    ]
+
+
+def _render(boxes: list[Box], *, stamp_s: float = 0.0) -> RgbdFrame:
+    """Ray-cast axis-aligned boxes and the floor z = 0 into a depth image (slab method)."""
+    v, u = np.mgrid[0 : K.height, 0 : K.width].astype(np.float64)
+    rays_cam = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+    rot, origin = WORLD_FROM_CAMERA[:3, :3], WORLD_FROM_CAMERA[:3, 3]
+    dirs = rays_cam @ rot.T  # world directions, with optical z = 1 so that t is the depth
+    t_best = np.full(dirs.shape[0], np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_floor = -origin[2] / dirs[:, 2]
+        t_best = np.where((t_floor > 0) & np.isfinite(t_floor), t_floor, t_best)
+        for lo, hi in boxes:
+            t1 = (np.asarray(lo) - origin) / dirs
+            t2 = (np.asarray(hi) - origin) / dirs
+            t_near = np.nanmax(np.minimum(t1, t2), axis=1)
+            t_far = np.nanmin(np.maximum(t1, t2), axis=1)
+            hit = (t_near <= t_far) & (t_near > 0)
+            t_best = np.where(hit & (t_near < t_best), t_near, t_best)
+    depth = np.where(t_best < 8.0, t_best, 0.0).astype(np.float32).reshape(K.height, K.width)
+    rgb = np.full((K.height, K.width, 3), 128, dtype=np.uint8)
+    return RgbdFrame(
+        stamp_s=stamp_s, rgb=rgb, depth_m=depth, intrinsics=K, world_from_camera=WORLD_FROM_CAMERA
+    )
+
+
+def test_depth_finds_a_person_and_rejects_a_table() -> None:
+    frame = _render(_person(2.5, 0.4) + _table(3.2, -1.0))
+    det = DepthPeopleDetector()
+    people = det.detect(frame)
+    assert len(people) == 1, det.candidates(frame)
+    p = people[0]
+    # The camera sees the front of the body, so the centroid sits ~0.1 m in front of its centre.
+    assert p.x_m == pytest.approx(2.5, abs=0.15) and p.y_m == pytest.approx(0.4, abs=0.05)
+    assert p.height_m == pytest.approx(1.75, abs=0.06)
+    assert p.sources == ("depth",) and 0.3 <= p.confidence <= 1.0
+    reasons = [c.reason for c in det.candidates(frame) if not c.accepted]
+    assert any("height" in r for r in reasons), reasons
+
+
+def test_depth_rejects_a_person_sized_box_without_a_head_and_too_tall_shapes() -> None:
+    det = DepthPeopleDetector()
+    headless = [((2.4, -0.25, 0.0), (2.65, 0.25, 1.7))]  # a cupboard of person size
+    assert det.detect(_render(headless)) == []
+    assert "head" in det.candidates(_render(headless))[0].reason
+    assert det.detect(_render(_person(2.5, 0.0, height=2.5))) == []
+    assert det.detect(_render([])) == []  # floor only
+
+
+def test_depth_bad_input() -> None:
+    with pytest.raises(PeopleInputError, match="RgbdFrame"):
+        DepthPeopleDetector().detect(np.zeros((240, 320)))  # type: ignore[arg-type]
+    frame = _render(_person(2.5, 0.0))
+    nan_depth = frame.depth_m.copy()
+    nan_depth[::2] = np.nan
+    frame2 = RgbdFrame(
+        stamp_s=0.0, rgb=frame.rgb, depth_m=nan_depth, intrinsics=K, world_from_camera=WORLD_FROM_CAMERA
+    )
+    assert len(DepthPeopleDetector().detect(frame2)) == 1  # NaN rows are simply no return
+
+
+class _FixedBoxes:
+    """A stand-in box detector (the interface YOLO will implement)."""
+
+    def __init__(self, boxes: list[ImageBox]) -> None:
+        self.boxes = boxes
+
+    def detect_boxes(self, rgb: np.ndarray) -> list[ImageBox]:
+        return self.boxes
+
+
+def test_colour_boxes_are_lifted_to_3d_with_depth() -> None:
+    frame = _render(_person(3.0, 0.0))
+    # The person's image box: project its body corners.
+    box = ImageBox(u0=140, v0=60, u1=180, v1=200, score=0.8)
+    det = ColourPeopleDetector(_FixedBoxes([box, ImageBox(u0=0, v0=0, u1=5, v1=5, score=0.9, label="cup")]))
+    (p,) = det.detect(frame)
+    assert p.x_m == pytest.approx(3.0 - 0.125, abs=0.05)
+    assert p.y_m == pytest.approx(0.0, abs=0.1)
+    assert p.confidence == pytest.approx(0.8) and p.sources == ("colour",)
+    empty = RgbdFrame(
+        stamp_s=0.0,
+        rgb=frame.rgb,
+        depth_m=np.zeros_like(frame.depth_m),
+        intrinsics=K,
+        world_from_camera=WORLD_FROM_CAMERA,
+    )
+    assert box_to_person(empty, box) is None
+    with pytest.raises(PeopleInputError, match="empty box"):
+        ImageBox(u0=5, v0=5, u1=5, v1=9, score=1.0)
+
+
+def test_hog_detector_runs_on_images() -> None:
+    hog = HogPeopleDetector()
+    assert hog.detect_boxes(np.zeros((240, 320, 3), dtype=np.uint8)) == []
+    assert hog.detect_boxes(np.zeros((60, 40, 3), dtype=np.uint8)) == []  # smaller than the window
+    with pytest.raises(PeopleInputError, match="RGB uint8"):
+        hog.detect_boxes(np.zeros((240, 320), dtype=np.uint8))
+
+
+def test_fusion_merges_nearby_detections_of_different_sensors() -> None:
+    dets = [
+        PersonDetection(stamp_s=1.0, x_m=2.0, y_m=0.0, confidence=0.8, sources=("laser",)),
+        PersonDetection(stamp_s=1.0, x_m=2.2, y_m=0.1, confidence=0.6, sources=("depth",), height_m=1.7),
+        PersonDetection(stamp_s=1.0, x_m=2.1, y_m=0.0, confidence=0.5, sources=("laser",)),
+        PersonDetection(stamp_s=1.0, x_m=5.0, y_m=1.0, confidence=0.4, sources=("colour",)),
+    ]
+    fused = fuse_detections(dets, radius_m=0.5)
+    assert len(fused) == 2
+    a, b = fused
+    assert a.sources == ("depth", "laser") and a.height_m == 1.7
+    assert a.confidence == pytest.approx(1 - (1 - 0.8) * (1 - 0.6))  # best per source, noisy-OR
+    assert a.x_m == pytest.approx((2.0 * 0.8 + 2.2 * 0.6 + 2.1 * 0.5) / 1.9)
+    assert (b.x_m, b.confidence, b.sources) == (5.0, 0.4, ("colour",))
+    assert fuse_detections([]) == []
+    with pytest.raises(PeopleInputError, match="frames"):
+        fuse_detections([dets[0], PersonDetection(stamp_s=1.0, x_m=0, y_m=0, frame_id="laser")])
