@@ -16,7 +16,7 @@ number travels in a label updated in the same atomic block, so latency is measur
 delivered frame from its sensor stamp. Server CPU is the producer process's CPU time per
 published frame. Writes ``report.json`` and ``report.md`` to --out.
 
-    python benchmarks/stream.py [--seconds 8] [--rate-hz 30] [--out benchmarks/results/stream]
+    python benchmarks/stream.py [--seconds 8] [--rates-hz 30,0] [--out benchmarks/results/stream]
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def render_frames(width: int, height: int, count: int) -> list[Any]:
 # --- the client (separate process) -------------------------------------------------------
 
 
-def client_main(port: int, seconds: float, result_queue: Any) -> None:
+def client_main(port: int, seconds: float, result_queue: Any, ready: Any) -> None:
     """Receive viser messages and log (seq, receive time) for every delivered frame."""
     import asyncio
 
@@ -95,6 +95,8 @@ def client_main(port: int, seconds: float, result_queue: Any) -> None:
                 inner = decompressor.decompress(raw[16 : 16 + compressed_size], max_output_size=size)
                 payload = msgspec.msgpack.decode(inner)
                 for message in payload["messages"]:
+                    if message.get("type") == "ReplayDoneMessage":
+                        ready.set()  # the backlog is in: measurement can start
                     seq = _seq_from_message(message)
                     if seq is not None:
                         arrivals.append((seq, now))
@@ -127,11 +129,11 @@ class BaselinePath:
         self.server = server
 
     def publish(self, frame: Any, seq: int) -> None:
-        from perception.geometry import depth_to_points
+        from perception.geometry import depth_to_points, transform_points
 
         points, valid = depth_to_points(frame.depth_m, frame.intrinsics)
-        world = points @ frame.world_from_camera[:3, :3].T + frame.world_from_camera[:3, 3]
-        colors = frame.rgb.reshape(-1, 3)[valid.reshape(-1)] if valid.ndim else frame.rgb.reshape(-1, 3)
+        world = transform_points(frame.world_from_camera, points[valid].astype(np.float64))
+        colors = frame.rgb.reshape(-1, 3)[valid]
         with self.server.atomic():
             self.server.scene.add_point_cloud(
                 "/bench/points",
@@ -154,8 +156,9 @@ class ConsolePath:
         self.label = server.scene.add_label(SEQ_LABEL, "0")
 
     def publish(self, frame: Any, seq: int) -> None:
+        prepared = self.view.prepare_rgbd(frame)
         with self.server.atomic():
-            self.view.update_rgbd(frame)
+            self.view.show_cloud(prepared)
             self.label.text = str(seq)
 
 
@@ -166,20 +169,17 @@ def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     path = BaselinePath(server) if path_name == "baseline" else ConsolePath(server)
     ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    client = ctx.Process(target=client_main, args=(port, seconds + 1.5, queue))
+    queue, ready = ctx.Queue(), ctx.Event()
+    client = ctx.Process(target=client_main, args=(port, seconds + 3.0, queue, ready))
     client.start()
-    deadline = time.monotonic() + 30
-    while len(server.get_clients()) == 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)
+    if not ready.wait(timeout=60):
+        raise RuntimeError("the benchmark client did not connect")
     stamps: dict[int, float] = {}
     cpu_start, wall_start = time.process_time(), time.monotonic()
-    period = 1.0 / rate_hz
+    period = 1.0 / rate_hz if rate_hz > 0 else 0.0
     seq = 0
     while time.monotonic() - wall_start < seconds:
-        tick = wall_start + seq * period
-        delay = tick - time.monotonic()
+        delay = wall_start + seq * period - time.monotonic()
         if delay > 0:
             time.sleep(delay)
         seq += 1
@@ -216,65 +216,82 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--seconds", type=float, default=8.0, help="measurement time per configuration")
-    parser.add_argument("--rate-hz", type=float, default=30.0, help="frame rate the producer publishes at")
+    parser.add_argument(
+        "--rates-hz",
+        default="30,0",
+        help="producer rates to measure; 0 = as fast as the path can publish (saturated throughput)",
+    )
     parser.add_argument("--sizes", default="320x240,640x480", help="comma-separated WIDTHxHEIGHT list")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "stream")
     args = parser.parse_args(argv)
 
+    rates = [float(r) for r in args.rates_hz.split(",")]
     rows = []
     for size in args.sizes.split(","):
         width, height = (int(v) for v in size.lower().split("x"))
         print(f"rendering {width}x{height} frames…", flush=True)
         frames = render_frames(width, height, 20)
-        for path_name in ("baseline", "console"):
-            row = measure(path_name, frames, rate_hz=args.rate_hz, seconds=args.seconds)
-            row["size"] = f"{width}x{height}"
-            rows.append(row)
-            print(
-                f"  {path_name:8s} delivered {row['delivered_fps']:5.1f} fps, p50 {row['latency_p50_ms']:6.1f} ms, "
-                f"p95 {row['latency_p95_ms']:6.1f} ms, cpu {row['server_cpu_ms_per_frame']:5.1f} ms/frame",
-                flush=True,
-            )
+        for rate in rates:
+            for path_name in ("baseline", "console"):
+                row = measure(path_name, frames, rate_hz=rate, seconds=args.seconds)
+                row["size"] = f"{width}x{height}"
+                row["rate_hz"] = rate
+                rows.append(row)
+                print(
+                    f"  {_rate_name(rate):>4s} {path_name:8s} delivered {row['delivered_fps']:5.1f} fps, "
+                    f"p50 {row['latency_p50_ms']:6.1f} ms, p95 {row['latency_p95_ms']:6.1f} ms, "
+                    f"cpu {row['server_cpu_ms_per_frame']:5.1f} ms/frame",
+                    flush=True,
+                )
 
     ratios = {}
-    for size in {r["size"] for r in rows}:
-        base = next(r for r in rows if r["size"] == size and r["path"] == "baseline")
-        ours = next(r for r in rows if r["size"] == size and r["path"] == "console")
-        ratios[size] = {
+    for size, rate in sorted({(r["size"], r["rate_hz"]) for r in rows}):
+        base = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, "baseline"))
+        ours = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, "console"))
+        ratios[f"{size}@{_rate_name(rate)}"] = {
             "delivered_fps_ratio": ours["delivered_fps"] / max(base["delivered_fps"], 1e-9),
             "latency_p95_ratio": ours["latency_p95_ms"] / base["latency_p95_ms"],
             "cpu_ratio": ours["server_cpu_ms_per_frame"] / base["server_cpu_ms_per_frame"],
         }
     report = {
         "benchmark": "stream",
-        "rate_hz": args.rate_hz,
-        "seconds": args.seconds,
+        "seconds_per_row": args.seconds,
+        "client": "separate process speaking viser's WebSocket protocol (decodes every message)",
         "machine": {"cpus": mp.cpu_count(), "python": sys.version.split()[0]},
         "rows": rows,
         "ratios_console_over_baseline": ratios,
-        "targets": {"640x480_fps": 30, "640x480_p95_ms": 150, "fps_ratio_vs_baseline": 2.0},
+        "targets": {"640x480@30Hz_fps": 30, "640x480@30Hz_p95_ms": 150, "fps_ratio_vs_baseline": 2.0},
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     lines = [
-        f"# Point-cloud delivery ({args.rate_hz:.0f} Hz target, {args.seconds:.0f} s per row, {mp.cpu_count()} CPUs)",
+        f"# Point-cloud delivery ({args.seconds:.0f} s per row, {mp.cpu_count()} CPUs; rate 'max' = unthrottled producer)",
         "",
-        "| size | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| size | rate | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['size']} | {r['path']} | {r['points_per_frame']} | {r['delivered_fps']:.1f} | "
-            f"{r['latency_p50_ms']:.1f} | {r['latency_p95_ms']:.1f} | {r['server_cpu_ms_per_frame']:.1f} | {r['mbytes_per_s']:.1f} |"
+            f"| {r['size']} | {_rate_name(r['rate_hz'])} | {r['path']} | {r['points_per_frame']} | "
+            f"{r['delivered_fps']:.1f} | {r['latency_p50_ms']:.1f} | {r['latency_p95_ms']:.1f} | "
+            f"{r['server_cpu_ms_per_frame']:.1f} | {r['mbytes_per_s']:.1f} |"
         )
-    lines += ["", "| size | fps ratio (console / baseline) | p95 ratio | CPU ratio |", "|---|---|---|---|"]
-    for size, ratio in sorted(ratios.items()):
+    lines += [
+        "",
+        "| size@rate | fps ratio (console / baseline) | p95 ratio | CPU ratio |",
+        "|---|---|---|---|",
+    ]
+    for key, ratio in ratios.items():
         lines.append(
-            f"| {size} | {ratio['delivered_fps_ratio']:.2f} | {ratio['latency_p95_ratio']:.2f} | {ratio['cpu_ratio']:.2f} |"
+            f"| {key} | {ratio['delivered_fps_ratio']:.2f} | {ratio['latency_p95_ratio']:.2f} | {ratio['cpu_ratio']:.2f} |"
         )
     (args.out / "report.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
+
+
+def _rate_name(rate_hz: float) -> str:
+    return "max" if rate_hz <= 0 else f"{rate_hz:g}Hz"
 
 
 if __name__ == "__main__":

@@ -31,40 +31,49 @@ class CloudEncoder:
             raise ValueError("max_points must be positive")
         self.max_points = max_points
         self.voxel_m = voxel_m
-        self._rays: npt.NDArray[np.float32] | None = None
+        self._rays: tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None = None
         self._rays_for: CameraIntrinsics | None = None
 
-    def _ray_grid(self, intrinsics: CameraIntrinsics) -> npt.NDArray[np.float32]:
+    def _ray_grid(
+        self, intrinsics: CameraIntrinsics
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """Per-pixel x/z and y/z, flattened row-major; computed once per camera model."""
         if self._rays is None or self._rays_for != intrinsics:
             u = (np.arange(intrinsics.width, dtype=np.float32) - intrinsics.cx) / intrinsics.fx
             v = (np.arange(intrinsics.height, dtype=np.float32) - intrinsics.cy) / intrinsics.fy
-            rays = np.empty((intrinsics.height, intrinsics.width, 3), dtype=np.float32)
-            rays[..., 0] = u[None, :]
-            rays[..., 1] = v[:, None]
-            rays[..., 2] = 1.0
-            self._rays, self._rays_for = rays, intrinsics
+            xs = np.ascontiguousarray(
+                np.broadcast_to(u[None, :], (intrinsics.height, intrinsics.width)).ravel()
+            )
+            ys = np.ascontiguousarray(
+                np.broadcast_to(v[:, None], (intrinsics.height, intrinsics.width)).ravel()
+            )
+            self._rays, self._rays_for = (xs, ys), intrinsics
         return self._rays
 
     def encode(self, frame: RgbdFrame) -> EncodedCloud:
-        depth = frame.depth_m
-        valid = depth > 0  # NaN compares False, so NaN and 0 both drop out
-        rays = self._ray_grid(frame.intrinsics)[valid]
-        z = depth[valid]
-        points = rays * z[:, None]
-        colors = frame.rgb[valid]
-        source = int(z.size)
+        xs, ys = self._ray_grid(frame.intrinsics)
+        depth = frame.depth_m.ravel()
+        # Integer gathers beat boolean masks on (N, 3) rows by ~4x; NaN > 0 is False.
+        index = np.flatnonzero(depth > 0)
+        z = depth[index]
+        points = np.empty((index.size, 3), dtype=np.float16)
+        points[:, 0] = xs[index] * z
+        points[:, 1] = ys[index] * z
+        points[:, 2] = z
+        colors = np.take(frame.rgb.reshape(-1, 3), index, axis=0)
+        source = int(index.size)
         if source > self.max_points:
             points, colors = _voxel_downsample(points, colors, self.voxel_m, self.max_points)
-        return EncodedCloud(points.astype(np.float16), np.ascontiguousarray(colors), source)
+        return EncodedCloud(points, colors, source)
 
 
 def _voxel_downsample(
-    points: npt.NDArray[np.float32], colors: npt.NDArray[np.uint8], voxel_m: float, max_points: int
-) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
+    points: npt.NDArray[np.float16], colors: npt.NDArray[np.uint8], voxel_m: float, max_points: int
+) -> tuple[npt.NDArray[np.float16], npt.NDArray[np.uint8]]:
     """Keep one point per voxel, growing the voxel until at most ``max_points`` remain."""
     size = voxel_m
     while True:
-        keys = np.floor(points / size).astype(np.int64)
+        keys = np.floor(points.astype(np.float32) / size).astype(np.int64)
         keys -= keys.min(axis=0)
         span = keys.max(axis=0) + 1
         flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]

@@ -9,17 +9,26 @@ the frustum line up with what was sensed) with ``/world/camera/points``, and
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import viser
 import viser.transforms as vtf
 
-from robot_io.messages import LaserScan, Odometry, RgbdFrame
+from robot_io.messages import CameraIntrinsics, LaserScan, Odometry, RgbdFrame
 from robot_io.world import FloorPlan
 
-from .cloud import CloudEncoder
+from .cloud import CloudEncoder, EncodedCloud
 
 AREA_COLORS = [(255, 228, 181), (176, 224, 230), (216, 191, 216), (200, 230, 180), (240, 200, 200)]
+
+
+@dataclass(frozen=True)
+class PreparedCloud:
+    cloud: EncodedCloud
+    position: np.ndarray
+    wxyz: tuple[float, float, float, float]
+    intrinsics: CameraIntrinsics
 
 
 def _wxyz(rotation: np.ndarray) -> tuple[float, float, float, float]:
@@ -117,13 +126,25 @@ class SceneView:
 
     def update_rgbd(self, frame: RgbdFrame) -> int:
         """Show ``frame``'s coloured cloud; returns the number of points sent."""
-        cloud = self._encoder.encode(frame)
-        position = frame.world_from_camera[:3, 3].copy()
-        wxyz = _wxyz(frame.world_from_camera[:3, :3])
+        return self.show_cloud(self.prepare_rgbd(frame))
+
+    def prepare_rgbd(self, frame: RgbdFrame) -> PreparedCloud:
+        """The per-frame numpy work, kept outside ``server.atomic()`` so it never holds back
+        viser's sender."""
+        return PreparedCloud(
+            cloud=self._encoder.encode(frame),
+            position=frame.world_from_camera[:3, 3].copy(),
+            wxyz=_wxyz(frame.world_from_camera[:3, :3]),
+            intrinsics=frame.intrinsics,
+        )
+
+    def show_cloud(self, prepared: PreparedCloud) -> int:
+        """Send a prepared cloud: pose and points change together in one atomic update."""
+        cloud = prepared.cloud
         if self._camera is None:
-            intr = frame.intrinsics
+            intr = prepared.intrinsics
             self._camera = self._scene.add_frame(
-                "/world/camera", show_axes=False, position=position, wxyz=wxyz
+                "/world/camera", show_axes=False, position=prepared.position, wxyz=prepared.wxyz
             )
             self._frustum = self._scene.add_camera_frustum(
                 "/world/camera/frustum",
@@ -143,9 +164,9 @@ class SceneView:
             )
         else:
             assert self._points is not None
-            with self._server.atomic():  # pose and points change together
-                self._camera.position = position
-                self._camera.wxyz = wxyz
+            with self._server.atomic():
+                self._camera.position = prepared.position
+                self._camera.wxyz = prepared.wxyz
                 self._points.points = cloud.points_in_camera
                 self._points.colors = cloud.colors
         self.frames_sent += 1
