@@ -31,13 +31,15 @@ __all__ = [
 
 @dataclass(frozen=True)
 class AnnotatedElement:
-    """A gold frame element: type, span text, character offsets (None if unknown), head word."""
+    """A gold frame element: type, span text, character offsets (None if unknown), head word
+    and the head's character offset (`head_start`)."""
 
     type: str
     text: str
     start: int | None = None
     end: int | None = None
     head: str | None = None
+    head_start: int | None = None
 
 
 @dataclass(frozen=True)
@@ -78,7 +80,8 @@ def from_huric(example: HuricExample) -> AnnotatedCommand:
             # a few corpus heads point outside their element: treat them as unknown
             ok = fe.semantic_head in fe.token_ids
             head = cmd.token(fe.semantic_head).surface if ok and fe.semantic_head else None
-            elements.append(AnnotatedElement(fe.type, cmd.sentence[start:end], start, end, head))
+            head_start = cmd.char_span((fe.semantic_head,))[0] if ok and fe.semantic_head else None
+            elements.append(AnnotatedElement(fe.type, cmd.sentence[start:end], start, end, head, head_start))
         lu = _runs(fr.lexical_unit)
         frames.append(AnnotatedFrame(fr.name, tuple(elements), tuple(cmd.char_span(run) for run in lu)))
     return AnnotatedCommand(

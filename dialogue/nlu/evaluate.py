@@ -2,7 +2,8 @@
 
 - AcC: the command's set of frame names is exactly right.
 - AgC F1: micro F1 over (frame, element type, span text) triples; spans compared case- and
-  whitespace-insensitively. The lenient AgC compares (frame, element type, semantic head word).
+  whitespace-insensitively. The lenient AgC counts a gold element as found when a predicted
+  element of the same frame and type covers its semantic head (HuRIC's `semanticHead`).
 - exact: every frame with every element exactly right.
 
 :func:`cross_validate` (stratified k-fold, seeded) and :func:`leave_one_group_out` (train on
@@ -48,16 +49,34 @@ def _norm(text: str) -> str:
     return " ".join(text.lower().strip(" .,;:!?\"'").split())
 
 
-def _gold_head(cmd: AnnotatedCommand, start: int | None, end: int | None, given: str | None) -> str:
-    if given:
-        return _norm(given)
+def _gold_head(cmd: AnnotatedCommand, start: int | None, end: int | None, given: int | None) -> int | None:
+    """Character offset of a gold element's semantic head (HuRIC's, else computed with spaCy)."""
+    if given is not None:
+        return given
     if start is None or end is None:
-        return ""
+        return None
     tokens = list(analyse_cached(cmd.text))
     inside = [t.i for t in tokens if t.idx < end and t.idx + len(t.text) > start]
     if not inside:
-        return ""
-    return _norm(tokens[semantic_head(tokens, inside[0], inside[-1] + 1)].text)
+        return None
+    return tokens[semantic_head(tokens, inside[0], inside[-1] + 1)].idx
+
+
+def _head_matches(gold: AnnotatedCommand, pred: ParseResult) -> int:
+    """Gold elements whose semantic head lies inside a predicted span of the same frame and type."""
+    free = [(f.frame, e.type, e.start, e.end) for f in pred.parsed for e in f.elements]
+    hits = 0
+    for f in gold.frames:
+        for e in f.elements:
+            pos = _gold_head(gold, e.start, e.end, e.head_start)
+            if pos is None:
+                continue
+            for k, (frame, etype, s, t) in enumerate(free):
+                if frame == f.name and etype == e.type and s <= pos < t:
+                    hits += 1
+                    del free[k]
+                    break
+    return hits
 
 
 @dataclass
@@ -165,12 +184,6 @@ def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: fl
             )
         g_triples = Counter((f.name, e.type, _norm(e.text)) for f in gold.frames for e in f.elements)
         p_triples = Counter((f.frame, k, _norm(v)) for f in pred.frames for k, v in f.items)
-        g_heads = Counter(
-            (f.name, e.type, _gold_head(gold, e.start, e.end, e.head))
-            for f in gold.frames
-            for e in f.elements
-        )
-        p_heads = Counter((f.frame, e.type, _norm(e.head)) for f in pred.parsed for e in f.elements)
         for name in gold_frames | pred_frames:
             c = per_frame[name]
             c.frames_gold += sum(1 for f in gold.frames if f.name == name)
@@ -186,7 +199,7 @@ def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: fl
         total.gold += sum(g_triples.values())
         total.pred += sum(p_triples.values())
         total.tp += sum((g_triples & p_triples).values())
-        total.head_tp += sum((g_heads & p_heads).values())
+        total.head_tp += _head_matches(gold, pred)
     n = len(pairs)
     prec, rec, f1 = _f1(total.tp, total.gold, total.pred)
     table = {}

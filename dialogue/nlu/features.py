@@ -127,6 +127,17 @@ def predicate_features(tokens: Sequence[Token]) -> FeatureSeq:
                 f += [f"{off}l={tokens[j].lemma}", f"{off}p={tokens[j].pos}"]
             else:
                 f.append(f"{off}pad")
+        if tok.pos in ("VERB", "AUX"):
+            # what follows in the clause: "take X to Y" (Bringing) vs "take X" (Taking)
+            for j in range(tok.i + 1, n):
+                nxt = tokens[j]
+                if nxt.pos in ("VERB", "AUX") or nxt.dep == "cc":
+                    break
+                if nxt.lower in ("of", "with"):  # attach to nouns: "the bottle of water"
+                    continue
+                if nxt.pos == "ADP" or nxt.lower in ("me", "here", "there", "on", "off", "up", "down"):
+                    f.append(f"rc={nxt.lower}")
+                    f.append(f"lrc={tok.lemma}|{nxt.lower}")
         if tok.i > 0:
             f.append(f"bg-={tokens[tok.i - 1].lemma}|{tok.lemma}")
         if tok.i + 1 < n:
