@@ -1,13 +1,13 @@
 """People perception: detection from laser, depth and colour, fusion, tracking, faces.
 
-The console's usual pipeline per time step::
+The console's entry point::
 
-    legs = LegDetector.load()                       # shipped model, SHA-256 checked
-    depth = DepthPeopleDetector()
-    colour = ColourPeopleDetector()                  # HOG; any BoxDetector plugs in
-    tracker = PeopleTracker()
-    people = fuse_detections(legs.detect(scan) + depth.detect(frame) + colour.detect(frame))
-    tracks = tracker.update(people, stamp_s)
+    pipeline = PeoplePipeline.default(faces=FacePipeline(FaceRecognizer(store.embeddings())))
+    tracks = pipeline.step(stamp_s, scan=scan, frame=frame)   # list[Track], world frame
+
+which is, per time step: ``LegDetector.load()`` (shipped model, SHA-256 checked),
+``DepthPeopleDetector()``, ``ColourPeopleDetector()`` (HOG; any BoxDetector plugs in),
+``fuse_detections(...)``, ``PeopleTracker.update(...)``, faces attached to the nearest track.
 
 Faces (optional dlib): ``FacePipeline(FaceRecognizer(FaceStore(path).embeddings()))``.
 Heavy modules (faces, training, bag reading) are imported on use, not here.
@@ -28,6 +28,8 @@ from .laser_legs import LegDetectorConfig as LegDetectorConfig
 from .laser_legs import pair_legs as pair_legs
 from .mot import MotAccumulator as MotAccumulator
 from .mot import MotSummary as MotSummary
+from .pipeline import PeoplePipeline as PeoplePipeline
+from .pipeline import PipelineConfig as PipelineConfig
 from .tracking import PeopleTracker as PeopleTracker
 from .tracking import TrackerConfig as TrackerConfig
 from .types import Identity as Identity

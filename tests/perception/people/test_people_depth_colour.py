@@ -7,61 +7,12 @@ from perception.people.colour import ColourPeopleDetector, HogPeopleDetector, Im
 from perception.people.depth import DepthPeopleDetector
 from perception.people.fusion import fuse_detections
 from perception.people.types import PeopleInputError, PersonDetection
-from robot_io.messages import CameraIntrinsics, RgbdFrame
-
-K = CameraIntrinsics.from_fov(width=320, height=240, hfov_rad=np.radians(58))
-CAMERA_Z_M = 1.1
-# Optical frame (z forward, x right, y down) looking along world +x from (0, 0, 1.1).
-WORLD_FROM_CAMERA = np.array(
-    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, CAMERA_Z_M], [0.0, 0.0, 0.0, 1.0]]
-)
-
-Box = tuple[tuple[float, float, float], tuple[float, float, float]]  # (min xyz, max xyz), world
-
-
-def _person(x: float, y: float, height: float = 1.75) -> list[Box]:
-    """Body 0.45 m wide and 0.25 m deep up to the shoulders, a 0.2 m head on top."""
-    head = 0.24
-    return [
-        ((x - 0.125, y - 0.225, 0.0), (x + 0.125, y + 0.225, height - head)),
-        ((x - 0.1, y - 0.09, height - head), (x + 0.1, y + 0.09, height)),
-    ]
-
-
-def _table(x: float, y: float) -> list[Box]:
-    return [((x - 0.4, y - 0.6, 0.7), (x + 0.4, y + 0.6, 0.76))] + [
-        ((x + dx - 0.03, y + dy - 0.03, 0.0), (x + dx + 0.03, y + dy + 0.03, 0.7))
-        for dx in (-0.35, 0.35)
-        for dy in (-0.55, 0.55)
-    ]
-
-
-def _render(boxes: list[Box], *, stamp_s: float = 0.0) -> RgbdFrame:
-    """Ray-cast axis-aligned boxes and the floor z = 0 into a depth image (slab method)."""
-    v, u = np.mgrid[0 : K.height, 0 : K.width].astype(np.float64)
-    rays_cam = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
-    rot, origin = WORLD_FROM_CAMERA[:3, :3], WORLD_FROM_CAMERA[:3, 3]
-    dirs = rays_cam @ rot.T  # world directions, with optical z = 1 so that t is the depth
-    t_best = np.full(dirs.shape[0], np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_floor = -origin[2] / dirs[:, 2]
-        t_best = np.where((t_floor > 0) & np.isfinite(t_floor), t_floor, t_best)
-        for lo, hi in boxes:
-            t1 = (np.asarray(lo) - origin) / dirs
-            t2 = (np.asarray(hi) - origin) / dirs
-            t_near = np.nanmax(np.minimum(t1, t2), axis=1)
-            t_far = np.nanmin(np.maximum(t1, t2), axis=1)
-            hit = (t_near <= t_far) & (t_near > 0)
-            t_best = np.where(hit & (t_near < t_best), t_near, t_best)
-    depth = np.where(t_best < 8.0, t_best, 0.0).astype(np.float32).reshape(K.height, K.width)
-    rgb = np.full((K.height, K.width, 3), 128, dtype=np.uint8)
-    return RgbdFrame(
-        stamp_s=stamp_s, rgb=rgb, depth_m=depth, intrinsics=K, world_from_camera=WORLD_FROM_CAMERA
-    )
+from robot_io.messages import RgbdFrame
+from tests.perception.people.synthetic import WORLD_FROM_CAMERA, K, person_boxes, render, table_boxes
 
 
 def test_depth_finds_a_person_and_rejects_a_table() -> None:
-    frame = _render(_person(2.5, 0.4) + _table(3.2, -1.0))
+    frame = render(person_boxes(2.5, 0.4) + table_boxes(3.2, -1.0))
     det = DepthPeopleDetector()
     people = det.detect(frame)
     assert len(people) == 1, det.candidates(frame)
@@ -77,16 +28,16 @@ def test_depth_finds_a_person_and_rejects_a_table() -> None:
 def test_depth_rejects_a_person_sized_box_without_a_head_and_too_tall_shapes() -> None:
     det = DepthPeopleDetector()
     headless = [((2.4, -0.25, 0.0), (2.65, 0.25, 1.7))]  # a cupboard of person size
-    assert det.detect(_render(headless)) == []
-    assert "head" in det.candidates(_render(headless))[0].reason
-    assert det.detect(_render(_person(2.5, 0.0, height=2.5))) == []
-    assert det.detect(_render([])) == []  # floor only
+    assert det.detect(render(headless)) == []
+    assert "head" in det.candidates(render(headless))[0].reason
+    assert det.detect(render(person_boxes(2.5, 0.0, height=2.5))) == []
+    assert det.detect(render([])) == []  # floor only
 
 
 def test_depth_bad_input() -> None:
     with pytest.raises(PeopleInputError, match="RgbdFrame"):
         DepthPeopleDetector().detect(np.zeros((240, 320)))  # type: ignore[arg-type]
-    frame = _render(_person(2.5, 0.0))
+    frame = render(person_boxes(2.5, 0.0))
     nan_depth = frame.depth_m.copy()
     nan_depth[::2] = np.nan
     frame2 = RgbdFrame(
@@ -106,7 +57,7 @@ class _FixedBoxes:
 
 
 def test_colour_boxes_are_lifted_to_3d_with_depth() -> None:
-    frame = _render(_person(3.0, 0.0))
+    frame = render(person_boxes(3.0, 0.0))
     # The person's image box: project its body corners.
     box = ImageBox(u0=140, v0=60, u1=180, v1=200, score=0.8)
     det = ColourPeopleDetector(_FixedBoxes([box, ImageBox(u0=0, v0=0, u1=5, v1=5, score=0.9, label="cup")]))
