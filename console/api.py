@@ -120,6 +120,11 @@ def create_api(runtime: ConsoleRuntime, *, token: str, viser_port: int | None = 
         await websocket.accept(subprotocol=subprotocol)
         await _serve_events(runtime, websocket)
 
+    for feature in runtime.features:
+        router = feature.router(require_token)
+        if router is not None:
+            app.include_router(router)
+
     if STATIC_DIR.is_dir():
         app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 

@@ -16,6 +16,7 @@ from typing import Any
 from robot_io.backend import BackendError
 
 from .auth import InsecureBindError, default_data_dir, load_token
+from .features import build_features
 from .runtime import ConsoleRuntime
 
 log = logging.getLogger(__name__)
@@ -97,6 +98,8 @@ def run_console(options: ConsoleOptions) -> int:
         if not options.headless:
             _check_port_free(options.host, viser_port)
         runtime = ConsoleRuntime.from_name(options.backend, **options.backend_options())
+        for feature in build_features(runtime, options):
+            runtime.add_feature(feature)
     except (InsecureBindError, BackendError, RuntimeError, ValueError) as exc:
         print(f"hri run: {exc}", file=sys.stderr)
         return 2

@@ -17,6 +17,7 @@ from robot_io.backend import RobotBackend, create_backend
 from robot_io.messages import AppliedCommand, Command, GoTo, RgbdFrame, Say, Stop, VelocityCommand
 from robot_io.safety import SafetyGate, SafetyLimits, Source
 
+from .features import Feature, WorkerThread
 from .world_state import StatusSnapshot, WorldState
 
 log = logging.getLogger(__name__)
@@ -73,6 +74,8 @@ class ConsoleRuntime:
         self._running = threading.Event()
         self._queue = backend.subscribe(maxsize=256)
         self.viewer_stats: Callable[[], dict[str, int]] | None = None
+        self.features: list[Feature] = []
+        self._workers: list[WorkerThread] = []
         # Without a display, latency is measured where frames are consumed: at ingest.
         self.latency_at_ingest = True
 
@@ -82,12 +85,21 @@ class ConsoleRuntime:
 
     # --- life cycle ----------------------------------------------------------------------
 
+    def add_feature(self, feature: Feature) -> None:
+        """Register a feature before ``start``; its worker starts with the runtime."""
+        self.features.append(feature)
+
     def start(self) -> None:
         self.backend.connect()
         self.gate.start_watchdog()
         self._running.set()
         self._ingest_thread = threading.Thread(target=self._ingest_loop, name="ingest", daemon=True)
         self._ingest_thread.start()
+        for feature in self.features:
+            if feature.kinds:
+                worker = WorkerThread(feature, self)
+                worker.start()
+                self._workers.append(worker)
         self.events.add("system", f"backend {self.backend_name} connected")
 
     def stop(self) -> None:
@@ -99,6 +111,13 @@ class ConsoleRuntime:
         except Exception:
             log.exception("could not stop the robot on shutdown")
         self.gate.stop_watchdog()
+        for worker in self._workers:
+            worker.stop()
+        for feature in self.features:
+            try:
+                feature.close()
+            except Exception:
+                log.exception("feature %s failed to close", feature.name)
         self.backend.unsubscribe(self._queue)
         if self._ingest_thread is not None:
             self._ingest_thread.join(timeout=2.0)
@@ -149,7 +168,7 @@ class ConsoleRuntime:
             pose = (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
         velocity = snap.velocity
         last = self.gate.last_applied
-        return {
+        body = {
             "backend": self.backend_name,
             "connected": self.backend.is_connected,
             "frames_per_s": round(snap.frames_per_s, 2),
@@ -174,6 +193,18 @@ class ConsoleRuntime:
                 "dropped": snap.dropped,
             },
         }
+        for feature in self.features:
+            try:
+                extra = feature.status()
+            except Exception as exc:
+                extra = {"error": str(exc)}
+            if extra is not None:
+                body[feature.name] = extra
+        body["workers"] = {
+            w.feature.name: {"processed": w.processed, "errors": w.errors, "last_ms": w.last_ms}
+            for w in self._workers
+        }
+        return body
 
     def summary(self, elapsed_s: float) -> dict[str, Any]:
         """The one-line JSON summary printed by `hri run --duration-s`."""

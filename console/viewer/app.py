@@ -13,6 +13,7 @@ import time
 
 import viser
 
+from ..features import Panel
 from ..runtime import ConsoleRuntime
 from .panels import SafetyPanel, StatusPanel, TeleopPanel
 from .scene import SceneView
@@ -32,6 +33,7 @@ class ViewerApp:
         self.status = StatusPanel(self.server.gui, runtime)
         self.teleop = TeleopPanel(self.server.gui, runtime)
         self.scene = SceneView(self.server, runtime.backend.floor_plan)
+        self.panels: list[Panel] = [p for f in runtime.features if (p := f.panel(self.server)) is not None]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="viewer", daemon=True)
 
@@ -60,7 +62,7 @@ class ViewerApp:
         period = 1.0 / self.rate_hz
         state = self.runtime.state
         shown_frame = shown_scan = shown_odom = None
-        next_panel_s = 0.0
+        next_panel_s = next_feature_s = 0.0
         while not self._stop.is_set():
             start = time.monotonic()
             try:
@@ -75,6 +77,10 @@ class ViewerApp:
                 if scan is not None and scan is not shown_scan:
                     self.scene.update_scan(scan)
                     shown_scan = scan
+                if start >= next_feature_s:
+                    next_feature_s = start + 0.1
+                    for panel in self.panels:
+                        panel.refresh()
                 if start >= next_panel_s:
                     self.status.refresh()
                     self.safety.refresh()

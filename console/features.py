@@ -1,0 +1,104 @@
+"""Console features: one perception capability wired into the console end to end.
+
+A feature bundles, all optional:
+- a ``Worker`` that consumes observations off the UI thread (latest-wins: it always gets the
+  newest observation of the kinds it asked for, never a backlog) and keeps its own results;
+- ``status()``: a JSON-able dict merged into ``GET /api/status`` under the feature's name;
+- ``router(require_token)``: extra FastAPI routes (commands must depend on ``require_token``);
+- ``panel(server)``: viser GUI/scene additions with a ``refresh()`` the display loop calls.
+
+``build_features`` is the one explicit list of features; add yours there.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
+
+from robot_io.messages import Observation
+
+if TYPE_CHECKING:
+    import viser
+    from fastapi import APIRouter
+
+    from .runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+
+
+class Panel(Protocol):
+    def refresh(self) -> None:
+        """Called by the display loop (~2-30 Hz); must be quick and never raise for long."""
+
+
+class Feature:
+    """Base class; override what the feature needs."""
+
+    name: str = "feature"
+    #: observation types the worker wants; empty = no worker thread
+    kinds: tuple[type, ...] = ()
+
+    def process(self, observation: Observation) -> None:
+        """Handle one observation (on the feature's own thread)."""
+
+    def status(self) -> dict[str, Any] | None:
+        return None
+
+    def router(self, require_token: Callable[..., None]) -> APIRouter | None:
+        return None
+
+    def panel(self, server: viser.ViserServer) -> Panel | None:
+        return None
+
+    def close(self) -> None:
+        """Release resources at shutdown."""
+
+
+class WorkerThread:
+    """Runs one feature's ``process`` on its own thread from a latest-wins queue."""
+
+    def __init__(self, feature: Feature, runtime: ConsoleRuntime) -> None:
+        self.feature = feature
+        self._runtime = runtime
+        self._queue = runtime.backend.subscribe(kinds=feature.kinds, maxsize=1)
+        self._running = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=f"feature-{feature.name}", daemon=True)
+        self.processed = 0
+        self.errors = 0
+        self.last_ms: float | None = None
+
+    def start(self) -> None:
+        self._running.set()
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._running.clear()
+        self._runtime.backend.unsubscribe(self._queue)
+        self._thread.join(timeout=2.0)
+
+    def _loop(self) -> None:
+        while self._running.is_set():
+            observation = self._queue.get(timeout_s=0.1)
+            if observation is None:
+                continue
+            start = time.perf_counter()
+            try:
+                self.feature.process(observation)
+                self.processed += 1
+            except Exception as exc:  # a failing feature must not take the console down
+                self.errors += 1
+                if self.errors <= 3 or self.errors % 100 == 0:
+                    log.warning(
+                        "feature %s failed on %s: %s", self.feature.name, type(observation).__name__, exc
+                    )
+                    self._runtime.events.add("error", f"{self.feature.name}: {exc}")
+            self.last_ms = (time.perf_counter() - start) * 1000.0
+
+
+def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
+    """The console's features for this run (``options`` is the ConsoleOptions)."""
+    features: list[Feature] = []
+    return features
