@@ -93,6 +93,10 @@ def eval_laser(
         bool,
         typer.Option(help="Leave-one-bag-out over positive_1..4 instead of the shipped model (~2 min)."),
     ] = False,
+    empty_room: Annotated[
+        bool,
+        typer.Option(help="Also count the people reported per scan in negative_2's rear laser (all false)."),
+    ] = True,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print JSON (keys precision, recall, n, ...).")
     ] = False,
@@ -105,7 +109,7 @@ def eval_laser(
     """
     from perception.people.bags import BagError
     from perception.people.forest import load_forest
-    from perception.people.laser_eval import evaluate_detection, evaluate_tracking
+    from perception.people.laser_eval import empty_room_people_per_scan, evaluate_detection, evaluate_tracking
     from perception.people.laser_legs import DEFAULT_MODEL_PATH, LegDetector
     from perception.people.laser_training import (
         LABEL_ARCS_DEG,
@@ -152,6 +156,8 @@ def eval_laser(
             raw = path.with_name(f"{stem}.bag")
             if tracking and raw.is_file() and raw != path:
                 entry["tracking"] = evaluate_tracking(det, raw, path).as_dict()
+            if empty_room:
+                entry["empty_room"] = empty_room_people_per_scan(det, data / "negative_2.bag", ["/rear_scan"])
             report["bags"][path.name] = entry
             tp, fp, n = tp + d["tp"], fp + d["fp"], n + d["n"]
         report["precision"] = tp / (tp + fp) if tp + fp else 0.0
@@ -174,5 +180,9 @@ def eval_laser(
             typer.echo(
                 f"  tracking: MOTA={t['mota']:.3f} MOTP={t['motp_m']:.3f} m id_switches={t['id_switches']} "
                 f"FP={t['false_positives']} FN={t['misses']} (GT={t['n_ground_truth']})"
+            )
+        if "empty_room" in e:
+            typer.echo(
+                f"  empty room (negative_2 rear laser): {e['empty_room']['people_per_scan']:.2f} false people/scan"
             )
     typer.echo(f"overall: precision={report['precision']:.3f} recall={report['recall']:.3f} n={report['n']}")

@@ -135,3 +135,10 @@ def evaluate_tracking(
             hyp_ignorable=[not bool(i) for i, b in zip(inside, band, strict=True) if b],
         )
     return acc.summary()
+
+
+def empty_room_people_per_scan(detector: LegDetector, bag: Path, topics: list[str]) -> dict[str, float]:
+    """People the detector reports per scan in a bag recorded without people (every one is a
+    false positive: furniture legs, door frames). The precision the labelled arcs cannot show."""
+    counts = [len(detector.detect(scan)) for _, scan in read_scans(bag, topics=topics)]
+    return {"people_per_scan": float(np.mean(counts)) if counts else 0.0, "n_scans": float(len(counts))}

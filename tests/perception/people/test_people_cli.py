@@ -25,6 +25,7 @@ def test_eval_laser_json(leg_bags: Path) -> None:
     entry = report["bags"]["positive_2_extracted.bag"]
     assert entry["held_out"] is False  # the shipped model was trained on it, and says so
     assert 0 <= entry["tracking"]["mota"] <= 1
+    assert entry["empty_room"]["n_scans"] == 435 and entry["empty_room"]["people_per_scan"] >= 0
 
 
 def test_eval_laser_missing_bag_is_a_clear_error(leg_bags: Path) -> None:
