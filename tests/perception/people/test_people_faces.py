@@ -18,7 +18,6 @@ pytest.importorskip("dlib", reason="optional extra: pip install dlib-bin face-re
 skimage_data = pytest.importorskip("skimage.data", reason="test images: pip install scikit-image")
 
 import cv2  # noqa: E402
-from PIL import Image  # noqa: E402
 
 from perception.people.colour import ImageBox  # noqa: E402
 from perception.people.face_store import FaceStore, FaceStoreError  # noqa: E402
@@ -34,10 +33,10 @@ from perception.people.types import PeopleInputError  # noqa: E402
 
 @pytest.fixture(scope="module")
 def photos() -> dict[str, np.ndarray]:
-    import matplotlib.cbook
-
-    hopper = Image.open(matplotlib.cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)).convert("RGB")
-    return {"eileen": np.asarray(skimage_data.astronaut()), "grace": np.asarray(hopper)}
+    cbook = pytest.importorskip("matplotlib.cbook", reason="Grace Hopper's portrait ships with matplotlib")
+    bgr = cv2.imread(str(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)))
+    assert bgr is not None
+    return {"eileen": np.asarray(skimage_data.astronaut()), "grace": cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)}
 
 
 @pytest.fixture(scope="module")

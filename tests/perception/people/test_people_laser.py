@@ -105,7 +105,8 @@ def test_pair_legs() -> None:
 
 
 def test_numpy_forest_equals_sklearn_and_round_trips(tmp_path: Path) -> None:
-    from sklearn.ensemble import RandomForestClassifier
+    ensemble = pytest.importorskip("sklearn.ensemble", reason="training extra: pip install scikit-learn")
+    RandomForestClassifier = ensemble.RandomForestClassifier
 
     rng = np.random.default_rng(0)
     x = rng.normal(size=(400, len(FEATURE_NAMES)))
