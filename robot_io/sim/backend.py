@@ -100,7 +100,12 @@ class SimBackend(RobotBackend):
         self._base = BaseState(cfg.start_pose.x_m, cfg.start_pose.y_m, cfg.start_pose.yaw_rad)
         self._objects = initial_objects()
         self._held: SimObject | None = None
-        self._renderer = Renderer(self._static_mesh())
+        self._renderer = Renderer(
+            self._static_mesh(),
+            light_intensity=cfg.light_intensity,
+            light_color_rgb=cfg.light_color_rgb,
+            light_direction=cfg.light_direction,
+        )
         self._people = People(
             cfg.people,
             seed=cfg.seed,
@@ -184,6 +189,14 @@ class SimBackend(RobotBackend):
                 self.spoken.append((self._stamp(), command.text))
                 log.info("robot says: %s", command.text)
                 return command
+        # Manipulation takes the lock itself.
+        if isinstance(command, PickUp):
+            target: str | int = int(command.target) if command.target.isdigit() else command.target
+            return command if self.pick(target) else Stop(reason=f"cannot pick up {command.target!r} from here")
+        if isinstance(command, PutDown):
+            if self.place(command.on):
+                return command
+            return Stop(reason=f"cannot put it down on {command.on or 'a surface'} from here")
         raise BackendError(f"the sim backend cannot execute {type(command).__name__}")
 
     @property

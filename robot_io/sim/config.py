@@ -26,6 +26,11 @@ class SimConfig:
     depth_min_m: float = 0.5
     depth_max_m: float = 4.5
     depth_noise_m: float = 0.0  # std of the depth noise at 1 m; it grows with depth squared
+    # room light: scales the ambient + key-light shading (the robot's headlight is unchanged),
+    # tints it per channel, and sets the key light's direction (world frame, towards the light)
+    light_intensity: float = 1.0
+    light_color_rgb: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    light_direction: tuple[float, float, float] = (0.3, 0.2, 1.0)
     # laser: planar, centred on the base's x axis
     laser_rate_hz: float = 10.0
     laser_fov_deg: float = 180.0
@@ -79,6 +84,17 @@ class SimConfig:
             raise SimConfigError("laser_fov_deg must be in (0, 360] and laser_resolution_deg in (0, fov]")
         if not (math.isfinite(self.depth_noise_m) and self.depth_noise_m >= 0):
             raise SimConfigError(f"depth_noise_m must be >= 0, got {self.depth_noise_m}")
+        if not (math.isfinite(self.light_intensity) and 0.0 <= self.light_intensity <= 4.0):
+            raise SimConfigError(f"light_intensity must be in [0, 4], got {self.light_intensity}")
+        for name in ("light_color_rgb", "light_direction"):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 3 or not all(math.isfinite(v) for v in value):
+                raise SimConfigError(f"{name} must be 3 finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+        if not all(0.0 <= v <= 2.0 for v in self.light_color_rgb):
+            raise SimConfigError(f"light_color_rgb must be in [0, 2] per channel, got {self.light_color_rgb}")
+        if math.hypot(*self.light_direction) < 1e-6:
+            raise SimConfigError("light_direction must not be the zero vector")
         if not (isinstance(self.people, int) and 0 <= self.people <= 20):
             raise SimConfigError(f"people must be an integer in [0, 20], got {self.people!r}")
         if not isinstance(self.seed, int):

@@ -35,7 +35,7 @@ class _Scene:
     looks up the background without masking.
     """
 
-    def __init__(self, mesh: TriMesh) -> None:
+    def __init__(self, mesh: TriMesh, light: npt.NDArray[np.float32] = _LIGHT) -> None:
         self.empty = len(mesh.triangles) == 0
         self.scene = o3d.t.geometry.RaycastingScene()
         if not self.empty:
@@ -44,7 +44,7 @@ class _Scene:
                 o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.triangles)),
             )
         # Two-sided Lambertian term for the key light, precomputed per triangle.
-        key = np.abs(mesh.face_normals() @ _LIGHT)
+        key = np.abs(mesh.face_normals() @ light)
         self.key = np.append(key, 0.0).astype(np.float32)
         self.colors = np.vstack([mesh.colors, _BACKGROUND]).astype(np.float32)
         self.ids = np.append(mesh.instance_ids, 0).astype(np.int32)
@@ -88,10 +88,29 @@ class RenderResult:
 
 
 class Renderer:
-    """Renders RGB-D images and laser scans of a static scene plus per-frame moving meshes."""
+    """Renders RGB-D images and laser scans of a static scene plus per-frame moving meshes.
 
-    def __init__(self, static: TriMesh) -> None:
-        self._static = _Scene(static)
+    ``light_intensity`` scales the room light (ambient + key light, not the headlight),
+    ``light_color_rgb`` tints it per channel and ``light_direction`` points towards the key
+    light in the world frame; the defaults give the original shading exactly.
+    """
+
+    def __init__(
+        self,
+        static: TriMesh,
+        *,
+        light_intensity: float = 1.0,
+        light_color_rgb: tuple[float, float, float] = (1.0, 1.0, 1.0),
+        light_direction: tuple[float, float, float] | None = None,
+    ) -> None:
+        light = _LIGHT
+        if light_direction is not None:
+            d = np.asarray(light_direction, np.float64)
+            light = (d / np.linalg.norm(d)).astype(np.float32)
+        self._light = light
+        self._room_light = float(light_intensity)
+        self._tint = np.asarray(light_color_rgb, np.float32)
+        self._static = _Scene(static, light)
         self._dirs_cache: dict[CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = {}
         self._cols_cache: dict[
             CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]
@@ -99,7 +118,7 @@ class Renderer:
 
     def set_static(self, static: TriMesh) -> None:
         """Replace the static scene (after an object moved)."""
-        self._static = _Scene(static)
+        self._static = _Scene(static, self._light)
 
     def _dirs_columns(
         self, k: CameraIntrinsics
@@ -145,7 +164,7 @@ class Renderer:
         ids = np.take(scene.ids, prim)
         roi = self._moving_roi(intrinsics, world_from_camera, moving)
         if roi is not None:
-            dyn = _Scene(TriMesh.concat(list(moving)))
+            dyn = _Scene(TriMesh.concat(list(moving)), self._light)
             sel = np.flatnonzero(roi)
             t2, prim2, nrm2 = dyn.cast(np.ascontiguousarray(rays[sel]), normals=True)
             assert nrm2 is not None
@@ -158,8 +177,13 @@ class Renderer:
                 ids[idx] = dyn.ids[p2]
                 nrm[idx] = nrm2[near]
         head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
-        shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
-        rgb = (colors * shade[:, None]).astype(np.uint8)
+        if self._room_light == 1.0 and np.all(self._tint == 1.0):
+            shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
+            rgb = (colors * shade[:, None]).astype(np.uint8)
+        else:
+            room = (0.25 + 0.45 * key) * np.float32(self._room_light)
+            lit = room[:, None] * self._tint + (0.35 * head)[:, None]
+            rgb = (colors * np.minimum(lit, 1.0) * 255.0).astype(np.uint8)
         h, w = intrinsics.height, intrinsics.width
         # Directions have z = 1 in the optical frame, so t_hit is already depth along z.
         return RenderResult(rgb.reshape(h, w, 3), t.reshape(h, w), ids.reshape(h, w))
