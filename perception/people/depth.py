@@ -100,12 +100,14 @@ class DepthPeopleDetector:
         if pts.shape[0] == 0:
             return []
         ijk = np.floor(pts / cfg.voxel_m).astype(np.int64)
-        vox, counts = np.unique(ijk, axis=0, return_counts=True)
-        origin = vox.min(axis=0)
-        grid_idx = vox - origin
-        shape = tuple(int(v) + 1 for v in grid_idx.max(axis=0))
+        origin = ijk.min(axis=0)
+        shape = tuple(int(v) + 1 for v in ijk.max(axis=0) - origin)
         if np.prod(shape) > 60_000_000:
             raise PeopleInputError(f"point cloud spans too large a volume for the voxel grid: {shape}")
+        # Unique voxels through a flat index (much faster than np.unique over rows).
+        flat, counts = np.unique(np.ravel_multi_index(tuple((ijk - origin).T), shape), return_counts=True)
+        grid_idx = np.stack(np.unravel_index(flat, shape), axis=1)
+        vox = grid_idx + origin
         grid = np.zeros(shape, dtype=bool)
         grid[tuple(grid_idx.T)] = True
         labels, n = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
