@@ -1,0 +1,56 @@
+"""Label sets shipped with the project and the lexical -> semantic class table (Table 4.1)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from perception.objects.labels import (
+    SEMANTIC_TABLE,
+    SemanticTable,
+    SemanticTableError,
+    coco_names,
+    imagenet_labels,
+)
+
+
+def test_label_sets() -> None:
+    synsets, names = imagenet_labels()
+    assert len(synsets) == len(set(synsets)) == 1000
+    assert list(synsets) == sorted(synsets)  # ImageNet-1k class order is sorted WordNet ids
+    assert names[504] == "coffee mug" and names[954] == "banana"
+    coco = coco_names()
+    assert len(coco) == 80 and coco[0] == "person" and coco[41] == "cup"
+
+
+def test_every_mapped_label_exists_in_its_model() -> None:
+    table = SemanticTable.load()
+    raw = json.loads(SEMANTIC_TABLE.read_text())["classes"]
+    synsets, coco = set(imagenet_labels()[0]), set(coco_names())
+    for cls, spec in raw.items():
+        assert spec["imagenet"] or spec["coco"], cls
+        assert all(s in synsets for s in spec["imagenet"]), cls
+        assert all(n in coco for n in spec["coco"]), cls
+    assert table.imagenet["n03063599"] == "mug" and table.coco["cup"] == "mug"
+    indices = table.imagenet_indices()
+    assert 504 in indices["mug"]
+
+
+def test_sim_classes_are_covered() -> None:
+    from robot_io.sim.home import OBJECTS
+
+    table = SemanticTable.load()
+    assert {o.semantic_class for o in OBJECTS} <= set(table.classes)
+
+
+def test_bad_tables(tmp_path: Path) -> None:
+    p = tmp_path / "t.json"
+    p.write_text(json.dumps({"classes": {"mug": {"imagenet": ["n99999999"], "coco": []}}}))
+    with pytest.raises(SemanticTableError, match="n99999999"):
+        SemanticTable.load(p)
+    p.write_text(json.dumps({"classes": {"a": {"coco": ["cup"]}, "b": {"coco": ["cup"]}}}))
+    with pytest.raises(SemanticTableError, match="maps to"):
+        SemanticTable.load(p)
+    p.write_text("{not json")
+    with pytest.raises(SemanticTableError, match="cannot read"):
+        SemanticTable.load(p)
