@@ -12,10 +12,13 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
 from .frames import CommandFrame
 from .huric import HuricExample
+
+if TYPE_CHECKING:
+    from .nlu.parser import ParseResult
 
 __all__ = [
     "Entity",
@@ -25,6 +28,7 @@ __all__ = [
     "entities_from_huric",
     "ground_element",
     "ground_frame",
+    "ground_result",
 ]
 
 Status = Literal["grounded", "ambiguous", "unresolved", "not_a_reference"]
@@ -254,6 +258,20 @@ def ground_frame(
     """Ground every element of a frame; `heads` maps element type -> semantic head word."""
     heads = heads or {}
     return [ground_element(k, v, entities, head=heads.get(k), threshold=threshold) for k, v in frame.items]
+
+
+def ground_result(
+    result: ParseResult, entities: Sequence[Entity], *, threshold: float = 0.6
+) -> list[list[Grounding]]:
+    """Ground every element of every frame of a parse, using the parser's semantic heads.
+
+    One list per frame, in the order of ``result.frames``.
+    """
+    out = []
+    for parsed in result.parsed:
+        heads = {e.type: e.head for e in parsed.elements}
+        out.append(ground_frame(parsed.to_command_frame(), entities, heads=heads, threshold=threshold))
+    return out
 
 
 def entities_from_huric(example: HuricExample) -> list[Entity]:

@@ -235,6 +235,7 @@ def make_parser(model: str | Path | None = None, *, baseline: bool = False) -> P
 
 def evaluate_parser(parser: Parser, commands: Sequence[AnnotatedCommand]) -> Report:
     """Parse every command's text and score the result; records mean parse time."""
+    parser.parse("warm up")  # loads spaCy outside the timing
     t0 = time.perf_counter()
     preds = [parser.parse(c.text) for c in commands]
     ms = (time.perf_counter() - t0) * 1000 / max(len(commands), 1)

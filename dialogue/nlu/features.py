@@ -167,6 +167,11 @@ def argument_features(
     lu = set(lexical_unit)
     others = [q for q in other_predicates if q != predicate]
     ancestors_of_pred = set(_ancestors(tokens, predicate))
+    anchors = []  # the child of the predicate each token hangs under (None: not under it)
+    for tok in tokens:
+        chain = [tok.i, *_ancestors(tokens, tok.i)]
+        k = chain.index(predicate) if predicate in chain else -1
+        anchors.append(chain[k - 1] if k > 0 else None)
     out: FeatureSeq = []
     for tok in tokens:
         i = tok.i
@@ -204,6 +209,12 @@ def argument_features(
         lo, hi = sorted((i, predicate))
         if any(lo < q < hi for q in others):
             f.append("crossPred")
+        if i > 0 and anchors[i] != anchors[i - 1]:
+            own = anchors[i]
+            f.append("anchorStart")
+            f.append(f"Fas={frame}|{tokens[own].dep if own is not None else '-'}")
+        if i + 1 < n and anchors[i] != anchors[i + 1]:
+            f.append("anchorEnd")
         nearest = min([predicate, *others], key=lambda q: (abs(q - i), q != predicate))
         f.append("nearest" if nearest == predicate else "notNearest")
         if kids[i]:

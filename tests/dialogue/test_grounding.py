@@ -86,3 +86,13 @@ def test_static_world_is_a_world_model() -> None:
     assert world.where_is("table") is None  # two tables: not guessed
     assert world.who_is(3) == "doctor" and world.who_is(4) is None
     assert ground_element("Theme", "the mug", world.entities()).to_dict()["entity"] == "mug_1"
+
+
+def test_ground_a_parse(parser) -> None:  # type: ignore[no-untyped-def]
+    from dialogue import ground_result
+
+    result = parser.parse("bring the coffee mug to the dining table")
+    (frame_groundings,) = ground_result(result, HOME)
+    by_type = {g.element: g for g in frame_groundings}
+    assert by_type["Theme"].entity == HOME[0]
+    assert by_type["Goal"].entity is not None and by_type["Goal"].entity.id == "table_1"
