@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robot_io.backend import BackendError
+from robot_io.backend import BackendError, create_backend
 
 from .auth import InsecureBindError, default_data_dir, load_token
 from .features import build_features
@@ -35,6 +35,15 @@ class ConsoleOptions:
     people: int = 0
     seed: int = 0
     data_dir: Path | None = None
+    # recording, replay and the network link (issue 8)
+    record: Path | None = None
+    rerun: Path | None = None
+    source: Path | None = None
+    replay_config: Path | None = None
+    loop: bool = False
+    rate: float = 1.0
+    connect: str | None = None
+    namespace: str = "robot1"
 
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
@@ -50,6 +59,10 @@ class ConsoleOptions:
                 "people": self.people,
                 "seed": self.seed,
             }
+        if self.backend == "replay":
+            return {"source": self.source, "config": self.replay_config, "loop": self.loop, "rate": self.rate}
+        if self.backend == "zenoh":
+            return {"connect": self.connect or "tcp/127.0.0.1:7447", "namespace": self.namespace}
         return {}
 
 
@@ -97,7 +110,12 @@ def run_console(options: ConsoleOptions) -> int:
         _check_port_free(options.host, options.port)
         if not options.headless:
             _check_port_free(options.host, viser_port)
-        runtime = ConsoleRuntime.from_name(options.backend, **options.backend_options())
+        backend = create_backend(options.backend, **options.backend_options())
+        if options.record is not None or options.rerun is not None:
+            from robot_io.recording import recording_backend
+
+            backend = recording_backend(backend, mcap_path=options.record, rerun_path=options.rerun)
+        runtime = ConsoleRuntime(backend, backend_name=options.backend)
         for feature in build_features(runtime, options):
             runtime.add_feature(feature)
     except (InsecureBindError, BackendError, RuntimeError, ValueError) as exc:

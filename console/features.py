@@ -15,9 +15,10 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
+from dialogue.grounding import Entity
 from robot_io.messages import Observation
 
 if TYPE_CHECKING:
@@ -46,6 +47,10 @@ class Feature:
 
     def status(self) -> dict[str, Any] | None:
         return None
+
+    def entities(self) -> Sequence[Entity]:
+        """Things this feature knows about, for grounding commands ("the mug", "Annie")."""
+        return ()
 
     def router(self, require_token: Callable[..., None]) -> APIRouter | None:
         return None
@@ -100,5 +105,7 @@ class WorkerThread:
 
 def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     """The console's features for this run (``options`` is the ConsoleOptions)."""
-    features: list[Feature] = []
+    from .command_feature import CommandFeature
+
+    features: list[Feature] = [CommandFeature(runtime)]
     return features

@@ -14,7 +14,9 @@ from .messages import LaserScan as LaserScan
 from .messages import MessageError as MessageError
 from .messages import Observation as Observation
 from .messages import Odometry as Odometry
+from .messages import PickUp as PickUp
 from .messages import Pose2D as Pose2D
+from .messages import PutDown as PutDown
 from .messages import RgbdFrame as RgbdFrame
 from .messages import Say as Say
 from .messages import Stop as Stop

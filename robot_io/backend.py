@@ -51,6 +51,12 @@ class RobotBackend(ABC):
         return None
 
     @property
+    def goal_status(self) -> str | None:
+        """The last GoTo: "idle", "active", "reached", "blocked", "unreachable"; None if the
+        backend cannot tell."""
+        return None
+
+    @property
     def latest_odometry(self) -> Odometry | None:
         """The newest odometry, for status displays; None before the first one."""
         return None
@@ -79,6 +85,8 @@ class RobotBackend(ABC):
 # Explicit and lazy: importing robot_io never imports a backend's heavy dependencies.
 BACKENDS: dict[str, str] = {
     "sim": "robot_io.sim:SimBackend",
+    "replay": "robot_io.replay:ReplayBackend",
+    "zenoh": "robot_io.zenoh:ZenohBackend",
 }
 
 

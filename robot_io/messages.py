@@ -279,7 +279,25 @@ class Say:
             raise MessageError("Say.text must not be empty")
 
 
-Command = VelocityCommand | GoTo | Stop | Say
+@dataclass(frozen=True, kw_only=True)
+class PickUp:
+    """Grasp the object named ``target`` (a name, class or instance id as text) within reach."""
+
+    target: str
+
+    def __post_init__(self) -> None:
+        if not self.target.strip():
+            raise MessageError("PickUp.target must not be empty")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PutDown:
+    """Put the held object down on the surface ``on`` (None = the nearest reachable one)."""
+
+    on: str | None = None
+
+
+Command = VelocityCommand | GoTo | Stop | Say | PickUp | PutDown
 
 
 @dataclass(frozen=True, kw_only=True)

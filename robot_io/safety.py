@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from .backend import RobotBackend
-from .messages import AppliedCommand, Command, GoTo, Stop, VelocityCommand
+from .messages import AppliedCommand, Command, GoTo, PickUp, PutDown, Stop, VelocityCommand
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +98,7 @@ class SafetyGate:
         with self._lock:
             if isinstance(command, VelocityCommand):
                 return self._send_velocity(command, source)
-            if isinstance(command, GoTo) and self._estop_engaged:
+            if isinstance(command, GoTo | PickUp | PutDown) and self._estop_engaged:
                 return self._refuse(command, source, "emergency stop engaged")
             return self._apply(command, command, source=source)
 
@@ -132,7 +132,7 @@ class SafetyGate:
             self._moving = False
         clipped = actual != requested
         if clipped and reason is None:
-            reason = "changed by the backend"
+            reason = actual.reason if isinstance(actual, Stop) else "changed by the backend"
         result = AppliedCommand(
             requested=requested, applied=actual, clipped=clipped, reason=reason, source=source
         )

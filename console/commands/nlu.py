@@ -15,6 +15,15 @@ app = typer.Typer(
 )
 
 
+def _load_parser(model: Path | None):  # type: ignore[no-untyped-def]
+    from dialogue.nlu import FrameParser
+
+    try:
+        return FrameParser.load(model)
+    except (FileNotFoundError, OSError) as err:
+        raise typer.BadParameter(str(err), param_hint="--model") from None
+
+
 @app.command()
 def parse(
     text: Annotated[str, typer.Argument(help='The command, e.g. "bring me the coffee mug".')],
@@ -29,9 +38,7 @@ def parse(
 
     Prints the reason on stderr and exits 1 when nothing was understood (0 with --json).
     """
-    from dialogue.nlu import FrameParser
-
-    result = FrameParser.load(model).parse(text)
+    result = _load_parser(model).parse(text)
     if json_output:
         typer.echo(json.dumps(result.to_dict()))
         return
@@ -116,7 +123,8 @@ def evaluate(
             commands, folds=folds, seed=seed, baseline=baseline, supplement=supplement, progress=progress
         )
     else:
-        report = ev.evaluate_parser(ev.make_parser(model, baseline=baseline), commands)
+        parser = ev.make_parser(baseline=True) if baseline else _load_parser(model)
+        report = ev.evaluate_parser(parser, commands)
     if json_output:
         typer.echo(json.dumps(report.to_dict()))
     else:

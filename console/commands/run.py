@@ -9,7 +9,10 @@ import typer
 
 
 def run(
-    backend: Annotated[str, typer.Option(help="Robot backend: sim (the simulated home).")] = "sim",
+    backend: Annotated[
+        str,
+        typer.Option(help="Robot backend: sim (the simulated home), replay (--source), zenoh (--connect)."),
+    ] = "sim",
     host: Annotated[
         str, typer.Option(help="Interface to bind. Anything but loopback needs HRI_TOKEN set.")
     ] = "127.0.0.1",
@@ -35,6 +38,23 @@ def run(
             help="Where the token and databases live (default: $HRI_DATA_DIR or ~/.local/share/hri-console)."
         ),
     ] = None,
+    record: Annotated[
+        Path | None, typer.Option(help="Record every sensor stream and command to this MCAP file (ROS 2).")
+    ] = None,
+    rerun: Annotated[Path | None, typer.Option(help="Also log the session to this Rerun .rrd file.")] = None,
+    source: Annotated[
+        Path | None,
+        typer.Option(help="--backend replay: an MCAP/rosbag2/ROS 1 bag, or a TUM/Redwood/PCD RGB-D folder."),
+    ] = None,
+    replay_config: Annotated[
+        Path | None, typer.Option(help="--backend replay: TOML/JSON topic and frame mapping.")
+    ] = None,
+    loop: Annotated[bool, typer.Option(help="--backend replay: start again at the end.")] = False,
+    rate: Annotated[float, typer.Option(help="--backend replay: playback rate, 0.25 to 4.")] = 1.0,
+    connect: Annotated[
+        str | None, typer.Option(help="--backend zenoh: the robot agent's endpoint, e.g. tcp/HOST:7447.")
+    ] = None,
+    namespace: Annotated[str, typer.Option(help="--backend zenoh: the robot's namespace.")] = "robot1",
 ) -> None:
     """Start the console: the robot backend behind the safety gate, the 3D view and the API.
 
@@ -55,5 +75,13 @@ def run(
         people=people,
         seed=seed,
         data_dir=data_dir,
+        record=record,
+        rerun=rerun,
+        source=source,
+        replay_config=replay_config,
+        loop=loop,
+        rate=rate,
+        connect=connect,
+        namespace=namespace,
     )
     raise typer.Exit(run_console(options))

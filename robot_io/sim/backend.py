@@ -32,7 +32,9 @@ from ..messages import (
     GroundTruth,
     LaserScan,
     Odometry,
+    PickUp,
     Pose2D,
+    PutDown,
     RgbdFrame,
     Say,
     Stop,
@@ -192,7 +194,9 @@ class SimBackend(RobotBackend):
         # Manipulation takes the lock itself.
         if isinstance(command, PickUp):
             target: str | int = int(command.target) if command.target.isdigit() else command.target
-            return command if self.pick(target) else Stop(reason=f"cannot pick up {command.target!r} from here")
+            return (
+                command if self.pick(target) else Stop(reason=f"cannot pick up {command.target!r} from here")
+            )
         if isinstance(command, PutDown):
             if self.place(command.on):
                 return command

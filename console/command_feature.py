@@ -1,0 +1,177 @@
+"""Commands in words: `POST /api/command`, the command box, and the dialogue log.
+
+Text (typed, or transcribed by ASR) goes through the frame parser, grounding on the console's
+world model, the dialogue manager, and the task executor. The robot's reply is spoken on the
+robot (``Say``) and shown in the log.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from dialogue.grounding import ground_result
+from dialogue.manager import DialogueManager
+
+from .executor import TaskExecutor
+from .features import Feature
+from .world_model import ConsoleWorldModel
+
+if TYPE_CHECKING:
+    import viser
+    from fastapi import APIRouter
+
+    from dialogue.nlu.parser import FrameParser
+
+    from .runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+
+MAX_TEXT_CHARS = 2000
+
+
+class CommandRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    text: str = Field(max_length=MAX_TEXT_CHARS, description="an English command, e.g. 'bring me the mug'")
+
+
+class CommandFeature(Feature):
+    """Owns the parser (loaded in the background at start), the dialogue and the executor."""
+
+    name = "dialogue"
+
+    def __init__(self, runtime: ConsoleRuntime, *, parser: FrameParser | None = None) -> None:
+        self._runtime = runtime
+        # Features that know things (the semantic map, people) add their entities.
+        self.world = ConsoleWorldModel(
+            runtime.backend, sources=[lambda: [e for f in runtime.features for e in f.entities()]]
+        )
+        self.manager = DialogueManager()
+        self.executor = TaskExecutor(runtime, self.world)
+        self._parser = parser
+        self._parser_ready = threading.Event()
+        self._parser_error: str | None = None
+        self._lock = threading.Lock()
+        self.log: list[dict[str, Any]] = []
+        if parser is not None:
+            self._parser_ready.set()
+        else:
+            threading.Thread(target=self._load_parser, name="nlu-load", daemon=True).start()
+
+    def _load_parser(self) -> None:
+        try:
+            from dialogue.nlu.parser import FrameParser
+
+            self._parser = FrameParser.load()
+            self._parser.parse("go to the kitchen")  # warm up spaCy
+        except Exception as exc:
+            self._parser_error = f"the command parser could not be loaded: {exc}"
+            log.error(self._parser_error)
+        finally:
+            self._parser_ready.set()
+
+    def handle(self, text: str, *, source: str = "text") -> dict[str, Any]:
+        """Understand and act on one utterance; the JSON body of POST /api/command."""
+        if not self._parser_ready.wait(timeout=60):
+            return {"frames": [], "cfr": "", "reply": "I am still starting up.", "actions": []}
+        if self._parser is None:
+            return {"frames": [], "cfr": "", "reply": "I cannot understand commands right now.",
+                    "actions": [], "error": self._parser_error}  # fmt: skip
+        with self._lock:
+            result = self._parser.parse(text)
+            groundings = ground_result(result, self.world.entities())
+            turn = self.manager.respond(text, result.frames)
+            actions: list[dict[str, str]] = []
+            reply = turn.reply
+            if turn.kind == "execute":
+                plans = self.executor.plan_all(list(turn.frames))
+                problems = [p.problem for p in plans if p.problem]
+                if problems:
+                    reply = f"Sorry, {problems[0]}."
+                self.executor.start(plans, announce=None if problems else reply)
+                for plan in plans:
+                    actions += [s.to_dict() for s in plan.steps]
+                    if plan.answer:
+                        actions.append({"step": "answer", "command": "Say", "text": plan.answer})
+            else:
+                from robot_io.messages import Say
+
+                self._runtime.send(Say(text=reply), source="executor")
+            frames = turn.frames or result.frames
+            body: dict[str, Any] = {
+                "text": text,
+                "frames": [f.to_dict() for f in frames],
+                "cfr": " ".join(f.to_cfr() for f in frames),
+                "reply": reply,
+                "actions": actions,
+                "dialogue_state": turn.kind,
+                "groundings": [[g.to_dict() for g in frame] for frame in groundings],
+            }
+            if result.reason:
+                body["reason"] = result.reason
+            self.log.append({"source": source, "text": text, "cfr": body["cfr"], "reply": reply})
+            del self.log[:-50]
+            self._runtime.events.add("dialogue", f"operator ({source}): {text}")
+            if body["cfr"]:
+                self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
+            return body
+
+    def status(self) -> dict[str, Any]:
+        return {
+            "ready": self._parser is not None,
+            "busy": self.executor.current is not None,
+            "task": self.executor.current,
+            "last_result": self.executor.last_result,
+            "log": self.log[-5:],
+        }
+
+    def router(self, require_token: Callable[..., None]) -> APIRouter:
+        from fastapi import APIRouter, Depends
+
+        router = APIRouter()
+
+        @router.post("/api/command", dependencies=[Depends(require_token)])
+        def command(body: CommandRequest) -> dict[str, Any]:
+            """Parse, ground and execute an English command; returns frames, CFR, reply, actions."""
+            return self.handle(body.text)
+
+        return router
+
+    def panel(self, server: viser.ViserServer) -> DialoguePanel:
+        return DialoguePanel(server, self)
+
+    def close(self) -> None:
+        self.executor.cancel()
+
+
+class DialoguePanel:
+    """A command box and the dialogue log in the 3D view's GUI."""
+
+    def __init__(self, server: viser.ViserServer, feature: CommandFeature) -> None:
+        self._feature = feature
+        with server.gui.add_folder("Command", order=4):
+            self.text = server.gui.add_text("Say", initial_value="", hint="e.g. bring me the coffee mug")
+            self.send = server.gui.add_button("Send command")
+            self.log = server.gui.add_markdown("")
+        self.send.on_click(lambda _event: self._submit())
+        self._shown = 0
+
+    def _submit(self) -> None:
+        text = self.text.value.strip()
+        if text:
+            self.text.value = ""  # type: ignore[misc]  # viser declares the setter on a subclass
+            self._feature.handle(text, source="3D view")
+
+    def refresh(self) -> None:
+        log = self._feature.log
+        if len(log) == self._shown:
+            return
+        self._shown = len(log)
+        lines = [
+            f"- **you:** {e['text']}  \n  `{e['cfr'] or '—'}`  \n  **robot:** {e['reply']}" for e in log[-4:]
+        ]
+        self.log.content = "\n".join(reversed(lines))

@@ -1,0 +1,283 @@
+"""The task executor: command frames -> a plan of robot steps, run one task at a time.
+
+Every step goes through the runtime (and so the safety gate): navigation is ``GoTo`` to a
+standing place from the floor plan, manipulation is ``PickUp`` / ``PutDown``, replies are
+``Say``. An engaged emergency stop aborts the running task; a new command replaces it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+from dialogue.frames import CommandFrame
+from dialogue.grounding import Entity, Grounding, ground_frame
+from dialogue.manager import describe
+from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
+from robot_io.world import Place
+
+from .runtime import ConsoleRuntime
+from .world_model import USER, ConsoleWorldModel
+
+log = logging.getLogger(__name__)
+
+GOAL_TIMEOUT_S = 90.0
+TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
+
+
+@dataclass(frozen=True)
+class Step:
+    """One thing to do: ``command`` to send, then (for GoTo) wait for the goal."""
+
+    description: str
+    command: Command
+
+    def to_dict(self) -> dict[str, str]:
+        return {"step": self.description, "command": type(self.command).__name__}
+
+
+@dataclass
+class Plan:
+    frame: CommandFrame
+    steps: list[Step] = field(default_factory=list)
+    answer: str | None = None  # what to say instead of (or after) acting
+    problem: str | None = None  # why it cannot be done
+
+
+class TaskExecutor:
+    """Plans frames against the world model and runs the plan on its own thread."""
+
+    def __init__(self, runtime: ConsoleRuntime, world: ConsoleWorldModel) -> None:
+        self._runtime = runtime
+        self._world = world
+        self._lock = threading.Lock()
+        self._cancel = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.current: str | None = None
+        self.last_result: str | None = None
+
+    # --- planning ------------------------------------------------------------------------
+
+    def plan(self, frame: CommandFrame, groundings: list[Grounding]) -> Plan:
+        """The steps for one frame; never raises for frames it cannot do (``problem`` says why)."""
+        by_element = {g.element: g for g in groundings}
+        name = frame.frame
+        plan = Plan(frame)
+        if name in ("Motion", "Arriving"):
+            self._go(plan, by_element.get("Goal"), "go to")
+        elif name == "Change_direction":
+            direction = (frame.get("Direction") or "around").lower()
+            angle = next((a for word, a in TURNS_RAD.items() if word in direction), math.pi)
+            pose = self._runtime.backend.latest_odometry
+            if pose is None:
+                plan.problem = "I do not know where I am"
+            else:
+                yaw = math.atan2(math.sin(pose.pose.yaw_rad + angle), math.cos(pose.pose.yaw_rad + angle))
+                plan.steps.append(
+                    Step(f"turn {direction}", GoTo(x_m=pose.pose.x_m, y_m=pose.pose.y_m, yaw_rad=yaw))
+                )
+        elif name in ("Locating", "Being_located"):
+            element = "Sought_entity" if name == "Locating" else "Theme"
+            grounding = by_element.get(element)
+            entity = _entity(grounding)
+            if entity is None:
+                plan.problem = f"I do not know where {_text(grounding)} is"
+            else:
+                plan.answer = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
+        elif name in ("Bringing", "Giving"):
+            theme = by_element.get("Theme")
+            self._fetch(plan, theme, source=by_element.get("Source"))
+            target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
+            if plan.problem is None:
+                self._deliver(plan, target, theme)
+        elif name == "Taking":
+            self._fetch(plan, by_element.get("Theme"), source=by_element.get("Source"))
+        elif name == "Placing":
+            theme, goal = by_element.get("Theme"), by_element.get("Goal")
+            held = getattr(self._runtime.backend, "holding", None)
+            held_names = () if held is None else (held.name.lower(), held.semantic_class.lower())
+            if not any(n in _text(theme).lower() for n in held_names):
+                self._fetch(plan, theme)
+            if plan.problem is None:
+                self._put(plan, goal)
+        elif name == "Releasing":
+            plan.steps.append(Step("put it down", PutDown(on=None)))
+        elif name == "Cotheme":
+            plan.problem = "I cannot follow people yet"
+        else:
+            plan.problem = f"I cannot {describe(frame)} yet"
+        return plan
+
+    def _go(self, plan: Plan, grounding: Grounding | None, verb: str) -> Place | None:
+        entity = _entity(grounding)
+        if entity is None:
+            plan.problem = f"I do not know where {_text(grounding)} is"
+            return None
+        place = self._world.locate(entity).place
+        if place is None:
+            plan.problem = f"I do not know how to reach {_text(grounding)}"
+            return None
+        plan.steps.append(
+            Step(f"{verb} {place.name}", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
+        )
+        return place
+
+    def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
+        entity = _entity(theme)
+        if entity is None or not entity.id.startswith("object:"):
+            plan.problem = f"I cannot find {_text(theme)}"
+            return
+        if self._go(plan, theme, "go to") is None:
+            return
+        plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
+
+    def _deliver(self, plan: Plan, target: Grounding | None, theme: Grounding | None) -> None:
+        entity = _entity(target)
+        if target is None or entity is None or entity.id == USER.id:
+            place = self._world.user_place
+            if place is None:
+                plan.problem = "I do not know where you are"
+                return
+            plan.steps.append(
+                Step("come back to you", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
+            )
+            # Handing over: the robot holds it out; "release it" puts it down.
+            plan.steps.append(
+                Step(f"hand over {_text(theme)}", Say(text=f"Here is {_text(theme)}. Please take it."))
+            )
+            return
+        self._put(plan, target)
+
+    def _put(self, plan: Plan, goal: Grounding | None) -> None:
+        entity = _entity(goal)
+        if self._go(plan, goal, "go to") is None or entity is None:
+            return
+        on = entity.id.split(":", 1)[1] if entity.id.startswith("furniture:") else None
+        plan.steps.append(Step(f"put it {_text(goal)}", PutDown(on=on)))
+
+    # --- execution -----------------------------------------------------------------------
+
+    def plan_all(self, frames: list[CommandFrame]) -> list[Plan]:
+        """Plan every frame against the current world; "me" is where the robot is now."""
+        odom = self._runtime.backend.latest_odometry
+        if odom is not None:
+            self._world.user_place = Place(
+                name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
+            )
+        entities = self._world.entities()
+        return [self.plan(f, ground_frame(f, entities)) for f in frames]
+
+    def run(self, frames: list[CommandFrame], *, announce: str | None = None) -> list[Plan]:
+        """Plan all frames, then execute them in the background (replacing any running task)."""
+        plans = self.plan_all(frames)
+        self.start(plans, announce=announce)
+        return plans
+
+    def start(self, plans: list[Plan], *, announce: str | None = None) -> None:
+        """Execute ``plans`` in the background, replacing any running task."""
+        self.cancel()
+        self._cancel.clear()
+        self.last_result = None
+        self.current = "starting"
+        self._thread = threading.Thread(
+            target=self._execute, args=(plans, announce), name="executor", daemon=True
+        )
+        self._thread.start()
+
+    def cancel(self) -> None:
+        self._cancel.set()
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=2.0)
+
+    def _say(self, text: str) -> None:
+        self._runtime.send(Say(text=text), source="executor")
+
+    def _execute(self, plans: list[Plan], announce: str | None) -> None:
+        if announce:
+            self._say(announce)
+        for plan in plans:
+            if plan.problem:
+                self._say(f"Sorry, {plan.problem}.")
+                self.last_result = plan.problem
+                self.current = None
+                return
+            for step in plan.steps:
+                if self._cancel.is_set():
+                    self.current = None
+                    return
+                self.current = step.description
+                self._runtime.events.add("task", step.description)
+                if not self._do(step):
+                    self.current = None
+                    return
+            if plan.answer:
+                self._say(plan.answer)
+        self.current = None
+        self.last_result = "done"
+
+    def _do(self, step: Step) -> bool:
+        if self._runtime.gate.estop_engaged:
+            self.last_result = "aborted: emergency stop"
+            return False
+        result = self._runtime.send(step.command, source="executor")
+        if isinstance(step.command, Say):
+            return True
+        if result.applied is None or isinstance(result.applied, Stop):
+            reason = result.reason or "it failed"
+            self._say(f"Sorry, I could not {step.description}: {reason}.")
+            self.last_result = reason
+            return False
+        if isinstance(step.command, GoTo):
+            return self._wait_for_goal(step)
+        return True
+
+    def _wait_for_goal(self, step: Step) -> bool:
+        backend = self._runtime.backend
+        deadline = time.monotonic() + GOAL_TIMEOUT_S
+        time.sleep(0.05)
+        while time.monotonic() < deadline:
+            if self._cancel.is_set():
+                self._runtime.send(Stop(reason="task cancelled"), source="executor")
+                return False
+            if self._runtime.gate.estop_engaged:
+                self.last_result = "aborted: emergency stop"
+                return False
+            status = backend.goal_status
+            if status == "reached":
+                return True
+            if status in ("blocked", "unreachable"):
+                self._say(f"Sorry, I could not {step.description}: the way is {status}.")
+                self.last_result = status
+                return False
+            if status is None:  # a backend that cannot tell: trust the command
+                return True
+            time.sleep(0.05)
+        self._runtime.send(Stop(reason="goal timeout"), source="executor")
+        self._say(f"Sorry, I could not {step.description} in time.")
+        return False
+
+
+def _entity(grounding: Grounding | None) -> Entity | None:
+    if grounding is None:
+        return None
+    if grounding.entity is not None:
+        return grounding.entity
+    if grounding.status == "ambiguous" and grounding.candidates:
+        return grounding.candidates[0][0]
+    return None
+
+
+def _text(grounding: Grounding | None) -> str:
+    if grounding is None:
+        return "it"
+    words = grounding.text.split()
+    swap = {"me": "you", "my": "your", "i": "you"}
+    return " ".join(swap.get(w.lower(), w) for w in words)
+
+
+def _capital(text: str) -> str:
+    return text[:1].upper() + text[1:]

@@ -1,0 +1,121 @@
+"""The console's answer to dialogue's WorldModel: entities from the map the robot knows.
+
+Entities come from the backend's floor plan (places, areas, furniture), from the backend's
+object list where it has one (the simulated home's ground truth stands in for a semantic
+map), from features that know objects (the semantic map, people), and the user ("me").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from dialogue.grounding import Entity
+from robot_io.backend import RobotBackend
+from robot_io.world import FloorPlan, Place
+
+USER = Entity(id="person:user", type="person", lexical_references=("me", "myself", "i", "us"))
+
+EntitySource = Callable[[], Sequence[Entity]]
+
+
+@dataclass(frozen=True)
+class Location:
+    """Where an entity is, in words and as a standing place for the robot."""
+
+    area: str | None
+    near: str | None
+    place: Place | None
+
+
+class ConsoleWorldModel:
+    """Implements :class:`dialogue.grounding.WorldModel` for the running console."""
+
+    def __init__(self, backend: RobotBackend, *, sources: Sequence[EntitySource] = ()) -> None:
+        self._backend = backend
+        self._sources = list(sources)
+        self.user_place: Place | None = None  # where "me" is; set when a command arrives
+
+    def add_source(self, source: EntitySource) -> None:
+        self._sources.append(source)
+
+    @property
+    def floor_plan(self) -> FloorPlan | None:
+        return self._backend.floor_plan
+
+    def entities(self) -> Sequence[Entity]:
+        out: list[Entity] = [USER]
+        plan = self.floor_plan
+        if plan is not None:
+            for place in plan.places:
+                out.append(Entity(f"place:{place.name}", "place", (place.name,), (place.x_m, place.y_m, 0.0)))
+            for area in plan.areas:
+                cx = sum(p[0] for p in area.polygon_m) / len(area.polygon_m)
+                cy = sum(p[1] for p in area.polygon_m) / len(area.polygon_m)
+                out.append(Entity(f"area:{area.name}", "room", (area.name,), (cx, cy, 0.0)))
+            for box in plan.furniture:
+                out.append(Entity(f"furniture:{box.name}", box.semantic_class, (box.name,), box.center_m))
+        objects = getattr(self._backend, "objects", None)
+        if callable(objects):
+            for obj in objects():
+                if getattr(obj, "held", False):
+                    continue
+                out.append(
+                    Entity(
+                        f"object:{obj.id}",
+                        obj.semantic_class,
+                        (obj.name, obj.semantic_class),
+                        (obj.x_m, obj.y_m, obj.z_m),
+                    )
+                )
+        for source in self._sources:
+            out.extend(source())
+        return out
+
+    def where_is(self, name: str) -> Entity | None:
+        from dialogue.grounding import ground_element
+
+        grounding = ground_element("Theme", name, self.entities())
+        return grounding.entity
+
+    def who_is(self, track_id: int) -> str | None:
+        return None
+
+    def locate(self, entity: Entity) -> Location:
+        """The area and nearest furniture of an entity, and the place to stand to reach it."""
+        plan = self.floor_plan
+        if entity.id == USER.id:
+            return Location(area=None, near=None, place=self.user_place)
+        if plan is None or entity.position_m is None:
+            return Location(area=None, near=None, place=None)
+        x, y = entity.position_m[0], entity.position_m[1]
+        if entity.id.startswith("place:"):
+            place = plan.place(entity.id.removeprefix("place:"))
+            return Location(area=plan.area_at(x, y), near=None, place=place)
+        if entity.id.startswith("area:"):
+            area = entity.id.removeprefix("area:")
+            return Location(area=area, near=None, place=plan.place(area) or _nearest_place(plan, x, y))
+        near = None
+        if not entity.id.startswith("furniture:") and plan.furniture:
+            box = min(plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
+            if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5:
+                near = box.name
+        return Location(area=plan.area_at(x, y), near=near, place=_nearest_place(plan, x, y))
+
+    def describe_location(self, entity: Entity) -> str:
+        """ "on the dining table, in the dining area" """
+        loc = self.locate(entity)
+        parts = []
+        if loc.near:
+            parts.append(f"on the {loc.near}")
+        if loc.area:
+            parts.append(f"in the {loc.area}" + ("" if loc.area.endswith("room") else " area"))
+        return ", ".join(parts) if parts else "somewhere I cannot describe"
+
+
+def _nearest_place(plan: FloorPlan, x: float, y: float) -> Place | None:
+    """The standing place nearest to (x, y), ignoring the areas' centre places."""
+    areas = {a.name for a in plan.areas}
+    candidates = [p for p in plan.places if p.name not in areas and p.name != "door"] or list(plan.places)
+    return min(candidates, key=lambda p: math.hypot(p.x_m - x, p.y_m - y), default=None)

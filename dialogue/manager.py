@@ -1,0 +1,177 @@
+"""The dialogue manager: from what the parser understood to what the robot says and does.
+
+It confirms understood commands ("I will bring the coffee mug to you"), asks for a missing
+required argument ("What should I bring?") and completes the command with the next answer,
+and says when it did not understand. It knows nothing about robots or perception: the
+console executes the frames it releases and reports back.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Literal
+
+from .frames import CommandFrame
+
+# Elements without which a frame cannot be executed, and the question that asks for each.
+REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
+    "Bringing": (("Theme", "What should I bring?"),),
+    "Taking": (("Theme", "What should I take?"),),
+    "Giving": (("Theme", "What should I give?"),),
+    "Placing": (("Theme", "What should I put down?"), ("Goal", "Where should I put it?")),
+    "Releasing": (("Theme", "What should I release?"),),
+    "Motion": (("Goal", "Where should I go?"),),
+    "Arriving": (("Goal", "Where should I arrive?"),),
+    "Locating": (("Sought_entity", "What should I look for?"),),
+    "Being_located": (("Theme", "What are you looking for?"),),
+    "Cotheme": (("Cotheme", "Whom should I follow?"),),
+    "Inspecting": (("Ground", "What should I inspect?"),),
+    "Change_operational_state": (("Device", "Which device do you mean?"),),
+    "Closure": (("Containing_object", "What should I open or close?"),),
+}
+
+# Words that fill an object slot without naming anything: the slot still needs an answer.
+_NOT_AN_OBJECT = {"me", "you", "us", "him", "her", "something", "anything", "stuff", "things", "one"}
+_OBJECT_SLOTS = {"Theme", "Sought_entity", "Device", "Containing_object", "Ground"}
+
+_PERSON_SWAP = {"me": "you", "my": "your", "mine": "yours", "i": "you", "myself": "yourself", "you": "me"}
+
+TurnKind = Literal["execute", "ask", "not_understood"]
+
+
+def _second_person(text: str) -> str:
+    """Turn the speaker's words around: "my keys" -> "your keys", "me" -> "you"."""
+    return re.sub(
+        r"\b(me|my|mine|i|myself|you)\b",
+        lambda m: _PERSON_SWAP[m.group(0).lower()],
+        text,
+        flags=re.IGNORECASE,
+    )
+
+
+def describe(frame: CommandFrame) -> str:
+    """What the robot will do, as a sentence fragment ("bring the coffee mug to you")."""
+    e = {k: _second_person(v) for k, v in frame.items}
+    theme = e.get("Theme", "it")
+    name = frame.frame
+    if name in ("Bringing", "Giving"):
+        to = e.get("Beneficiary") or e.get("Recipient") or e.get("Goal")
+        src = e.get("Source")
+        text = f"bring {theme}"
+        if src:
+            text += f" from {_strip_prep(src)}"
+        if to:
+            text += f" to {_strip_prep(to)}"
+        return text
+    if name == "Taking":
+        src = e.get("Source")
+        return f"take {theme}" + (f" from {_strip_prep(src)}" if src else "")
+    if name == "Placing":
+        return f"put {theme} {_with_prep(e.get('Goal', 'down'), 'on')}"
+    if name == "Releasing":
+        return f"release {theme}"
+    if name in ("Motion", "Arriving"):
+        return f"go {_with_prep(e.get('Goal', 'there'), 'to')}"
+    if name == "Locating":
+        return f"look for {e.get('Sought_entity', 'it')}"
+    if name == "Being_located":
+        return f"tell you where {theme} is"
+    if name == "Cotheme":
+        return f"follow {e.get('Cotheme', 'you')}"
+    if name == "Change_direction":
+        return f"turn {e.get('Direction', 'around')}"
+    if name == "Inspecting":
+        return f"inspect {e.get('Ground', 'it')}"
+    if name == "Change_operational_state":
+        state = e.get("Operational_state", "")
+        return f"switch {state + ' ' if state else ''}{e.get('Device', 'it')}".strip()
+    if name == "Closure":
+        return f"open or close {e.get('Containing_object', 'it')}"
+    return name.replace("_", " ").lower()
+
+
+_PREPOSITIONS = ("to ", "into ", "onto ", "on ", "in ", "at ", "from ", "near ", "towards ", "inside ")
+
+
+def _strip_prep(text: str) -> str:
+    lower = text.lower()
+    for prep in _PREPOSITIONS:
+        if lower.startswith(prep):
+            return text[len(prep) :]
+    return text
+
+
+def _with_prep(text: str, default: str) -> str:
+    lower = text.lower()
+    if any(lower.startswith(p) for p in _PREPOSITIONS) or lower in ("down", "there", "here", "back"):
+        return text
+    return f"{default} {text}"
+
+
+@dataclass(frozen=True)
+class DialogueTurn:
+    """The manager's answer to one utterance: what to say, and the frames to execute now."""
+
+    kind: TurnKind
+    reply: str
+    frames: tuple[CommandFrame, ...] = ()
+    missing: tuple[str, ...] = ()
+
+
+@dataclass
+class DialogueManager:
+    """Keeps the one open question of a conversation (a frame waiting for an argument)."""
+
+    pending: CommandFrame | None = None
+    pending_element: str | None = None
+    history: list[tuple[str, str]] = field(default_factory=list)
+
+    def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
+        """Answer an utterance given the frames the parser found in it."""
+        frames = tuple(frames)
+        if not frames and self.pending is not None and text.strip():
+            frames = (self._fill_pending(text.strip()),)
+        elif frames:
+            self.pending = self.pending_element = None
+        if not frames:
+            turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
+            self.history.append((text, turn.reply))
+            return turn
+        frames = tuple(_normalise(f) for f in frames)
+        for frame in frames:
+            missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
+            if missing:
+                self.pending, self.pending_element = frame, missing[0][0]
+                turn = DialogueTurn("ask", missing[0][1], missing=tuple(el for el, _ in missing))
+                self.history.append((text, turn.reply))
+                return turn
+        self.pending = self.pending_element = None
+        plan = " and then ".join(describe(f) for f in frames)
+        turn = DialogueTurn("execute", f"I will {plan}.", frames=frames)
+        self.history.append((text, turn.reply))
+        return turn
+
+    def _fill_pending(self, answer: str) -> CommandFrame:
+        """The pending frame with the missing element set to the user's answer."""
+        assert self.pending is not None and self.pending_element is not None
+        elements = dict(self.pending.items)
+        elements[self.pending_element] = re.sub(r"[.!?]+$", "", answer)
+        return CommandFrame(self.pending.frame, elements)
+
+
+def _filled(frame: CommandFrame, element: str) -> bool:
+    text = (frame.get(element) or "").strip().lower()
+    if not text:
+        return False
+    return not (element in _OBJECT_SLOTS and text in _NOT_AN_OBJECT)
+
+
+def _normalise(frame: CommandFrame) -> CommandFrame:
+    """ "bring me" is sometimes parsed with "me" as the Theme: it is the Beneficiary."""
+    theme = (frame.get("Theme") or "").strip().lower()
+    if frame.frame in ("Bringing", "Giving") and theme in ("me", "us") and not frame.get("Beneficiary"):
+        elements = {k: v for k, v in frame.items if k != "Theme"}
+        elements["Beneficiary"] = frame.get("Theme") or theme
+        return CommandFrame(frame.frame, elements)
+    return frame

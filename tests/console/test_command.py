@@ -1,0 +1,111 @@
+"""Commands in words against the real parser, the real simulated home and the real gate."""
+
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from console.api import create_api
+from console.command_feature import CommandFeature
+from console.runtime import ConsoleRuntime
+
+TOKEN = "command-test-token-0123456789"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+@pytest.fixture(scope="module")
+def console():
+    runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
+    feature = CommandFeature(runtime)
+    runtime.add_feature(feature)
+    runtime.start()
+    with TestClient(create_api(runtime, token=TOKEN)) as client:
+        yield runtime, feature, client
+    runtime.stop()
+
+
+def command(client, text):
+    response = client.post("/api/command", json={"text": text}, headers=AUTH)
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+def test_command_needs_the_token_and_a_valid_body(console):
+    _, _, client = console
+    assert client.post("/api/command", json={"text": "go to the kitchen"}).status_code == 401
+    assert client.post("/api/command", json={"txt": "x"}, headers=AUTH).status_code == 422
+    assert client.post("/api/command", json={"text": "x" * 5000}, headers=AUTH).status_code == 422
+
+
+def test_where_is_answers_from_the_map(console):
+    runtime, _, client = console
+    body = command(client, "where is the coffee mug?")
+    assert body["frames"][0]["frame"] == "Being_located"
+    answer = next(a for a in body["actions"] if a["step"] == "answer")
+    assert answer["text"] == "The coffee mug is on the dining table, in the dining area."
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not any("dining table" in t for _, t in runtime.backend.spoken):
+        time.sleep(0.05)
+    assert any("dining table" in t for _, t in runtime.backend.spoken)
+
+
+def test_motion_drives_to_the_named_place(console):
+    runtime, feature, client = console
+    body = command(client, "go to the coffee table")
+    assert body["cfr"].startswith("MOTION(goal:")
+    assert body["reply"] == "I will go to the coffee table."
+    assert [a["command"] for a in body["actions"]] == ["GoTo"]
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and feature.executor.last_result != "done":
+        time.sleep(0.1)
+    place = runtime.backend.floor_plan.place("coffee table")
+    pose = runtime.backend.pose
+    assert abs(pose.x_m - place.x_m) < 0.1 and abs(pose.y_m - place.y_m) < 0.1
+
+
+def test_bringing_plans_fetch_and_delivery(console):
+    _, feature, client = console
+    body = command(client, "bring me the book")
+    assert body["reply"] == "I will bring the book to you."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    assert body["groundings"][0]
+    feature.executor.cancel()
+
+
+def test_a_missing_argument_is_asked_for(console):
+    _, feature, client = console
+    ask = command(client, "bring me")
+    assert ask["dialogue_state"] == "ask" and ask["reply"] == "What should I bring?"
+    done = command(client, "the laptop")
+    assert done["dialogue_state"] == "execute" and "laptop" in done["reply"]
+    feature.executor.cancel()
+
+
+@pytest.mark.parametrize("text", ["", "asdf qwerty zxcv", "\x00\x01\x02 binary", "¿Dónde está la cocina?"])
+def test_garbage_gets_a_reason_never_an_error(console, text):
+    _, _, client = console
+    body = command(client, text)
+    assert body["frames"] == [] and body["actions"] == []
+    assert "did not understand" in body["reply"]
+
+
+def test_unknown_objects_are_reported_not_guessed(console):
+    _, _, client = console
+    body = command(client, "bring me the unicorn")
+    assert body["actions"] == []
+    assert body["reply"] == "Sorry, I cannot find the unicorn."
+
+
+def test_estop_aborts_a_running_task(console):
+    runtime, feature, client = console
+    command(client, "go to the kitchen")
+    time.sleep(0.5)
+    client.post("/api/estop", json={"engaged": True}, headers=AUTH)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and feature.executor.current is not None:
+        time.sleep(0.05)
+    assert feature.executor.current is None
+    assert feature.executor.last_result == "aborted: emergency stop"
+    odom = runtime.backend.latest_odometry
+    assert odom.linear_mps == 0.0 and odom.angular_radps == 0.0
+    client.post("/api/estop", json={"engaged": False}, headers=AUTH)
