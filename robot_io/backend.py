@@ -87,6 +87,8 @@ BACKENDS: dict[str, str] = {
     "sim": "robot_io.sim:SimBackend",
     "replay": "robot_io.replay:ReplayBackend",
     "zenoh": "robot_io.zenoh:ZenohBackend",
+    "replay": "robot_io.replay:ReplayBackend",
+    "zenoh": "robot_io.zenoh:ZenohBackend",
 }
 
 

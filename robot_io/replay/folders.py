@@ -15,6 +15,7 @@ A frame that cannot be read is reported (file name) and skipped.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -83,6 +84,7 @@ class _FrameList(Source):
         raw = _read_image(depth_path, depth=True)
         depth = (raw.astype(np.float32) * np.float32(self.scale)).astype(np.float32)
         h, w = depth.shape
+        rgb: npt.NDArray[Any]
         if color_path is None:
             rgb = np.full((h, w, 3), 128, np.uint8)
         else:
@@ -93,7 +95,7 @@ class _FrameList(Source):
                 rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
         return RgbdFrame(
             stamp_s=stamp,
-            rgb=rgb,
+            rgb=rgb.astype(np.uint8, copy=False),
             depth_m=depth,
             intrinsics=_scaled(self.intrinsics, w, h),
             world_from_camera=np.eye(4) if pose is None else pose,
@@ -142,20 +144,20 @@ class TumSource(_FrameList):
                 except ValueError:
                     report(f"{gt} line {n}: not 'stamp tx ty tz qx qy qz qw'; skipped")
                     continue
-                pose = np.eye(4)
-                pose[:3, :3] = matrix_from_quat_xyzw(qx, qy, qz, qw)
-                pose[:3, 3] = (tx, ty, tz)
-                poses.append((t, pose))
+                gt_pose = np.eye(4)
+                gt_pose[:3, :3] = matrix_from_quat_xyzw(qx, qy, qz, qw)
+                gt_pose[:3, 3] = (tx, ty, tz)
+                poses.append((t, gt_pose))
         rgb_t = np.array([t for t, _ in rgb]) if rgb else np.zeros(0)
         pose_t = np.array([t for t, _ in poses]) if poses else np.zeros(0)
-        rows = []
+        rows: list[tuple[float, Path | None, Path, npt.NDArray[np.float64] | None]] = []
         for t, name in depth:
             color = None
             if rgb_t.size:
                 j = int(np.argmin(np.abs(rgb_t - t)))
                 if abs(rgb_t[j] - t) <= 0.02:
                     color = path / rgb[j][1]
-            pose = None
+            pose: npt.NDArray[np.float64] | None = None
             if pose_t.size:
                 j = int(np.argmin(np.abs(pose_t - t)))
                 pose = poses[j][1] if abs(pose_t[j] - t) <= 0.05 else None
@@ -281,7 +283,7 @@ class PcdSource(Source):
                 )
             else:
                 stamps.append((stamps[-1] + 1.0 / config.fps) if stamps else i / config.fps)
-        if any(b < a for a, b in zip(stamps, stamps[1:], strict=False)):
+        if any(b < a for a, b in itertools.pairwise(stamps)):
             report(f"{folder}: file names are not in time order; playing them sorted by name")
         self.stamps = stamps
         self.intrinsics = config.camera or _pcd_intrinsics(path) or _pcd_intrinsics(path.parent)
@@ -299,7 +301,7 @@ class PcdSource(Source):
         except ImportError as exc:
             raise ReplayError("reading PCD files needs open3d") from exc
         file = self.files[index]
-        cloud = o3d.io.read_point_cloud(str(file), remove_nan_points=False, remove_infinite_points=False)
+        cloud = o3d.io.read_point_cloud(file, remove_nan_points=False, remove_infinite_points=False)
         points = np.asarray(cloud.points)
         header = file.open("rb").read(1024).decode("ascii", "replace")
         w = int(re.search(r"^WIDTH (\d+)", header, re.M).group(1)) if "WIDTH" in header else 0  # type: ignore[union-attr]
