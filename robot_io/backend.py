@@ -87,8 +87,6 @@ BACKENDS: dict[str, str] = {
     "sim": "robot_io.sim:SimBackend",
     "replay": "robot_io.replay:ReplayBackend",
     "zenoh": "robot_io.zenoh:ZenohBackend",
-    "replay": "robot_io.replay:ReplayBackend",
-    "zenoh": "robot_io.zenoh:ZenohBackend",
 }
 
 
