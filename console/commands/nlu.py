@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from dialogue.nlu import FrameParser
 
 app = typer.Typer(
     help="Natural-language understanding: sentences -> HuRIC command frames (CRF over spaCy).",
@@ -15,7 +18,7 @@ app = typer.Typer(
 )
 
 
-def _load_parser(model: Path | None):  # type: ignore[no-untyped-def]
+def _load_parser(model: Path | None) -> FrameParser:
     from dialogue.nlu import FrameParser
 
     try:

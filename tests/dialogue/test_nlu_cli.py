@@ -94,3 +94,8 @@ def test_dialogue_is_standalone() -> None:
         "print(bad); sys.exit(1 if bad else 0)"
     )
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=60)
+
+
+def test_bad_model_path_is_a_usage_error(tmp_path: Path) -> None:
+    r = runner.invoke(app, ["nlu", "parse", "go home", "--model", str(tmp_path / "none")])
+    assert r.exit_code == 2 and "not a frame-parser model directory" in r.output
