@@ -77,7 +77,7 @@ window.addEventListener("blur", release);
 const KEYS = { w: "forward", arrowup: "forward", s: "back", arrowdown: "back",
                a: "left", arrowleft: "left", d: "right", arrowright: "right", " ": "stop" };
 document.addEventListener("keydown", (e) => {
-  if (e.target instanceof HTMLInputElement && e.target.type !== "range") return;
+  if (e.target instanceof HTMLInputElement && e.target.type !== "range") return;  // typing a command
   if (e.key === "Escape") { post("/api/estop", { engaged: true }); return; }
   const dir = KEYS[e.key.toLowerCase()];
   if (dir) { e.preventDefault(); press(dir); }
@@ -91,6 +91,22 @@ $("estop").addEventListener("click", () => post("/api/estop", { engaged: true })
 $("release").addEventListener("click", () => post("/api/estop", { engaged: false }));
 $("speed").addEventListener("input", () => { $("speed-out").textContent = parseFloat($("speed").value).toFixed(2); });
 $("turn").addEventListener("input", () => { $("turn-out").textContent = parseFloat($("turn").value).toFixed(1); });
+
+$("command-form").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const text = $("command-text").value.trim();
+  if (!text) return;
+  $("command-reply").textContent = "…";
+  const body = await post("/api/command", { text });
+  showCommandResult(body);
+  $("command-text").value = "";
+});
+
+function showCommandResult(body) {
+  if (!body || !("reply" in body)) { $("command-reply").textContent = "command failed"; return; }
+  $("command-cfr").textContent = body.cfr || "(no frames)";
+  $("command-reply").textContent = `robot: ${body.reply}`;
+}
 
 function showStatus(s) {
   $("backend").textContent = `${s.backend}`;

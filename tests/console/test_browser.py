@@ -146,6 +146,19 @@ def test_operator_drives_and_stops_the_robot(console):
         page.wait_for_selector("#estop.engaged", timeout=5_000)
         page.screenshot(path=str(out_dir / "estop.png"))
 
+        # A typed command is parsed, answered and shown.
+        page.locator("#release").click()
+        wait_until(lambda: not status(console)["estop"], 5, "the release")
+        page.locator("#command-text").fill("where is the coffee mug?")
+        page.locator("#command-form button[type=submit]").click()
+        page.wait_for_function(
+            "document.getElementById('command-reply').textContent.includes('where the coffee mug is')",
+            timeout=60_000,
+        )
+        assert "BEING_LOCATED" in page.locator("#command-cfr").text_content()
+        page.locator("#estop").click()
+        wait_until(lambda: status(console)["estop"], 5, "the e-stop")
+
         # Release from the page; engage again from the 3D view's own GUI button.
         page.locator("#release").click()
         wait_until(lambda: not status(console)["estop"], 5, "the release")
