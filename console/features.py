@@ -5,7 +5,9 @@ A feature bundles, all optional:
   newest observation of the kinds it asked for, never a backlog) and keeps its own results;
 - ``status()``: a JSON-able dict merged into ``GET /api/status`` under the feature's name;
 - ``router(require_token)``: extra FastAPI routes (commands must depend on ``require_token``);
-- ``panel(server)``: viser GUI/scene additions with a ``refresh()`` the display loop calls.
+- ``panel(server)``: viser GUI/scene displays with a ``refresh()`` the display loop calls;
+- ``controls(gui)``: per-browser-tab GUI that commands the robot, built once the tab has
+  entered the access token (as every command endpoint of the API needs it).
 
 ``build_features`` is the one explicit list of features; add yours there.
 """
@@ -56,6 +58,11 @@ class Feature:
         return None
 
     def panel(self, server: viser.ViserServer) -> Panel | None:
+        """Displays for everyone who sees the 3D view (nothing here may move the robot)."""
+        return None
+
+    def controls(self, gui: viser.GuiApi) -> Panel | None:
+        """Per-tab controls that command the robot; shown only after the tab entered the token."""
         return None
 
     def close(self) -> None:
@@ -106,6 +113,8 @@ class WorkerThread:
 def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     """The console's features for this run (``options`` is the ConsoleOptions)."""
     from .command_feature import CommandFeature
+    from .replay_feature import issue8_features
 
     features: list[Feature] = [CommandFeature(runtime)]
+    features += issue8_features(runtime, options)  # replay controls, link, perception recording
     return features

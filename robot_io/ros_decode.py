@@ -251,6 +251,7 @@ class RosDecoder:
         }
         self._tf = {norm_topic(t) for t in topic_map.tf}
         self.warned_no_info = False
+        self._frames_without_info = 0
 
     def reset(self) -> None:
         """Forget pending images (after a seek); keep camera info and transforms."""
@@ -306,6 +307,9 @@ class RosDecoder:
 
             rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
         info = self._info or self._default_intrinsics
+        if info is None and self._frames_without_info < 3:
+            self._frames_without_info += 1  # camera info may come a moment later (another stream)
+            return []
         if info is None:
             if not self.warned_no_info:
                 log.warning("no camera info: assuming a 58 deg horizontal field of view")
