@@ -214,9 +214,12 @@ def fpfh(points: np.ndarray, keypoints: np.ndarray, radius_m: float, mr: float) 
     pc.estimate_normals(o3d.geometry.KDTreeSearchParamRadius(4 * mr))
     pc.normals = o3d.utility.Vector3dVector(_oriented(points, np.asarray(pc.normals), 4 * mr))
     idx = cKDTree(points).query(keypoints)[1] if len(keypoints) else np.zeros(0, int)
+    # open3d returns the features of the *sorted unique* indices, not in the order given.
+    uniq, back = np.unique(idx, return_inverse=True)
     t0 = time.perf_counter()
-    feat = reg.compute_fpfh_feature(pc, o3d.geometry.KDTreeSearchParamRadius(radius_m), idx.tolist())
-    return np.asarray(feat.data).T.copy(), time.perf_counter() - t0
+    feat = reg.compute_fpfh_feature(pc, o3d.geometry.KDTreeSearchParamRadius(radius_m), uniq.tolist())
+    data = np.asarray(feat.data).T
+    return data[back.ravel()].copy(), time.perf_counter() - t0
 
 
 def _oriented(points: np.ndarray, normals: np.ndarray, radius_m: float) -> np.ndarray:

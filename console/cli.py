@@ -6,6 +6,8 @@ import importlib
 
 import typer
 
+from .commands.register import model_acquire as model_acquire_command
+from .commands.register import register as register_command
 from .commands.run import run as run_command
 
 app = typer.Typer(
@@ -17,6 +19,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.command("run")(run_command)
+app.command("register")(register_command)
+app.command("model-acquire")(model_acquire_command)
 app.command("robot-agent")(importlib.import_module("console.commands.robot_agent").robot_agent)
 
 # (module, group name): each module defines a typer `app`. Explicit, in one place.

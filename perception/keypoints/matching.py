@@ -94,33 +94,60 @@ def _best_two(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return idx, best, masked.min(axis=1).astype(np.float64)
 
 
-def match_hamming(query: U8, train: U8, *, max_ratio: float | None = 0.8, block: int = 2048) -> Matches:
-    """Match each query descriptor to its nearest train descriptor by Hamming distance.
+def _tile_rows(n_train: int, n_words: int) -> int:
+    """Query rows per tile so that one (rows, n_train) uint64 temporary stays in the L2 cache."""
+    return int(np.clip(65536 // max(n_train, 1), 4, 4096)) if n_words else 4
+
+
+def match_hamming(
+    query: U8, train: U8, *, max_ratio: float | None = 0.8, block: int | None = None
+) -> Matches:
+    """Match each query descriptor to its nearest train descriptor by Hamming distance (exact).
 
     With `max_ratio`, keep only matches whose best distance is at most max_ratio times the
-    second best (Lowe's ratio test); None keeps all.
+    second best (Lowe's ratio test); None keeps all. Brute force over uint64 words, in query
+    tiles sized for the cache (`block` overrides the tile height), with preallocated XOR /
+    popcount buffers and uint8 distances when descriptors have at most 255 bits: about 3
+    numpy passes per word and pair, no temporary larger than the tile.
     """
     wq, wt = as_words(query), as_words(train)
     if wq.shape[1] != wt.shape[1]:
         raise ValueError(f"descriptor sizes differ: {query.shape[1]} vs {train.shape[1]} bytes")
-    n = len(wq)
+    n, n_words = wq.shape
     if n == 0 or len(wt) == 0:
         e = np.zeros(0, dtype=np.int64)
         return Matches(e, e, np.zeros(0), np.zeros(0))
+    n_train = len(wt)
+    columns = np.ascontiguousarray(wt.T)  # (W, T): one contiguous row per word
+    acc_dtype = np.uint8 if np.asarray(query).shape[1] * 8 <= 255 else np.uint16
+    tile = block or _tile_rows(n_train, n_words)
+    xor = np.empty((tile, n_train), dtype=np.uint64)
+    ones = np.empty((tile, n_train), dtype=np.uint8)
+    acc = np.empty((tile, n_train), dtype=acc_dtype)
     idx = np.empty(n, dtype=np.int64)
     best = np.empty(n)
-    second = np.empty(n)
-    for start in range(0, n, block):
-        q = wq[start : start + block]
-        dist = np.zeros((len(q), len(wt)), dtype=np.uint16)
-        for w in range(wq.shape[1]):
-            dist += np.bitwise_count(q[:, w, None] ^ wt[None, :, w])
-        i, b, s = _best_two(dist)
-        idx[start : start + len(q)] = i
-        best[start : start + len(q)] = b
-        second[start : start + len(q)] = s
-    m = Matches(np.arange(n, dtype=np.int64), idx, best, second)
-    return m if max_ratio is None else m.filtered(max_ratio)
+    second = np.full(n, np.inf)
+    top = np.iinfo(acc_dtype).max
+    for start in range(0, n, tile):
+        q = wq[start : start + tile]
+        m = len(q)
+        x, o, a = xor[:m], ones[:m], acc[:m]
+        for w in range(n_words):
+            np.bitwise_xor(q[:, w, None], columns[w][None, :], out=x)
+            if w == 0:
+                np.bitwise_count(x, out=a)
+            else:
+                np.bitwise_count(x, out=o)
+                np.add(a, o, out=a)
+        i = np.argmin(a, axis=1)
+        rows = np.arange(m)
+        idx[start : start + m] = i
+        best[start : start + m] = a[rows, i]
+        if n_train > 1:
+            a[rows, i] = top
+            second[start : start + m] = a.min(axis=1)
+    matches = Matches(np.arange(n, dtype=np.int64), idx, best, second)
+    return matches if max_ratio is None else matches.filtered(max_ratio)
 
 
 def match_float(
