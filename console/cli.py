@@ -28,6 +28,7 @@ SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
     ("console.commands.nlu", "nlu"),
     ("console.commands.keypoints", "keypoints"),
     ("console.commands.people", "people"),
+    ("console.commands.scene", "scene"),
 ]
 
 for _module, _name in SUBCOMMAND_GROUPS:

@@ -70,6 +70,10 @@ class CalibratedClassifier:
     classes: tuple[str, ...]
     arrays: dict[str, npt.NDArray[np.float64]] = field(repr=False)
     k: int = 7
+    #: from training only (not saved): out-of-fold calibrated probabilities (N, C) of the
+    #: training frames and their accuracy, the block-fold CV estimate; None without folds
+    oof_proba: npt.NDArray[np.float64] | None = field(default=None, repr=False)
+    cv_accuracy: float | None = None
 
     def _standardise(self, x: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
         return (np.asarray(x, np.float64) - self.arrays["mean"]) / self.arrays["scale"]
@@ -177,6 +181,7 @@ def fit_classifier(
         raw = _fit_raw(xf[train], y[train], len(cls), p)
         part = CalibratedClassifier(kind=p.kind, classes=cls, arrays=raw, k=p.k)
         oof[test] = part.scores(xf[test])
+    have_cv = bool(folds)
     if not folds:  # too few blocks: calibrate on the training scores (over-confident)
         oof = final.scores(xf)
     lr = LogisticRegression(C=1.0, max_iter=1000)
@@ -189,4 +194,8 @@ def fit_classifier(
         coef[lr.classes_], icpt[lr.classes_] = lr.coef_, lr.intercept_
     arrays = dict(final.arrays)
     arrays.update({"calib_coef": coef, "calib_intercept": icpt})
-    return CalibratedClassifier(kind=p.kind, classes=cls, arrays=arrays, k=p.k)
+    oof_proba = _softmax(oof @ coef.T + icpt) if have_cv else None
+    cv = float(np.mean(np.argmax(oof_proba, axis=1) == y)) if oof_proba is not None else None
+    return CalibratedClassifier(
+        kind=p.kind, classes=cls, arrays=arrays, k=p.k, oof_proba=oof_proba, cv_accuracy=cv
+    )

@@ -46,7 +46,7 @@ def depth_to_image(depth_m: npt.NDArray[np.floating]) -> npt.NDArray[np.uint8]:
 def to_grey(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     import cv2
 
-    grey: npt.NDArray[np.uint8] = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    grey = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY), np.uint8)
     return grey
 
 

@@ -100,8 +100,9 @@ def generate_sim_dataset(
             **light,
         )
         intrinsics = sim.intrinsics
-        x, y, yaw = _random_goal(sim.floor_plan, start_area, rng)
-        sim.set_pose(Pose2D(x_m=x, y_m=y, yaw_rad=yaw))
+        spot = sim.floor_plan.place(start_area)  # a free standing spot of the area
+        assert spot is not None
+        sim.set_pose(Pose2D(x_m=spot.x_m, y_m=spot.y_m, yaw_rad=float(rng.uniform(-math.pi, math.pi))))
         folder = out / f"seq{seq:02d}"
         folder.mkdir(exist_ok=True)
         n_frames = min(cfg.frames_per_sequence, cfg.frames - seq * cfg.frames_per_sequence)
@@ -113,8 +114,10 @@ def generate_sim_dataset(
                 # visit the areas in turn; every third goal stays in the area to look around
                 if rng.random() > 0.33:
                     area_i = (area_i + 1) % len(AREAS)
-                gx, gy, gyaw = _random_goal(sim.floor_plan, AREAS[area_i], rng)
-                sim.send(GoTo(x_m=gx, y_m=gy, yaw_rad=gyaw))
+                for _ in range(30):  # goals inside furniture have no path: draw again
+                    gx, gy, gyaw = _random_goal(sim.floor_plan, AREAS[area_i], rng)
+                    if isinstance(sim.send(GoTo(x_m=gx, y_m=gy, yaw_rad=gyaw)), GoTo):
+                        break
                 goal_active, since_goal = True, 0.0
             sim.step(cfg.frame_every_s)
             since_goal += cfg.frame_every_s

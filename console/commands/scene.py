@@ -1,0 +1,197 @@
+"""`hri scene ...`: scene (room) classification datasets, training, evaluation and the study."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+app = typer.Typer(
+    help="Indoor scene classification: BoVW + spatial pyramids (2D), 3DSP, DLC/CLC combinations.",
+    no_args_is_help=True,
+)
+
+
+def _fail(msg: str) -> typer.Exit:
+    typer.echo(f"hri scene: {msg}", err=True)
+    return typer.Exit(2)
+
+
+@contextmanager
+def _progress(enabled: bool = True) -> Iterator[Callable[[str, int, int], None]]:
+    """A rich progress bar fed by (stage, done, total) calls; on stderr."""
+    if not enabled:
+        yield lambda stage, done, total: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    tasks: dict[str, Any] = {}
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        console=Console(stderr=True), transient=False,
+    ) as bar:  # fmt: skip
+
+        def update(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        yield update
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise typer.BadParameter(f"size must be WIDTHxHEIGHT, e.g. 320x240, got {text!r}") from exc
+    return w, h
+
+
+@app.command()
+def dataset(
+    out: Annotated[Path, typer.Option(help="Folder to write (must not hold a dataset yet).")],
+    sim: Annotated[bool, typer.Option("--sim", help="Generate from the simulated home.")] = False,
+    frames: Annotated[int, typer.Option(help="Number of frames in all.")] = 600,
+    frames_per_sequence: Annotated[int, typer.Option(help="Frames per sequence (one lighting each).")] = 120,
+    size: Annotated[str, typer.Option(help="Image size WIDTHxHEIGHT.")] = "320x240",
+    frame_every_s: Annotated[float, typer.Option(help="Simulated seconds between frames.")] = 0.5,
+    lighting: Annotated[bool, typer.Option(help="Vary the room light per sequence.")] = True,
+    seed: Annotated[int, typer.Option(help="Seed of trajectories and lighting.")] = 0,
+) -> None:
+    """Write a labelled RGB-D dataset: colour PNG, 16-bit depth PNG (mm), intrinsics, labels.csv."""
+    from perception.scene.dataset import SceneDataError
+    from perception.scene.simdata import SimDatasetConfig, generate_sim_dataset
+
+    if not sim:
+        raise _fail("only --sim generation is available; other datasets are read as they are")
+    try:
+        cfg = SimDatasetConfig(
+            frames=frames, frames_per_sequence=frames_per_sequence, image_size=_parse_size(size),
+            frame_every_s=frame_every_s, lighting=lighting, seed=seed,
+        )  # fmt: skip
+        with _progress() as progress:
+            generate_sim_dataset(out, cfg, progress=lambda d, t: progress("frames", d, t))
+    except (SceneDataError, ValueError) as exc:
+        raise _fail(str(exc)) from exc
+    typer.echo(json.loads((out / "dataset.json").read_text())["counts"])
+
+
+DEFAULT_DESCRIPTORS = ("rgb-dsift-D100-L1-xy", "depth-dsift-D50-L1-xy")
+
+
+@app.command()
+def train(
+    data: Annotated[
+        Path, typer.Option(help="Dataset: folder (labels.csv or a folder per class) or list file.")
+    ],
+    out: Annotated[Path, typer.Option(help="Model file to write (.npz).")],
+    descriptor: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Descriptor name, repeat to combine (default: dsift on colour + depth, or colour only)."
+        ),
+    ] = None,
+    combine: Annotated[str, typer.Option(help="dlc (concatenate) or clc (combine probabilities).")] = "clc",
+    classifier: Annotated[str, typer.Option(help="svm or knn.")] = "svm",
+    seed: Annotated[int, typer.Option()] = 0,
+) -> None:
+    """Fit dictionaries and a calibrated classifier on a dataset."""
+    from perception.scene.classifier import ClassifierParams
+    from perception.scene.dataset import SceneDataError, load_dataset
+    from perception.scene.descriptors import DescriptorError, DescriptorSpec
+    from perception.scene.model import train_model
+
+    if combine not in ("dlc", "clc"):
+        raise _fail(f"--combine must be dlc or clc, got {combine!r}")
+    try:
+        ds = load_dataset(data)
+        names = list(descriptor or (DEFAULT_DESCRIPTORS if ds.has_depth else DEFAULT_DESCRIPTORS[:1]))
+        specs = [DescriptorSpec.parse(n) for n in names]
+        if not ds.has_depth and any(s.needs_depth for s in specs):
+            need = [s.name for s in specs if s.needs_depth]
+            raise _fail(f"{data}: the dataset has no depth images, and {', '.join(need)} need depth")
+        with _progress() as progress:
+            model = train_model(
+                ds, specs, combination=combine, classifier=ClassifierParams(kind=classifier, seed=seed),  # type: ignore[arg-type]
+                seed=seed, progress=lambda d, t: progress("frames", d, t),
+            )  # fmt: skip
+        model.save(out)
+    except (SceneDataError, DescriptorError, ValueError) as exc:
+        raise _fail(str(exc)) from exc
+    typer.echo(f"wrote {out}: {model.name}, classes {', '.join(model.classes)}")
+
+
+@app.command("eval")
+def evaluate(
+    data: Annotated[Path, typer.Option(help="Dataset to score on.")],
+    model: Annotated[Path | None, typer.Option(help="Model file (default: the shipped sim model).")] = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print accuracy, per_class, confusion, n as JSON.")
+    ] = False,
+) -> None:
+    """Accuracy, per-class recall and the confusion matrix of a model on a dataset."""
+    from perception.scene.dataset import SceneDataError, load_dataset
+    from perception.scene.model import ModelFileError, SceneModel, evaluate_model
+    from perception.scene.shipped import default_model_path
+
+    path = model or default_model_path()
+    try:
+        m = SceneModel.load(path)
+        ds = load_dataset(data)
+        if m.needs_depth and not ds.has_depth:
+            raise _fail(f"{data}: the dataset has no depth images, and the model {path} needs depth")
+        with _progress(not as_json) as progress:
+            report = evaluate_model(m, ds, progress=lambda d, t: progress("frames", d, t))
+    except (SceneDataError, ModelFileError, ValueError) as exc:
+        raise _fail(str(exc)) from exc
+    if as_json:
+        typer.echo(json.dumps(report))
+        return
+    typer.echo(
+        f"{m.name}: accuracy {report['accuracy']:.3f} on {report['n']} frames ({report['ms_per_frame']} ms/frame)"
+    )
+    for c, v in report["per_class"].items():
+        typer.echo(f"  {c:>14}: {'-' if v is None else f'{v:.3f}'}")
+    typer.echo("confusion (rows true, columns predicted): " + json.dumps(report["confusion"]))
+
+
+@app.command()
+def sweep(
+    data: Annotated[
+        Path, typer.Option(help="Dataset with several sequences (e.g. from `hri scene dataset --sim`).")
+    ],
+    out: Annotated[Path, typer.Option(help="Folder for results.json, report.md and the PNG plots.")] = Path(
+        "benchmarks/results/scene/study"
+    ),
+    quick: Annotated[bool, typer.Option(help="A small grid (minutes), for a first look.")] = False,
+    test_sequences: Annotated[
+        str | None, typer.Option(help="Comma-separated held-out sequences (default: the last third).")
+    ] = None,
+    cnn: Annotated[
+        bool, typer.Option(help="Add the EfficientNet-Lite0 CNN descriptor (needs its ONNX model).")
+    ] = False,
+) -> None:
+    """The parameter study: accuracy vs descriptor size, best per size interval, DLC/CLC pairs."""
+    import dataclasses
+
+    from perception.scene.dataset import SceneDataError, load_dataset
+    from perception.scene.study import StudyConfig, run_study, split_by_sequence, write_study
+
+    try:
+        ds = load_dataset(data)
+        cfg = StudyConfig.quick() if quick else StudyConfig()
+        if cnn:
+            cfg = dataclasses.replace(cfg, globals_=(*cfg.globals_, "rgb-cnn"))
+        split = split_by_sequence(ds, test_sequences.split(",") if test_sequences else None)
+        with _progress() as progress:
+            result = run_study(ds, cfg, split=split, progress=progress)
+        files = write_study(result, out)
+    except (SceneDataError, ValueError, RuntimeError) as exc:
+        raise _fail(str(exc)) from exc
+    typer.echo("\n".join(str(f) for f in files))
+    typer.echo(json.dumps({k: v for k, v in result["summary"].items() if k == "error_reduction"}))
