@@ -81,7 +81,7 @@ def test_controls_pause_step_seek_rate(shared_data):
         time.sleep(1.0)
         backend.pause()
         played = backend.published - 2
-        assert 15 <= played  # ~4 s of a ~7.5 Hz scan stream in one wall second
+        assert played >= 15  # ~4 s of a ~7.5 Hz scan stream in one wall second
         position = backend.timeline()["position_s"]
         assert 12.0 < position < 16.0
         time.sleep(0.3)
