@@ -28,6 +28,8 @@ SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
     ("console.commands.nlu", "nlu"),
     ("console.commands.keypoints", "keypoints"),
     ("console.commands.people", "people"),
+    ("console.commands.map", "map"),
+    ("console.commands.models", "models"),
     ("console.commands.scene", "scene"),
 ]
 
