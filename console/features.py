@@ -117,4 +117,10 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
 
     features: list[Feature] = [CommandFeature(runtime)]
     features += issue8_features(runtime, options)  # replay controls, link, perception recording
+    from .scene_feature import scene_features
+
+    features += scene_features(options)  # the live room label (issue 4)
+    from .map_feature import map_features
+
+    features += map_features(runtime, options)  # semantic map, opt-in via HRI_MAP (issue 5)
     return features

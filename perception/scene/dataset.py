@@ -23,6 +23,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -263,3 +264,21 @@ def load_dataset(path: str | Path) -> SceneDataset:
     if (p / "labels.csv").is_file():
         return load_list(p / "labels.csv")
     return load_class_folders(p)
+
+
+def resize_frame(frame: Any, size: tuple[int, int]) -> LoadedFrame:
+    """A frame (``rgb``, ``depth_m``, ``intrinsics``) resized to ``size`` (width, height):
+    colour by area averaging, depth by nearest neighbour (no mixing across edges)."""
+    import cv2
+
+    w, h = size
+    k = frame.intrinsics
+    sx, sy = w / k.width, h / k.height
+    rgb = cv2.resize(frame.rgb, (w, h), interpolation=cv2.INTER_AREA)
+    depth = (
+        None if frame.depth_m is None else cv2.resize(frame.depth_m, (w, h), interpolation=cv2.INTER_NEAREST)
+    )
+    kk = CameraIntrinsics(
+        fx=k.fx * sx, fy=k.fy * sy, cx=(k.cx + 0.5) * sx - 0.5, cy=(k.cy + 0.5) * sy - 0.5, width=w, height=h
+    )
+    return LoadedFrame(rgb=np.ascontiguousarray(rgb), depth_m=depth, intrinsics=kk)

@@ -25,7 +25,15 @@ from robot_io.messages import CameraIntrinsics
 
 from .bovw import SCHEMES, VisualDictionary, pyramid_size, spatial_pyramid
 from .local2d import FEATURES_2D, LocalFeatures, dense_features, depth_to_image, to_grey
-from .local3d import FEATURES_3D, KEYPOINTS_3D, Cloud, CloudParams, cloud_from_depth, local_3d
+from .local3d import (
+    FEATURES_3D,
+    KEYPOINTS_3D,
+    Cloud,
+    CloudParams,
+    cloud_from_depth,
+    keypoint_indices,
+    local_3d,
+)
 
 SOURCES = ("rgb", "depth", "cloud")
 GLOBAL_FEATURES = {"cloud": ("esf", "vfh"), "rgb": ("cnn",)}
@@ -157,6 +165,7 @@ class FrameView:
         self.frame = frame
         self.params = params
         self._local: dict[str, LocalFeatures] = {}
+        self._kp3d: dict[str, npt.NDArray[np.int64]] = {}
 
     @cached_property
     def grey(self) -> npt.NDArray[np.uint8]:
@@ -188,7 +197,12 @@ class FrameView:
                     self.depth_image, spec.feature, step_px=p.step_px, size_px=p.size_px
                 )
             else:
-                d, pos = local_3d(self.cloud, feature=spec.feature, keypoints=spec.keypoints, params=p.cloud)
+                if spec.keypoints not in self._kp3d:
+                    self._kp3d[spec.keypoints] = keypoint_indices(self.cloud, spec.keypoints, p.cloud)
+                idx = self._kp3d[spec.keypoints]
+                d, pos = local_3d(
+                    self.cloud, feature=spec.feature, keypoints=spec.keypoints, params=p.cloud, indices=idx
+                )
                 self._local[key] = LocalFeatures(d, pos)
         return self._local[key]
 

@@ -87,8 +87,7 @@ def vfh(cloud: Cloud) -> npt.NDArray[np.float32]:
     alpha = np.einsum("ij,ij->i", v, n)
     phi = (d @ u) / dist
     theta = np.arctan2(np.einsum("ij,ij->i", w, n), n @ u)
-    to_view = -p / (np.linalg.norm(p, axis=1, keepdims=True) + 1e-12)
-    vp = np.einsum("ij,ij->i", to_view, n)
+    vp = n @ view  # as PCL: the centroid's viewing direction against every normal
     parts = [
         _hist(alpha, 45, -1, 1), _hist(phi, 45, -1, 1), _hist(theta, 45, -np.pi, np.pi),
         _hist(dist / dist.max(), 45, 0, 1), _hist(vp, 128, -1, 1),

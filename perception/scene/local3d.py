@@ -141,16 +141,26 @@ def spin_images(
     return np.divide(out, sums, out=np.zeros_like(out), where=sums > 0)
 
 
-def local_3d(
-    cloud: Cloud, *, feature: str, keypoints: str, params: CloudParams
-) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-    """Descriptors (K, d) and keypoint positions normalised to the cloud's bounding box (K, 3)."""
+def keypoint_indices(cloud: Cloud, keypoints: str, params: CloudParams) -> npt.NDArray[np.int64]:
+    """Keypoints of the cloud by ``dense`` voxel sampling or ``iss``, as indices."""
     if keypoints == "dense":
-        kp = dense_keypoints(cloud.points, params.keypoint_voxel_m)
-    elif keypoints == "iss":
-        kp = iss_keypoints(cloud, params)
-    else:
-        raise ValueError(f"unknown 3D keypoints {keypoints!r}; known: {', '.join(KEYPOINTS_3D)}")
+        return dense_keypoints(cloud.points, params.keypoint_voxel_m)
+    if keypoints == "iss":
+        return iss_keypoints(cloud, params)
+    raise ValueError(f"unknown 3D keypoints {keypoints!r}; known: {', '.join(KEYPOINTS_3D)}")
+
+
+def local_3d(
+    cloud: Cloud,
+    *,
+    feature: str,
+    keypoints: str,
+    params: CloudParams,
+    indices: npt.NDArray[np.int64] | None = None,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """Descriptors (K, d) and keypoint positions normalised to the cloud's bounding box (K, 3);
+    ``indices`` are precomputed keypoints (else found by ``keypoints``)."""
+    kp = keypoint_indices(cloud, keypoints, params) if indices is None else indices
     if feature == "fpfh":
         desc = fpfh(cloud, kp, params)
     elif feature == "spin":

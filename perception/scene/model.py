@@ -229,7 +229,8 @@ def train_model(
     else:
         clfs = tuple(fit_classifier(v, labels, groups=groups, classes=classes, params=clf) for v in vectors)
         comb = "clc"
-    info = {"trained_on": str(dataset.root), "frames": len(dataset), "train_s": round(time.perf_counter() - start, 1),
+    first = load_frame(dataset.samples[0], with_depth=False).rgb
+    info = {"image_size": [int(first.shape[1]), int(first.shape[0])], "trained_on": str(dataset.root), "frames": len(dataset), "train_s": round(time.perf_counter() - start, 1),
             "classifier": clf.kind, "seed": seed}  # fmt: skip
     return SceneModel(
         descriptors=tuple(fitted),
