@@ -1,0 +1,191 @@
+"""PocketSphinx (CMU Sphinx 5.x) — the embedded default recogniser.
+
+The acoustic model and CMUdict ship in the ``pocketsphinx`` wheel. Three ways to decode:
+
+- ``"domain"`` (default): a trigram LM of the robot's commands (HuRIC sentences + the semantic
+  map's names, see :mod:`dialogue.asr.domain`) with a dictionary of only those words — accurate
+  and fast, since the search space is a few hundred words;
+- ``"grammar"``: a JSGF grammar accepting exactly one of `phrases` (single words, fixed commands);
+- ``"generic"``: the wheel's general US-English LM and full CMUdict (the baseline).
+
+Decoding is incremental (`process_raw` per chunk), so a stream's `finish` costs little.
+One stream at a time per engine (a PocketSphinx decoder holds one utterance).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from .base import AsrEngine, AsrError, AsrStream, AsrUnavailable
+
+__all__ = ["PocketsphinxConfig", "PocketsphinxEngine"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PocketsphinxConfig:
+    """How to decode.
+
+    `extra_names`: object/place names of the current map added to the domain LM.
+    `phrases`: what the ``"grammar"`` mode accepts. `exclude`: sentences held out of the domain
+    LM (for honest benchmarks). `corpus_names`: add HuRIC's map names to the LM.
+    `hmm_dir`: another acoustic model directory (default: the wheel's en-us).
+    `lock_timeout_s`: how long a new stream waits for one still open.
+    `dither_std`: standard deviation (int16 units) of seeded Gaussian noise added before decoding.
+    The acoustic model never saw digital silence (synthesised or gated audio): its features
+    become extreme there and words are lost; a noise floor at about -50 dBFS fixes that and
+    does not harm real recordings (tests on Speech Commands). 0 turns it off.
+    `language_weight`: the LM weight (PocketSphinx ``-lw``).
+    """
+
+    mode: Literal["domain", "grammar", "generic"] = "domain"
+    extra_names: tuple[str, ...] = ()
+    phrases: tuple[str, ...] = ()
+    exclude: tuple[str, ...] = ()
+    corpus_names: bool = False
+    hmm_dir: Path | None = None
+    lock_timeout_s: float = 5.0
+    dither_std: float = 100.0
+    language_weight: float = 10.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("domain", "grammar", "generic"):
+            raise ValueError(f"mode must be domain, grammar or generic, got {self.mode!r}")
+        if self.mode == "grammar" and not any(p.strip() for p in self.phrases):
+            raise ValueError("grammar mode needs at least one phrase")
+        if self.lock_timeout_s < 0:
+            raise ValueError("lock_timeout_s must be >= 0")
+        if not 0 <= self.dither_std <= 2000:
+            raise ValueError(f"dither_std must be in [0, 2000], got {self.dither_std}")
+        if self.language_weight <= 0:
+            raise ValueError("language_weight must be > 0")
+
+
+class _PsStream(AsrStream):
+    def __init__(self, engine: PocketsphinxEngine) -> None:
+        super().__init__(engine=engine.name, sample_rate_hz=engine.sample_rate_hz)
+        self._owner = engine
+        self._dec = engine._decoder
+        self._dec.start_utt()
+        self._ended = False
+        self._dither = engine.config.dither_std
+        self._rng = np.random.default_rng(engine.config.seed)
+
+    def _accept(self, chunk: np.ndarray) -> None:
+        if self._dither > 0:
+            noisy = chunk + self._rng.normal(0.0, self._dither, chunk.size)
+            chunk = np.clip(np.round(noisy), -32768, 32767).astype(np.int16)
+        self._dec.process_raw(chunk.tobytes(), False, False)
+
+    def partial(self) -> str:
+        hyp = self._dec.hyp()
+        return str(hyp.hypstr) if hyp is not None else ""
+
+    def _finish(self) -> tuple[str, float | None]:
+        self._ended = True
+        self._dec.end_utt()
+        hyp = self._dec.hyp()
+        if hyp is None:
+            return "", None
+        confidence = float(self._dec.get_logmath().exp(hyp.prob))
+        return str(hyp.hypstr), min(1.0, max(0.0, confidence))
+
+    def _release(self) -> None:
+        try:
+            if not self._ended:  # abandoned: close the utterance so the decoder can start another
+                self._ended = True
+                self._dec.end_utt()
+        except RuntimeError:
+            pass
+        finally:
+            self._owner._lock.release()
+
+
+class PocketsphinxEngine(AsrEngine):
+    """PocketSphinx with a domain LM (default), a JSGF grammar or the generic LM."""
+
+    name: ClassVar[str] = "pocketsphinx"
+
+    def __init__(self, config: PocketsphinxConfig | None = None) -> None:
+        self.config = config or PocketsphinxConfig()
+        try:
+            import pocketsphinx
+        except ImportError as err:
+            raise AsrUnavailable(
+                f"the pocketsphinx engine needs 'pip install pocketsphinx' ({err})"
+            ) from None
+        self._ps: Any = pocketsphinx
+        self.vocabulary: tuple[str, ...] = ()
+        self.unpronounceable: tuple[str, ...] = ()
+        self._decoder = self._make_decoder()
+        self._lock = threading.Lock()
+
+    def _make_decoder(self) -> Any:
+        ps, cfg = self._ps, self.config
+        model = Path(ps.get_model_path()) / "en-us"
+        kwargs: dict[str, Any] = {
+            "hmm": str(cfg.hmm_dir or model / "en-us"),
+            "samprate": self.sample_rate_hz,
+            "logfn": os.devnull,
+            "remove_noise": False,
+        }
+        if cfg.mode == "generic":
+            kwargs.update(lm=str(model / "en-us.lm.bin"), dict=str(model / "cmudict-en-us.dict"))
+            return self._decoder_with(kwargs, {})
+        from .domain import build_domain_model, build_jsgf, normalize_text
+
+        if cfg.mode == "domain":
+            dm = build_domain_model(cfg.extra_names, exclude=cfg.exclude, corpus_names=cfg.corpus_names)
+            self.vocabulary, self.unpronounceable = dm.words, dm.unpronounceable
+            kwargs["lw"] = cfg.language_weight
+            return self._decoder_with(kwargs, {"lm": dm.arpa, "dict": dm.dictionary})
+        from .domain import _pronounce, load_dictionary
+
+        words = sorted({w for p in cfg.phrases for w in normalize_text(p).split()})
+        dictionary = load_dictionary(None)
+        lines: list[str] = []
+        missing: list[str] = []
+        for w in words:
+            prons = _pronounce(w, dictionary)
+            if not prons:
+                missing.append(w)
+            lines.extend(f"{w} {p}" if k == 0 else f"{w}({k + 1}) {p}" for k, p in enumerate(prons))
+        if missing:
+            raise AsrError(f"no pronunciation for grammar word(s): {', '.join(missing)}")
+        self.vocabulary = tuple(words)
+        return self._decoder_with(kwargs, {"jsgf": build_jsgf(cfg.phrases), "dict": "\n".join(lines) + "\n"})
+
+    def _decoder_with(self, kwargs: dict[str, Any], files: dict[str, str]) -> Any:
+        """A Decoder whose `files` (lm / dict / jsgf text) are written to temporary files first."""
+        with tempfile.TemporaryDirectory(prefix="hri-ps-") as tmp:
+            for key, text in files.items():
+                path = Path(tmp) / f"domain.{key}"
+                path.write_text(text, encoding="utf-8")
+                kwargs[key] = str(path)
+            try:
+                return self._ps.Decoder(**kwargs)
+            except (RuntimeError, ValueError) as err:
+                raise AsrError(f"PocketSphinx could not be initialised ({err})") from None
+
+    def stream(self) -> AsrStream:
+        """A stream for one utterance; waits up to `lock_timeout_s` for a stream still open."""
+        if not self._lock.acquire(timeout=self.config.lock_timeout_s):
+            raise AsrError("the pocketsphinx engine is decoding another utterance; open another engine")
+        try:
+            return _PsStream(self)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    @classmethod
+    def for_phrases(cls, phrases: Sequence[str]) -> PocketsphinxEngine:
+        """An engine that recognises exactly one of `phrases` (a JSGF grammar)."""
+        return cls(PocketsphinxConfig(mode="grammar", phrases=tuple(phrases)))
