@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -29,7 +30,11 @@ class RegistrationConfig:
 
     voxel_m: downsampling voxel (default: 1/60 of the model's bounding-box diagonal, at least
     the model's point spacing). radius_m: SBP support radius (default 8 voxels).
-    k_matches: scene neighbours kept per model keypoint. ransac_iterations: hypotheses.
+    k_matches: nearest descriptors kept per query keypoint. ransac_iterations: hypotheses.
+    model_keypoints: "sbp" detects SBP keypoints on the model too and matches model -> scene;
+    "dense" describes the model at a voxel subsample of `dense_spacing` voxels and matches scene
+    keypoints -> model, which copes with a whole model against a partial view (keypoints on
+    the view's silhouette have no detected twin on the complete model).
     inlier_m: RANSAC inlier distance (default 1.5 voxels). icp_distance_m: ICP correspondence
     distance (default 1.5 voxels). min_fitness: below it the pose is reported as not found.
     """
@@ -43,7 +48,21 @@ class RegistrationConfig:
     icp_iterations: int = 50
     min_fitness: float = 0.3
     rare_fraction: float = 0.6
+    model_keypoints: Literal["sbp", "dense"] = "sbp"
+    dense_spacing: float = 2.0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("voxel_m", "radius_m", "inlier_m", "icp_distance_m"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number of metres or None, got {v!r}")
+        if self.k_matches < 1 or self.ransac_iterations < 1 or self.icp_iterations < 0:
+            raise ValueError("k_matches and ransac_iterations must be >= 1, icp_iterations >= 0")
+        if not 0.0 <= self.min_fitness <= 1.0:
+            raise ValueError("min_fitness must be in [0, 1]")
+        if self.model_keypoints not in ("sbp", "dense") or self.dense_spacing <= 0:
+            raise ValueError("model_keypoints must be 'sbp' or 'dense', dense_spacing > 0")
 
 
 @dataclass(frozen=True)
@@ -166,19 +185,27 @@ def register_model(
     t1 = time.perf_counter()
     det = SbpConfig(radius_m=radius, rare_fraction=cfg.rare_fraction, nms_radius=0.5)
     desc = DescriptorConfig(radius_m=radius)
-    km = detect_keypoints(model_ds, det)
-    ks = detect_keypoints(scene_ds, det)
-    dm = compute_descriptors(model_ds, km.points_m, desc)
-    ds = compute_descriptors(scene_ds, ks.points_m, desc)
+    if cfg.model_keypoints == "dense":
+        model_kp = voxel_sample(model_ds, cfg.dense_spacing * voxel).centroids_m
+    else:
+        model_kp = detect_keypoints(model_ds, det).points_m
+    scene_kp = detect_keypoints(scene_ds, det).points_m
+    dm = compute_descriptors(model_ds, model_kp, desc)
+    ds = compute_descriptors(scene_ds, scene_kp, desc)
     timing["features"] = (time.perf_counter() - t1) * 1e3
 
     t2 = time.perf_counter()
     src = np.zeros((0, 3))
     dst = np.zeros((0, 3))
-    if len(km) and len(ks):
-        idx, _ = _knn_hamming(dm.packed, ds.packed, cfg.k_matches)
-        src = np.repeat(km.points_m, idx.shape[1], axis=0)
-        dst = ks.points_m[idx.ravel()]
+    if len(model_kp) and len(scene_kp):
+        if cfg.model_keypoints == "dense":
+            idx, _ = _knn_hamming(ds.packed, dm.packed, cfg.k_matches)
+            src = model_kp[idx.ravel()]
+            dst = np.repeat(scene_kp, idx.shape[1], axis=0)
+        else:
+            idx, _ = _knn_hamming(dm.packed, ds.packed, cfg.k_matches)
+            src = np.repeat(model_kp, idx.shape[1], axis=0)
+            dst = scene_kp[idx.ravel()]
     timing["matching"] = (time.perf_counter() - t2) * 1e3
 
     t3 = time.perf_counter()
@@ -186,6 +213,15 @@ def register_model(
     timing["ransac"] = (time.perf_counter() - t3) * 1e3
 
     t4 = time.perf_counter()
+    if int(mask.sum()) < 3:
+        # No consensus: ICP from an arbitrary pose would only wander off; report "not found".
+        timing["icp"] = 0.0
+        timing["total"] = (time.perf_counter() - t0) * 1e3
+        return RegistrationResult(
+            scene_from_model=pose, fitness=0.0, inlier_rmse_m=float("inf"), inlier_ratio=0.0,
+            n_correspondences=len(src), n_model_keypoints=len(model_kp), n_scene_keypoints=len(scene_kp),
+            found=False, timing_ms=timing,
+        )  # fmt: skip
     source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model_ds))
     target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene_ds))
     target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
@@ -208,8 +244,8 @@ def register_model(
         inlier_rmse_m=float(icp.inlier_rmse),
         inlier_ratio=float(mask.mean()) if len(mask) else 0.0,
         n_correspondences=len(src),
-        n_model_keypoints=len(km),
-        n_scene_keypoints=len(ks),
+        n_model_keypoints=len(model_kp),
+        n_scene_keypoints=len(scene_kp),
         found=fitness >= cfg.min_fitness and int(mask.sum()) >= 3,
         timing_ms=timing,
     )
