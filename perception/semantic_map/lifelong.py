@@ -66,7 +66,7 @@ class MapConfig:
             )
 
 
-@dataclass
+@dataclass(eq=False)
 class _Pending:
     semantic_class: str
     position: np.ndarray

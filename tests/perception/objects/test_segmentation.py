@@ -1,0 +1,77 @@
+"""The four segmentation methods on frames of the simulated home, and bad frames."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from perception.objects.classify import FeatureHeadClassifier, LinearHead
+from perception.objects.cloud import FrameSkipped, voxel_components
+from perception.objects.detectors import GroundTruthBoxes
+from perception.objects.efficientnet import EfficientNetLite0
+from perception.objects.factory import SIM_HEAD
+from perception.objects.labels import SemanticTable
+from perception.objects.segmentation import DetectorBoxes, RegionGrowing, SlidingWindow, SupervoxelConvexity
+from robot_io.messages import Pose2D, RgbdFrame
+
+
+@pytest.fixture(scope="module")
+def dining() -> tuple[RgbdFrame, dict[str, tuple[float, float, float]]]:
+    """The dining table seen from its place: the mug and the mustard bottle in view."""
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(realtime=False)
+    sim.set_pose(Pose2D(x_m=4.3, y_m=3.4, yaw_rad=math.pi / 2))
+    truth = {o.semantic_class: o.box.center_m for o in sim.objects()}
+    return sim.render_rgbd(), truth
+
+
+@pytest.fixture(scope="module")
+def head_classifier(efficientnet_onnx: Path) -> FeatureHeadClassifier:
+    return FeatureHeadClassifier(
+        EfficientNetLite0(efficientnet_onnx, input_size=128), LinearHead.load(SIM_HEAD)
+    )
+
+
+def _found(hyps: list, truth: dict, cls: str, tol_m: float) -> bool:
+    return any(h.semantic_class == cls and math.dist(h.centroid_m, truth[cls]) < tol_m for h in hyps)
+
+
+def test_detector_boxes_to_dominant_cluster(dining: tuple) -> None:
+    frame, truth = dining
+    hyps = DetectorBoxes(GroundTruthBoxes(), SemanticTable.load()).segment(frame)
+    assert {h.semantic_class for h in hyps} == {"mug", "mustard bottle"}
+    for h in hyps:
+        # the table top in the box is dropped: the cluster is the object alone
+        assert math.dist(h.centroid_m, truth[h.semantic_class]) < 0.05
+        assert max(h.extent_m) < 0.25 and h.points_in_world.dtype == np.float32
+
+
+@pytest.mark.parametrize("method", [RegionGrowing, SupervoxelConvexity, SlidingWindow])
+def test_cnn_methods_find_the_mug(
+    dining: tuple, head_classifier: FeatureHeadClassifier, method: type
+) -> None:
+    frame, truth = dining
+    hyps = method(head_classifier).segment(frame)
+    assert _found(hyps, truth, "mug", 0.1), [(h.semantic_class, h.centroid_m) for h in hyps]
+    assert all(0 <= h.probability <= 1 and h.method == method.name for h in hyps)
+
+
+def test_frames_without_depth_are_skipped(dining: tuple) -> None:
+    frame, _ = dining
+    for depth in (np.zeros_like(frame.depth_m), np.full_like(frame.depth_m, np.nan)):
+        bad = RgbdFrame(stamp_s=1.0, rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics,
+                        world_from_camera=frame.world_from_camera)  # fmt: skip
+        with pytest.raises(FrameSkipped, match="valid depth"):
+            DetectorBoxes(GroundTruthBoxes(), SemanticTable.load()).segment(bad)
+        with pytest.raises(FrameSkipped):
+            RegionGrowing(None).segment(bad)  # type: ignore[arg-type]
+
+
+def test_voxel_components() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 0.1, (200, 3))
+    b = (*rng.uniform(0, 0.1, (200, 3)), 1.0, 0.0, 0.0)
+    lab = voxel_components(np.vstack([a, b]), 0.03)
+    assert len(set(lab[:200])) == 1 and len(set(lab[200:])) == 1 and lab[0] != lab[200]

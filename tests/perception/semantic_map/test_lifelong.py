@@ -1,0 +1,157 @@
+"""Short-term validation, raise/lower with visibility, persistence, search — on synthetic frames."""
+
+import math
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from perception.objects.types import ObjectHypothesis
+from perception.semantic_map import (
+    MapConfig,
+    MapStore,
+    MapStoreError,
+    SemanticMap,
+    plan_active_search,
+    where_is,
+)
+from robot_io.messages import CameraIntrinsics, RgbdFrame
+
+K = CameraIntrinsics.from_fov(width=64, height=48, hfov_rad=math.radians(58))
+# optical camera at (0, 0, 1) looking along world +x: x_cam = -y, y_cam = -z, z_cam = +x
+WORLD_FROM_CAMERA = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 1.0], [0, 0, 0, 1]], np.float64)
+
+
+def frame(stamp_s: float, depth_m: float | None = 3.0) -> RgbdFrame:
+    d = np.zeros((48, 64), np.float32) if depth_m is None else np.full((48, 64), depth_m, np.float32)
+    return RgbdFrame(stamp_s=stamp_s, rgb=np.zeros((48, 64, 3), np.uint8), depth_m=d, intrinsics=K,
+                     world_from_camera=WORLD_FROM_CAMERA)  # fmt: skip
+
+
+def hyp(cls: str, x: float, y: float = 0.0, z: float = 1.0, p: float = 0.9) -> ObjectHypothesis:
+    rng = np.random.default_rng(0)
+    pts = np.array([x, y, z]) + rng.normal(0, 0.01, (30, 3))
+    return ObjectHypothesis.from_points(pts, semantic_class=cls, probability=p)
+
+
+def test_single_and_sparse_detections_never_reach_the_map() -> None:
+    m = SemanticMap(MapConfig(confirm_count=3, confirm_window_s=2.0))
+    m.update(frame(0.0), [hyp("mug", 2.0)])
+    assert m.objects() == [] and m.pending == 1
+    m.update(frame(5.0), [hyp("mug", 2.0)])  # outside the window: the first sighting expired
+    m.update(frame(10.0), [hyp("mug", 2.0)])
+    assert m.objects() == []
+
+
+def test_confirmation_needs_the_position_gate() -> None:
+    m = SemanticMap(MapConfig(confirm_count=3, gate_m=0.1))
+    for t, x in enumerate((2.5, 3.0, 3.5)):  # same class, never twice at one spot
+        m.update(frame(t * 0.1), [hyp("mug", x)])
+    assert m.objects() == []
+    for t in range(3):
+        u = m.update(frame(1 + t * 0.1), [hyp("mug", 2.0)])
+    assert u.created and len(m.objects()) == 1
+    o = m.objects()[0]
+    assert o.semantic_class == "mug" and abs(o.position_m[0] - 2.0) < 0.02
+
+
+def confirmed(m: SemanticMap, cls: str = "mug", x: float = 2.0) -> int:
+    for t in range(m.config.confirm_count):
+        m.update(frame(t * 0.1, depth_m=None), [hyp(cls, x)])
+    near = [o for o in m.objects() if o.semantic_class == cls and abs(o.position_m[0] - x) < 0.05]
+    assert len(near) == 1
+    return near[0].id
+
+
+def test_probability_rises_when_seen_and_falls_when_visible_but_absent() -> None:
+    m = SemanticMap()
+    oid = confirmed(m)
+    p0 = m.get(oid).probability  # type: ignore[union-attr]
+    m.update(frame(1.0, depth_m=None), [hyp("mug", 2.02)])
+    p1 = m.get(oid).probability  # type: ignore[union-attr]
+    assert p1 > p0
+    # the camera sees the spot: a wall behind it at 3 m, nothing detected -> lowered
+    u = m.update(frame(2.0, depth_m=3.0), [])
+    assert u.missed == (oid,)
+    assert m.get(oid).probability < p1  # type: ignore[union-attr]
+    # occluded (something at 1 m in front of it): no evidence either way
+    p2 = m.get(oid).probability  # type: ignore[union-attr]
+    m.update(frame(3.0, depth_m=1.0), [])
+    assert m.get(oid).probability == p2  # type: ignore[union-attr]
+    # no depth return: cannot tell
+    m.update(frame(4.0, depth_m=None), [])
+    assert m.get(oid).probability == p2  # type: ignore[union-attr]
+
+
+def test_moved_object_fades_at_the_old_spot_and_appears_at_the_new() -> None:
+    m = SemanticMap()
+    old = confirmed(m, x=2.0)
+    t = 1.0
+    while m.get(old) is not None:
+        # the mug now stands 0.5 m to the left (y = +0.5), the old spot is empty
+        m.update(frame(t, depth_m=3.0), [hyp("mug", 2.0, y=0.5)])
+        t += 0.1
+        assert t < 5, "the old candidate never faded"
+    (new,) = m.where_is("mug")
+    assert abs(new.position_m[1] - 0.5) < 0.05 and new.id != old
+
+
+def test_persisted_per_update_and_restored(tmp_path: Path) -> None:
+    db = tmp_path / "map.sqlite"
+    m = SemanticMap(store=MapStore(db))
+    oid = confirmed(m, "book", 2.5)
+    m.update(frame(1.0, depth_m=None), [hyp("book", 2.5)])
+    with sqlite3.connect(db) as c:
+        assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        assert c.execute("SELECT COUNT(*) FROM map_objects WHERE active=1").fetchone()[0] == 1
+    restored = SemanticMap(store=MapStore(db))
+    (o,) = restored.objects()
+    assert o.id == oid and o.semantic_class == "book" and o.probability == m.get(oid).probability  # type: ignore[union-attr]
+    assert [e.event for e in restored.history(oid)] == ["created", "seen"]
+    assert confirmed(restored, "mug", 2.0) > oid  # new ids continue after the restored ones
+
+
+def test_bad_hypotheses_and_failed_writes_leave_the_map_intact(tmp_path: Path) -> None:
+    db = tmp_path / "map.sqlite"
+    store = MapStore(db)
+    m = SemanticMap(store=store)
+    oid = confirmed(m)
+    before = m.objects()
+    nan = ObjectHypothesis(semantic_class="mug", probability=0.9, points_in_world=np.zeros((1, 3), np.float32),
+                           centroid_m=(float("nan"), 0.0, 1.0), extent_m=(0.1, 0.1, 0.1))  # fmt: skip
+    m.update(frame(1.0, depth_m=None), [nan])
+    assert m.objects() == before
+    store.close()  # the next write fails
+    with pytest.raises(sqlite3.ProgrammingError):
+        m.update(frame(2.0, depth_m=None), [hyp("mug", 2.0)])
+    assert m.objects() == before
+    assert SemanticMap(store=MapStore(db)).get(oid) == before[0]
+    with pytest.raises(MapStoreError):
+        MapStore(tmp_path)  # a directory is not a database
+
+
+def test_passive_and_active_search() -> None:
+    m = SemanticMap()
+    a = confirmed(m, "mug", 2.0)
+    b = confirmed(m, "mug", 3.5)
+    m.update(frame(1.0, depth_m=None), [hyp("mug", 3.5)])  # raise b
+    locs = where_is(m, "mug", area_of=lambda x, y: "kitchen" if x > 3 else "dining")
+    assert [loc.object_id for loc in locs] == [b, a]
+    assert locs[0].area == "kitchen" and locs[0].probability > locs[1].probability
+    assert where_is(m, "unicorn") == []
+    places = [("p1", 1.0, 0.0, 0.0), ("p2", 2.6, 0.0, 0.0), ("p3", 0.0, 3.0, 0.0)]
+    plan = plan_active_search(m, "mug", robot_xy=(0.0, 0.0), places=places)
+    assert plan[0].reason.startswith(f"candidate {b}") and plan[1].reason.startswith(f"candidate {a}")
+    assert plan[-1].reason == "explore" and {v.name for v in plan} == {"p1", "p2", "p3"}
+    # the viewpoint faces its target
+    v = plan[0]
+    assert v.target_m is not None
+    assert abs(math.atan2(v.target_m[1] - v.y_m, v.target_m[0] - v.x_m) - v.yaw_rad) < 1e-9
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError):
+        MapConfig(confirm_count=0)
+    with pytest.raises(ValueError):
+        MapConfig(miss_factor=1.5)
