@@ -139,7 +139,7 @@ def run_console(options: ConsoleOptions) -> int:
         if not options.headless:
             from .viewer import ViewerApp
 
-            viewer = ViewerApp(runtime, host=options.host, port=viser_port)
+            viewer = ViewerApp(runtime, token=token, host=options.host, port=viser_port)
             viewer.start()
         api.start()
         started = time.monotonic()

@@ -141,30 +141,44 @@ class CommandFeature(Feature):
 
         return router
 
-    def panel(self, server: viser.ViserServer) -> DialoguePanel:
-        return DialoguePanel(server, self)
+    def panel(self, server: viser.ViserServer) -> DialogueLog:
+        return DialogueLog(server.gui, self)
+
+    def controls(self, gui: viser.GuiApi) -> CommandBox:
+        return CommandBox(gui, self)
 
     def close(self) -> None:
         self.executor.cancel()
 
 
-class DialoguePanel:
-    """A command box and the dialogue log in the 3D view's GUI."""
+class CommandBox:
+    """A command box in one unlocked tab of the 3D view."""
 
-    def __init__(self, server: viser.ViserServer, feature: CommandFeature) -> None:
+    def __init__(self, gui: viser.GuiApi, feature: CommandFeature) -> None:
         self._feature = feature
-        with server.gui.add_folder("Command", order=4):
-            self.text = server.gui.add_text("Say", initial_value="", hint="e.g. bring me the coffee mug")
-            self.send = server.gui.add_button("Send command")
-            self.log = server.gui.add_markdown("")
+        with gui.add_folder("Command", order=4):
+            self.text = gui.add_text("Say", initial_value="", hint="e.g. bring me the coffee mug")
+            self.send = gui.add_button("Send command")
         self.send.on_click(lambda _event: self._submit())
-        self._shown = 0
 
     def _submit(self) -> None:
         text = self.text.value.strip()
         if text:
             self.text.value = ""  # type: ignore[misc]  # viser declares the setter on a subclass
             self._feature.handle(text, source="3D view")
+
+    def refresh(self) -> None:
+        pass
+
+
+class DialogueLog:
+    """The dialogue log, for everyone who sees the 3D view."""
+
+    def __init__(self, gui: viser.GuiApi, feature: CommandFeature) -> None:
+        self._feature = feature
+        with gui.add_folder("Dialogue", order=5):
+            self.log = gui.add_markdown("")
+        self._shown = 0
 
     def refresh(self) -> None:
         log = self._feature.log

@@ -15,7 +15,7 @@ import viser
 
 from ..features import Panel
 from ..runtime import ConsoleRuntime
-from .panels import SafetyPanel, StatusPanel, TeleopPanel
+from .panels import AccessPanel, SafetyPanel, StatusPanel, TeleopPanel
 from .scene import SceneView
 
 log = logging.getLogger(__name__)
@@ -23,7 +23,13 @@ log = logging.getLogger(__name__)
 
 class ViewerApp:
     def __init__(
-        self, runtime: ConsoleRuntime, *, host: str = "127.0.0.1", port: int = 8081, rate_hz: float = 30.0
+        self,
+        runtime: ConsoleRuntime,
+        *,
+        token: str,
+        host: str = "127.0.0.1",
+        port: int = 8081,
+        rate_hz: float = 30.0,
     ) -> None:
         self.runtime = runtime
         self.rate_hz = rate_hz
@@ -31,11 +37,29 @@ class ViewerApp:
         self.server.gui.configure_theme(control_width="medium", dark_mode=False, show_logo=False)
         self.safety = SafetyPanel(self.server.gui, runtime)
         self.status = StatusPanel(self.server.gui, runtime)
-        self.teleop = TeleopPanel(self.server.gui, runtime)
         self.scene = SceneView(self.server, runtime.backend.floor_plan)
         self.panels: list[Panel] = [p for f in runtime.features if (p := f.panel(self.server)) is not None]
+        self._token = token
+        self._client_panels: dict[int, list[Panel]] = {}
+        self._clients_lock = threading.Lock()
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="viewer", daemon=True)
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        def unlock() -> None:
+            panels: list[Panel] = [TeleopPanel(client.gui, self.runtime)]
+            panels += [p for f in self.runtime.features if (p := f.controls(client.gui)) is not None]
+            with self._clients_lock:
+                self._client_panels[client.client_id] = panels
+            self.runtime.events.add("system", f"3D view client {client.client_id} unlocked the controls")
+
+        AccessPanel(client.gui, self._token, unlock)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._clients_lock:
+            self._client_panels.pop(client.client_id, None)
 
     @property
     def port(self) -> int:
@@ -79,7 +103,9 @@ class ViewerApp:
                     shown_scan = scan
                 if start >= next_feature_s:
                     next_feature_s = start + 0.1
-                    for panel in self.panels:
+                    with self._clients_lock:
+                        client_panels = [p for ps in self._client_panels.values() for p in ps]
+                    for panel in (*self.panels, *client_panels):
                         panel.refresh()
                 if start >= next_panel_s:
                     self.status.refresh()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import secrets
 from collections.abc import Callable
 
 import viser
@@ -15,17 +16,42 @@ TELEOP_HZ = 10.0  # hold-to-move resend rate; well inside the 300 ms watchdog
 
 
 class SafetyPanel:
-    """The EMERGENCY STOP button sits first, outside any folder, so it is always visible."""
+    """The EMERGENCY STOP button sits first, outside any folder, so it is always visible.
+    Anyone who sees the 3D view may stop the robot; releasing needs the unlocked controls."""
 
     def __init__(self, gui: viser.GuiApi, runtime: ConsoleRuntime) -> None:
         self._runtime = runtime
         self.estop = gui.add_button("EMERGENCY STOP", color="red", icon=viser.Icon.HAND_STOP, order=0)
-        self.release = gui.add_button("Release e-stop", color="gray", order=1, visible=False)
         self.estop.on_click(lambda _event: runtime.set_estop(True, who="3D view"))
-        self.release.on_click(lambda _event: runtime.set_estop(False, who="3D view"))
 
     def refresh(self) -> None:
-        self.release.visible = self._runtime.gate.estop_engaged
+        pass
+
+
+class AccessPanel:
+    """Per browser tab: controls that move the robot appear only after the access token is
+    entered, as the HTTP API demands it for every command."""
+
+    def __init__(self, gui: viser.GuiApi, token: str, on_unlock: Callable[[], None]) -> None:
+        self._token = token
+        self._on_unlock = on_unlock
+        with gui.add_folder("Controls (locked)", order=3) as self.folder:
+            self.entry = gui.add_text("Access token", initial_value="", hint="printed by `hri run`")
+            self.unlock = gui.add_button("Unlock controls", icon=viser.Icon.LOCK_OPEN)
+            self.message = gui.add_markdown("Stopping needs no token; moving the robot does.")
+        self.unlock.on_click(lambda _event: self._try())
+        self.unlocked = False
+
+    def _try(self) -> None:
+        if secrets.compare_digest(self.entry.value.strip().encode(), self._token.encode()):
+            self.unlocked = True
+            self.folder.remove()
+            self._on_unlock()
+        else:
+            self.message.content = "**Wrong token.**"
+
+    def refresh(self) -> None:
+        pass
 
 
 class StatusPanel:
@@ -65,6 +91,7 @@ class TeleopPanel:
         self._runtime = runtime
         limits = runtime.gate.limits
         with gui.add_folder("Teleop", order=3):
+            self.release = gui.add_button("Release e-stop", color="gray", visible=False)
             self.speed = gui.add_slider(
                 "Speed (m/s)",
                 min=0.05,
@@ -89,6 +116,10 @@ class TeleopPanel:
         for direction, button in self.buttons.items():
             button.on_hold(self._drive_callback(direction), callback_hz=TELEOP_HZ)
         self.stop.on_click(lambda _event: self._stop())
+        self.release.on_click(lambda _event: runtime.set_estop(False, who="3D view"))
+
+    def refresh(self) -> None:
+        self.release.visible = self._runtime.gate.estop_engaged
 
     def _stop(self) -> None:
         self._runtime.teleop(0.0, 0.0)

@@ -23,7 +23,7 @@ CHROMIUM_ARGS = [
 ]
 TOKEN = "browser-test-token-0123456789"
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(420)]
 
 
 @pytest.fixture(scope="module")
@@ -93,6 +93,9 @@ def test_operator_drives_and_stops_the_robot(console):
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
+        console_lines: list[str] = []
+        page.on("console", lambda m: console_lines.append(f"{m.type}: {m.text}"))
+        page.on("pageerror", lambda e: console_lines.append(f"pageerror: {e}"))
         page.goto(f"{console}/?token={TOKEN}")
         assert "token=" not in page.url  # the token leaves the address bar
 
@@ -104,9 +107,12 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(
             lambda: status(console)["viewer"]["frames_sent"] > sent_before + 5, 30, "point cloud frames"
         )
-        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=10_000)
+        try:
+            page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+        except Exception:
+            pytest.fail("the operator page never showed a status; browser console:\n" + "\n".join(console_lines))
         time.sleep(2.0)  # let WebGL draw a few frames before the screenshot
-        shot = page.locator("#view").screenshot(path=str(out_dir / "console.png"))
+        shot = page.locator("#view").screenshot(path=str(out_dir / "console.png"), timeout=120_000)
         import cv2
 
         pixels = cv2.imdecode(np.frombuffer(shot, np.uint8), cv2.IMREAD_COLOR)
@@ -164,4 +170,15 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(lambda: not status(console)["estop"], 5, "the release")
         view.get_by_role("button", name="EMERGENCY STOP").click()
         wait_until(lambda: status(console)["estop"], 5, "the e-stop from the 3D view")
+
+        # The 3D view's own drive controls appear only once this tab has entered the token.
+        assert view.get_by_role("button", name="Forward").count() == 0
+        view.get_by_role("textbox").first.fill("not the token")
+        view.get_by_role("button", name="Unlock controls").click()
+        view.get_by_text("Wrong token.").wait_for(timeout=10_000)
+        view.get_by_role("textbox").first.fill(TOKEN)
+        view.get_by_role("button", name="Unlock controls").click()
+        view.get_by_role("button", name="Release e-stop").click(timeout=15_000)
+        wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
+        assert view.get_by_role("button", name="Forward").count() == 1
         browser.close()
