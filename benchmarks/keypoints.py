@@ -12,8 +12,10 @@ Ground truth: scene_from_model for every instance. Scales: support radius in mr.
 Measures, in one run: absolute and relative repeatability (a model keypoint transformed by
 the ground truth is repeatable when its nearest scene keypoint is within eps = 2 mr;
 relative = repeatable / model keypoints visible in the scene), time per input point of each
-detector, precision-recall of SBP descriptors vs FPFH on the same SBP keypoints, and time per
-correspondence. Writes report.json, report.md and PNG plots to the output folder.
+detector, precision-recall of SBP descriptors vs FPFH on the same SBP keypoints (model
+keypoints matched to scene keypoints; correct when within eps of the ground truth; recall over
+the model keypoints that have a scene keypoint within eps; descriptor radius 2x the support
+radius for both), and time per correspondence. Writes report.json, report.md and PNG plots to the output folder.
 
     python benchmarks/keypoints.py [--quick] [--out DIR]     (or: hri keypoints bench)
 """
@@ -351,16 +353,21 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
 
 
 def _time_matching(sets: dict[str, Any], match_hamming: Any, match_float: Any) -> dict[str, float]:
-    """Microseconds per correspondence: all scene descriptors of the run, pooled, matched (NN +
-    second NN for the ratio test) against all model descriptors; best of 3 repeats."""
-    out = {}
+    """Microseconds per correspondence (NN + second NN for the ratio test), on the same
+    keypoints for both: every model keypoint descriptor of the run (queries) against every
+    scene keypoint descriptor of the run, pooled (train); FPFH by scipy's KD-tree (built in the
+    timed call), SBP by exact brute-force Hamming. Best of 3 repeats."""
+    out: dict[str, float] = {}
     for key, fn in (("SBP", match_hamming), ("FPFH", match_float)):
         pairs = sets.get(key + "_sets", [])
         if not pairs:
             out[key] = float("nan")
             continue
         q = np.concatenate([p[0] for p in pairs])
-        t = pairs[0][1]
+        seen: dict[int, np.ndarray] = {}
+        for p in pairs:
+            seen.setdefault(id(p[1]), p[1])
+        t = np.concatenate(list(seen.values()))
         best = np.inf
         for _ in range(3):
             t0 = time.perf_counter()
@@ -381,39 +388,38 @@ def _cat(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, desc_time,
               compute_descriptors, DescriptorConfig, match_hamming, match_float) -> int:  # fmt: skip
-    """Match scene SBP keypoints against all model keypoints with SBP and FPFH; returns positives."""
-    names = list(models)
-    m_pts = np.vstack([model_kp[n] for n in names])
-    m_owner = np.concatenate([np.full(len(model_kp[n]), i) for i, n in enumerate(names)])
-    if len(kp) == 0 or len(m_pts) == 0:
+    """Match each present model's keypoints against the scene's keypoints, SBP and FPFH on the
+    same keypoints and the same descriptor radius (2x the support radius). A match is correct
+    when the matched scene keypoint lies within eps (2 mr) of the ground-truth-transformed model
+    keypoint; returns the possible correspondences (model keypoints with a scene keypoint
+    within eps), the denominator of recall."""
+    if len(kp) == 0:
         return 0
-    # Ground truth: the model keypoint nearest to each scene keypoint within r/2, per instance.
-    gt = np.full(len(kp), -1)
-    best = np.full(len(kp), np.inf)
-    for n, pose in scene.instances:
-        i = names.index(n)
-        sel = np.flatnonzero(m_owner == i)
-        moved = m_pts[sel] @ pose[:3, :3].T + pose[:3, 3]
-        d, j = cKDTree(moved).query(kp)
-        better = (d < 0.5 * radius) & (d < best)
-        gt[better] = sel[j[better]]
-        best[better] = d[better]
-    dcfg = DescriptorConfig(radius_m=radius)
+    eps = 2.0 * mr
+    d_radius = 2.0 * radius
+    dcfg = DescriptorConfig(radius_m=d_radius)
     t0 = time.perf_counter()
     ds = compute_descriptors(pts, kp, dcfg).packed
     desc_time["SBP"][0] += time.perf_counter() - t0
     desc_time["SBP"][1] += len(kp)
-    dm = np.vstack([compute_descriptors(models[n], model_kp[n], dcfg).packed for n in names])
-    fs, tf = fpfh(pts, kp, radius, mr)
+    fs, tf = fpfh(pts, kp, d_radius, mr)
     desc_time["FPFH"][0] += tf
     desc_time["FPFH"][1] += len(kp)
-    fm = np.vstack([fpfh(models[n], model_kp[n], radius, mr)[0] for n in names])
-    for key, fn, q, t in (("SBP", match_hamming, ds, dm), ("FPFH", match_float, fs, fm)):
-        m = fn(q, t, max_ratio=None)
-        match_time.setdefault(key + "_sets", []).append((q, t))
-        correct = (gt[m.query] == m.train) & (gt[m.query] >= 0)
-        pr_acc[key].append(np.stack([m.ratio, correct.astype(float)], axis=1))
-    return int((gt >= 0).sum())
+    kp_tree = cKDTree(kp)
+    n_pos = 0
+    for n, pose in scene.instances:
+        if len(model_kp[n]) == 0:
+            continue
+        moved = model_kp[n] @ pose[:3, :3].T + pose[:3, 3]
+        n_pos += int((kp_tree.query(moved)[0] < eps).sum())
+        dm = compute_descriptors(models[n], model_kp[n], dcfg).packed
+        fm = fpfh(models[n], model_kp[n], d_radius, mr)[0]
+        for key, fn, q, t in (("SBP", match_hamming, dm, ds), ("FPFH", match_float, fm, fs)):
+            m = fn(q, t, max_ratio=None)
+            match_time.setdefault(key + "_sets", []).append((q, t))
+            correct = np.linalg.norm(kp[m.train] - moved[m.query], axis=1) < eps
+            pr_acc[key].append(np.stack([m.ratio, correct.astype(float)], axis=1))
+    return n_pos
 
 
 def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> dict[str, Any]:  # fmt: skip
