@@ -31,6 +31,7 @@ import dataclasses
 import functools
 import json
 import math
+import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -110,9 +111,72 @@ def msgdef(msgtype: str) -> str:
     return str(text)
 
 
+class _CdrOut:
+    """Little-endian CDR for the two big message types (rosbags copies arrays field by field)."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [b"\x00\x01\x00\x00"]
+        self.pos = 0  # offset after the encapsulation header, for alignment
+
+    def _align(self, n: int) -> None:
+        pad = (-self.pos) % n
+        if pad:
+            self.parts.append(b"\x00" * pad)
+            self.pos += pad
+
+    def u32(self, value: int, fmt: str = "<I") -> None:
+        self._align(4)
+        self.parts.append(struct.pack(fmt, value))
+        self.pos += 4
+
+    def u8(self, value: int) -> None:
+        self.parts.append(bytes((value & 0xFF,)))
+        self.pos += 1
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b"\x00"
+        self.u32(len(data))
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def blob(self, data: Any) -> None:
+        raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1).tobytes()
+        self.u32(len(raw))
+        self.parts.append(raw)
+        self.pos += len(raw)
+
+    def header(self, h: Any) -> None:
+        self.u32(int(h.stamp.sec), "<i")
+        self.u32(int(h.stamp.nanosec))
+        self.string(str(h.frame_id))
+
+
+def _fast_cdr(msg: Any, msgtype: str) -> bytes | None:
+    if msgtype == IMAGE:
+        out = _CdrOut()
+        out.header(msg.header)
+        out.u32(int(msg.height))
+        out.u32(int(msg.width))
+        out.string(str(msg.encoding))
+        out.u8(int(msg.is_bigendian))
+        out.u32(int(msg.step))
+        out.blob(msg.data)
+        return b"".join(out.parts)
+    if msgtype == COMPRESSED_IMAGE:
+        out = _CdrOut()
+        out.header(msg.header)
+        out.string(str(msg.format))
+        out.blob(msg.data)
+        return b"".join(out.parts)
+    return None
+
+
 def serialize(msg: Any, msgtype: str) -> bytes:
     """CDR bytes (little endian, with the 4-byte encapsulation header) of ``msg``."""
     try:
+        fast = _fast_cdr(msg, msgtype)
+        if fast is not None:
+            return fast
         return bytes(typestore().serialize_cdr(msg, msgtype))
     except Exception as exc:
         raise RosCodecError(f"cannot serialize {msgtype}: {exc}") from exc

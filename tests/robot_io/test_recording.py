@@ -187,3 +187,21 @@ def test_corrupt_chunk_is_reported_and_skipped(tmp_path):
     truncated.write_bytes(bytes(path.read_bytes()[: len(data) // 2]))
     cut = scan_mcap(truncated)
     assert not cut.complete and "truncated" in cut.problems[0] and 0 < cut.messages < good.messages
+
+
+def test_fast_image_cdr_is_byte_identical_to_rosbags():
+    from robot_io import ros_msgs as rm
+    from robot_io.messages import CameraIntrinsics
+
+    rng = np.random.default_rng(0)
+    frame = RgbdFrame(
+        stamp_s=12.345678,
+        rgb=rng.integers(0, 255, (47, 63, 3), dtype=np.uint8),
+        depth_m=rng.random((47, 63)).astype(np.float32),
+        intrinsics=CameraIntrinsics.from_fov(width=63, height=47, hfov_rad=1.0),
+        world_from_camera=np.eye(4),
+        frame_id="cam_x",
+    )
+    for message in rm.rgbd_messages(frame) + rm.rgbd_messages(frame, compressed=True):
+        ours = rm.serialize(message.msg, message.msgtype)
+        assert ours == bytes(rm.typestore().serialize_cdr(message.msg, message.msgtype)), message.topic

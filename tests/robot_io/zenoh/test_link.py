@@ -92,8 +92,8 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
 
         sub = session.declare_subscriber(f"{NS}/odom", on_odom)
         assert _wait(lambda: len(odom) > 10, 10)
-        status = _get(port_a)
-        assert status["counts"]["frames"] > 0 and status["counts"]["scans"] > 0  # sensors flow
+        counts = lambda: _get(port_a)["counts"]  # noqa: E731
+        assert _wait(lambda: counts()["frames"] > 0 and counts()["scans"] > 0, 10)  # sensors flow
 
         # console A drives and so holds the lease; B sees who holds it and is refused
         for _ in range(10):
