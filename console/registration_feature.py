@@ -64,14 +64,14 @@ def load_object_model(name: str, path: Path, *, samples: int = 6000, seed: int =
     cloud file (PLY without faces) is used as it is, in its own frame."""
     import trimesh
 
-    loaded = trimesh.load(path, process=False)
+    loaded: Any = trimesh.load(path, process=False)
     if isinstance(loaded, trimesh.PointCloud) or len(getattr(loaded, "faces", ())) == 0:
         # A point-cloud model (e.g. from `hri model-acquire`), used as given: no mesh to show.
         pts = np.asarray(loaded.vertices, dtype=np.float64)
         if len(pts) < 10:
             raise RegistrationError(f"model {path.name} holds fewer than 10 points")
         return ObjectModel(name, pts.astype(np.float32), np.zeros((0, 3), np.int32), pts)
-    mesh = trimesh.load(path, force="mesh", process=False)
+    mesh: Any = trimesh.load(path, force="mesh", process=False)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     mesh.apply_translation(-np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]))

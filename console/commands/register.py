@@ -40,7 +40,7 @@ def load_cloud(path: Path, *, mesh_samples: int = 20000, seed: int = 0) -> Any:
         if suffix in MESH_SUFFIXES or suffix == ".ply":
             import trimesh
 
-            loaded = trimesh.load(path, force="mesh" if suffix in MESH_SUFFIXES else None)
+            loaded: Any = trimesh.load(path, force="mesh" if suffix in MESH_SUFFIXES else None)
             faces = getattr(loaded, "faces", None)
             if faces is not None and len(faces) > 0:
                 pts = np.asarray(trimesh.sample.sample_surface_even(loaded, mesh_samples, seed=seed)[0])
@@ -49,7 +49,7 @@ def load_cloud(path: Path, *, mesh_samples: int = 20000, seed: int = 0) -> Any:
         if len(pts) == 0 and suffix in CLOUD_SUFFIXES:
             import open3d as o3d
 
-            pts = np.asarray(o3d.io.read_point_cloud(str(path)).points)
+            pts = np.asarray(o3d.io.read_point_cloud(path).points)
     except Exception as exc:  # trimesh / open3d raise many types on corrupt files
         raise CloudFileError(f"{path.name}: cannot read ({exc})") from exc
     pts = finite_points(np.asarray(pts, dtype=np.float64).reshape(-1, 3))
@@ -141,7 +141,7 @@ def model_acquire(
         raise _fail(str(exc)) from exc
     out.parent.mkdir(parents=True, exist_ok=True)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model.points_m))
-    if not o3d.io.write_point_cloud(str(out), cloud):
+    if not o3d.io.write_point_cloud(out, cloud):
         raise _fail(f"cannot write {out}")
     payload = {
         "out": str(out),

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,6 +77,7 @@ def turntable_views(
     on a table; the object frame is the mesh's own, its base centred on the table axis."""
     import open3d as o3d
 
+    core: Any = o3d.core  # its stubs do not accept numpy arrays
     cfg = config or TurntableConfig()
     verts = as_points(vertices_m, name="vertices", min_points=3)
     tris = np.asarray(faces, dtype=np.int64)
@@ -98,14 +100,12 @@ def turntable_views(
         world_from_object[:3, 3] = -world_from_object[:3, :3] @ centre
         moved = verts @ world_from_object[:3, :3].T + world_from_object[:3, 3]
         scene = o3d.t.geometry.RaycastingScene()
-        scene.add_triangles(
-            o3d.core.Tensor(moved.astype(np.float32)), o3d.core.Tensor(tris.astype(np.uint32))
-        )
+        scene.add_triangles(core.Tensor(moved.astype(np.float32)), core.Tensor(tris.astype(np.uint32)))
         rays = scene.create_rays_pinhole(
             fov_deg=cfg.fov_deg,
-            center=o3d.core.Tensor(target.astype(np.float32)),
-            eye=o3d.core.Tensor(eye.astype(np.float32)),
-            up=o3d.core.Tensor(np.array([0.0, 0.0, 1.0], np.float32)),
+            center=core.Tensor(target.astype(np.float32)),
+            eye=core.Tensor(eye.astype(np.float32)),
+            up=core.Tensor(np.array([0.0, 0.0, 1.0], np.float32)),
             width_px=cfg.width_px,
             height_px=cfg.width_px,
         )
