@@ -27,7 +27,7 @@ def test_unseen_subcorpus_accuracy(huric_en: Path, tmp_path: Path) -> None:
     model = train_parser_on(train + supplement_commands(), tmp_path / "model")
     crf = evaluate_parser(FrameParser.load(model), test)
     keyword = evaluate_parser(KeywordParser(), test)
-    # measured at commit time: AcC 0.88, AgC F1 0.82 (keyword baseline: see the report)
+    # measured: AcC 0.89, AgC F1 0.83 (keyword baseline: AcC 0.87, AgC F1 0.47)
     assert crf.acc >= 0.82 and crf.agc_f1 >= 0.75 and crf.agc_head_f1 >= 0.75
     assert crf.acc > keyword.acc and crf.agc_f1 > keyword.agc_f1 + 0.1
     assert set(crf.per_frame) >= {"Bringing", "Motion", "Change_operational_state"}

@@ -99,3 +99,46 @@ def test_thread_safe(parser: FrameParser) -> None:
 def test_frames_are_command_frames(parser: FrameParser) -> None:
     (frame,) = parser.parse("put the book on the shelf").frames
     assert frame == CommandFrame("Placing", {"Theme": "the book", "Goal": "on the shelf"})
+
+
+def test_fuzz_never_raises(parser: FrameParser) -> None:
+    import random
+
+    from dialogue.nlu.baseline import KeywordParser
+
+    rng = random.Random(0)
+    words = [
+        "go",
+        "to",
+        "the",
+        "kitchen",
+        "bring",
+        "me",
+        "a",
+        "mug",
+        "and",
+        "please",
+        "turn",
+        "on",
+        "off",
+        "left",
+        ",",
+        ".",
+        "?",
+        "'s",
+        "n't",
+        "3",
+        "🙂",
+        "é",
+    ]
+    keyword = KeywordParser()
+    for i in range(60):
+        if i % 3 == 0:
+            text = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 200))).decode("latin-1")
+        elif i % 3 == 1:
+            text = " ".join(rng.choice(words) for _ in range(rng.randrange(1, 30)))
+        else:
+            text = "".join(chr(rng.randrange(32, 0x3000)) for _ in range(rng.randrange(1, 120)))
+        for p in (parser, keyword):
+            r = p.parse(text)
+            assert bool(r.frames) != bool(r.reason) or r.truncated
