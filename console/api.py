@@ -26,6 +26,7 @@ log = logging.getLogger(__name__)
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 MAX_BODY_BYTES = 64 * 1024
+MAX_WS_MESSAGE_BYTES = 256 * 1024  # an audio chunk of a few seconds, base64
 EVENTS_PERIOD_S = 0.2
 
 
@@ -177,10 +178,12 @@ async def _serve_events(runtime: ConsoleRuntime, websocket: WebSocket) -> None:
             await websocket.send_text(json.dumps(message))
             await asyncio.sleep(EVENTS_PERIOD_S)
 
+    session: dict[str, Any] = {}
+
     async def receiver() -> None:
         while True:
             text = await websocket.receive_text()
-            reply = _handle_client_message(runtime, text)
+            reply = await asyncio.to_thread(_handle_client_message, runtime, text, session)
             await websocket.send_text(json.dumps(reply))
 
     tasks = [asyncio.create_task(sender()), asyncio.create_task(receiver())]
@@ -200,10 +203,10 @@ async def _serve_events(runtime: ConsoleRuntime, websocket: WebSocket) -> None:
                 log.exception("event stream task failed")
 
 
-def _handle_client_message(runtime: ConsoleRuntime, text: str) -> dict[str, Any]:
+def _handle_client_message(runtime: ConsoleRuntime, text: str, session: dict[str, Any]) -> dict[str, Any]:
     """Messages a client may send on the event socket; errors are answered, never raised."""
-    if len(text) > MAX_BODY_BYTES:
-        return {"type": "error", "detail": "message too large"}
+    if len(text) > MAX_WS_MESSAGE_BYTES:
+        return {"type": "error", "detail": f"message larger than {MAX_WS_MESSAGE_BYTES} bytes"}
     try:
         message = json.loads(text)
         kind = message.pop("type", None) if isinstance(message, dict) else None
@@ -222,4 +225,12 @@ def _handle_client_message(runtime: ConsoleRuntime, text: str) -> dict[str, Any]
             return {"type": "error", "detail": exc.errors(include_url=False, include_context=False)}
         runtime.set_estop(estop.engaged, who="operator page")
         return {"type": "estop", "engaged": runtime.gate.estop_engaged}
-    return {"type": "error", "detail": f"unknown message type {kind!r}; expected teleop or estop"}
+    for feature in runtime.features:
+        try:
+            reply = feature.client_message(str(kind), message, session)
+        except Exception as exc:
+            log.exception("feature %s failed on a %s message", feature.name, kind)
+            return {"type": "error", "detail": f"{feature.name}: {exc}"}
+        if reply is not None:
+            return reply
+    return {"type": "error", "detail": f"unknown message type {kind!r}; expected teleop, estop or audio"}

@@ -7,11 +7,13 @@ robot (``Say``) and shown in the log.
 
 from __future__ import annotations
 
+import base64
 import logging
 import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.grounding import ground_result
@@ -25,6 +27,7 @@ if TYPE_CHECKING:
     import viser
     from fastapi import APIRouter
 
+    from dialogue.asr.base import AsrEngine
     from dialogue.nlu.parser import FrameParser
 
     from .runtime import ConsoleRuntime
@@ -32,6 +35,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 MAX_TEXT_CHARS = 2000
+MAX_UTTERANCE_S = 30
 
 
 class CommandRequest(BaseModel):
@@ -44,7 +48,9 @@ class CommandFeature(Feature):
 
     name = "dialogue"
 
-    def __init__(self, runtime: ConsoleRuntime, *, parser: FrameParser | None = None) -> None:
+    def __init__(
+        self, runtime: ConsoleRuntime, *, parser: FrameParser | None = None, asr_engine: str = "pocketsphinx"
+    ) -> None:
         self._runtime = runtime
         # Features that know things (the semantic map, people) add their entities.
         self.world = ConsoleWorldModel(
@@ -56,6 +62,9 @@ class CommandFeature(Feature):
         self._parser_ready = threading.Event()
         self._parser_error: str | None = None
         self._lock = threading.Lock()
+        self._asr: AsrEngine | None = None
+        self._asr_engine = asr_engine
+        self._asr_lock = threading.Lock()
         self.log: list[dict[str, Any]] = []
         if parser is not None:
             self._parser_ready.set()
@@ -120,6 +129,57 @@ class CommandFeature(Feature):
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
 
+    # --- voice: push-to-talk audio from the operator page --------------------------------
+
+    def client_message(
+        self, kind: str, message: dict[str, Any], session: dict[str, Any]
+    ) -> dict[str, Any] | None:
+        if kind == "audio_start":
+            rate = message.get("sample_rate_hz", 16000)
+            if not isinstance(rate, int) or not 8000 <= rate <= 48000:
+                return {"type": "error", "detail": "sample_rate_hz must be an integer in 8000..48000"}
+            session["audio"], session["audio_rate"], session["audio_samples"] = [], rate, 0
+            return {"type": "audio", "state": "listening"}
+        if kind == "audio":
+            if "audio" not in session:
+                return {"type": "error", "detail": "send audio_start first"}
+            try:
+                chunk = np.frombuffer(base64.b64decode(message["pcm16_b64"], validate=True), dtype="<i2")
+            except (KeyError, ValueError, TypeError) as exc:
+                return {"type": "error", "detail": f"bad audio chunk: {exc}"}
+            session["audio_samples"] += chunk.size
+            if session["audio_samples"] > MAX_UTTERANCE_S * session["audio_rate"]:
+                session.pop("audio")
+                return {"type": "error", "detail": f"utterance longer than {MAX_UTTERANCE_S} s; dropped"}
+            session["audio"].append(chunk)
+            return {"type": "audio", "state": "listening", "samples": session["audio_samples"]}
+        if kind == "audio_end":
+            chunks = session.pop("audio", None)
+            if not chunks:
+                return {"type": "error", "detail": "no audio received"}
+            heard = self.transcribe(np.concatenate(chunks), session["audio_rate"])
+            if not heard:
+                return {"type": "command", "heard": "", "frames": [], "cfr": "", "actions": [],
+                        "reply": "Sorry, I did not hear anything."}  # fmt: skip
+            return {"type": "command", "heard": heard, **self.handle(heard, source="voice")}
+        return None
+
+    def transcribe(self, samples: np.ndarray, sample_rate_hz: int) -> str:
+        """Speech to text with the console's ASR engine (created on first use)."""
+        with self._asr_lock:
+            if self._asr is None:
+                from dialogue.asr.registry import create_engine
+
+                names = sorted(
+                    {n for e in self.world.entities() for n in e.lexical_references if n.isascii()}
+                )
+                self._asr = create_engine(self._asr_engine, extra_names=names)
+            result = self._asr.transcribe(samples, sample_rate_hz)
+        self._runtime.events.add(
+            "dialogue", f"heard ({result.engine}, rtf {result.rtf:.2f}): {result.text!r}"
+        )
+        return result.text.strip()
+
     def status(self) -> dict[str, Any]:
         return {
             "ready": self._parser is not None,
@@ -149,6 +209,8 @@ class CommandFeature(Feature):
 
     def close(self) -> None:
         self.executor.cancel()
+        if self._asr is not None:
+            self._asr.close()
 
 
 class CommandBox:

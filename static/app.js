@@ -108,6 +108,57 @@ function showCommandResult(body) {
   $("command-reply").textContent = `robot: ${body.reply}`;
 }
 
+// Push-to-talk: hold the microphone button; 16 kHz mono int16 chunks go over the socket.
+let capture = null;
+
+function toBase64(int16) {
+  const bytes = new Uint8Array(int16.buffer);
+  let binary = "";
+  for (let i = 0; i < bytes.length; i += 0x8000) binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+  return btoa(binary);
+}
+
+async function startTalking() {
+  if (capture || !socket || socket.readyState !== WebSocket.OPEN) return;
+  $("ptt").classList.add("active");
+  try {
+    const stream = await navigator.mediaDevices.getUserMedia({ audio: { channelCount: 1 } });
+    const context = new AudioContext({ sampleRate: 16000 });
+    const source = context.createMediaStreamSource(stream);
+    const node = context.createScriptProcessor(4096, 1, 1);
+    socket.send(JSON.stringify({ type: "audio_start", sample_rate_hz: context.sampleRate }));
+    node.onaudioprocess = (e) => {
+      const input = e.inputBuffer.getChannelData(0);
+      const pcm = new Int16Array(input.length);
+      for (let i = 0; i < input.length; i++) pcm[i] = Math.max(-1, Math.min(1, input[i])) * 0x7fff;
+      socket.send(JSON.stringify({ type: "audio", pcm16_b64: toBase64(pcm) }));
+    };
+    source.connect(node);
+    node.connect(context.destination);
+    capture = { stream, context, node };
+    $("command-reply").textContent = "listening…";
+  } catch (err) {
+    $("ptt").classList.remove("active");
+    $("command-reply").textContent = `microphone unavailable: ${err.message}`;
+  }
+}
+
+function stopTalking() {
+  if (!capture) return;
+  const { stream, context, node } = capture;
+  capture = null;
+  node.disconnect();
+  stream.getTracks().forEach((t) => t.stop());
+  context.close();
+  $("ptt").classList.remove("active");
+  $("command-reply").textContent = "recognising…";
+  socket.send(JSON.stringify({ type: "audio_end" }));
+}
+
+$("ptt").addEventListener("pointerdown", (e) => { e.preventDefault(); startTalking(); });
+$("ptt").addEventListener("pointerup", stopTalking);
+$("ptt").addEventListener("pointerleave", stopTalking);
+
 function showStatus(s) {
   $("backend").textContent = `${s.backend}`;
   $("fps").textContent = `${s.frames_per_s.toFixed(1)} fps`;
@@ -139,6 +190,10 @@ function connect() {
   socket.onmessage = (msg) => {
     const data = JSON.parse(msg.data);
     if (data.type === "status") { showStatus(data.status); addEvents(data.events); }
+    else if (data.type === "command") {
+      showCommandResult(data);
+      if (data.heard !== undefined) $("command-text").placeholder = `heard: ${data.heard || "(nothing)"}`;
+    } else if (data.type === "error") { $("command-reply").textContent = `error: ${JSON.stringify(data.detail)}`; }
   };
   socket.onclose = () => {
     $("link").textContent = "console link down, reconnecting…";

@@ -109,3 +109,63 @@ def test_estop_aborts_a_running_task(console):
     odom = runtime.backend.latest_odometry
     assert odom.linear_mps == 0.0 and odom.angular_radps == 0.0
     client.post("/api/estop", json={"engaged": False}, headers=AUTH)
+
+
+def _espeak(text: str):
+    from dialogue.tts import EspeakTts
+
+    return EspeakTts().synthesize(text)
+
+
+def test_push_to_talk_audio_becomes_a_command(console):
+    """Real speech (espeak-ng), streamed in chunks like the operator page does, through real ASR."""
+    import base64
+
+    import numpy as np
+
+    _, feature, client = console
+    audio = _espeak("go to the kitchen")
+    samples = np.asarray(audio.samples, dtype="<i2")
+    with client.websocket_connect("/api/events", headers=AUTH) as ws:
+
+        def reply_of(kind):
+            for _ in range(50):
+                message = ws.receive_json()
+                if message["type"] == kind or message["type"] == "error":
+                    return message
+            raise AssertionError(f"no {kind} reply")
+
+        ws.send_json({"type": "audio", "pcm16_b64": ""})
+        assert reply_of("audio")["type"] == "error"  # audio_start first
+        ws.send_json({"type": "audio_start", "sample_rate_hz": audio.sample_rate_hz})
+        assert reply_of("audio")["state"] == "listening"
+        for start in range(0, samples.size, 4096):
+            chunk = samples[start : start + 4096].tobytes()
+            ws.send_json({"type": "audio", "pcm16_b64": base64.b64encode(chunk).decode()})
+            reply_of("audio")
+        ws.send_json({"type": "audio_end"})
+        result = reply_of("command")
+    feature.executor.cancel()
+    assert result["type"] == "command", result
+    assert "kitchen" in result["heard"].lower()
+    assert result["frames"][0]["frame"] == "Motion"
+    assert result["reply"] == "I will go to the kitchen."
+
+
+def test_bad_audio_messages_are_answered_not_fatal(console):
+    _, _, client = console
+    with client.websocket_connect("/api/events", headers=AUTH) as ws:
+        ws.send_json({"type": "audio_start", "sample_rate_hz": 3})
+        ws.send_json({"type": "audio_start", "sample_rate_hz": 16000})
+        ws.send_json({"type": "audio", "pcm16_b64": "%%% not base64"})
+        ws.send_json({"type": "audio_end"})
+        errors = []
+        for _ in range(30):
+            message = ws.receive_json()
+            if message["type"] == "error":
+                errors.append(message["detail"])
+            if len(errors) == 3:
+                break
+        assert "8000..48000" in errors[0]
+        assert "bad audio chunk" in errors[1]
+        assert errors[2] == "no audio received"
