@@ -61,6 +61,14 @@ class Feature:
         """Displays for everyone who sees the 3D view (nothing here may move the robot)."""
         return None
 
+    def client_message(
+        self, kind: str, message: dict[str, Any], session: dict[str, Any]
+    ) -> dict[str, Any] | None:
+        """Handle a message of type ``kind`` from an authenticated /api/events client
+        (``session`` is that connection's scratch space); None = not mine. Runs off the
+        event loop, may block briefly."""
+        return None
+
     def controls(self, gui: viser.GuiApi) -> Panel | None:
         """Per-tab controls that command the robot; shown only after the tab entered the token."""
         return None
