@@ -72,6 +72,6 @@ def test_frames_without_depth_are_skipped(dining: tuple) -> None:
 def test_voxel_components() -> None:
     rng = np.random.default_rng(0)
     a = rng.uniform(0, 0.1, (200, 3))
-    b = (*rng.uniform(0, 0.1, (200, 3)), 1.0, 0.0, 0.0)
+    b = rng.uniform(0, 0.1, (200, 3)) + np.array([1.0, 0.0, 0.0])
     lab = voxel_components(np.vstack([a, b]), 0.03)
     assert len(set(lab[:200])) == 1 and len(set(lab[200:])) == 1 and lab[0] != lab[200]
