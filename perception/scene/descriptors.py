@@ -152,10 +152,13 @@ class DescriptorSpec:
         kp = g["kp"] or ("dense" if g["source"] == "cloud" and g["words"] else "grid")
         if g["source"] == "cloud" and not g["words"]:
             kp = "grid"
-        return cls(
-            source=g["source"], feature=g["feature"], keypoints=kp, words=int(g["words"] or 0),
-            level=int(g["level"] or 0), scheme=g["scheme"] or "",
-        )  # fmt: skip
+        try:
+            return cls(
+                source=g["source"], feature=g["feature"], keypoints=kp, words=int(g["words"] or 0),
+                level=int(g["level"] or 0), scheme=g["scheme"] or "",
+            )  # fmt: skip
+        except DescriptorError as exc:
+            raise DescriptorError(f"descriptor {text!r}: {exc}") from exc
 
 
 class FrameView:

@@ -54,6 +54,9 @@ class StudyConfig:
     classifiers: tuple[str, ...] = ("svm", "knn")
     dictionary_frames: int = 120
     top_pairs: int = 3  # per source: the best this many by CV accuracy enter the pairs
+    #: if given, exactly these descriptors (names) instead of the grid, and these pairs
+    explicit: tuple[str, ...] = ()
+    pairs: tuple[tuple[str, str], ...] = ()
     seed: int = 0
     params: ExtractParams = field(default_factory=ExtractParams)
 
@@ -76,6 +79,8 @@ class StudyConfig:
         )  # fmt: skip
 
     def specs(self) -> list[DescriptorSpec]:
+        if self.explicit:
+            return [DescriptorSpec.parse(n) for n in self.explicit]
         out: list[DescriptorSpec] = []
         for src in self.sources:
             if src in ("rgb", "depth"):
@@ -333,6 +338,9 @@ def combine_pairs(
             if len([t for t in top if t["source"] == src]) >= config.top_pairs:
                 break
     pairs = list(itertools.combinations(top, 2))
+    if config.pairs:
+        by_name = {r["descriptor"]: r for r in svm_rows}
+        pairs = [(by_name[a], by_name[b]) for a, b in config.pairs]
     out: list[dict[str, Any]] = []
     for n, (a, b) in enumerate(pairs):
         sa, sb = DescriptorSpec.parse(a["descriptor"]), DescriptorSpec.parse(b["descriptor"])

@@ -1,0 +1,53 @@
+"""Block CV folds, calibrated linear SVM and k-NN."""
+
+import numpy as np
+import pytest
+
+from perception.scene.classifier import ClassifierParams, block_folds, block_groups, fit_classifier
+
+
+def test_blocks_of_consecutive_frames_never_straddle_a_split() -> None:
+    seqs = ["a"] * 95 + ["b"] * 40
+    idx = list(range(95)) + list(range(40))
+    g = block_groups(seqs, idx, block=30)
+    assert len(np.unique(g)) == 4 + 2
+    folds = block_folds(g, n_splits=3, seed=0)
+    covered = np.concatenate([test for _, test in folds])
+    assert sorted(covered.tolist()) == list(range(135))
+    for train, test in folds:
+        assert not set(g[train]) & set(g[test])
+    with pytest.raises(ValueError, match="at least 2 blocks"):
+        block_folds(np.zeros(10, np.int64))
+
+
+def blobs(n: int, seed: int, sep: float = 3.0) -> tuple[np.ndarray, list[str]]:
+    rng = np.random.default_rng(seed)
+    y = rng.integers(0, 3, n)
+    centres = np.array([[0, 0, 0, 0], [sep, 0, 0, 0], [0, sep, 0, 0]], float)
+    return centres[y] + rng.normal(size=(n, 4)), [("a", "b", "c")[i] for i in y]
+
+
+@pytest.mark.parametrize("kind", ["svm", "knn"])
+def test_calibrated_classifier_learns_and_gives_probabilities(kind: str) -> None:
+    x, y = blobs(300, 0)
+    groups = np.arange(300) // 30
+    clf = fit_classifier(x, y, groups=groups, params=ClassifierParams(kind=kind))  # type: ignore[arg-type]
+    xt, yt = blobs(300, 1)
+    p = clf.predict_proba(xt)
+    assert p.shape == (300, 3) and np.allclose(p.sum(axis=1), 1.0)
+    acc = np.mean(np.array(clf.predict(xt)) == np.array(yt))
+    assert acc > 0.85
+    assert clf.cv_accuracy is not None and abs(clf.cv_accuracy - acc) < 0.1
+    # calibration: confident predictions are right about as often as they claim
+    conf = p.max(axis=1)
+    right = np.array(clf.predict(xt)) == np.array(yt)
+    assert abs(conf.mean() - right.mean()) < 0.08
+
+
+def test_missing_class_in_training_and_single_class_error() -> None:
+    x, y = blobs(120, 2)
+    clf = fit_classifier(x, y, groups=np.arange(120) // 30, classes=("a", "b", "c", "d"))
+    assert clf.predict_proba(x).shape == (120, 4)
+    assert (np.array(clf.predict(x)) != "d").all()
+    with pytest.raises(ValueError, match="2 classes"):
+        fit_classifier(x, ["a"] * 120, groups=np.arange(120) // 30)
