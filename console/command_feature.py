@@ -190,9 +190,20 @@ class CommandFeature(Feature):
         }
 
     def router(self, require_token: Callable[..., None]) -> APIRouter:
-        from fastapi import APIRouter, Depends
+        from fastapi import APIRouter, Depends, HTTPException
+        from fastapi.responses import Response
 
         router = APIRouter()
+
+        @router.post("/api/tts", dependencies=[Depends(require_token)], response_class=Response)
+        def tts(body: CommandRequest) -> Response:
+            """The robot's voice for ``text`` as a WAV file (espeak-ng), for the console to play."""
+            from dialogue.tts import EspeakTts, TtsError
+
+            try:
+                return Response(EspeakTts().wav(body.text), media_type="audio/wav")
+            except TtsError as exc:
+                raise HTTPException(status_code=422, detail=str(exc)) from exc
 
         @router.post("/api/command", dependencies=[Depends(require_token)])
         def command(body: CommandRequest) -> dict[str, Any]:

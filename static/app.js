@@ -106,6 +106,20 @@ function showCommandResult(body) {
   if (!body || !("reply" in body)) { $("command-reply").textContent = "command failed"; return; }
   $("command-cfr").textContent = body.cfr || "(no frames)";
   $("command-reply").textContent = `robot: ${body.reply}`;
+  if ($("speak").checked) speak(body.reply);
+}
+
+async function speak(text) {
+  const response = await fetch("/api/tts", {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    body: JSON.stringify({ text }),
+  });
+  if (!response.ok) return;
+  const url = URL.createObjectURL(await response.blob());
+  const audio = new Audio(url);
+  audio.onended = () => URL.revokeObjectURL(url);
+  audio.play().catch(() => {});
 }
 
 // Push-to-talk: hold the microphone button; 16 kHz mono int16 chunks go over the socket.

@@ -169,3 +169,12 @@ def test_bad_audio_messages_are_answered_not_fatal(console):
         assert "8000..48000" in errors[0]
         assert "bad audio chunk" in errors[1]
         assert errors[2] == "no audio received"
+
+
+def test_tts_returns_the_robots_voice_as_wav(console):
+    _, _, client = console
+    assert client.post("/api/tts", json={"text": "hello"}).status_code == 401
+    response = client.post("/api/tts", json={"text": "I will go to the kitchen."}, headers=AUTH)
+    assert response.status_code == 200 and response.headers["content-type"] == "audio/wav"
+    assert response.content[:4] == b"RIFF" and len(response.content) > 10_000
+    assert client.post("/api/tts", json={"text": "   "}, headers=AUTH).status_code == 422
