@@ -226,15 +226,21 @@ def _remove_planes(
     keep = np.ones(len(points), bool)
     n0 = len(points)
     o3d.utility.random.seed(seed)
+    rng = np.random.default_rng(seed)
     for _ in range(max_planes):
         rest = np.flatnonzero(keep)
         if len(rest) < 0.05 * n0 or len(rest) < 50:
             break
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[rest].astype(np.float64)))
-        _, inliers = pcd.segment_plane(distance_threshold=distance_m, ransac_n=3, num_iterations=200)
+        # RANSAC on a subsample, inliers then taken from every remaining point
+        sample = rest if len(rest) <= 2000 else rng.choice(rest, 2000, replace=False)
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[sample].astype(np.float64)))
+        plane, _ = pcd.segment_plane(distance_threshold=distance_m, ransac_n=3, num_iterations=100)
+        a, b, c, d = (float(v) for v in plane)
+        p = points[rest]
+        inliers = rest[np.abs(p[:, 0] * a + p[:, 1] * b + p[:, 2] * c + d) <= distance_m]
         if len(inliers) < min_fraction * n0:
             break
-        keep[rest[np.asarray(inliers, np.int64)]] = False
+        keep[inliers] = False
     return keep
 
 
