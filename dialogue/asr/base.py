@@ -167,10 +167,19 @@ class AsrEngine(ABC):
     def transcribe(self, samples: np.ndarray, sample_rate_hz: int) -> AsrResult:
         """Recognise one utterance: int16 (or float in [-1, 1]) samples, shape (N,) or (N, channels),
         at `sample_rate_hz`. The result's timing covers resampling and decoding."""
+        return self._transcribe_with(None, samples, sample_rate_hz)
+
+    def _transcribe_with(self, st: AsrStream | None, samples: np.ndarray, sample_rate_hz: int) -> AsrResult:
+        """`transcribe` through a given stream (None: a new :meth:`stream`)."""
         t0 = time.perf_counter()
-        audio = resample(as_int16_mono(np.asarray(samples)), sample_rate_hz, self.sample_rate_hz)
+        try:
+            audio = resample(as_int16_mono(np.asarray(samples)), sample_rate_hz, self.sample_rate_hz)
+        except BaseException:
+            if st is not None:
+                st.close()
+            raise
         prep_s = time.perf_counter() - t0
-        st = self.stream()
+        st = st if st is not None else self.stream()
         try:
             st.accept(audio)
             result = st.finish()

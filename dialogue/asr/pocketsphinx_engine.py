@@ -8,8 +8,11 @@ The acoustic model and CMUdict ship in the ``pocketsphinx`` wheel. Three ways to
 - ``"grammar"``: a JSGF grammar accepting exactly one of `phrases` (single words, fixed commands);
 - ``"generic"``: the wheel's general US-English LM and full CMUdict (the baseline).
 
-Decoding is incremental (`process_raw` per chunk), so a stream's `finish` costs little.
-One stream at a time per engine (a PocketSphinx decoder holds one utterance).
+A stream decodes incrementally (`process_raw` per chunk), so its `finish` costs little; its
+cepstral mean (CMN) carries over from one utterance to the next, as it should for a microphone.
+`transcribe` (a whole utterance: a file) instead normalises over the utterance itself
+(``full_utt``) from the same initial mean every time, so a file's transcript does not depend on
+what was decoded before. One utterance at a time per engine (a decoder holds one).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from .base import AsrEngine, AsrError, AsrStream, AsrUnavailable
+from .base import AsrEngine, AsrError, AsrResult, AsrStream, AsrUnavailable
 
 __all__ = ["PocketsphinxConfig", "PocketsphinxEngine"]
 
@@ -43,6 +46,8 @@ class PocketsphinxConfig:
     become extreme there and words are lost; a noise floor at about -50 dBFS fixes that and
     does not harm real recordings (tests on Speech Commands). 0 turns it off.
     `language_weight`: the LM weight (PocketSphinx ``-lw``).
+    `pad_s`: that noise floor alone, decoded before and after each utterance, so audio cut
+    tightly around the words (files, push-to-talk) still starts and ends in "silence".
     """
 
     mode: Literal["domain", "grammar", "generic"] = "domain"
@@ -54,6 +59,7 @@ class PocketsphinxConfig:
     lock_timeout_s: float = 5.0
     dither_std: float = 100.0
     language_weight: float = 10.0
+    pad_s: float = 0.25
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -67,10 +73,12 @@ class PocketsphinxConfig:
             raise ValueError(f"dither_std must be in [0, 2000], got {self.dither_std}")
         if self.language_weight <= 0:
             raise ValueError("language_weight must be > 0")
+        if not 0 <= self.pad_s <= 2:
+            raise ValueError(f"pad_s must be in [0, 2], got {self.pad_s}")
 
 
 class _PsStream(AsrStream):
-    def __init__(self, engine: PocketsphinxEngine) -> None:
+    def __init__(self, engine: PocketsphinxEngine, *, full_utterance: bool = False) -> None:
         super().__init__(engine=engine.name, sample_rate_hz=engine.sample_rate_hz)
         self._owner = engine
         self._dec = engine._decoder
@@ -78,18 +86,33 @@ class _PsStream(AsrStream):
         self._ended = False
         self._dither = engine.config.dither_std
         self._rng = np.random.default_rng(engine.config.seed)
+        self._pad = np.zeros(int(engine.config.pad_s * self.sample_rate_hz), np.int16)
+        self._full = full_utterance
+        self._held: list[np.ndarray] = []
+        if self._pad.size and not full_utterance:
+            self._feed(self._pad)
 
-    def _accept(self, chunk: np.ndarray) -> None:
+    def _feed(self, chunk: np.ndarray, *, full_utt: bool = False) -> None:
         if self._dither > 0:
             noisy = chunk + self._rng.normal(0.0, self._dither, chunk.size)
             chunk = np.clip(np.round(noisy), -32768, 32767).astype(np.int16)
-        self._dec.process_raw(chunk.tobytes(), False, False)
+        self._dec.process_raw(chunk.tobytes(), False, full_utt)
+
+    def _accept(self, chunk: np.ndarray) -> None:
+        if self._full:
+            self._held.append(chunk)
+        else:
+            self._feed(chunk)
 
     def partial(self) -> str:
         hyp = self._dec.hyp()
         return str(hyp.hypstr) if hyp is not None else ""
 
     def _finish(self) -> tuple[str, float | None]:
+        if self._full:
+            self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
+        elif self._pad.size:
+            self._feed(self._pad)
         self._ended = True
         self._dec.end_utt()
         hyp = self._dec.hyp()
@@ -126,7 +149,10 @@ class PocketsphinxEngine(AsrEngine):
         self.vocabulary: tuple[str, ...] = ()
         self.unpronounceable: tuple[str, ...] = ()
         self._decoder = self._make_decoder()
+        self._initial_cmn = str(self._decoder.get_cmn(False))
         self._lock = threading.Lock()
+        # the first decode pages in the acoustic model: do it now rather than on the first command
+        self.transcribe(np.zeros(self.sample_rate_hz // 2, np.int16), self.sample_rate_hz)
 
     def _make_decoder(self) -> Any:
         ps, cfg = self._ps, self.config
@@ -177,13 +203,22 @@ class PocketsphinxEngine(AsrEngine):
 
     def stream(self) -> AsrStream:
         """A stream for one utterance; waits up to `lock_timeout_s` for a stream still open."""
+        return self._open(full_utterance=False)
+
+    def _open(self, *, full_utterance: bool) -> _PsStream:
         if not self._lock.acquire(timeout=self.config.lock_timeout_s):
             raise AsrError("the pocketsphinx engine is decoding another utterance; open another engine")
         try:
-            return _PsStream(self)
+            if full_utterance:
+                self._decoder.set_cmn(self._initial_cmn)
+            return _PsStream(self, full_utterance=full_utterance)
         except BaseException:
             self._lock.release()
             raise
+
+    def transcribe(self, samples: np.ndarray, sample_rate_hz: int) -> AsrResult:
+        """Recognise one whole utterance, normalised over itself (independent of earlier calls)."""
+        return self._transcribe_with(self._open(full_utterance=True), samples, sample_rate_hz)
 
     @classmethod
     def for_phrases(cls, phrases: Sequence[str]) -> PocketsphinxEngine:
