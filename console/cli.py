@@ -22,6 +22,7 @@ app.command("run")(run_command)
 app.command("register")(register_command)
 app.command("model-acquire")(model_acquire_command)
 app.command("robot-agent")(importlib.import_module("console.commands.robot_agent").robot_agent)
+app.command("fbm3")(importlib.import_module("console.commands.fbm3").fbm3)
 
 # (module, group name): each module defines a typer `app`. Explicit, in one place.
 SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
@@ -31,6 +32,7 @@ SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
     ("console.commands.map", "map"),
     ("console.commands.models", "models"),
     ("console.commands.scene", "scene"),
+    ("console.commands.asr", "asr"),
 ]
 
 for _module, _name in SUBCOMMAND_GROUPS:
