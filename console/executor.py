@@ -34,6 +34,7 @@ class Step:
 
     description: str
     command: Command
+    follow: str | None = None  # entity id of a tracked person to follow after ``command``
 
     def to_dict(self) -> dict[str, str]:
         return {"step": self.description, "command": type(self.command).__name__}
@@ -106,7 +107,12 @@ class TaskExecutor:
         elif name == "Releasing":
             plan.steps.append(Step("put it down", PutDown(on=None)))
         elif name == "Cotheme":
-            plan.problem = "I cannot follow people yet"
+            person = _entity(by_element.get("Cotheme"))
+            who = _text(by_element.get("Cotheme"))
+            if person is None or not person.id.startswith("person:track:"):
+                plan.problem = f"I cannot see {who}"
+            else:
+                plan.steps.append(Step(f"follow {who}", Say(text=f"I am following {who}."), follow=person.id))
         else:
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
@@ -224,6 +230,14 @@ class TaskExecutor:
             self.last_result = "aborted: emergency stop"
             return False
         result = self._runtime.send(step.command, source="executor")
+        if step.follow is not None:
+            from .people_feature import follow_entity
+
+            outcome = follow_entity(self._runtime, self._world.entities, step.follow, self._cancel)
+            if outcome == "lost":
+                self._say(f"Sorry, I lost sight of {step.description.removeprefix('follow ')}.")
+            self.last_result = "aborted: emergency stop" if outcome == "estop" else f"follow: {outcome}"
+            return False
         if isinstance(step.command, Say):
             return True
         if result.applied is None or isinstance(result.applied, Stop):

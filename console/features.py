@@ -131,6 +131,9 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .map_feature import map_features
 
     features += map_features(runtime, options)  # semantic map, opt-in via HRI_MAP (issue 5)
+    from .people_feature import people_features
+
+    features += people_features(runtime, options)  # people tracks, faces, enrolment (issue 7)
     from .registration_feature import RegistrationFeature
 
     features.append(RegistrationFeature())  # POST /api/register, models in the 3D view (issue 6)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+import time
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -186,3 +188,133 @@ def eval_laser(
                 f"  empty room (negative_2 rear laser): {e['empty_room']['people_per_scan']:.2f} false people/scan"
             )
     typer.echo(f"overall: precision={report['precision']:.3f} recall={report['recall']:.3f} n={report['n']}")
+
+
+# --- the simulator's scripted walkers -------------------------------------------------------
+
+SIM_EVAL_POSE = (5.3, 0.35, 3 * math.pi / 4)
+"""Where the robot stands for eval-sim: the corner by the bookshelf, looking across the room."""
+
+
+def sim_ground_truth(
+    sim: Any, scan: Any, *, min_points: int = 3, radius_m: float = 0.25
+) -> tuple[list[int], list[tuple[float, float]], list[tuple[float, float]]]:
+    """The walkers the laser can see in ``scan`` (ids, (x, y)) and the others' positions (for
+    don't-care): in the room, and at least ``min_points`` returns within ``radius_m``."""
+    import numpy as np
+
+    pts = scan.points_in_world()[:, :2] if scan.ranges_m.size else np.zeros((0, 2))
+    seen_ids, seen_xy, hidden_xy = [], [], []
+    for p in sim.people_states():
+        near = int((np.hypot(pts[:, 0] - p.x_m, pts[:, 1] - p.y_m) < radius_m).sum()) if len(pts) else 0
+        if p.in_room and near >= min_points:
+            seen_ids.append(p.id)
+            seen_xy.append((p.x_m, p.y_m))
+        else:
+            hidden_xy.append((p.x_m, p.y_m))
+    return seen_ids, seen_xy, hidden_xy
+
+
+def evaluate_sim(
+    *,
+    seed: int = 0,
+    people: int = 4,
+    duration_s: float = 120.0,
+    frames: bool = False,
+    detector: Any = None,
+) -> dict[str, Any]:
+    """CLEAR MOT of the people pipeline on the simulator's scripted walkers.
+
+    The robot stands still at :data:`SIM_EVAL_POSE`; the simulation advances 0.1 s per laser
+    scan. Ground truth per scan: the walkers the laser sees (see :func:`sim_ground_truth`);
+    unmatched tracks within 0.6 m of a walker it does not see are don't-care. A crossing is
+    two seen walkers coming within 0.6 m of each other (counted once per pair and approach).
+    ``frames``: also run the depth detector on a 160x120 camera frame every 0.5 s.
+    ``detector``: a scan detector instead of the shipped leg model (e.g. the baseline).
+    """
+    import numpy as np
+
+    from perception.people import DepthPeopleDetector, LegDetector, MotAccumulator, PeoplePipeline
+    from robot_io.messages import Pose2D
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(realtime=False, people=people, seed=seed, image_size=(160, 120))
+    sim.set_pose(Pose2D(x_m=SIM_EVAL_POSE[0], y_m=SIM_EVAL_POSE[1], yaw_rad=SIM_EVAL_POSE[2]))
+    pipeline = PeoplePipeline(
+        scan_detectors=[detector or LegDetector.load()],
+        frame_detectors=[DepthPeopleDetector()] if frames else [],
+    )
+    acc = MotAccumulator(threshold_m=0.5)
+    close_pairs: set[tuple[int, int]] = set()
+    crossings = 0
+    scan_ms: list[float] = []
+    n_scans = round(duration_s / 0.1)
+    for k in range(n_scans):
+        sim.step(0.1)
+        scan = sim.render_scan()
+        frame = sim.render_rgbd() if frames and k % 5 == 0 else None
+        start = time.perf_counter()
+        tracks = pipeline.step(scan.stamp_s, scan=scan, frame=frame)
+        scan_ms.append((time.perf_counter() - start) * 1000.0)
+        ids, xy, hidden = sim_ground_truth(sim, scan)
+        hxy = np.array([[t.x_m, t.y_m] for t in tracks]).reshape(-1, 2)
+        hid = np.array(hidden).reshape(-1, 2)
+        ignorable = [bool(len(hid)) and bool(np.hypot(*(hid - h).T).min() < 0.6) for h in hxy]
+        acc.update(
+            ids, np.array(xy).reshape(-1, 2), [t.track_id for t in tracks], hxy, hyp_ignorable=ignorable
+        )
+        for i in range(len(ids)):
+            for j in range(i + 1, len(ids)):
+                pair = (min(ids[i], ids[j]), max(ids[i], ids[j]))
+                d = math.hypot(xy[i][0] - xy[j][0], xy[i][1] - xy[j][1])
+                if d < 0.6 and pair not in close_pairs:
+                    close_pairs.add(pair)
+                    crossings += 1
+                elif d > 1.0:
+                    close_pairs.discard(pair)
+    summary = acc.summary().as_dict()
+    return {
+        **summary,
+        "crossings": crossings,
+        "switches_per_crossing": summary["id_switches"] / crossings if crossings else None,
+        "seed": seed,
+        "people": people,
+        "duration_s": duration_s,
+        "frames": frames,
+        "pipeline_ms_per_scan": {
+            "mean": float(np.mean(scan_ms)) if scan_ms else None,
+            "p95": float(np.percentile(scan_ms, 95)) if scan_ms else None,
+        },
+    }
+
+
+@app.command("eval-sim")
+def eval_sim(
+    seed: Annotated[int, typer.Option(help="Simulator seed (the walkers' routes).")] = 0,
+    people: Annotated[int, typer.Option(help="Number of scripted walkers (1-20).")] = 4,
+    duration_s: Annotated[float, typer.Option("--duration-s", help="Simulated seconds.")] = 120.0,
+    frames: Annotated[
+        bool, typer.Option(help="Also run the depth detector on camera frames (2 Hz).")
+    ] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print JSON (keys mota, motp_m, id_switches, ...).")
+    ] = False,
+) -> None:
+    """Score people tracking (CLEAR MOT) on the simulator's scripted walkers.
+
+    The robot stands in a corner looking across the room; ground truth is every walker the
+    laser sees. Prints MOTA, MOTP (m), identity switches and person crossings.
+    """
+    if not 1 <= people <= 20 or not 1.0 <= duration_s <= 3600.0:
+        typer.echo("error: --people must be in 1..20 and --duration-s in 1..3600", err=True)
+        raise typer.Exit(2)
+    report = evaluate_sim(seed=seed, people=people, duration_s=duration_s, frames=frames)
+    if as_json:
+        typer.echo(json.dumps(report, indent=1))
+        return
+    typer.echo(
+        f"sim seed={seed} people={people} {duration_s:.0f} s: MOTA={report['mota']:.3f} "
+        f"MOTP={report['motp_m']:.3f} m id_switches={report['id_switches']} crossings={report['crossings']} "
+        f"FP={report['false_positives']} FN={report['misses']} (GT={report['n_ground_truth']}); "
+        f"{report['pipeline_ms_per_scan']['mean']:.1f} ms/scan"
+    )

@@ -62,11 +62,30 @@ def _check_rgb(rgb: object) -> npt.NDArray[np.uint8]:
 class FaceDetector:
     """Frontal faces with OpenCV's Haar cascade (Viola-Jones). Boxes in pixels, label "face"."""
 
-    def __init__(self, *, scale_factor: float = 1.1, min_neighbors: int = 5, min_size_px: int = 40) -> None:
+    @classmethod
+    def for_robot_camera(cls) -> FaceDetector:
+        """Settings for faces of 25-80 pixels in a robot's camera (the simulator's textured
+        heads at 1.5-3 m in 640x480): the alt2 cascade, no equalisation, 3 neighbours."""
+        return cls(
+            cascade="haarcascade_frontalface_alt2.xml", equalize=False, min_neighbors=3, min_size_px=24
+        )
+
+    def __init__(
+        self,
+        *,
+        scale_factor: float = 1.1,
+        min_neighbors: int = 5,
+        min_size_px: int = 40,
+        cascade: str = "haarcascade_frontalface_default.xml",
+        equalize: bool = True,
+    ) -> None:
+        """``cascade``: a file of ``cv2.data.haarcascades``; ``equalize``: histogram-equalise
+        the whole image first (helps photographs, hurts small faces on flat backgrounds)."""
         import cv2
 
         self._cv2 = cv2
-        path = cv2.data.haarcascades + "haarcascade_frontalface_default.xml"  # type: ignore[attr-defined]
+        self.equalize = equalize
+        path = cv2.data.haarcascades + cascade  # type: ignore[attr-defined]
         self._cascade = cv2.CascadeClassifier(path)
         if self._cascade.empty():
             raise FaceModelsMissing(f"cannot load the Haar cascade {path}")
@@ -78,7 +97,8 @@ class FaceDetector:
     def detect(self, rgb: npt.NDArray[np.uint8]) -> list[ImageBox]:
         img = _check_rgb(rgb)
         gray = self._cv2.cvtColor(img, self._cv2.COLOR_RGB2GRAY)
-        gray = self._cv2.equalizeHist(gray)
+        if self.equalize:
+            gray = self._cv2.equalizeHist(gray)
         with self._lock:
             rects = self._cascade.detectMultiScale(
                 gray,
@@ -150,8 +170,9 @@ class FaceRecognizer:
         if not 0 < threshold < 2:
             raise PeopleInputError(f"threshold must be in (0, 2), got {threshold}")
         self.threshold = threshold
-        self._names: list[str] = []
-        self._matrix = np.zeros((0, EMBEDDING_SIZE))
+        # One attribute, replaced whole: another thread may call set_identities while this
+        # one identifies (the console enrols from its API thread).
+        self._index: tuple[list[str], npt.NDArray[np.float64]] = ([], np.zeros((0, EMBEDDING_SIZE)))
         self.set_identities(identities or {})
 
     def set_identities(self, identities: Mapping[str, npt.ArrayLike]) -> None:
@@ -165,12 +186,11 @@ class FaceRecognizer:
             for e in arr:
                 rows.append(_check_embedding(e))
                 names.append(name)
-        self._names = names
-        self._matrix = np.stack(rows) if rows else np.zeros((0, EMBEDDING_SIZE))
+        self._index = (names, np.stack(rows) if rows else np.zeros((0, EMBEDDING_SIZE)))
 
     @property
     def names(self) -> list[str]:
-        return sorted(set(self._names))
+        return sorted(set(self._index[0]))
 
     def identify(self, embedding: npt.ArrayLike, *, stamp_s: float = 0.0) -> Identity:
         """The nearest identity, or "unknown" when none is within the threshold.
@@ -179,14 +199,15 @@ class FaceRecognizer:
         twice the threshold for "unknown".
         """
         e = _check_embedding(embedding)
-        if not self._names:
+        names, matrix = self._index
+        if not names:
             return Identity(name=UNKNOWN, confidence=1.0, distance=math.inf, stamp_s=stamp_s)
-        d = np.linalg.norm(self._matrix - e, axis=1)
+        d = np.linalg.norm(matrix - e, axis=1)
         i = int(np.argmin(d))
         dist = float(d[i])
         if dist <= self.threshold:
             conf = 0.5 + 0.5 * (self.threshold - dist) / self.threshold
-            return Identity(name=self._names[i], confidence=float(conf), distance=dist, stamp_s=stamp_s)
+            return Identity(name=names[i], confidence=float(conf), distance=dist, stamp_s=stamp_s)
         conf = min(1.0, 0.5 + 0.5 * (dist - self.threshold) / self.threshold)
         return Identity(name=UNKNOWN, confidence=float(conf), distance=dist, stamp_s=stamp_s)
 

@@ -41,6 +41,11 @@ class LegDetectorConfig:
     """Confidence factor for a person seen as one leg (the other is occluded)."""
     threshold: float | None = None
     """Leg probability threshold; None uses the one chosen at training time."""
+    pair_min_probability: float | None = None
+    """With a value, two clusters below ``threshold`` but both at or above this probability
+    still make a person when they pair at leg spacing (0.1 m to ``max_pair_distance_m``):
+    far legs are 3-4 returns wide and score low on their own. None: only legs above
+    ``threshold`` pair."""
 
     def __post_init__(self) -> None:
         if self.jump_m <= 0 or self.max_pair_distance_m <= 0 or self.max_range_m <= 0:
@@ -129,19 +134,27 @@ class LegDetector:
 
     def detect(self, scan: LaserScan) -> list[PersonDetection]:
         """People in the scan: paired legs (midpoint) or a confident single leg."""
-        legs = self.detect_legs(scan)
         cfg = self.config
-        xy = np.array([[leg.x_m, leg.y_m] for leg in legs]).reshape(-1, 2)
-        prob = np.array([leg.probability for leg in legs])
+        centroids, _, all_prob = self.leg_probabilities(scan)
+        floor = (
+            self.threshold
+            if cfg.pair_min_probability is None
+            else min(cfg.pair_min_probability, self.threshold)
+        )
+        keep = all_prob >= floor
+        xy, prob = centroids[keep].reshape(-1, 2), all_prob[keep]
         people: list[PersonDetection] = []
         rot, trans = scan.world_from_laser[:3, :3], scan.world_from_laser[:3, 3]
         for group in pair_legs(xy, max_pair_distance_m=cfg.max_pair_distance_m):
             idx = list(group)
             if len(idx) == 1:
-                if prob[idx[0]] < cfg.single_leg_min_probability:
+                if prob[idx[0]] < max(cfg.single_leg_min_probability, self.threshold):
                     continue
                 conf = float(prob[idx[0]]) * cfg.single_leg_penalty
             else:
+                weak = prob[idx].max() < self.threshold or prob[idx].min() < self.threshold
+                if weak and float(np.hypot(*(xy[idx[0]] - xy[idx[1]]))) < 0.1:
+                    continue
                 conf = float(prob[idx].mean())
             centre = xy[idx].mean(axis=0)
             p_world = rot @ np.array([centre[0], centre[1], 0.0]) + trans

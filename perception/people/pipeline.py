@@ -21,6 +21,7 @@ from robot_io.messages import LaserScan, RgbdFrame
 
 from .colour import box_to_person
 from .fusion import fuse_detections
+from .static_map import StaticMap, StaticMapConfig
 from .tracking import PeopleTracker, TrackerConfig
 from .types import Identity, PeopleInputError, PersonDetection, Track
 
@@ -46,6 +47,9 @@ class PipelineConfig:
     """Faces are slow (~0.2 s per face on one core): run them on every n-th frame only."""
     face_to_track_max_m: float = 0.6
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    static_map: StaticMapConfig | None = field(default_factory=StaticMapConfig)
+    """Refuse new tracks on laser returns that stay put (door frames, furniture legs); None: off.
+    Needs scans in a fixed frame (``world_from_laser`` from localisation or a still robot)."""
 
     def __post_init__(self) -> None:
         if self.face_every_n_frames < 1 or self.fusion_radius_m <= 0 or self.face_to_track_max_m <= 0:
@@ -68,6 +72,7 @@ class PeoplePipeline:
         self.frame_detectors = list(frame_detectors)
         self.faces = faces
         self.tracker = PeopleTracker(self.config.tracker)
+        self.static_map = None if self.config.static_map is None else StaticMap(self.config.static_map)
         self._frames = 0
         self.last_detections: list[PersonDetection] = []
 
@@ -100,7 +105,13 @@ class PeoplePipeline:
                 dets.extend(fd.detect(frame))
         fused = fuse_detections(dets, radius_m=self.config.fusion_radius_m, stamp_s=stamp_s)
         self.last_detections = fused
-        tracks = self.tracker.update(fused, stamp_s)
+        can_birth = None
+        if self.static_map is not None:
+            if scan is not None:
+                self.static_map.add_scan(scan)
+            xy = np.array([[d.x_m, d.y_m] for d in fused]).reshape(-1, 2)
+            can_birth = [not s for s in self.static_map.is_static(xy, stamp_s)]
+        tracks = self.tracker.update(fused, stamp_s, can_birth=can_birth)
         if frame is not None and self.faces is not None:
             self._frames += 1
             if (self._frames - 1) % self.config.face_every_n_frames == 0:

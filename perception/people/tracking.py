@@ -9,6 +9,7 @@ standard deviation ``measurement_std_m`` scaled by 1/sqrt(confidence).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -154,8 +155,29 @@ class PeopleTracker:
                 return True
         return False
 
-    def update(self, detections: Sequence[PersonDetection], stamp_s: float) -> list[Track]:
-        """Predict all tracks to ``stamp_s`` (seconds), associate ``detections``, update."""
+    def rename_identity(self, old: str, new: str | None) -> int:
+        """After an enrolled identity was renamed (``new``) or deleted (None): update the tracks
+        that carry it. Returns how many tracks changed."""
+        n = 0
+        for t in self._tracks:
+            if t.identity is not None and t.identity.name == old:
+                t.identity = None if new is None else dataclasses.replace(t.identity, name=new)
+                n += 1
+        return n
+
+    def update(
+        self,
+        detections: Sequence[PersonDetection],
+        stamp_s: float,
+        *,
+        can_birth: Sequence[bool] | None = None,
+    ) -> list[Track]:
+        """Predict all tracks to ``stamp_s`` (seconds), associate ``detections``, update.
+
+        ``can_birth[j]`` False: detection j may update a track but never starts one (it lies
+        on static clutter, see :mod:`perception.people.static_map`)."""
+        if can_birth is not None and len(can_birth) != len(detections):
+            raise PeopleInputError("can_birth needs one flag per detection")
         cfg = self.config
         if not math.isfinite(stamp_s):
             raise PeopleInputError(f"stamp_s must be finite, got {stamp_s}")
@@ -201,7 +223,7 @@ class PeopleTracker:
         ]
         taken = set(assigned.values())
         for j, d in enumerate(detections):
-            if j not in taken:
+            if j not in taken and (can_birth is None or can_birth[j]):
                 self._tracks.append(_KalmanTrack(self._next_id, d, cfg))
                 self._next_id += 1
         for t in self._tracks:

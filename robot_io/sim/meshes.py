@@ -29,6 +29,10 @@ class TriMesh:
     triangles: npt.NDArray[np.uint32]
     colors: F32
     instance_ids: npt.NDArray[np.int32]
+    texture_uvs: F32 | None = None
+    """Optional texture coordinates (M, 3, 2) in [0, 1] per triangle corner: u right, v down."""
+    texture_ids: npt.NDArray[np.int16] | None = None
+    """Optional texture per triangle (M,): an index into :func:`face_textures`, -1 = none."""
 
     @staticmethod
     def of(
@@ -54,24 +58,44 @@ class TriMesh:
                 np.zeros((0, 3), np.float32), np.zeros(0, np.int32),
             )  # fmt: skip
         offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+        uvs = tex = None
+        if any(m.texture_ids is not None for m in meshes):
+            uvs = np.concatenate([m._uvs_or_zeros() for m in meshes])
+            tex = np.concatenate([m._tex_or_none() for m in meshes])
         return TriMesh(
             np.concatenate([m.vertices for m in meshes]),
             np.concatenate([m.triangles + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]),
             np.concatenate([m.colors for m in meshes]),
             np.concatenate([m.instance_ids for m in meshes]),
+            uvs,
+            tex,
         )
+
+    def _uvs_or_zeros(self) -> F32:
+        if self.texture_uvs is not None:
+            return self.texture_uvs
+        return np.zeros((len(self.triangles), 3, 2), np.float32)
+
+    def _tex_or_none(self) -> npt.NDArray[np.int16]:
+        if self.texture_ids is not None:
+            return self.texture_ids
+        return np.full(len(self.triangles), -1, np.int16)
 
     def transformed(self, x_m: float, y_m: float, z_m: float = 0.0, yaw_rad: float = 0.0) -> TriMesh:
         """The mesh rotated by ``yaw_rad`` about z, then translated."""
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], np.float32)
         v = self.vertices @ rot.T + np.array([x_m, y_m, z_m], np.float32)
-        return TriMesh(v.astype(np.float32), self.triangles, self.colors, self.instance_ids)
+        return TriMesh(
+            v.astype(np.float32), self.triangles, self.colors, self.instance_ids,
+            self.texture_uvs, self.texture_ids,
+        )  # fmt: skip
 
     def with_instance(self, instance_id: int) -> TriMesh:
         return TriMesh(
-            self.vertices, self.triangles, self.colors, np.full_like(self.instance_ids, instance_id)
-        )
+            self.vertices, self.triangles, self.colors, np.full_like(self.instance_ids, instance_id),
+            self.texture_uvs, self.texture_ids,
+        )  # fmt: skip
 
     def face_normals(self) -> F32:
         """Unit normals per triangle (M, 3)."""
@@ -202,22 +226,74 @@ def ycb(name: str) -> TriMesh:
 # --- people -------------------------------------------------------------------------------------
 
 
+FACE_FILES: tuple[str, ...] = ("eileen_collins.jpg", "grace_hopper.jpg")
+"""Face textures in ``assets/faces`` (public-domain portraits, see its NOTICE.md)."""
+
+
 @cache
-def person(shirt_rgb: tuple[int, int, int], trousers_rgb: tuple[int, int, int] = (40, 45, 70)) -> TriMesh:
-    """A 1.72 m person in the local frame (feet at z = 0): legs, torso, head."""
+def face_textures() -> tuple[F32, ...]:
+    """The face textures as float32 RGB (H, W, 3) in [0, 1], indexed by ``texture_ids``."""
+    import cv2
+
+    out = []
+    for name in FACE_FILES:
+        bgr = cv2.imread(str(ASSETS / "faces" / name), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise FileNotFoundError(f"missing simulator face texture {ASSETS / 'faces' / name}")
+        out.append((bgr[:, :, ::-1] / 255.0).astype(np.float32))
+    return tuple(out)
+
+
+def _face_head(
+    radius_m: float, centre_z_m: float, skin_rgb: tuple[int, int, int], face: int | None
+) -> TriMesh:
+    """A head sphere; with ``face``, the front half (+x) carries that face texture, projected
+    along x so that the face looks right when seen from the front."""
     import trimesh
 
-    legs = trimesh.creation.cylinder(radius=0.16, height=0.85, sections=12)
-    legs.apply_translation((0, 0, 0.425))
+    head = trimesh.creation.icosphere(subdivisions=1 if face is None else 3, radius=radius_m)
+    head.apply_translation((0, 0, centre_z_m))
+    mesh = _from_trimesh(head, skin_rgb)
+    if face is None:
+        return mesh
+    corners = mesh.vertices[mesh.triangles]  # (M, 3, 3)
+    front = corners[:, :, 0].mean(axis=1) > 0.0
+    uvs = np.stack(
+        [
+            0.5 + corners[:, :, 1] / (2 * radius_m),  # +y (the person's left) is image right
+            0.5 - (corners[:, :, 2] - centre_z_m) / (2 * radius_m),
+        ],
+        axis=-1,
+    )
+    tex = np.where(front, face % len(FACE_FILES), -1).astype(np.int16)
+    return TriMesh(
+        mesh.vertices, mesh.triangles, mesh.colors, mesh.instance_ids,
+        np.clip(uvs, 0.0, 1.0).astype(np.float32), tex,
+    )  # fmt: skip
+
+
+@cache
+def person(
+    shirt_rgb: tuple[int, int, int],
+    trousers_rgb: tuple[int, int, int] = (40, 45, 70),
+    face: int | None = None,
+) -> TriMesh:
+    """A 1.72 m person in the local frame (feet at z = 0, facing +x): two legs, torso, head.
+
+    The legs are two 0.13 m wide cylinders 0.2 m apart, so a laser at knee height sees two
+    leg-sized arcs as it does on real people. ``face`` (0, 1, ...) paints face texture
+    ``face % len(FACE_FILES)`` on the front of the head; None keeps a plain head.
+    """
+    import trimesh
+
+    legs = []
+    for side in (-1.0, 1.0):
+        leg = trimesh.creation.cylinder(radius=0.065, height=0.85, sections=12)
+        leg.apply_translation((0, 0.1 * side, 0.425))
+        legs.append(_from_trimesh(leg, trousers_rgb))
     torso = trimesh.creation.cylinder(radius=0.2, height=0.6, sections=12)
     torso.apply_scale((0.8, 1.0, 1.0))
     torso.apply_translation((0, 0, 1.15))
-    head = trimesh.creation.icosphere(subdivisions=1, radius=0.11)
-    head.apply_translation((0, 0, 1.61))
     return TriMesh.concat(
-        [
-            _from_trimesh(legs, trousers_rgb),
-            _from_trimesh(torso, shirt_rgb),
-            _from_trimesh(head, (225, 180, 150)),
-        ]
+        [*legs, _from_trimesh(torso, shirt_rgb), _face_head(0.11, 1.61, (225, 180, 150), face)]
     )

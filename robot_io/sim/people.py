@@ -3,7 +3,8 @@
 Each walker follows A* paths on a grid inflated by a person's radius (the door is open for
 them, unlike for the robot), dwells a few seconds at each spot, and waits outside in the
 hallway before coming back. Everything is drawn from one seeded generator, so a run is
-reproducible. People pause when the robot stands right in front of them (and pick another goal if it stays); they walk through
+reproducible. Walker k (k = 1, 2, ...) wears face texture k - 1 (cycling over the
+portraits in ``assets/faces``). People pause when the robot stands right in front of them (and pick another goal if it stays); they walk through
 each other (crossing paths is what the people tracker has to handle).
 """
 
@@ -77,7 +78,7 @@ class People:
             pid = PERSON_ID_BASE + k + 1
             shirt = _SHIRTS[k % len(_SHIRTS)]
             w = _Walker(pid, outside[0] + 0.3 * (k % 3 - 1), outside[1], math.pi / 2,
-                        float(self._rng.uniform(0.6, 1.0)), person(shirt).with_instance(pid))  # fmt: skip
+                        float(self._rng.uniform(0.6, 1.0)), person(shirt, face=k).with_instance(pid))  # fmt: skip
             if k == 0:  # someone is already home
                 w.x_m, w.y_m = self._spots[int(self._rng.integers(len(self._spots)))]
                 w.outside = False

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..messages import CameraIntrinsics
-from .meshes import TriMesh
+from .meshes import TriMesh, face_textures
 
 try:
     import open3d as o3d
@@ -48,12 +48,16 @@ class _Scene:
         self.key = np.append(key, 0.0).astype(np.float32)
         self.colors = np.vstack([mesh.colors, _BACKGROUND]).astype(np.float32)
         self.ids = np.append(mesh.instance_ids, 0).astype(np.int32)
+        self.texture_uvs = mesh.texture_uvs
+        self.texture_ids = None if mesh.texture_ids is None else np.append(mesh.texture_ids, -1)
 
     def cast(
-        self, rays: npt.NDArray[np.float32], *, normals: bool = False
+        self, rays: npt.NDArray[np.float32], *, normals: bool = False, barycentric: bool = False
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32] | None]:
         """Hit distance (in units of the ray direction's length; inf = miss), triangle index
-        (-1 = miss) and, if asked, the hit triangles' unit normals (N, 3)."""
+        (-1 = miss) and, if asked, the hit triangles' unit normals (N, 3). With
+        ``barycentric`` the last result is the hit's barycentric weights (N, 2) of the
+        triangle's second and third vertex instead of the normals."""
         shape = rays.shape[:-1]
         if self.empty:
             nrm = np.zeros((*shape, 3), np.float32) if normals else None
@@ -62,7 +66,7 @@ class _Scene:
         n = len(flat)
         t = np.empty(n, np.float32)
         prim = np.empty(n, np.int64)
-        nrm = np.empty((n, 3), np.float32) if normals else None
+        nrm = np.empty((n, 2 if barycentric else 3), np.float32) if normals or barycentric else None
         # open3d holds the GIL while it casts: chunks let other Python threads (the console's
         # servers, the safety watchdog) run between them.
         for i in range(0, n, _CHUNK_RAYS):
@@ -73,8 +77,36 @@ class _Scene:
             # INVALID_ID is 2**32 - 1, which reads as -1 through an int32 view.
             prim[i : i + _CHUNK_RAYS] = ans["primitive_ids"].numpy().view(np.int32)
             if nrm is not None:
-                nrm[i : i + _CHUNK_RAYS] = ans["primitive_normals"].numpy()
-        return t.reshape(shape), prim.reshape(shape), None if nrm is None else nrm.reshape(*shape, 3)
+                key = "primitive_uvs" if barycentric else "primitive_normals"
+                nrm[i : i + _CHUNK_RAYS] = ans[key].numpy()
+        return t.reshape(shape), prim.reshape(shape), None if nrm is None else nrm.reshape(*shape, -1)
+
+    def texture_colors(
+        self, prim: npt.NDArray[np.int64], rays: npt.NDArray[np.float32]
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
+        """For hits on textured triangles (``prim``, (N,)): which of them are textured and their
+        texel colours (K, 3) in [0, 1], nearest texel at the hit's texture coordinates."""
+        if self.texture_ids is None or self.texture_uvs is None:
+            return np.zeros(len(prim), bool), np.zeros((0, 3), np.float32)
+        tex = self.texture_ids[prim]
+        textured = tex >= 0
+        if not textured.any():
+            return textured, np.zeros((0, 3), np.float32)
+        _, _, bary = self.cast(np.ascontiguousarray(rays[textured]), barycentric=True)
+        assert bary is not None
+        p = prim[textured]
+        w = np.column_stack([1.0 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]]).astype(np.float32)
+        uv = np.einsum("kc,kcd->kd", w, self.texture_uvs[p])
+        out = np.empty((len(p), 3), np.float32)
+        images = face_textures()
+        for t_id in np.unique(tex[textured]):
+            sel = tex[textured] == t_id
+            img = images[int(t_id)]
+            h, wdt = img.shape[:2]
+            col = np.clip((uv[sel, 0] * wdt).astype(np.int64), 0, wdt - 1)
+            row = np.clip((uv[sel, 1] * h).astype(np.int64), 0, h - 1)
+            out[sel] = img[row, col]
+        return textured, out
 
 
 @dataclass(frozen=True)
@@ -173,6 +205,9 @@ class Renderer:
                 idx, p2 = sel[near], prim2[near]
                 t[idx] = t2[near]
                 colors[idx] = dyn.colors[p2]
+                textured, texels = dyn.texture_colors(p2, rays[idx])
+                if textured.any():  # people's faces
+                    colors[idx[textured]] = texels
                 key[idx] = dyn.key[p2]
                 ids[idx] = dyn.ids[p2]
                 nrm[idx] = nrm2[near]
