@@ -42,7 +42,7 @@ class VisualDictionary:
 
 
 def fit_dictionary(
-    descriptors: npt.NDArray[np.float32], size: int, *, seed: int = 0, max_samples: int = 40_000
+    descriptors: npt.NDArray[np.float32], size: int, *, seed: int = 0, max_samples: int = 20_000
 ) -> VisualDictionary:
     """k-means (scikit-learn MiniBatchKMeans, seeded) over at most ``max_samples`` descriptors."""
     from sklearn.cluster import MiniBatchKMeans
@@ -56,7 +56,7 @@ def fit_dictionary(
     k = min(size, len(np.unique(x, axis=0)) if len(x) < 4 * size else size)
     if k < size:
         raise ValueError(f"only {k} distinct training descriptors for a dictionary of {size} words")
-    km = MiniBatchKMeans(n_clusters=size, random_state=seed, batch_size=2048, n_init=3, max_iter=100)
+    km = MiniBatchKMeans(n_clusters=size, random_state=seed, batch_size=2048, n_init=1, max_iter=50)
     km.fit(x.astype(np.float32))
     return VisualDictionary(np.asarray(km.cluster_centers_, np.float32))
 

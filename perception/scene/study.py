@@ -46,6 +46,9 @@ class StudyConfig:
     schemes_2d: tuple[str, ...] = ("x", "y", "xy")
     schemes_3d: tuple[str, ...] = ("xyz",)
     levels_3d: tuple[int, ...] = (0, 1, 2)
+    words_3d: tuple[int, ...] | None = None  # None: the same as ``words``
+    #: (|D| values, L values) at which the X and Y schemes are added to ``schemes_2d``
+    scheme_variants: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
     #: 2D features studied on a smaller grid (words x levels, xy only): the slow ones
     limited_features_2d: tuple[str, ...] = ()
     limited_words: tuple[int, ...] = (50, 200)
@@ -69,13 +72,15 @@ class StudyConfig:
 
     @classmethod
     def standard(cls) -> StudyConfig:
-        """What benchmarks/results/scene/study holds: the full |D| x L x scheme grid for the fast
-        features (dsift, orb), a smaller one for BRISK, 3DSP (FPFH, spin; dense, ISS) at L 0-2.
-        OpenCV's per-keypoint SIFT (~10x dsift's time) is compared with dsift in the benchmark."""
+        """What benchmarks/results/scene/study holds (sized for a shared 2-core machine): dsift
+        and ORB at every |D| and L with the XY scheme plus X and Y at |D| 50 and 200; BRISK at
+        |D| 50, 200 and L 0-2; 3DSP (FPFH, spin; dense, ISS) at |D| 10, 50, 200 and L 0-2;
+        ESF and VFH. OpenCV's per-keypoint SIFT (~10x dsift's time) is compared in the benchmark."""
         return cls(
-            features_2d=("dsift", "orb"), limited_features_2d=("brisk",), words=(10, 20, 50, 100, 200, 500),
-            levels=(0, 1, 2, 3), schemes_2d=("x", "y", "xy"), features_3d=("fpfh", "spin"),
-            keypoints_3d=("dense", "iss"), levels_3d=(0, 1, 2),
+            features_2d=("dsift", "orb"), words=(10, 20, 50, 100, 200, 500), levels=(0, 1, 2, 3),
+            schemes_2d=("xy",), limited_features_2d=("brisk",), features_3d=("fpfh", "spin"),
+            keypoints_3d=("dense", "iss"), words_3d=(10, 50, 200), levels_3d=(0, 1, 2),
+            scheme_variants=((50, 200), (1, 2, 3)),
         )  # fmt: skip
 
     def specs(self) -> list[DescriptorSpec]:
@@ -96,7 +101,11 @@ class StudyConfig:
                     out.append(DescriptorSpec(source=src, feature=f, words=d, level=lv, scheme="xy"))
             else:
                 for f, kp, d, lv, sc in itertools.product(
-                    self.features_3d, self.keypoints_3d, self.words, self.levels_3d, self.schemes_3d
+                    self.features_3d,
+                    self.keypoints_3d,
+                    self.words_3d or self.words,
+                    self.levels_3d,
+                    self.schemes_3d,
                 ):
                     out.append(
                         DescriptorSpec(source=src, feature=f, keypoints=kp, words=d, level=lv, scheme=sc)

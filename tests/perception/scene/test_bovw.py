@@ -21,14 +21,18 @@ def test_fit_dictionary_is_seeded_and_finds_clusters() -> None:
     assert np.array_equal(a.centers, b.centers)
     found = np.sort(a.centers[np.lexsort(a.centers.T)], axis=0)
     assert np.allclose(found, np.sort(centres[np.lexsort(centres.T)], axis=0), atol=0.1)
-    with pytest.raises(ValueError, match="distinct"):
+    with pytest.raises(ValueError, match=r"distinct"):
         fit_dictionary(np.zeros((20, 2), np.float32), 10)
 
 
-@pytest.mark.parametrize(("scheme", "level", "size"), [("xy", 0, 5), ("xy", 1, 25), ("xy", 2, 105), ("x", 2, 35), ("y", 3, 75)])
+@pytest.mark.parametrize(
+    ("scheme", "level", "size"), [("xy", 0, 5), ("xy", 1, 25), ("xy", 2, 105), ("x", 2, 35), ("y", 3, 75)]
+)
 def test_pyramid_sizes(scheme: str, level: int, size: int) -> None:
     assert pyramid_size(5, level, scheme) == size
-    v = spatial_pyramid(np.zeros(3, np.int64), np.full((3, 2), 0.3), dictionary_size=5, level=level, scheme=scheme)
+    v = spatial_pyramid(
+        np.zeros(3, np.int64), np.full((3, 2), 0.3), dictionary_size=5, level=level, scheme=scheme
+    )
     assert v.shape == (size,)
 
 
@@ -58,7 +62,7 @@ def test_pyramid_cells_weights_and_normalisation() -> None:
 
 
 def test_pyramid_rejects_bad_scheme() -> None:
-    with pytest.raises(ValueError, match="scheme"):
+    with pytest.raises(ValueError, match=r"scheme"):
         spatial_pyramid(np.zeros(1, np.int64), np.zeros((1, 2)), dictionary_size=2, level=1, scheme="q")
-    with pytest.raises(ValueError, match="3-D"):
+    with pytest.raises(ValueError, match=r"3-D"):
         spatial_pyramid(np.zeros(1, np.int64), np.zeros((1, 2)), dictionary_size=2, level=1, scheme="xyz")

@@ -16,7 +16,7 @@ def test_blocks_of_consecutive_frames_never_straddle_a_split() -> None:
     assert sorted(covered.tolist()) == list(range(135))
     for train, test in folds:
         assert not set(g[train]) & set(g[test])
-    with pytest.raises(ValueError, match="at least 2 blocks"):
+    with pytest.raises(ValueError, match=r"at least 2 blocks"):
         block_folds(np.zeros(10, np.int64))
 
 
@@ -49,5 +49,5 @@ def test_missing_class_in_training_and_single_class_error() -> None:
     clf = fit_classifier(x, y, groups=np.arange(120) // 30, classes=("a", "b", "c", "d"))
     assert clf.predict_proba(x).shape == (120, 4)
     assert (np.array(clf.predict(x)) != "d").all()
-    with pytest.raises(ValueError, match="2 classes"):
+    with pytest.raises(ValueError, match=r"2 classes"):
         fit_classifier(x, ["a"] * 120, groups=np.arange(120) // 30)

@@ -28,7 +28,9 @@ def test_bad_input_exits_with_a_message(tmp_path: Path, tiny_sim: Path) -> None:
     junk.write_bytes(b"junk")
     r = runner.invoke(app, ["scene", "eval", "--model", str(junk), "--data", str(tiny_sim)])
     assert r.exit_code == 2 and "junk.npz: not a scene model" in r.output
-    r = runner.invoke(app, ["scene", "train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "m.npz")])
+    r = runner.invoke(
+        app, ["scene", "train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "m.npz")]
+    )
     assert r.exit_code == 2 and "nope: no such dataset" in r.output
     r = runner.invoke(app, ["scene", "train", "--data", str(tiny_sim), "--out", str(tmp_path / "m.npz"),
                             "--descriptor", "rgb-bogus"])  # fmt: skip
@@ -39,7 +41,9 @@ def test_bad_input_exits_with_a_message(tmp_path: Path, tiny_sim: Path) -> None:
 
 def test_dataset_command_writes_a_sim_dataset(tmp_path: Path) -> None:
     out = tmp_path / "d"
-    r = runner.invoke(app, ["scene", "dataset", "--sim", "--out", str(out), "--frames", "3", "--size", "64x48"])
+    r = runner.invoke(
+        app, ["scene", "dataset", "--sim", "--out", str(out), "--frames", "3", "--size", "64x48"]
+    )
     assert r.exit_code == 0, r.output
     lines = (out / "labels.csv").read_text().splitlines()
     assert lines[0].startswith("frame,label,sequence,depth") and len(lines) == 4

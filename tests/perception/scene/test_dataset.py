@@ -22,7 +22,7 @@ def test_sim_dataset_layout(tiny_sim: Path) -> None:
     assert frame.rgb.shape == (72, 96, 3) and frame.depth_m is not None
     assert frame.intrinsics == ds.intrinsics
     valid = frame.depth_m[frame.depth_m > 0]
-    assert valid.size > 0.5 * frame.depth_m.size and 0.5 <= valid.min() and valid.max() <= 4.5
+    assert valid.size > 0.5 * frame.depth_m.size and valid.min() >= 0.5 and valid.max() <= 4.5
     meta = json.loads((tiny_sim / "dataset.json").read_text())
     assert meta["frames"] == 24 and sum(meta["counts"].values()) == 24
     rows = list(csv.DictReader((tiny_sim / "labels.csv").open()))
@@ -65,9 +65,9 @@ def test_class_folders_with_optional_depth(tmp_path: Path) -> None:
 def test_empty_class_folder_is_named(tmp_path: Path) -> None:
     write_image(tmp_path / "kitchen" / "a.png", 10)
     (tmp_path / "bathroom").mkdir()
-    with pytest.raises(SceneDataError, match="bathroom.*empty class folder"):
+    with pytest.raises(SceneDataError, match=r"bathroom.*empty class folder"):
         load_dataset(tmp_path)
-    with pytest.raises(SceneDataError, match="no class folders"):
+    with pytest.raises(SceneDataError, match=r"no class folders"):
         load_dataset(tmp_path / "kitchen")
 
 
@@ -75,13 +75,15 @@ def test_imageclef_list(tmp_path: Path) -> None:
     for i in range(4):
         write_image(tmp_path / "seq" / f"{i}.jpg", 50 * i)
     lst = tmp_path / "training.txt"
-    lst.write_text("seq/0.jpg,Kitchen\nseq/1.jpg,Kitchen\n# comment\nseq/2.jpg,Corridor\nseq/3.jpg,Corridor\n")
+    lst.write_text(
+        "seq/0.jpg,Kitchen\nseq/1.jpg,Kitchen\n# comment\nseq/2.jpg,Corridor\nseq/3.jpg,Corridor\n"
+    )
     ds = load_dataset(lst)
     assert ds.classes == ("Corridor", "Kitchen")
     assert [s.index for s in ds.samples] == [0, 1, 2, 3] and ds.samples[0].sequence == "training"
     bad = tmp_path / "bad.txt"
     bad.write_text("seq/0.jpg\n")
-    with pytest.raises(SceneDataError, match="bad.txt: line 1"):
+    with pytest.raises(SceneDataError, match=r"bad.txt: line 1"):
         load_dataset(bad)
 
 
@@ -89,17 +91,19 @@ def test_unreadable_image_and_wrong_depth_size(tmp_path: Path) -> None:
     (tmp_path / "room").mkdir()
     (tmp_path / "room" / "broken.png").write_bytes(b"not a png")
     ds = load_dataset(tmp_path)
-    with pytest.raises(SceneDataError, match="broken.png: not a readable image"):
+    with pytest.raises(SceneDataError, match=r"broken.png: not a readable image"):
         load_frame(ds.samples[0])
     write_rgbd(tmp_path / "room" / "broken.png", tmp_path / "room" / "broken_depth.png",
                np.zeros((30, 40, 3), np.uint8), np.ones((20, 40), np.float32))  # fmt: skip
     ds = load_dataset(tmp_path)
-    with pytest.raises(SceneDataError, match=r"broken_depth.png: depth is 40x20 but its colour image is 40x30"):
+    with pytest.raises(
+        SceneDataError, match=r"broken_depth.png: depth is 40x20 but its colour image is 40x30"
+    ):
         load_frame(ds.samples[0])
     cv2.imwrite(str(tmp_path / "room" / "broken_depth.png"), np.zeros((30, 40, 3), np.uint8))
-    with pytest.raises(SceneDataError, match="broken_depth.png: depth must be a single-channel 16-bit"):
+    with pytest.raises(SceneDataError, match=r"broken_depth.png: depth must be a single-channel 16-bit"):
         load_frame(load_dataset(tmp_path).samples[0])
-    with pytest.raises(SceneDataError, match="no such dataset"):
+    with pytest.raises(SceneDataError, match=r"no such dataset"):
         load_dataset(tmp_path / "missing")
 
 

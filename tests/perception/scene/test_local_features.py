@@ -7,7 +7,14 @@ import pytest
 
 from perception.scene.global3d import ESF_SIZE, VFH_SIZE, esf, vfh
 from perception.scene.local2d import FEATURES_2D, dense_features, dense_sift, depth_to_image
-from perception.scene.local3d import Cloud, CloudParams, cloud_from_depth, dense_keypoints, local_3d, spin_images
+from perception.scene.local3d import (
+    Cloud,
+    CloudParams,
+    cloud_from_depth,
+    dense_keypoints,
+    local_3d,
+    spin_images,
+)
 from robot_io.messages import CameraIntrinsics
 
 
@@ -46,7 +53,7 @@ def test_depth_to_image_scale_and_no_return() -> None:
 
 
 def test_too_small_image_is_a_clear_error() -> None:
-    with pytest.raises(ValueError, match="too small"):
+    with pytest.raises(ValueError, match=r"too small"):
         dense_features(np.zeros((10, 10), np.uint8), "orb")
 
 
@@ -98,7 +105,7 @@ def test_esf_and_vfh_are_normalised_and_translation_invariant() -> None:
     sums = e.reshape(10, 64).sum(axis=1)
     assert sums[9] == pytest.approx(1.0)  # the D2 ratio histogram holds every triple
     assert sums[0:3].sum() == pytest.approx(sum(1.0 for s in sums[0:3] if s > 0))  # each split L1-normalised
-    assert np.allclose(esf(Cloud(p + [1.0, -2.0, 0.5], n)), e)
+    assert np.allclose(esf(Cloud(p + np.array([1.0, -2.0, 0.5]), n)), e)
     v = vfh(Cloud(p, n))
     assert v.shape == (VFH_SIZE,)
     assert v[-128:].sum() == pytest.approx(1.0)

@@ -17,7 +17,13 @@ def specs(*names: str) -> list[DescriptorSpec]:
 
 
 def test_descriptor_names_round_trip_and_errors() -> None:
-    for name in ("rgb-dsift-D100-L2-xy", "depth-orb-D10-L0-x", "cloud-fpfh-iss-D50-L1-xyz", "cloud-esf", "rgb-cnn"):
+    for name in (
+        "rgb-dsift-D100-L2-xy",
+        "depth-orb-D10-L0-x",
+        "cloud-fpfh-iss-D50-L1-xyz",
+        "cloud-esf",
+        "rgb-cnn",
+    ):
         assert DescriptorSpec.parse(name).name == name
     assert DescriptorSpec.parse("rgb-sift-D50-L2-xy").size == 50 * (1 + 4 + 16)
     assert DescriptorSpec.parse("cloud-spin-dense-D10-L1-xyz").size == 10 * 9
@@ -30,7 +36,9 @@ def test_descriptor_names_round_trip_and_errors() -> None:
 @pytest.fixture(scope="module")
 def trained(tiny_sim: Path) -> tuple[SceneModel, SceneModel]:
     ds = load_dataset(tiny_sim)
-    dlc = train_model(ds, specs("rgb-dsift-D10-L1-xy", "cloud-fpfh-dense-D10-L1-xyz", "cloud-vfh"), combination="dlc")
+    dlc = train_model(
+        ds, specs("rgb-dsift-D10-L1-xy", "cloud-fpfh-dense-D10-L1-xyz", "cloud-vfh"), combination="dlc"
+    )
     clc = train_model(ds, specs("rgb-dsift-D10-L1-xy", "depth-orb-D10-L0-xy"), combination="clc")
     return dlc, clc
 
@@ -56,7 +64,9 @@ def test_training_fits_the_training_set(tiny_sim: Path, trained: tuple[SceneMode
     assert len(trained[1].classifiers) == 2 and len(trained[0].classifiers) == 1
 
 
-def test_save_load_gives_the_same_predictions(tmp_path: Path, tiny_sim: Path, trained: tuple[SceneModel, SceneModel]) -> None:
+def test_save_load_gives_the_same_predictions(
+    tmp_path: Path, tiny_sim: Path, trained: tuple[SceneModel, SceneModel]
+) -> None:
     ds = load_dataset(tiny_sim)
     frames = [load_frame(s, intrinsics=ds.intrinsics) for s in ds.samples[:5]]
     for model in trained:
@@ -89,13 +99,13 @@ def test_model_file_errors_name_the_file(tmp_path: Path, trained: tuple[SceneMod
         SceneModel.load(old)
     other = tmp_path / "other.npz"
     rewrite_header(good, other, format="something-else")
-    with pytest.raises(ModelFileError, match="other.npz: not a scene model"):
+    with pytest.raises(ModelFileError, match=r"other.npz: not a scene model"):
         SceneModel.load(other)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"\x00" * 50)
-    with pytest.raises(ModelFileError, match="junk.npz: not a scene model"):
+    with pytest.raises(ModelFileError, match=r"junk.npz: not a scene model"):
         SceneModel.load(junk)
-    with pytest.raises(ModelFileError, match="missing.npz: model file not found"):
+    with pytest.raises(ModelFileError, match=r"missing.npz: model file not found"):
         SceneModel.load(tmp_path / "missing.npz")
 
 
