@@ -175,11 +175,18 @@ def sweep(
     cnn: Annotated[
         bool, typer.Option(help="Add the EfficientNet-Lite0 CNN descriptor (needs its ONNX model).")
     ] = False,
+    descriptor: Annotated[
+        list[str] | None, typer.Option(help="Study exactly these descriptors (repeat) instead of a grid.")
+    ] = None,
+    classifier: Annotated[
+        list[str] | None, typer.Option(help="svm and/or knn (repeat; default both).")
+    ] = None,
 ) -> None:
     """The parameter study: accuracy vs descriptor size, best per size interval, DLC/CLC pairs."""
     import dataclasses
 
     from perception.scene.dataset import SceneDataError, load_dataset
+    from perception.scene.descriptors import DescriptorError
     from perception.scene.study import StudyConfig, run_study, split_by_sequence, write_study
 
     try:
@@ -187,11 +194,15 @@ def sweep(
         cfg = StudyConfig.quick() if quick else StudyConfig()
         if cnn:
             cfg = dataclasses.replace(cfg, globals_=(*cfg.globals_, "rgb-cnn"))
+        if descriptor:
+            cfg = dataclasses.replace(cfg, explicit=tuple(descriptor))
+        if classifier:
+            cfg = dataclasses.replace(cfg, classifiers=tuple(classifier))
         split = split_by_sequence(ds, test_sequences.split(",") if test_sequences else None)
         with _progress() as progress:
             result = run_study(ds, cfg, split=split, progress=progress)
         files = write_study(result, out)
-    except (SceneDataError, ValueError, RuntimeError) as exc:
+    except (SceneDataError, DescriptorError, ValueError, RuntimeError) as exc:
         raise _fail(str(exc)) from exc
     typer.echo("\n".join(str(f) for f in files))
     typer.echo(json.dumps({k: v for k, v in result["summary"].items() if k == "error_reduction"}))

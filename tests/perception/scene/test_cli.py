@@ -49,3 +49,27 @@ def test_dataset_command_writes_a_sim_dataset(tmp_path: Path) -> None:
     assert lines[0].startswith("frame,label,sequence,depth") and len(lines) == 4
     r = runner.invoke(app, ["scene", "dataset", "--sim", "--out", str(out), "--frames", "3"])
     assert r.exit_code == 2 and "already there" in r.output
+
+
+def test_sweep_writes_plots_selection_and_combinations(tmp_path: Path, tiny_sim: Path) -> None:
+    out = tmp_path / "study"
+    r = runner.invoke(app, ["scene", "sweep", "--data", str(tiny_sim), "--out", str(out), "--test-sequences", "seq02",
+                            "--descriptor", "rgb-orb-D10-L0-xy", "--descriptor", "rgb-dsift-D10-L1-x",
+                            "--descriptor", "depth-dsift-D10-L1-xy", "--classifier", "svm", "--classifier", "knn"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    result = json.loads((out / "results.json").read_text())
+    assert len(result["rows"]) == 6 and {row["classifier"] for row in result["rows"]} == {"svm", "knn"}
+    assert result["n_test"] == 8 and result["n_train"] == 16
+    sizes = {row["descriptor"]: row["size"] for row in result["rows"]}
+    assert sizes == {"rgb-orb-D10-L0-xy": 10, "rgb-dsift-D10-L1-x": 30, "depth-dsift-D10-L1-xy": 50}
+    kinds = {(c["pair"], c["combination"]) for c in result["combinations"]}
+    assert kinds == {(p, k) for p in ("same-source", "different-source") for k in ("dlc", "clc")}
+    for s in result["selection"]:
+        assert s["interval"][0] <= s["size"] < s["interval"][1]
+    for name in (
+        "accuracy_vs_size_rgb.png",
+        "accuracy_vs_size_depth.png",
+        "confusion_best_single.png",
+        "report.md",
+    ):
+        assert (out / name).stat().st_size > 500
