@@ -251,7 +251,7 @@ class PeopleFeature(Feature):
         store, recognizer = self._faces()
         assert self._detector is not None and self._embedder is not None
         deadline = time.monotonic() + self.config.enroll_timeout_s
-        embeddings = []
+        embeddings: list[Any] = []
         with self._new_frame:
             seen = self._frames_seen - 1  # the newest frame counts
         while len(embeddings) < self.config.enroll_frames and time.monotonic() < deadline:
@@ -445,12 +445,14 @@ class EnrolmentControls:
                 lambda: feature.rename(self.known.value, self.new_name.value)["name"], "renamed"
             )
         )
-        self.delete.on_click(
-            lambda _e: self._do(lambda: (feature.delete(self.known.value), "")[1], "deleted")
-        )
+        self.delete.on_click(lambda _e: self._do(lambda: self._delete(self.known.value), "deleted"))
         self._names: list[str] = []
         self._next_s = 0.0
         self.refresh()
+
+    def _delete(self, name: str) -> str:
+        self._feature.delete(name)
+        return name
 
     def _do(self, action: Callable[[], str], verb: str) -> None:
         try:

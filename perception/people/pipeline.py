@@ -110,7 +110,12 @@ class PeoplePipeline:
             if scan is not None:
                 self.static_map.add_scan(scan)
             xy = np.array([[d.x_m, d.y_m] for d in fused]).reshape(-1, 2)
-            can_birth = [not s for s in self.static_map.is_static(xy, stamp_s)]
+            # Only laser-only detections can be clutter: a camera detector's shape test vouches.
+            static = self.static_map.is_static(xy, stamp_s)
+            can_birth = [
+                not st or set(d.sources) - {"laser", "fused"} != set()
+                for st, d in zip(static, fused, strict=True)
+            ]
         tracks = self.tracker.update(fused, stamp_s, can_birth=can_birth)
         if frame is not None and self.faces is not None:
             self._frames += 1

@@ -19,6 +19,7 @@ from perception.people import PeoplePipeline, PipelineConfig
 from perception.people.laser_legs import LegDetector
 from robot_io.messages import GoTo, Pose2D
 from robot_io.sim import SimBackend
+from tests.support import free_port
 
 TOKEN = "people-feature-test-token-0123"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -66,6 +67,18 @@ def test_tracks_near_the_walkers_and_commands_need_the_token(tmp_path):
             assert refused.status_code == 400 and "face recognition is off" in refused.json()["detail"]
         entities = feature.entities()
         assert {e.type for e in entities} == {"person"} and len(entities) == len(people)
+        import viser
+
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        try:
+            scene = feature.panel(server)
+            scene.refresh()
+            assert set(scene._shown) == {p["id"] for p in people}
+            assert scene._shown[people[0]["id"]][1].text == f"{people[0]['id']}: unknown"
+            assert "unknown at" in scene.list.content
+            feature.controls(server.gui).refresh()  # faces off: the panel says why
+        finally:
+            server.stop()
     finally:
         runtime.stop()
 

@@ -1,0 +1,150 @@
+"""People benchmark: time per laser scan for the whole pipeline (one core), laser detection
+precision/recall on the held-out labelled bag, CLEAR MOT on the real raw bag and on the
+simulator's walkers, each against a baseline detector in the same run.
+
+Baseline: a distance-threshold leg detector (clusters 3+ returns and 5-25 cm wide are legs,
+paired within 0.6 m) feeding the same tracker. Variants of ours: the shipped forest as
+configured (``forest``) and with weak-leg pairing (``forest+pairs``, pair_min_probability 0.15).
+
+    python benchmarks/people.py [--quick]
+
+Writes benchmarks/results/people/people.json and people.md.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from perception.people import LegDetector, LegDetectorConfig, PeoplePipeline, PersonDetection
+from perception.people.laser_clusters import segment_scan
+from robot_io.messages import LaserScan
+
+OUT = Path(__file__).resolve().parent / "results" / "people"
+
+
+class WidthLegDetector:
+    """The baseline: legs are clusters of 3+ returns 5-25 cm wide, paired within 0.6 m."""
+
+    def detect(self, scan: LaserScan) -> list[PersonDetection]:
+        from perception.people import pair_legs
+
+        legs = []
+        for c in segment_scan(scan):
+            width = float(np.hypot(*(c.points[-1] - c.points[0])))
+            if 0.05 <= width <= 0.25 and float(np.hypot(*c.centroid)) <= 8.0:
+                legs.append(c.centroid)
+        xy = np.array(legs).reshape(-1, 2)
+        rot, trans = scan.world_from_laser[:3, :3], scan.world_from_laser[:3, 3]
+        out = []
+        for group in pair_legs(xy):
+            centre = xy[list(group)].mean(axis=0)
+            p = rot @ np.array([centre[0], centre[1], 0.0]) + trans
+            out.append(PersonDetection(stamp_s=scan.stamp_s, x_m=float(p[0]), y_m=float(p[1]),
+                                       confidence=0.8 if len(group) == 2 else 0.5))  # fmt: skip
+        return out
+
+
+def _detectors() -> dict[str, Any]:
+    return {
+        "baseline": WidthLegDetector(),
+        "forest": LegDetector.load(),
+        "forest+pairs": LegDetector.load(config=LegDetectorConfig(pair_min_probability=0.15)),
+    }
+
+
+def time_per_scan(scans: list[LaserScan], detector: Any) -> dict[str, float]:
+    """Whole pipeline (detector + static map + fusion + tracker) per scan, milliseconds."""
+    pipeline = PeoplePipeline(scan_detectors=[detector])
+    times = []
+    for scan in scans:
+        start = time.perf_counter()
+        pipeline.step(scan.stamp_s, scan=scan)
+        times.append((time.perf_counter() - start) * 1000.0)
+    return {"mean_ms": float(np.mean(times)), "p95_ms": float(np.percentile(times, 95)), "n": len(times)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="30 s of simulation instead of 120 s")
+    args = parser.parse_args()
+    from console.commands.people import evaluate_sim
+    from perception.people.bags import read_scans
+    from perception.people.laser_eval import empty_room_people_per_scan, evaluate_detection, evaluate_tracking
+    from perception.people.laser_training import default_data_dir
+
+    data = default_data_dir()
+    held_out = data / "positive_4_extracted.bag"
+    raw = data / "positive_4.bag"
+    real_scans = [s for _, s in read_scans(raw)][:300]
+    sim_s = 30.0 if args.quick else 120.0
+    report: dict[str, Any] = {
+        "machine": f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}".strip(),
+        "load_avg": os.getloadavg()[0],
+        "data": {
+            "held_out": held_out.name,
+            "raw": raw.name,
+            "empty_room": "negative_2.bag /rear_scan",
+            "sim": f"seed 0, 4 walkers, {sim_s:.0f} s",
+        },
+        "detectors": {},
+    }
+    for name, det in _detectors().items():
+        t0 = time.perf_counter()
+        d = evaluate_detection(det, [held_out])
+        entry = {
+            "time_per_scan_real": time_per_scan(real_scans, det),
+            "detection": {k: d[k] for k in ("precision", "recall", "n", "tp", "fp")},
+            "empty_room_people_per_scan": empty_room_people_per_scan(
+                det, data / "negative_2.bag", ["/rear_scan"]
+            )["people_per_scan"],
+            "mot_real": evaluate_tracking(det, raw, held_out).as_dict(),
+            "mot_sim": evaluate_sim(seed=0, people=4, duration_s=sim_s, detector=det),
+        }
+        entry["seconds"] = time.perf_counter() - t0
+        report["detectors"][name] = entry
+        print(name, json.dumps({k: v for k, v in entry.items() if k != "mot_sim"})[:300], flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "people.json").write_text(json.dumps(report, indent=1))
+    base = report["detectors"]["baseline"]
+    rows = [
+        "| detector | ms/scan (mean, p95) | P | R | empty-room people/scan | MOTA real | switches real "
+        "| MOTA sim | MOTP sim m | switches / crossings sim | MOTA sim vs baseline |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, e in report["detectors"].items():
+        ms, det, mr, ms_ = e["time_per_scan_real"], e["detection"], e["mot_real"], e["mot_sim"]
+        ratio = ms_["mota"] / base["mot_sim"]["mota"] if base["mot_sim"]["mota"] else float("nan")
+        rows.append(
+            f"| {name} | {ms['mean_ms']:.1f}, {ms['p95_ms']:.1f} | {det['precision']:.3f} | {det['recall']:.3f} "
+            f"| {e['empty_room_people_per_scan']:.2f} | {mr['mota']:.3f} | {mr['id_switches']} | {ms_['mota']:.3f} "
+            f"| {ms_['motp_m']:.3f} | {ms_['id_switches']} / {ms_['crossings']} | {ratio:.2f}x |"
+        )
+    md = [
+        "# People benchmark",
+        "",
+        f"Machine: {report['machine']}, load average {report['load_avg']:.1f} (shared; times are upper bounds).",
+        f"Data: held-out {held_out.name} (P/R, a person found within 0.3 m), raw {raw.name} (CLEAR MOT, first "
+        f"300 scans timed), negative_2 rear laser (empty room), simulator {report['data']['sim']}.",
+        "Targets: P and R >= 0.85, MOTA sim >= 0.8 with <= 1 switch per crossing, < 30 ms per scan.",
+        "",
+        *rows,
+        "",
+    ]
+    (OUT / "people.md").write_text("\n".join(md))
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
