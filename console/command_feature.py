@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.grounding import ground_result
@@ -191,7 +192,6 @@ class CommandFeature(Feature):
 
     def router(self, require_token: Callable[..., None]) -> APIRouter:
         from fastapi import APIRouter, Depends, HTTPException
-        from fastapi.responses import Response
 
         router = APIRouter()
 
