@@ -25,6 +25,7 @@ import argparse
 import json
 import math
 import multiprocessing as mp
+import os
 import socket
 import sys
 import time
@@ -257,7 +258,11 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "stream",
         "seconds_per_row": args.seconds,
         "client": "separate process speaking viser's WebSocket protocol (decodes every message)",
-        "machine": {"cpus": mp.cpu_count(), "python": sys.version.split()[0]},
+        "machine": {
+            "cpus": mp.cpu_count(),
+            "python": sys.version.split()[0],
+            "load_average_at_end": [round(v, 2) for v in os.getloadavg()],
+        },
         "rows": rows,
         "ratios_console_over_baseline": ratios,
         "targets": {"640x480@30Hz_fps": 30, "640x480@30Hz_p95_ms": 150, "fps_ratio_vs_baseline": 2.0},
@@ -265,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     lines = [
-        f"# Point-cloud delivery ({args.seconds:.0f} s per row, {mp.cpu_count()} CPUs; rate 'max' = unthrottled producer)",
+        f"# Point-cloud delivery ({args.seconds:.0f} s per row, {mp.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.1f}; rate 'max' = unthrottled producer)",
         "",
         "| size | rate | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
         "|---|---|---|---|---|---|---|---|---|",
