@@ -117,33 +117,45 @@ def main() -> None:
         print(name, json.dumps({k: v for k, v in entry.items() if k != "mot_sim"})[:300], flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "people.json").write_text(json.dumps(report, indent=1))
+    md = render_markdown(report)
+    (OUT / "people.md").write_text(md)
+    print(md)
+
+
+def render_markdown(report: dict[str, Any]) -> str:
+    """The results table; ratios are against the baseline of the same run."""
     base = report["detectors"]["baseline"]
     rows = [
-        "| detector | ms/scan (mean, p95) | P | R | empty-room people/scan | MOTA real | switches real "
-        "| MOTA sim | MOTP sim m | switches / crossings sim | MOTA sim vs baseline |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| detector | ms/scan mean, p95 (x baseline) | P | R | empty-room people/scan (x baseline) "
+        "| MOTA real | switches real | MOTA sim (- baseline) | MOTP sim m | switches / crossings sim |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, e in report["detectors"].items():
-        ms, det, mr, ms_ = e["time_per_scan_real"], e["detection"], e["mot_real"], e["mot_sim"]
-        ratio = ms_["mota"] / base["mot_sim"]["mota"] if base["mot_sim"]["mota"] else float("nan")
+        ms, det, mr, sim = e["time_per_scan_real"], e["detection"], e["mot_real"], e["mot_sim"]
+        t_ratio = ms["mean_ms"] / base["time_per_scan_real"]["mean_ms"]
+        fp_ratio = e["empty_room_people_per_scan"] / max(base["empty_room_people_per_scan"], 1e-9)
         rows.append(
-            f"| {name} | {ms['mean_ms']:.1f}, {ms['p95_ms']:.1f} | {det['precision']:.3f} | {det['recall']:.3f} "
-            f"| {e['empty_room_people_per_scan']:.2f} | {mr['mota']:.3f} | {mr['id_switches']} | {ms_['mota']:.3f} "
-            f"| {ms_['motp_m']:.3f} | {ms_['id_switches']} / {ms_['crossings']} | {ratio:.2f}x |"
+            f"| {name} | {ms['mean_ms']:.1f}, {ms['p95_ms']:.1f} ({t_ratio:.2f}x) | {det['precision']:.3f} "
+            f"| {det['recall']:.3f} | {e['empty_room_people_per_scan']:.2f} ({fp_ratio:.2f}x) | {mr['mota']:.3f} "
+            f"| {mr['id_switches']} | {sim['mota']:.3f} ({sim['mota'] - base['mot_sim']['mota']:+.3f}) "
+            f"| {sim['motp_m']:.3f} | {sim['id_switches']} / {sim['crossings']} |"
         )
-    md = [
-        "# People benchmark",
-        "",
-        f"Machine: {report['machine']}, load average {report['load_avg']:.1f} (shared; times are upper bounds).",
-        f"Data: held-out {held_out.name} (P/R, a person found within 0.3 m), raw {raw.name} (CLEAR MOT, first "
-        f"300 scans timed), negative_2 rear laser (empty room), simulator {report['data']['sim']}.",
-        "Targets: P and R >= 0.85, MOTA sim >= 0.8 with <= 1 switch per crossing, < 30 ms per scan.",
-        "",
-        *rows,
-        "",
-    ]
-    (OUT / "people.md").write_text("\n".join(md))
-    print("\n".join(md))
+    d = report["data"]
+    return "\n".join(
+        [
+            "# People benchmark",
+            "",
+            f"Machine: {report['machine']}, load average {report['load_avg']:.1f} (shared by several "
+            "engineers; times are upper bounds). One BLAS/OpenMP thread.",
+            f"Data: held-out {d['held_out']} (P/R in the labelled arc, a person found within 0.3 m), raw "
+            f"{d['raw']} (CLEAR MOT; its first 300 scans timed through the whole pipeline), {d['empty_room']} "
+            f"(every person reported is false), simulator {d['sim']} (robot still in a corner).",
+            "Targets: P and R >= 0.85, MOTA sim >= 0.8 with <= 1 switch per crossing, < 30 ms per scan.",
+            "",
+            *rows,
+            "",
+        ]
+    )
 
 
 if __name__ == "__main__":
