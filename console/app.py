@@ -11,7 +11,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from robot_io.backend import BackendError, create_backend
 
@@ -35,6 +35,7 @@ class ConsoleOptions:
     people: int = 0
     seed: int = 0
     data_dir: Path | None = None
+    map_method: Literal["detector", "rgs", "cpc", "sliding"] | None = None
     # recording, replay and the network link (issue 8)
     record: Path | None = None
     rerun: Path | None = None
@@ -48,6 +49,8 @@ class ConsoleOptions:
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
             raise ValueError(f"port must be in 1..65535, got {self.port}")
+        if self.map_method not in (None, "detector", "rgs", "cpc", "sliding"):
+            raise ValueError(f"--map must be detector, rgs, cpc or sliding, got {self.map_method!r}")
         if self.duration_s is not None and self.duration_s <= 0:
             raise ValueError(f"duration_s must be positive, got {self.duration_s}")
 

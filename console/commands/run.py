@@ -32,6 +32,14 @@ def run(
     camera_rate_hz: Annotated[float, typer.Option(help="Simulated camera frame rate.")] = 15.0,
     people: Annotated[int, typer.Option(help="Scripted people walking in the simulated home.")] = 0,
     seed: Annotated[int, typer.Option(help="Seed of the simulation.")] = 0,
+    map_method: Annotated[
+        str | None,
+        typer.Option(
+            "--map",
+            help="Build the semantic map with this segmentation method: detector, rgs, cpc or sliding "
+            "(off by default: it costs more than 30 ms per frame).",
+        ),
+    ] = None,
     data_dir: Annotated[
         Path | None,
         typer.Option(
@@ -63,25 +71,30 @@ def run(
     """
     from ..app import ConsoleOptions, run_console
 
-    options = ConsoleOptions(
-        backend=backend,
-        host=host,
-        port=port,
-        viser_port=viser_port,
-        headless=headless,
-        duration_s=duration_s,
-        image_size=(width, height),
-        camera_rate_hz=camera_rate_hz,
-        people=people,
-        seed=seed,
-        data_dir=data_dir,
-        record=record,
-        rerun=rerun,
-        source=source,
-        replay_config=replay_config,
-        loop=loop,
-        rate=rate,
-        connect=connect,
-        namespace=namespace,
-    )
+    try:
+        options = ConsoleOptions(
+            backend=backend,
+            host=host,
+            port=port,
+            viser_port=viser_port,
+            headless=headless,
+            duration_s=duration_s,
+            image_size=(width, height),
+            camera_rate_hz=camera_rate_hz,
+            people=people,
+            seed=seed,
+            data_dir=data_dir,
+            map_method=map_method,  # type: ignore[arg-type]  # checked by ConsoleOptions
+            record=record,
+            rerun=rerun,
+            source=source,
+            replay_config=replay_config,
+            loop=loop,
+            rate=rate,
+            connect=connect,
+            namespace=namespace,
+        )
+    except ValueError as exc:
+        typer.echo(f"hri run: {exc}", err=True)
+        raise typer.Exit(2) from None
     raise typer.Exit(run_console(options))

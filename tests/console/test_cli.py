@@ -79,3 +79,11 @@ def test_busy_port_is_a_clear_error(tmp_path):
             "run", "--headless", "--port", str(port), "--duration-s", "1", env={"HRI_DATA_DIR": str(tmp_path)}
         )
     assert result.returncode == 2 and f"127.0.0.1:{port}" in result.stderr
+
+
+def test_bad_option_values_are_clear_errors(tmp_path):
+    env = {"HRI_DATA_DIR": str(tmp_path)}
+    result = run_hri("run", "--headless", "--map", "bogus", "--duration-s", "1", env=env)
+    assert result.returncode == 2 and "--map must be" in result.stderr
+    result = run_hri("run", "--headless", "--duration-s", "-1", env=env)
+    assert result.returncode == 2 and "duration_s must be positive" in result.stderr
