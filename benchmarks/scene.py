@@ -120,14 +120,16 @@ def timing_worker(job: Path) -> None:
             res = {}
             for set_name, frames in sets.items():
                 model.predict(frames[0])  # warm-up (first-call costs of open3d / OpenCV)
-                times, labels = [], []
+                times, cpu, labels = [], [], []
                 for f in frames:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     labels.append(model.predict(f).label)
                     times.append((time.perf_counter() - t0) * 1000)
+                    cpu.append((time.process_time() - c0) * 1000)
                 res[set_name] = {
                     "median_ms": float(np.median(times)),
                     "mean_ms": float(np.mean(times)),
+                    "cpu_ms": float(np.median(cpu)),
                     "labels": labels,
                 }
             out[model_name] = res
@@ -231,6 +233,11 @@ def run(data: Path, out: Path, *, quick: bool = False, log: Any = print) -> dict
             for cores in timing
             for fs in ("320x240", "640x480")
         }
+        c["cpu_ms"] = {
+            f"{fs}_{cores}": timing[cores][c["name"]][fs]["cpu_ms"]
+            for cores in timing
+            for fs in ("320x240", "640x480")
+        }
     base_ms = next(c for c in configs if c["name"] == baseline["descriptor"])["ms"]["320x240_1_core"]
     for c in configs:
         c["time_ratio_vs_best_single"] = c["ms"]["320x240_1_core"] / base_ms
@@ -241,6 +248,8 @@ def run(data: Path, out: Path, *, quick: bool = False, log: Any = print) -> dict
         "targets": {
             "best_combined_ms_320x240_1_core": best_combo["ms"]["320x240_1_core"],
             "under_30_ms": best_combo["ms"]["320x240_1_core"] < 30.0,
+            "best_combined_cpu_ms_320x240_1_core": best_combo["cpu_ms"]["320x240_1_core"],
+            "under_30_cpu_ms": best_combo["cpu_ms"]["320x240_1_core"] < 30.0,
             "error_reduction_vs_best_single": 1 - best_combo["error_ratio_vs_best_single"] if best_combo["error_ratio_vs_best_single"] is not None else None,
             "error_reduction_at_least_30pct": best_combo["error_ratio_vs_best_single"] is not None and best_combo["error_ratio_vs_best_single"] <= 0.7,
         },
@@ -257,21 +266,27 @@ def markdown(r: dict[str, Any]) -> str:
         "# Scene classification benchmark\n",
         f"Simulated home, trained on {r['n_train']} frames of seq00-04, tested on {r['n_test']} frames of the unseen "
         f"sequences {', '.join(r['held_out_sequences'])} (other trajectories and lighting). Baseline: the best single "
-        f"descriptor by CV, **{r['baseline']}**. Times: median ms per frame (descriptor + classification).\n",
+        f"descriptor by CV, **{r['baseline']}**. Times: median wall-clock ms per frame (descriptor + classification), "
+        "in brackets the median CPU ms of the process per frame: on a machine shared with other jobs the CPU time is "
+        "the better estimate of the cost on an idle core.\n",
         "| configuration | size | CV acc | test acc | error / baseline | 320x240 1 core | 320x240 2 cores | 640x480 1 core | 640x480 2 cores | time / baseline |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in r["configs"]:
-        ms = c["ms"]
+        ms, cpu = c["ms"], c["cpu_ms"]
         er = c["error_ratio_vs_best_single"]
         lines.append(
             f"| {c['name']} | {c['size']} | {c['cv_accuracy']:.3f} | {c['test_accuracy']:.3f} | {'-' if er is None else f'{er:.2f}'} "
-            f"| {ms['320x240_1_core']:.1f} | {ms['320x240_2_core']:.1f} | {ms['640x480_1_core']:.1f} | {ms['640x480_2_core']:.1f} "
-            f"| {c['time_ratio_vs_best_single']:.2f} |"
+            + "".join(
+                f"| {ms[k]:.1f} ({cpu[k]:.1f}) "
+                for k in ("320x240_1_core", "320x240_2_core", "640x480_1_core", "640x480_2_core")
+            )
+            + f"| {c['time_ratio_vs_best_single']:.2f} |"
         )
     t = r["targets"]
-    lines.append(f"\nBest combined (by CV): **{r['best_combined']}**: {t['best_combined_ms_320x240_1_core']:.1f} ms/frame at "
-                 f"320x240 on one core (target < 30: {'met' if t['under_30_ms'] else 'NOT met'}); error reduction vs the best "
+    lines.append(f"\nBest combined (by CV): **{r['best_combined']}**: {t['best_combined_ms_320x240_1_core']:.1f} ms/frame wall, "
+                 f"{t['best_combined_cpu_ms_320x240_1_core']:.1f} CPU ms, at 320x240 on one core (target < 30: wall "
+                 f"{'met' if t['under_30_ms'] else 'NOT met'}, CPU {'met' if t['under_30_cpu_ms'] else 'NOT met'}); error reduction vs the best "
                  f"single: {t['error_reduction_vs_best_single']:.0%} (target >= 30%: {'met' if t['error_reduction_at_least_30pct'] else 'NOT met'}).")  # fmt: skip
     if r["real_frames"]:
         lines.append(

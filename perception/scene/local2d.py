@@ -124,19 +124,21 @@ def dense_sift(grey: npt.NDArray[np.uint8], *, step_px: int = 8, size_px: float 
     b0 = fl.astype(np.int32) % 8
     m = mag.ravel()
     n = m.size
-    channels = np.zeros(8 * n, np.float32)
-    ar = np.arange(n)
-    channels[b0 * n + ar] = m * (1.0 - frac)
-    channels[((b0 + 1) % 8) * n + ar] += m * frac
-    pooled = channels.reshape(8, nby, cell, nbx, cell).sum(axis=(2, 4))  # (8, nby, nbx)
+    channels = np.zeros(n * 8, np.float32)  # (H, W, 8) interleaved
+    ar8 = np.arange(n) * 8
+    channels[ar8 + b0] = m * (1.0 - frac)
+    channels[ar8 + (b0 + 1) % 8] += m * frac
+    # block sums: INTER_AREA at an integer factor is the block mean
+    pooled = cv2.resize(channels.reshape(nby * cell, nbx * cell, 8), (nbx, nby), interpolation=cv2.INTER_AREA)
+    pooled = pooled.reshape(nby, nbx, 8)
     sb = max(round(step_px / cell), 1)
     by = np.arange(2, nby - 1, sb)
     bx = np.arange(2, nbx - 1, sb)
     offs = np.arange(-2, 2)
     cy = by[:, None] + offs[None, :]  # (ny, 4)
     cx = bx[:, None] + offs[None, :]  # (nx, 4)
-    # (8, ny, 4, nx, 4) -> (ny, nx, 4y, 4x, 8)
-    d = pooled[:, cy[:, :, None, None], cx[None, None, :, :]].transpose(1, 3, 2, 4, 0)
+    # (ny, 4y, nx, 4x, 8) -> (ny, nx, 4y, 4x, 8)
+    d = pooled[cy[:, :, None, None], cx[None, None, :, :]].transpose(0, 2, 1, 3, 4)
     d = np.ascontiguousarray(d).reshape(len(by) * len(bx), 128)
     d /= np.linalg.norm(d, axis=1, keepdims=True) + 1e-7
     np.minimum(d, 0.2, out=d)
