@@ -140,7 +140,11 @@ def read_audio(
         import soundfile
 
         try:
-            data, rate = soundfile.read(src, dtype="int16", always_2d=True)
+            with soundfile.SoundFile(src) as f:
+                # libsndfile returns zeros for float files read as int16 unless told to scale
+                dtype = "float32" if f.subtype in ("FLOAT", "DOUBLE") else "int16"
+                data = f.read(dtype=dtype, always_2d=True)
+                rate = f.samplerate
         except (soundfile.LibsndfileError, RuntimeError, TypeError, ValueError) as err:
             raise AudioError(f"{name}: not a readable audio file ({err})") from None
     except ImportError:

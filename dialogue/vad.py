@@ -81,8 +81,9 @@ class WebrtcVad(Vad):
 class EnergyVad(Vad):
     """Frame RMS (dBFS) above an adaptive noise floor by `threshold_db`, and above `min_dbfs`.
 
-    The floor follows quiet frames quickly (down) and loud ones slowly (up), so a steady
-    background (fan, hum) is learnt while speech is not.
+    The floor starts at the first frame's level (a stream opens before the speaker talks) and
+    follows quiet frames quickly (down) and loud ones slowly (up, about 6 s time constant while
+    speech is detected), so a steady background (fan, hum) is learnt while speech is not.
     """
 
     def __init__(
@@ -109,10 +110,9 @@ class EnergyVad(Vad):
     def is_speech(self, frame: np.ndarray) -> bool:
         level = self.frame_dbfs(self._check(frame))
         if self._floor_db is None:
-            self._floor_db = min(level, self.min_dbfs - 10.0)
+            self._floor_db = level
         speech = level > max(self._floor_db + self.threshold_db, self.min_dbfs)
-        # follow the floor: fast when quieter, slowly (about 3 s time constant) when louder
-        rate = 0.3 if level < self._floor_db else (0.01 if not speech else 0.001)
+        rate = 0.3 if level < self._floor_db else (0.05 if not speech else 0.005)
         self._floor_db += rate * (level - self._floor_db)
         return speech
 

@@ -190,7 +190,7 @@ def build_domain_model(
     extra_names: Iterable[str] = (),
     *,
     sentences: Iterable[str] | None = None,
-    corpus_names: bool = True,
+    corpus_names: bool = False,
     exclude: Iterable[str] = (),
     dictionary_path: str | None = None,
     discount_mass: float = 0.5,

@@ -8,11 +8,13 @@ The acoustic model and CMUdict ship in the ``pocketsphinx`` wheel. Three ways to
 - ``"grammar"``: a JSGF grammar accepting exactly one of `phrases` (single words, fixed commands);
 - ``"generic"``: the wheel's general US-English LM and full CMUdict (the baseline).
 
-A stream decodes incrementally (`process_raw` per chunk), so its `finish` costs little; its
-cepstral mean (CMN) carries over from one utterance to the next, as it should for a microphone.
-`transcribe` (a whole utterance: a file) instead normalises over the utterance itself
-(``full_utt``) from the same initial mean every time, so a file's transcript does not depend on
-what was decoded before. One utterance at a time per engine (a decoder holds one).
+Cepstral mean normalisation needs the utterance's own mean: decoding with the mean of earlier
+audio (a live running decode) loses many words on synthesised and new-speaker speech (measured:
+"bring me little bit want" for "bring me the coffee mug"). So the final transcript of both a
+file (`transcribe`) and a stream is decoded over the whole utterance (``full_utt``) from a fresh
+front end, deterministically; with `partial_results` a stream also decodes as chunks arrive.
+The cost is that a stream's `finish` decodes the utterance once more (RTF x its length).
+One utterance at a time per engine (a decoder holds one).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class PocketsphinxConfig:
     `language_weight`: the LM weight (PocketSphinx ``-lw``).
     `pad_s`: that noise floor alone, decoded before and after each utterance, so audio cut
     tightly around the words (files, push-to-talk) still starts and ends in "silence".
+    `partial_results`: also decode a stream as chunks arrive, for `partial()` (costs CPU twice).
     """
 
     mode: Literal["domain", "grammar", "generic"] = "domain"
@@ -61,6 +64,7 @@ class PocketsphinxConfig:
     language_weight: float = 10.0
     pad_s: float = 0.25
     seed: int = 0
+    partial_results: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in ("domain", "grammar", "generic"):
@@ -89,7 +93,8 @@ class _PsStream(AsrStream):
         self._pad = np.zeros(int(engine.config.pad_s * self.sample_rate_hz), np.int16)
         self._full = full_utterance
         self._held: list[np.ndarray] = []
-        if self._pad.size and not full_utterance:
+        self._running = not full_utterance and engine.config.partial_results
+        if self._pad.size and self._running:
             self._feed(self._pad)
 
     def _feed(self, chunk: np.ndarray, *, full_utt: bool = False) -> None:
@@ -99,9 +104,8 @@ class _PsStream(AsrStream):
         self._dec.process_raw(chunk.tobytes(), False, full_utt)
 
     def _accept(self, chunk: np.ndarray) -> None:
-        if self._full:
-            self._held.append(chunk)
-        else:
+        self._held.append(chunk)
+        if self._running:
             self._feed(chunk)
 
     def partial(self) -> str:
@@ -111,10 +115,17 @@ class _PsStream(AsrStream):
     def _finish(self) -> tuple[str, float | None]:
         if self._full:
             self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
-        elif self._pad.size:
-            self._feed(self._pad)
         self._ended = True
         self._dec.end_utt()
+        if not self._full:
+            # The running decode used the cepstral mean of earlier audio, which costs many words
+            # on a new speaker or level; the final answer is decoded normalised over the utterance.
+            self._dec.reinit_feat()
+            self._dec.set_cmn(self._owner._initial_cmn)
+            self._dec.start_utt()
+            self._rng = np.random.default_rng(self._owner.config.seed)  # same noise as transcribe
+            self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
+            self._dec.end_utt()
         hyp = self._dec.hyp()
         if hyp is None:
             return "", None
@@ -209,8 +220,8 @@ class PocketsphinxEngine(AsrEngine):
         if not self._lock.acquire(timeout=self.config.lock_timeout_s):
             raise AsrError("the pocketsphinx engine is decoding another utterance; open another engine")
         try:
-            if full_utterance:
-                self._decoder.set_cmn(self._initial_cmn)
+            self._decoder.reinit_feat()  # a fresh front end: no state from earlier audio
+            self._decoder.set_cmn(self._initial_cmn)
             return _PsStream(self, full_utterance=full_utterance)
         except BaseException:
             self._lock.release()

@@ -1,0 +1,89 @@
+"""The spoken domain: normalisation, the shipped LM corpus, the domain LM and grammars, WER."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dialogue.asr.domain import (
+    CORPUS_FILE,
+    NAMES_FILE,
+    build_domain_model,
+    build_jsgf,
+    corpus_sentences,
+    normalize_text,
+    number_to_words,
+    write_corpus_files,
+)
+from dialogue.asr.metrics import score, word_edits
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("Go to the kitchen.", "go to the kitchen"),
+        ("turn right by 90 degrees", "turn right by ninety degrees"),
+        ("rotate 180", "rotate one hundred eighty"),
+        ("do n't go , I 'd like it", "don't go i'd like it"),
+        ("the washing-machine / shower_room", "the washing machine shower room"),
+        ("Robot, please: turn off the TV!", "robot please turn off the tv"),
+        ("   ", ""),
+    ],
+)
+def test_normalize_text(text: str, expected: str) -> None:
+    assert normalize_text(text) == expected
+
+
+def test_number_to_words() -> None:
+    assert [number_to_words(n) for n in (0, 13, 40, 99, 101, 2024)] == [
+        "zero",
+        "thirteen",
+        "forty",
+        "ninety nine",
+        "one hundred one",
+        "two thousand twenty four",
+    ]
+    with pytest.raises(ValueError):
+        number_to_words(-1)
+
+
+def test_shipped_corpus_is_rebuilt_from_huric(huric_en: Path, tmp_path: Path) -> None:
+    n, m = write_corpus_files([huric_en], out_dir=tmp_path)
+    assert n == len(corpus_sentences()) and n > 500 and m > 300
+    assert (tmp_path / CORPUS_FILE.name).read_text() == CORPUS_FILE.read_text()
+    assert (tmp_path / NAMES_FILE.name).read_text() == NAMES_FILE.read_text()
+
+
+def test_domain_model_words_names_and_exclusion() -> None:
+    base = build_domain_model()
+    assert "bring" in base.words and "kitchen" in base.words
+    assert base.arpa.startswith("\n\\data\\") or "\\data\\" in base.arpa
+    assert "harmonica" not in base.words
+    with_names = build_domain_model(["Harmonica", "blorptastic gizmo"])
+    assert "harmonica" in with_names.words and "gizmo" in with_names.words
+    assert "blorptastic" in with_names.unpronounceable  # reported, not guessed
+    assert "bring me the harmonica" in with_names.sentences
+    held = "go to the kitchen"
+    assert held in base.sentences
+    assert held not in build_domain_model(exclude=[held]).sentences
+    # every LM word has a dictionary entry, compounds are split ("bedstand" = bed + stand)
+    entries = {line.split()[0].split("(")[0] for line in base.dictionary.splitlines()}
+    assert set(base.words) == entries
+    assert "bedstand" in base.words
+
+
+def test_jsgf_grammar() -> None:
+    g = build_jsgf(["Go", "stop", "turn left", "stop"])
+    assert g.startswith("#JSGF V1.0;") and "public <commands> = go | stop | turn left;" in g
+    with pytest.raises(ValueError):
+        build_jsgf(["", "  "])
+
+
+def test_word_error_rate() -> None:
+    assert word_edits("go to the kitchen", "Go to the kitchen.") == (0, 4)
+    assert word_edits("go to the kitchen", "go the kitten") == (2, 4)
+    assert word_edits("stop", "") == (1, 1)
+    counts = score([("go to the kitchen", "go to kitchen"), ("follow me", "follow me")])
+    assert (counts.edits, counts.words, counts.wrong_sentences) == (1, 6, 1)
+    assert counts.wer == pytest.approx(1 / 6) and counts.ser == 0.5
