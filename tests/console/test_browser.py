@@ -108,9 +108,13 @@ def test_operator_drives_and_stops_the_robot(console):
             lambda: status(console)["viewer"]["frames_sent"] > sent_before + 5, 30, "point cloud frames"
         )
         try:
-            page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+            page.wait_for_function(
+                "document.getElementById('fps').textContent.includes('fps')", timeout=60_000
+            )
         except Exception:
-            pytest.fail("the operator page never showed a status; browser console:\n" + "\n".join(console_lines))
+            pytest.fail(
+                "the operator page never showed a status; browser console:\n" + "\n".join(console_lines)
+            )
         time.sleep(2.0)  # let WebGL draw a few frames before the screenshot
         shot = page.locator("#view").screenshot(path=str(out_dir / "console.png"), timeout=120_000)
         import cv2
