@@ -32,7 +32,9 @@ def scene() -> tuple[np.ndarray, list[tuple[float, float]]]:
 
 
 @pytest.mark.parametrize("vad_kind", ["webrtc", "energy"])
-def test_segmenter_finds_each_phrase(vad_kind: str, scene: tuple[np.ndarray, list[tuple[float, float]]]) -> None:
+def test_segmenter_finds_each_phrase(
+    vad_kind: str, scene: tuple[np.ndarray, list[tuple[float, float]]]
+) -> None:
     audio, truth = scene
     seg = UtteranceSegmenter(create_vad(vad_kind))  # type: ignore[arg-type]
     utts = []

@@ -45,7 +45,9 @@ def synth(tts) -> Synth:  # type: ignore[no-untyped-def]
     """``synth(text, voice="en-us", speed_wpm=150, snr_db=None)`` -> int16 samples at 16 kHz."""
     cache: dict[tuple[str, str, int, float | None], np.ndarray] = {}
 
-    def make(text: str, voice: str = "en-us", speed_wpm: int = 150, snr_db: float | None = None) -> np.ndarray:
+    def make(
+        text: str, voice: str = "en-us", speed_wpm: int = 150, snr_db: float | None = None
+    ) -> np.ndarray:
         key = (text, voice, speed_wpm, snr_db)
         if key not in cache:
             audio = tts.synthesize(text, voice=voice, speed_wpm=speed_wpm, sample_rate_hz=16_000).samples

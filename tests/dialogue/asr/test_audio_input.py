@@ -34,7 +34,13 @@ def _write(path: Path, data: np.ndarray, rate: int, subtype: str | None = None) 
 
 @pytest.mark.parametrize(
     ("rate", "channels", "subtype"),
-    [(8000, 1, "PCM_16"), (11025, 2, "PCM_16"), (22050, 1, "PCM_24"), (44100, 2, "FLOAT"), (48000, 6, "PCM_U8")],
+    [
+        (8000, 1, "PCM_16"),
+        (11025, 2, "PCM_16"),
+        (22050, 1, "PCM_24"),
+        (44100, 2, "FLOAT"),
+        (48000, 6, "PCM_U8"),
+    ],
 )
 def test_any_rate_and_channel_count(tmp_path: Path, rate: int, channels: int, subtype: str) -> None:
     t = np.arange(int(0.5 * rate)) / rate

@@ -34,7 +34,10 @@ def test_transcribe_json(tmp_path: Path, synth: Synth) -> None:
     r = runner.invoke(app, ["asr", "transcribe", *map(str, files), str(tmp_path / "missing.wav"), "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
-    assert isinstance(out, list) and [e["file"] for e in out] == [*map(str, files), str(tmp_path / "missing.wav")]
+    assert isinstance(out, list) and [e["file"] for e in out] == [
+        *map(str, files),
+        str(tmp_path / "missing.wav"),
+    ]
     assert set(out[0]) == {"file", "text", "engine", "rtf"} and set(out[1]) == set(out[0])
     assert out[0]["text"] == "go to the kitchen" and out[1]["text"] == "bring me the coffee mug"
     assert out[0]["engine"] == "pocketsphinx" and out[0]["rtf"] > 0
