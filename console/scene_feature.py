@@ -57,8 +57,8 @@ class SceneFeature(Feature):
         model: SceneModel | None = None,
         *,
         model_path: Path | None = None,
-        smoothing_frames: int = 8,
-        rate_hz: float = 5.0,
+        smoothing_frames: int = 5,
+        rate_hz: float = 2.0,
         timeline_frames: int = 200,
     ) -> None:
         from perception.scene.model import SceneModel
