@@ -129,7 +129,10 @@ def dense_sift(grey: npt.NDArray[np.uint8], *, step_px: int = 8, size_px: float 
     channels[ar8 + b0] = m * (1.0 - frac)
     channels[ar8 + (b0 + 1) % 8] += m * frac
     # block sums: INTER_AREA at an integer factor is the block mean
-    pooled = cv2.resize(channels.reshape(nby * cell, nbx * cell, 8), (nbx, nby), interpolation=cv2.INTER_AREA)
+    pooled = np.asarray(
+        cv2.resize(channels.reshape(nby * cell, nbx * cell, 8), (nbx, nby), interpolation=cv2.INTER_AREA),
+        np.float32,
+    )
     pooled = pooled.reshape(nby, nbx, 8)
     sb = max(round(step_px / cell), 1)
     by = np.arange(2, nby - 1, sb)

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .bovw import VisualDictionary, fit_dictionary
+from .bovw import VisualDictionary
 from .classifier import CalibratedClassifier, ClassifierParams, block_groups, fit_classifier
 from .dataset import SceneDataset, load_frame
 from .descriptors import DescriptorSpec, ExtractParams, FittedDescriptor, FrameLike, FrameView, postprocess
@@ -158,36 +158,6 @@ class SceneModel:
             raise ModelFileError(f"{path}: damaged scene model ({exc})") from exc
 
 
-def compute_local_sets(
-    dataset: SceneDataset,
-    specs: Sequence[DescriptorSpec],
-    params: ExtractParams,
-    *,
-    progress: Callable[[int, int], None] | None = None,
-) -> tuple[dict[str, list[Any]], dict[str, list[npt.NDArray[np.float32]]]]:
-    """Per frame: local features per ``local_key`` and global vectors per global name."""
-    locals_: dict[str, list[Any]] = {s.local_key: [] for s in specs if not s.is_global}
-    globals_: dict[str, list[npt.NDArray[np.float32]]] = {s.name: [] for s in specs if s.is_global}
-    need_depth = any(s.needs_depth for s in specs)
-    for i, sample in enumerate(dataset.samples):
-        frame = load_frame(sample, intrinsics=dataset.intrinsics, with_depth=need_depth)
-        if need_depth and frame.depth_m is None:
-            from .dataset import SceneDataError
-
-            raise SceneDataError(f"{sample.rgb_path}: no depth image, and descriptor(s) need depth")
-        view = FrameView(frame, params)
-        for s in specs:
-            if s.is_global:
-                from .descriptors import global_descriptor
-
-                globals_[s.name].append(global_descriptor(s, view))
-            elif len(locals_[s.local_key]) == i:
-                locals_[s.local_key].append(view.local(s))
-        if progress is not None:
-            progress(i + 1, len(dataset))
-    return locals_, globals_
-
-
 def train_model(
     dataset: SceneDataset,
     specs: Sequence[DescriptorSpec],
@@ -196,28 +166,31 @@ def train_model(
     classifier: ClassifierParams | None = None,
     params: ExtractParams | None = None,
     seed: int = 0,
+    dictionary_frames: int = 120,
     progress: Callable[[int, int], None] | None = None,
 ) -> SceneModel:
-    """Fit dictionaries and classifiers on ``dataset``."""
-    from .descriptors import encode
+    """Fit dictionaries (k-means over the local features of at most ``dictionary_frames``
+    frames, seeded) and classifiers on ``dataset``; the same protocol as the study."""
+    from .study import build_bank, vectors_for
 
     if not specs:
         raise ValueError("no descriptors given")
+    if any(s.needs_depth for s in specs) and not dataset.has_depth:
+        from .dataset import SceneDataError
+
+        need = ", ".join(s.name for s in specs if s.needs_depth)
+        raise SceneDataError(f"{dataset.root}: some frames have no depth image, and {need} need depth")
     params = params or ExtractParams()
     clf = classifier or ClassifierParams(seed=seed)
     start = time.perf_counter()
-    locals_, globals_ = compute_local_sets(dataset, specs, params, progress=progress)
-    fitted: list[FittedDescriptor] = []
-    vectors: list[npt.NDArray[np.float32]] = []
-    for s in specs:
-        if s.is_global:
-            fitted.append(FittedDescriptor(s, None))
-            vectors.append(postprocess(np.stack(globals_[s.name])))
-            continue
-        feats = locals_[s.local_key]
-        dictionary = fit_dictionary(np.vstack([f.descriptors for f in feats]), s.words, seed=seed)
-        fitted.append(FittedDescriptor(s, dictionary))
-        vectors.append(postprocess(np.stack([encode(s, dictionary, f) for f in feats])))
+    bank, dictionaries = build_bank(
+        dataset, specs, np.arange(len(dataset)), params, dictionary_frames=dictionary_frames, seed=seed,
+        progress=(lambda stage, d, t: progress(d, t) if stage == "features" else None) if progress else None,
+    )  # fmt: skip
+    fitted = [
+        FittedDescriptor(s, None if s.is_global else dictionaries[(s.local_key, s.words)]) for s in specs
+    ]
+    vectors = [vectors_for(s, bank) for s in specs]
     labels = [s.label for s in dataset.samples]
     groups = block_groups([s.sequence for s in dataset.samples], [s.index for s in dataset.samples])
     classes = dataset.classes
@@ -230,8 +203,9 @@ def train_model(
         clfs = tuple(fit_classifier(v, labels, groups=groups, classes=classes, params=clf) for v in vectors)
         comb = "clc"
     first = load_frame(dataset.samples[0], with_depth=False).rgb
-    info = {"image_size": [int(first.shape[1]), int(first.shape[0])], "trained_on": str(dataset.root), "frames": len(dataset), "train_s": round(time.perf_counter() - start, 1),
-            "classifier": clf.kind, "seed": seed}  # fmt: skip
+    info = {"image_size": [int(first.shape[1]), int(first.shape[0])], "frames": len(dataset),
+            "train_s": round(time.perf_counter() - start, 1), "classifier": clf.kind, "seed": seed,
+            "cv_accuracy": [c.cv_accuracy for c in clfs]}  # fmt: skip
     return SceneModel(
         descriptors=tuple(fitted),
         classifiers=clfs,
