@@ -8,7 +8,8 @@ through one of two paths:
   ``scene.add_point_cloud`` with float32 positions every frame;
 - ``console``: the console's path (console/viewer/scene.py): a cached ray grid, float16
   positions in the camera frame, the node's pose set to ``world_from_camera``, and
-  in-place updates of one point-cloud handle inside ``server.atomic()``.
+  in-place updates of one point-cloud handle inside ``server.atomic()``;
+- ``console-150k``: the same with ``hri run --max-points 150000`` (pixel-grid decimation).
 
 A client in a separate process speaks viser's WebSocket protocol (the same bytes a browser
 gets), decodes every message and records when each frame arrived. Each frame's sequence
@@ -38,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 SEQ_LABEL = "/bench/seq"
+PATHS = ("baseline", "console", "console-150k")
 
 
 def free_port() -> int:
@@ -149,11 +151,11 @@ class BaselinePath:
 class ConsolePath:
     name = "console"
 
-    def __init__(self, server: Any) -> None:
+    def __init__(self, server: Any, *, max_points: int = 350_000) -> None:
         from console.viewer.scene import SceneView
 
         self.server = server
-        self.view = SceneView(server, None)
+        self.view = SceneView(server, None, max_points=max_points)
         self.label = server.scene.add_label(SEQ_LABEL, "0")
 
     def publish(self, frame: Any, seq: int) -> None:
@@ -168,7 +170,12 @@ def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float
 
     port = free_port()
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    path = BaselinePath(server) if path_name == "baseline" else ConsolePath(server)
+    if path_name == "baseline":
+        path: BaselinePath | ConsolePath = BaselinePath(server)
+    elif path_name == "console":
+        path = ConsolePath(server)
+    else:  # "console-150k": the same path with `hri run --max-points 150000`
+        path = ConsolePath(server, max_points=150_000)
     ctx = mp.get_context("spawn")
     queue, ready = ctx.Queue(), ctx.Event()
     client = ctx.Process(target=client_main, args=(port, seconds + 3.0, queue, ready))
@@ -198,6 +205,8 @@ def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float
     latencies = np.array([(t - stamps[s]) * 1000.0 for s, t in seen.items() if s in stamps])
     delivered = len(seen)
     points = int(np.count_nonzero(frames[0].depth_m > 0))
+    if isinstance(path, ConsolePath):
+        points = path.view.points_sent // max(path.view.frames_sent, 1)
     return {
         "path": path_name,
         "points_per_frame": points,
@@ -233,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rendering {width}x{height} frames…", flush=True)
         frames = render_frames(width, height, 20)
         for rate in rates:
-            for path_name in ("baseline", "console"):
+            for path_name in PATHS:
                 row = measure(path_name, frames, rate_hz=rate, seconds=args.seconds)
                 row["size"] = f"{width}x{height}"
                 row["rate_hz"] = rate
@@ -248,12 +257,13 @@ def main(argv: list[str] | None = None) -> int:
     ratios = {}
     for size, rate in sorted({(r["size"], r["rate_hz"]) for r in rows}):
         base = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, "baseline"))
-        ours = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, "console"))
-        ratios[f"{size}@{_rate_name(rate)}"] = {
-            "delivered_fps_ratio": ours["delivered_fps"] / max(base["delivered_fps"], 1e-9),
-            "latency_p95_ratio": ours["latency_p95_ms"] / base["latency_p95_ms"],
-            "cpu_ratio": ours["server_cpu_ms_per_frame"] / base["server_cpu_ms_per_frame"],
-        }
+        for name in PATHS[1:]:
+            ours = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, name))
+            ratios[f"{size}@{_rate_name(rate)} {name}"] = {
+                "delivered_fps_ratio": ours["delivered_fps"] / max(base["delivered_fps"], 1e-9),
+                "latency_p95_ratio": ours["latency_p95_ms"] / base["latency_p95_ms"],
+                "cpu_ratio": ours["server_cpu_ms_per_frame"] / base["server_cpu_ms_per_frame"],
+            }
     report = {
         "benchmark": "stream",
         "seconds_per_row": args.seconds,

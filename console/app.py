@@ -36,6 +36,7 @@ class ConsoleOptions:
     seed: int = 0
     data_dir: Path | None = None
     map_method: Literal["detector", "rgs", "cpc", "sliding"] | None = None
+    max_points: int = 350_000  # points per cloud sent to the 3D view; more are decimated
     # recording, replay and the network link (issue 8)
     record: Path | None = None
     rerun: Path | None = None
@@ -49,6 +50,8 @@ class ConsoleOptions:
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
             raise ValueError(f"port must be in 1..65535, got {self.port}")
+        if self.max_points < 1000:
+            raise ValueError(f"max_points must be at least 1000, got {self.max_points}")
         if self.map_method not in (None, "detector", "rgs", "cpc", "sliding"):
             raise ValueError(f"--map must be detector, rgs, cpc or sliding, got {self.map_method!r}")
         if self.duration_s is not None and self.duration_s <= 0:
@@ -142,7 +145,9 @@ def run_console(options: ConsoleOptions) -> int:
         if not options.headless:
             from .viewer import ViewerApp
 
-            viewer = ViewerApp(runtime, token=token, host=options.host, port=viser_port)
+            viewer = ViewerApp(
+                runtime, token=token, host=options.host, port=viser_port, max_points=options.max_points
+            )
             viewer.start()
         api.start()
         started = time.monotonic()

@@ -40,6 +40,12 @@ def run(
             "(off by default: it costs more than 30 ms per frame).",
         ),
     ] = None,
+    max_points: Annotated[
+        int,
+        typer.Option(
+            help="Most points per cloud sent to the 3D view; larger clouds are decimated on the pixel grid."
+        ),
+    ] = 350_000,
     data_dir: Annotated[
         Path | None,
         typer.Option(
@@ -85,6 +91,7 @@ def run(
             seed=seed,
             data_dir=data_dir,
             map_method=map_method,  # type: ignore[arg-type]  # checked by ConsoleOptions
+            max_points=max_points,
             record=record,
             rerun=rerun,
             source=source,

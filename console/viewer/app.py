@@ -30,6 +30,7 @@ class ViewerApp:
         host: str = "127.0.0.1",
         port: int = 8081,
         rate_hz: float = 30.0,
+        max_points: int = 350_000,
     ) -> None:
         self.runtime = runtime
         self.rate_hz = rate_hz
@@ -37,7 +38,7 @@ class ViewerApp:
         self.server.gui.configure_theme(control_width="medium", dark_mode=False, show_logo=False)
         self.safety = SafetyPanel(self.server.gui, runtime)
         self.status = StatusPanel(self.server.gui, runtime)
-        self.scene = SceneView(self.server, runtime.backend.floor_plan)
+        self.scene = SceneView(self.server, runtime.backend.floor_plan, max_points=max_points)
         self.panels: list[Panel] = [p for f in runtime.features if (p := f.panel(self.server)) is not None]
         self._token = token
         self._client_panels: dict[int, list[Panel]] = {}

@@ -44,11 +44,16 @@ class SceneView:
     """Owns the scene nodes it creates; update methods are cheap and thread-safe via viser."""
 
     def __init__(
-        self, server: viser.ViserServer, floor_plan: FloorPlan | None, *, point_size_m: float = 0.012
-    ):
+        self,
+        server: viser.ViserServer,
+        floor_plan: FloorPlan | None,
+        *,
+        point_size_m: float = 0.012,
+        max_points: int = 350_000,
+    ) -> None:
         self._server = server
         self._scene = scene = server.scene
-        self._encoder = CloudEncoder()
+        self._encoder = CloudEncoder(max_points=max_points)
         self._point_size_m = point_size_m
         self._points: viser.PointCloudHandle | None = None
         self._camera: viser.FrameHandle | None = None

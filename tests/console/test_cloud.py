@@ -29,12 +29,16 @@ def test_encoder_matches_back_projection_and_drops_no_returns():
     np.testing.assert_array_equal(cloud.colors, frame.rgb.reshape(-1, 3)[valid])
 
 
-def test_large_clouds_are_voxel_downsampled_under_the_cap():
+def test_large_clouds_are_downsampled_under_the_cap():
     depth = np.full((120, 160), 2.0, np.float32)
-    cloud = CloudEncoder(max_points=5000, voxel_m=0.005).encode(make_frame(depth))
+    frame = make_frame(depth)
+    cloud = CloudEncoder(max_points=5000).encode(frame)
     assert cloud.source_points == 120 * 160
-    assert 0 < len(cloud.points_in_camera) <= 5000
+    assert 2500 < len(cloud.points_in_camera) <= 5000  # stride 2: 60 x 80 = 4800
     assert len(cloud.colors) == len(cloud.points_in_camera)
+    full, _ = depth_to_points(depth, frame.intrinsics)
+    kept = full.reshape(120, 160, 3)[::2, ::2].reshape(-1, 3)
+    np.testing.assert_allclose(cloud.points_in_camera.astype(np.float32), kept, atol=2.5e-3)
 
 
 def test_all_invalid_depth_gives_an_empty_cloud():
