@@ -72,15 +72,16 @@ class StudyConfig:
 
     @classmethod
     def standard(cls) -> StudyConfig:
-        """What benchmarks/results/scene/study holds (sized for a shared 2-core machine): dsift
-        and ORB at every |D| and L with the XY scheme plus X and Y at |D| 50 and 200; BRISK at
-        |D| 50, 200 and L 0-2; 3DSP (FPFH, spin; dense, ISS) at |D| 10, 50, 200 and L 0-2;
-        ESF and VFH. OpenCV's per-keypoint SIFT (~10x dsift's time) is compared in the benchmark."""
+        """What benchmarks/results/scene/study holds, sized for a shared 2-core machine: dsift and
+        ORB at |D| 10, 50, 200, 500 and L 0-2 (XY), X and Y at |D| 200, L 1-2; BRISK at |D| 50,
+        200, L 0-1; 3DSP (FPFH, spin; dense, ISS) at |D| 10, 50 and L 0-1; ESF, VFH. L 3 and
+        |D| 20, 100 are left to ``hri scene sweep`` with a bigger budget; OpenCV's per-keypoint
+        SIFT (~10x dsift's time) and the CNN are compared in the benchmark."""
         return cls(
-            features_2d=("dsift", "orb"), words=(10, 20, 50, 100, 200, 500), levels=(0, 1, 2, 3),
-            schemes_2d=("xy",), limited_features_2d=("brisk",), features_3d=("fpfh", "spin"),
-            keypoints_3d=("dense", "iss"), words_3d=(10, 50, 200), levels_3d=(0, 1, 2),
-            scheme_variants=((50, 200), (1, 2, 3)),
+            features_2d=("dsift", "orb"), words=(10, 50, 200, 500), levels=(0, 1, 2), schemes_2d=("xy",),
+            limited_features_2d=("brisk",), limited_words=(50, 200), limited_levels=(0, 1),
+            features_3d=("fpfh", "spin"), keypoints_3d=("dense", "iss"), words_3d=(10, 50), levels_3d=(0, 1),
+            scheme_variants=((200,), (1, 2)),
         )  # fmt: skip
 
     def specs(self) -> list[DescriptorSpec]:
@@ -273,8 +274,10 @@ def run_study(
     *,
     split: Split | None = None,
     progress: Progress | None = None,
+    checkpoint: Path | None = None,
 ) -> dict[str, Any]:
-    """The whole study; returns a JSON-able dict (see ``write_study``)."""
+    """The whole study; returns a JSON-able dict (see ``write_study``). With ``checkpoint``,
+    the rows so far are written there (JSON) after every configuration."""
     split = split or split_by_sequence(dataset)
     specs = config.specs()
     if not dataset.has_depth:
@@ -292,6 +295,8 @@ def run_study(
         rows.append({"descriptor": spec.name, "source": spec.source, "feature": spec.feature,
                      "keypoints": spec.keypoints, "words": spec.words, "level": spec.level, "scheme": spec.scheme,
                      "size": spec.size, "classifier": kind, **r})  # fmt: skip
+        if checkpoint is not None:
+            checkpoint.write_text(json.dumps(rows))
         if progress:
             progress("descriptors", n + 1, len(jobs))
     cache.clear()
