@@ -43,20 +43,23 @@ TEST_SEQUENCES = ("seq05", "seq06", "seq07")
 #: single descriptors: the best per source and size interval of the study, plus the baselines
 SINGLES = (
     "rgb-dsift-D200-L1-xy",
-    "rgb-orb-D100-L1-xy",
     "rgb-sift-D200-L1-xy",
+    "rgb-orb-D100-L1-xy",
     "depth-dsift-D200-L1-xy",
     "depth-orb-D100-L1-xy",
     "cloud-fpfh-dense-D50-L1-xyz",
     "cloud-spin-iss-D50-L1-xyz",
     "cloud-esf",
     "cloud-vfh",
+    "rgb-cnn",
 )
 PAIRS = (
     ("rgb-dsift-D200-L1-xy", "depth-dsift-D200-L1-xy"),
     ("rgb-dsift-D200-L1-xy", "rgb-orb-D100-L1-xy"),
     ("rgb-dsift-D200-L1-xy", "cloud-fpfh-dense-D50-L1-xyz"),
     ("depth-dsift-D200-L1-xy", "cloud-esf"),
+    ("rgb-cnn", "rgb-dsift-D200-L1-xy"),
+    ("rgb-cnn", "depth-dsift-D200-L1-xy"),
 )
 QUICK_SINGLES = ("rgb-dsift-D50-L1-xy", "depth-dsift-D50-L1-xy", "cloud-vfh")
 QUICK_PAIRS = (("rgb-dsift-D50-L1-xy", "depth-dsift-D50-L1-xy"),)
@@ -288,6 +291,18 @@ def markdown(r: dict[str, Any]) -> str:
                  f"{t['best_combined_cpu_ms_320x240_1_core']:.1f} CPU ms, at 320x240 on one core (target < 30: wall "
                  f"{'met' if t['under_30_ms'] else 'NOT met'}, CPU {'met' if t['under_30_cpu_ms'] else 'NOT met'}); error reduction vs the best "
                  f"single: {t['error_reduction_vs_best_single']:.0%} (target >= 30%: {'met' if t['error_reduction_at_least_30pct'] else 'NOT met'}).")  # fmt: skip
+    fast = [c for c in r["configs"] if len(c["descriptors"]) > 1 and c["ms"]["320x240_1_core"] < 30.0]
+    if fast:
+        f = max(fast, key=lambda c: c["cv_accuracy"] or 0)
+        base = next(c for c in r["configs"] if c["name"] == r["baseline"])
+        singles = [c for c in r["configs"] if c["name"] in f["descriptors"]]
+        own = max(singles, key=lambda c: c["cv_accuracy"] or 0)
+        red = lambda a, b: 1 - (1 - b["test_accuracy"]) / (1 - a["test_accuracy"])  # noqa: E731
+        lines.append(
+            f"\nBest combination under 30 ms (by CV): **{f['name']}**, {f['ms']['320x240_1_core']:.1f} ms "
+            f"({f['cpu_ms']['320x240_1_core']:.1f} CPU ms), test accuracy {f['test_accuracy']:.3f}: error reduction "
+            f"{red(own, f):.0%} vs its better part ({own['name']}), {red(base, f):.0%} vs the baseline ({base['name']})."
+        )
     if r["real_frames"]:
         lines.append(
             "\nReal frames (Open3D test data, 640x480; no room labels of this home, so no accuracy): median ms / labels"
