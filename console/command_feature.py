@@ -17,6 +17,7 @@ import numpy as np
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
 from dialogue.manager import DialogueManager
 
@@ -115,7 +116,7 @@ class CommandFeature(Feature):
             body: dict[str, Any] = {
                 "text": text,
                 "frames": [f.to_dict() for f in frames],
-                "cfr": " ".join(f.to_cfr() for f in frames),
+                "cfr": format_cfr(frames),
                 "reply": reply,
                 "actions": actions,
                 "dialogue_state": turn.kind,
