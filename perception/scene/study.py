@@ -96,6 +96,10 @@ class StudyConfig:
                     if lv == 0 and sc != self.schemes_2d[-1]:
                         continue  # level 0 is the same for every scheme
                     out.append(DescriptorSpec(source=src, feature=f, words=d, level=lv, scheme=sc))
+                for f, d, lv in itertools.product(self.features_2d, *self.scheme_variants):
+                    for sc in ("x", "y"):
+                        if sc not in self.schemes_2d:
+                            out.append(DescriptorSpec(source=src, feature=f, words=d, level=lv, scheme=sc))
                 for f, d, lv in itertools.product(
                     self.limited_features_2d, self.limited_words, self.limited_levels
                 ):
