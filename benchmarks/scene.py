@@ -40,7 +40,9 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO / "benchmarks" / "results" / "scene"
 DEFAULT_DATA = REPO / "artifacts" / "scene_sim"
 TEST_SEQUENCES = ("seq05", "seq06", "seq07")
-#: single descriptors: the best per source and size interval of the study, plus the baselines
+#: single descriptors: one mid-size configuration per local feature and source (fixed before the full
+#: study finished; see benchmarks/results/scene/study for the best per size interval), the 3D
+#: baselines and the CNN
 SINGLES = (
     "rgb-dsift-D200-L1-xy",
     "rgb-sift-D200-L1-xy",
