@@ -37,9 +37,6 @@ class ConsoleWorldModel:
         self._sources = list(sources)
         self.user_place: Place | None = None  # where "me" is; set when a command arrives
 
-    def add_source(self, source: EntitySource) -> None:
-        self._sources.append(source)
-
     @property
     def floor_plan(self) -> FloorPlan | None:
         return self._backend.floor_plan

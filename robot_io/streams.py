@@ -59,10 +59,6 @@ class LatestQueue(Generic[T]):
             self._closed = True
             self._cond.notify_all()
 
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
     def __len__(self) -> int:
         with self._cond:
             return len(self._items)

@@ -23,13 +23,6 @@ class Box:
     yaw_rad: float = 0.0
     color_rgb: tuple[int, int, int] = (160, 160, 160)
 
-    def footprint_m(self) -> np.ndarray:
-        """The four floor corners (4, 2), counter-clockwise."""
-        hx, hy = self.size_m[0] / 2.0, self.size_m[1] / 2.0
-        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
-        return corners @ np.array([[c, s], [-s, c]]) + np.array(self.center_m[:2])
-
 
 @dataclass(frozen=True, kw_only=True)
 class Area:
