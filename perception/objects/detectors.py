@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -64,6 +65,33 @@ def _sha256(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def _boxes(
+    centres_px: npt.NDArray[np.float64],
+    best: npt.NDArray[np.floating],
+    cls: npt.NDArray[np.integer],
+    labels: Sequence[str],
+    score_threshold: float,
+    size_px: tuple[int, int],
+    *,
+    min_size_px: float,
+) -> list[Detection2D]:
+    """Detections from (cx, cy, w, h) rows in image pixels scoring at least the threshold,
+    clipped to the image; boxes thinner than ``min_size_px`` are dropped."""
+    w, h = size_px
+    dets = []
+    for i in np.flatnonzero(best >= score_threshold):
+        cx, cy, bw, bh = centres_px[i]
+        x0, y0 = max(cx - bw / 2, 0.0), max(cy - bh / 2, 0.0)
+        x1, y1 = min(cx + bw / 2, float(w)), min(cy + bh / 2, float(h))
+        if x1 - x0 >= min_size_px and y1 - y0 >= min_size_px:
+            dets.append(
+                Detection2D(
+                    float(x0), float(y0), float(x1), float(y1), labels[cls[i]], float(min(best[i], 1.0))
+                )
+            )
+    return dets
 
 
 def nms(dets: list[Detection2D], iou_threshold: float) -> list[Detection2D]:
@@ -133,22 +161,8 @@ class YoloV3Tiny:
         scores = out[:, 5:]
         cls = scores.argmax(axis=1)
         best = scores[np.arange(len(out)), cls]
-        dets = []
-        for i in np.flatnonzero(best >= self.score_threshold):
-            cx, cy, bw, bh = out[i, :4] * (w, h, w, h)
-            x0, y0 = max(cx - bw / 2, 0.0), max(cy - bh / 2, 0.0)
-            x1, y1 = min(cx + bw / 2, float(w)), min(cy + bh / 2, float(h))
-            if x1 - x0 >= 2 and y1 - y0 >= 2:
-                dets.append(
-                    Detection2D(
-                        float(x0),
-                        float(y0),
-                        float(x1),
-                        float(y1),
-                        self.labels[cls[i]],
-                        float(min(best[i], 1.0)),
-                    )
-                )
+        centres_px = out[:, :4].astype(np.float64) * (w, h, w, h)  # Darknet boxes are relative to the image
+        dets = _boxes(centres_px, best, cls, self.labels, self.score_threshold, (w, h), min_size_px=2)
         return nms(dets, self.nms_iou)
 
     def detect(self, frame: RgbdFrame) -> list[Detection2D]:
@@ -212,23 +226,8 @@ class OnnxDetector:
         scores = rows[:, 4:]
         cls = scores.argmax(axis=1)
         best = scores[np.arange(len(rows)), cls]
-        sx, sy = w / iw, h / ih
-        dets = []
-        for i in np.flatnonzero(best >= self.score_threshold):
-            cx, cy, bw, bh = rows[i, :4]
-            x0, y0 = max((cx - bw / 2) * sx, 0.0), max((cy - bh / 2) * sy, 0.0)
-            x1, y1 = min((cx + bw / 2) * sx, float(w)), min((cy + bh / 2) * sy, float(h))
-            if x1 - x0 >= 1 and y1 - y0 >= 1:
-                dets.append(
-                    Detection2D(
-                        float(x0),
-                        float(y0),
-                        float(x1),
-                        float(y1),
-                        self.labels[cls[i]],
-                        float(min(best[i], 1.0)),
-                    )
-                )
+        centres_px = rows[:, :4] * (w / iw, h / ih, w / iw, h / ih)  # network input -> image pixels
+        dets = _boxes(centres_px, best, cls, self.labels, self.score_threshold, (w, h), min_size_px=1)
         return nms(dets, self.nms_iou)
 
     def detect(self, frame: RgbdFrame) -> list[Detection2D]:
