@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from .efficientnet import EfficientNetLite0, ModelError
 from .labels import SemanticTable, imagenet_labels
+from .onnx_plugin import open_onnx_plugin
 
 BACKGROUND = "background"
 Crop = npt.NDArray[np.uint8]
@@ -215,26 +216,11 @@ class OnnxClassifier:
         min_probability: float = 0.3,
         threads: int = 1,
     ) -> None:
-        import onnxruntime as ort
-
         self.path = Path(path)
         self.name = f"onnx:{self.path.name}"
-        if isinstance(labels, str | Path):
-            labels = [s.strip() for s in Path(labels).read_text(encoding="utf-8").splitlines() if s.strip()]
-        self.labels = tuple(labels)
-        if not self.path.is_file():
-            raise ModelError(f"classifier model not found: {self.path}")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        try:
-            self._session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:
-            raise ModelError(f"cannot load the ONNX classifier {self.path}: {exc}") from exc
-        inp = self._session.get_inputs()[0]
-        self._input = inp.name
-        if len(inp.shape) != 4 or not isinstance(inp.shape[2], int) or not isinstance(inp.shape[3], int):
-            raise ModelError(f"{self.path}: need an (N, 3, S, S) input with fixed S, got {inp.shape}")
-        self.input_hw = (int(inp.shape[2]), int(inp.shape[3]))
+        plugin = open_onnx_plugin(self.path, labels, kind="classifier", threads=threads)
+        self.labels, self._session, self._input = plugin.labels, plugin.session, plugin.input_name
+        self.input_hw = plugin.input_hw
         mapping = {**table.imagenet, **table.coco}
         self._to_class = [mapping.get(lab, lab if lab in table.classes else None) for lab in self.labels]
         self.min_probability = min_probability

@@ -29,6 +29,7 @@ from robot_io.messages import RgbdFrame
 
 from .efficientnet import ModelError
 from .labels import coco_names
+from .onnx_plugin import open_onnx_plugin
 from .types import Detection2D
 
 log = logging.getLogger(__name__)
@@ -181,30 +182,11 @@ class OnnxDetector:
         nms_iou: float = 0.45,
         threads: int = 1,
     ) -> None:
-        import onnxruntime as ort
-
         self.path = Path(path)
         self.name = f"onnx:{self.path.name}"
-        if isinstance(labels, str | Path):
-            lp = Path(labels)
-            if not lp.is_file():
-                raise ModelError(f"label file not found: {lp}")
-            labels = [s.strip() for s in lp.read_text(encoding="utf-8").splitlines() if s.strip()]
-        self.labels = tuple(labels)
-        if not self.path.is_file():
-            raise ModelError(f"detector model not found: {self.path}")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        try:
-            self._session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:
-            raise ModelError(f"cannot load the ONNX detector {self.path}: {exc}") from exc
-        inp = self._session.get_inputs()[0]
-        self._input = inp.name
-        shape = inp.shape
-        if len(shape) != 4 or not all(isinstance(v, int) for v in shape[2:]):
-            raise ModelError(f"{self.path}: need a fixed (1, 3, S, S) input, got {shape}")
-        self.input_hw = (int(shape[2]), int(shape[3]))
+        plugin = open_onnx_plugin(self.path, labels, kind="detector", threads=threads)
+        self.labels, self._session, self._input = plugin.labels, plugin.session, plugin.input_name
+        self.input_hw = plugin.input_hw
         out = self._session.get_outputs()[0].shape
         if len(out) != 3 or (isinstance(out[1], int) and out[1] != 4 + len(self.labels)):
             raise ModelError(f"{self.path}: output {out} is not (1, 4 + {len(self.labels)}, N)")
