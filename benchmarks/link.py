@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import platform
 import socket
 import sys
@@ -259,6 +260,7 @@ def run_case(transport: str, size: tuple[int, int], compressed: bool, seconds: f
         }
 
     try:
+        phase(30.0, 1.0)  # warm-up, not reported: first-message imports, connection set-up
         at_30 = phase(30.0, seconds)
         flat_out = phase(0.0, seconds / 2)
     finally:
@@ -300,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
             "python": platform.python_version(),
             "cpus": mp.cpu_count(),
             "platform": platform.platform(),
+            "load_average_at_end": [round(v, 2) for v in os.getloadavg()],
         },
         "zenoh_version": getattr(zenoh, "__version__", None),
         "seconds": args.seconds,
@@ -311,8 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "# Robot link: Zenoh vs plain WebSocket (loopback)",
         "",
-        f"{args.seconds:.0f} s at 30 Hz then {args.seconds / 2:.0f} s flat out per case; latency = capture stamp to decoded "
-        "RgbdFrame at the receiver (encode + wire + decode); RTT = send start to ack back. Ratio = Zenoh / WebSocket.",
+        f"After 1 s of warm-up, {args.seconds:.0f} s at 30 Hz then {args.seconds / 2:.0f} s flat out per case; latency = capture stamp to decoded "
+        "RgbdFrame at the receiver (encode + wire + decode); RTT = send start to ack back. Ratio = Zenoh / WebSocket. "
+        f"{mp.cpu_count()} CPUs, load average at the end {os.getloadavg()[0]:.1f}.",
         "",
         "| size | images | transport | MB/frame | recv Hz @30 | p50 ms | p95 ms | RTT p95 ms | max Hz | p95 ratio |",
         "|---|---|---|---|---|---|---|---|---|---|",

@@ -27,6 +27,7 @@ our messages and ``builtin_interfaces/Time`` on the wire.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import json
@@ -345,12 +346,21 @@ _DEPTH_HEADER = np.dtype([("format", "<i4"), ("quant_a", "<f4"), ("quant_b", "<f
 
 def compressed_depth(frame: RgbdFrame, *, png_level: int = 1) -> Any:
     """PNG depth as compressed_depth_image_transport's 16UC1 mode: millimetres (0 = no return),
-    so the round trip is exact to 0.5 mm; format "16UC1; compressedDepth png"."""
+    so the round trip is exact to 0.5 mm; format "16UC1; compressedDepth png".
+
+    The PNG uses one row filter (Sub) and run-length deflate instead of libpng's adaptive
+    filters: any PNG decoder reads it, it is about 2x faster to encode and decode at 640x480,
+    and on noisy depth it is no larger (benchmarks/link.py)."""
     import cv2
 
     depth = np.nan_to_num(frame.depth_m, nan=0.0, posinf=0.0, neginf=0.0)
     mm = np.clip(np.rint(depth * 1000.0), 0, 65535).astype(np.uint16)
-    ok, buf = cv2.imencode(".png", mm, [cv2.IMWRITE_PNG_COMPRESSION, int(png_level)])
+    params = [
+        cv2.IMWRITE_PNG_COMPRESSION, int(png_level),
+        cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB,
+        cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+    ]  # fmt: skip
+    ok, buf = cv2.imencode(".png", mm, params)
     if not ok:
         raise RosCodecError("PNG encoding failed")
     head = np.zeros(1, dtype=_DEPTH_HEADER).tobytes()
@@ -361,18 +371,22 @@ def compressed_depth(frame: RgbdFrame, *, png_level: int = 1) -> Any:
     )
 
 
+@functools.cache
+def _codec_pool() -> concurrent.futures.ThreadPoolExecutor:
+    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="jpeg")
+
+
 def rgbd_messages(frame: RgbdFrame, *, compressed: bool = False, jpeg_quality: int = 85) -> list[RosMessage]:
     """Colour, depth, camera info and the world -> camera transform of one frame."""
     t = frame.stamp_s
     if compressed:
-        color = RosMessage(
-            topic=TOPIC_COLOR_COMPRESSED,
-            msgtype=COMPRESSED_IMAGE,
-            stamp_s=t,
-            msg=compressed_color(frame, quality=jpeg_quality),
-        )
+        # OpenCV releases the GIL while it encodes: the JPEG runs beside the PNG.
+        jpeg = _codec_pool().submit(compressed_color, frame, quality=jpeg_quality)
         depth = RosMessage(
             topic=TOPIC_DEPTH_COMPRESSED, msgtype=COMPRESSED_IMAGE, stamp_s=t, msg=compressed_depth(frame)
+        )
+        color = RosMessage(
+            topic=TOPIC_COLOR_COMPRESSED, msgtype=COMPRESSED_IMAGE, stamp_s=t, msg=jpeg.result()
         )
     else:
         color = RosMessage(topic=TOPIC_COLOR, msgtype=IMAGE, stamp_s=t, msg=image_rgb8(frame))
