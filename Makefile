@@ -5,7 +5,7 @@ ARGS ?=
 
 .PHONY: setup run test lint format bench clean
 
-$(STAMP): pyproject.toml constraints.txt scripts/setup.sh
+$(STAMP): pyproject.toml constraints.txt scripts/setup.sh tools/foxglove-check/package-lock.json
 	bash scripts/setup.sh
 	touch $(STAMP)
 

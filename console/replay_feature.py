@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
 from fastapi import APIRouter, Depends, HTTPException
@@ -25,6 +25,8 @@ from .features import Feature
 
 if TYPE_CHECKING:
     import viser
+
+    from robot_io.recording.perception import PerceptionSnapshot
 
     from .runtime import ConsoleRuntime
 
@@ -201,6 +203,10 @@ class PerceptionRecorder(Feature):
             if status:
                 record(feature.name, status)
                 self.written += 1
+        record_snapshot = getattr(self.runtime.backend, "record_snapshot", None)
+        if record_snapshot is not None:
+            record_snapshot(perception_snapshot(self.runtime.features, time.time()))
+            self.written += 1
 
     def status(self) -> dict[str, Any]:
         backend = self.runtime.backend
@@ -209,6 +215,46 @@ class PerceptionRecorder(Feature):
             "dropped": getattr(backend, "dropped", 0),
             "perception_messages": self.written,
         }
+
+
+def perception_snapshot(features: Sequence[Feature], stamp_s: float) -> PerceptionSnapshot:
+    """What the scene, map and people features know now, in recordable form."""
+    from robot_io.recording.perception import MapObjectRecord, PerceptionSnapshot, PersonRecord
+
+    by_name = {f.name: f for f in features}
+    scene: dict[str, Any] = (by_name["scene"].status() if "scene" in by_name else None) or {}
+    objects = people = None
+    semantic_map = getattr(by_name.get("semantic_map"), "map", None)
+    if semantic_map is not None:
+        objects = tuple(
+            MapObjectRecord(o.id, o.semantic_class, round(float(o.probability), 4),
+                            _rounded(o.position_m), _rounded(o.extent_m))
+            for o in semantic_map.objects()
+        )  # fmt: skip
+    tracks = getattr(by_name.get("people"), "tracks", None)
+    if tracks is not None:
+        people = tuple(
+            PersonRecord(
+                t.track_id,
+                t.identity.name if t.identity is not None and t.identity.known else "unknown",
+                (round(float(t.x_m), 3), round(float(t.y_m), 3)),
+                (round(float(t.vx_mps), 3), round(float(t.vy_mps), 3)),
+                round(float(t.confidence), 3),
+            )
+            for t in tracks
+        )
+    return PerceptionSnapshot(
+        stamp_s=stamp_s,
+        scene_label=scene.get("label"),
+        scene_probabilities=scene.get("probabilities"),
+        scene_model=str(scene.get("model") or ""),
+        objects=objects,
+        people=people,
+    )
+
+
+def _rounded(v: Sequence[float]) -> tuple[float, float, float]:
+    return (round(float(v[0]), 4), round(float(v[1]), 4), round(float(v[2]), 4))
 
 
 def issue8_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:

@@ -22,6 +22,16 @@ from ..messages import Command, Observation, Odometry, RgbdFrame
 from ..streams import LatestQueue
 from ..world import FloorPlan
 from .mcap_io import McapConfig, McapWriter
+from .perception import (
+    MAP_OBJECTS_SCHEMA,
+    MAP_OBJECTS_TOPIC,
+    PEOPLE_SCHEMA,
+    PEOPLE_TOPIC,
+    SCENE_SCHEMA,
+    SCENE_TOPIC,
+    PerceptionSnapshot,
+    marker_array,
+)
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +68,7 @@ class Sink(Protocol):
     def observation(self, observation: Observation) -> None: ...
     def command(self, command: Command, stamp_s: float) -> None: ...
     def perception(self, feature: str, status: dict[str, Any], stamp_s: float) -> None: ...
+    def snapshot(self, snapshot: PerceptionSnapshot) -> None: ...
     def close(self) -> None: ...
 
 
@@ -90,6 +101,20 @@ class McapSink:
         self.writer.write_json(
             PERCEPTION_TOPIC_PREFIX + feature, "hri.PerceptionStatus", PERCEPTION_SCHEMA, stamp_s, payload
         )
+
+    def snapshot(self, snapshot: PerceptionSnapshot) -> None:
+        """The typed perception channels (see :mod:`robot_io.recording.perception`)."""
+        t = snapshot.stamp_s
+        if snapshot.scene_probabilities is not None:
+            self.writer.write_json(SCENE_TOPIC, "hri.SceneEstimate", SCENE_SCHEMA, t, snapshot.scene_json())
+        if snapshot.objects is not None:
+            self.writer.write_json(
+                MAP_OBJECTS_TOPIC, "hri.MapObjects", MAP_OBJECTS_SCHEMA, t, snapshot.objects_json()
+            )
+        if snapshot.people is not None:
+            self.writer.write_json(PEOPLE_TOPIC, "hri.PeopleTracks", PEOPLE_SCHEMA, t, snapshot.people_json())
+        if snapshot.objects is not None or snapshot.people is not None:
+            self.writer.write_ros(marker_array(snapshot))
 
     def close(self) -> None:
         self.writer.close()
@@ -171,6 +196,10 @@ class RecordingBackend(RobotBackend):
     ) -> None:
         """Write a perception feature's status (a JSON-able dict) into the recording."""
         self._each(lambda sink: sink.perception(feature, status, time.time() if stamp_s is None else stamp_s))
+
+    def record_snapshot(self, snapshot: PerceptionSnapshot) -> None:
+        """Write what perception knows now (scene, map objects, people) as typed messages."""
+        self._each(lambda sink: sink.snapshot(snapshot))
 
     def _each(self, action: Any) -> None:
         for sink in list(self.sinks):

@@ -3,7 +3,10 @@
 Entity tree: ``world/robot`` (base pose from odometry), ``world/camera`` (pose, pinhole,
 colour and depth images), ``world/points`` (the coloured depth cloud in the world frame,
 subsampled), ``world/scan`` (laser points), ``scene/label`` and ``log/commands`` / ``log/dialogue``
-(text), ``perception/<feature>`` (the feature's status as text). Time is the ``stamp`` timeline
+(text), ``perception/<feature>`` (the feature's status as text), and from perception
+snapshots ``world/map/objects`` (3D boxes labelled class and probability), ``world/people``
+(labelled points), ``scene/probabilities/<room>`` (one plot per room) and ``scene/estimate``
+(the classifier's label when it changes). Time is the ``stamp`` timeline
 (seconds since the epoch). Needs the ``rerun-sdk`` package.
 """
 
@@ -18,6 +21,7 @@ import numpy as np
 
 from ..messages import Command, GoTo, LaserScan, Observation, Odometry, RgbdFrame, Say, Stop, VelocityCommand
 from .mcap_io import RecordingError
+from .perception import PerceptionSnapshot
 
 
 class RerunSink:
@@ -38,7 +42,8 @@ class RerunSink:
         self._stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._stride = max(1, int(cloud_stride))
         self._lock = threading.Lock()
-        self._last_room: str | None = None
+        self._last_room: str | None = None  # ground truth
+        self._last_estimate: str | None = None  # the scene classifier's
 
     def _time(self, stamp_s: float) -> None:
         self._stream.set_time("stamp", timestamp=stamp_s)
@@ -105,6 +110,42 @@ class RerunSink:
             self._time(stamp_s)
             text = json.dumps(status, default=str)[:4000]
             self._stream.log(f"perception/{feature}", self._rr.TextLog(text))
+
+    def snapshot(self, snapshot: PerceptionSnapshot) -> None:
+        rr = self._rr
+        with self._lock:
+            self._time(snapshot.stamp_s)
+            for room, p in (snapshot.scene_probabilities or {}).items():
+                self._stream.log(
+                    f"scene/probabilities/{rr.escape_entity_path_part(room)}", rr.Scalars(float(p))
+                )
+            if snapshot.scene_label is not None and snapshot.scene_label != self._last_estimate:
+                self._last_estimate = snapshot.scene_label
+                self._stream.log("scene/estimate", rr.TextLog(f"room: {snapshot.scene_label} (classifier)"))
+            if snapshot.objects is not None:
+                objects = snapshot.objects
+                self._stream.log(
+                    "world/map/objects",
+                    rr.Boxes3D(
+                        centers=[o.position_m for o in objects],
+                        sizes=[o.extent_m for o in objects],
+                        labels=[f"{o.semantic_class} {o.probability:.2f}" for o in objects],
+                        colors=[
+                            [60, int(120 + 135 * min(max(o.probability, 0.0), 1.0)), 60] for o in objects
+                        ],
+                    ),
+                )
+            if snapshot.people is not None:
+                people = [p for p in snapshot.people if np.isfinite(p.position_m).all()]
+                self._stream.log(
+                    "world/people",
+                    rr.Points3D(
+                        [[*p.position_m, 1.0] for p in people] if people else np.zeros((0, 3)),
+                        radii=0.2,
+                        labels=[f"#{p.id} {p.name}" for p in people],
+                        colors=[255, 140, 25],
+                    ),
+                )
 
     def close(self) -> None:
         with self._lock:
