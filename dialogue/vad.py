@@ -139,13 +139,15 @@ def create_vad(
 class Utterance:
     """One cut utterance: int16 mono `samples` (pre-roll and hangover included) at `sample_rate_hz`;
     `start_s`/`end_s` the first/last speech frame's start/end in stream time (seconds);
-    `complete` is False when it was cut by `max_utterance_s` or by `flush`."""
+    `complete` is False when it was cut by `max_utterance_s` or by `flush`; `trailing_samples`
+    counts the non-speech samples at the end of `samples` (the hangover that ended it)."""
 
     samples: np.ndarray
     sample_rate_hz: int
     start_s: float
     end_s: float
     complete: bool = True
+    trailing_samples: int = 0
 
     @property
     def duration_s(self) -> float:
@@ -183,7 +185,9 @@ class UtteranceSegmenter:
 
     `on_speech` may be given to see every frame while speech is on (to feed a recogniser's stream
     before the utterance ends): it is called as ``on_speech(frame, started)`` where `started` is
-    True for the first call of an utterance (the pre-roll is passed then as one block).
+    True for the first call of an utterance (the pre-roll is passed then as one block); during
+    the call, :attr:`silence_frames` tells how many frames (this one included) have been silent.
+    If it returns True during silence, the utterance ends there (before `hangover_ms`).
     """
 
     def __init__(
@@ -247,14 +251,14 @@ class UtteranceSegmenter:
                     self.on_speech(np.concatenate(self._frames), True)
             return None
         self._frames.append(frame)
-        if self.on_speech is not None:
-            self.on_speech(frame, False)
         if speech:
             self._speech_frames += 1
             self._silence_run = 0
             self._last_speech_end_s = t0 + self._frame_s
         else:
             self._silence_run += 1
+        if self.on_speech is not None and self.on_speech(frame, False) and self._silence_run:
+            return self._close(complete=True)  # the caller knows the utterance is over
         if self._silence_run * self.vad.frame_ms >= cfg.hangover_ms:
             return self._close(complete=True)
         if len(self._frames) * self._frame_s >= cfg.max_utterance_s:
@@ -270,12 +274,18 @@ class UtteranceSegmenter:
                 self._start_s,
                 self._last_speech_end_s,
                 complete,
+                trailing_samples=self._silence_run * self._frame_n,
             )
             if enough and self._frames
             else None
         )
         self._reset_utterance()
         return utt
+
+    @property
+    def silence_frames(self) -> int:
+        """Non-speech frames since the open utterance's last speech frame (0 when none is open)."""
+        return self._silence_run if self._active else 0
 
     @property
     def in_speech(self) -> bool:

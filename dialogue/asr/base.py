@@ -76,6 +76,7 @@ class AsrStream(ABC):
         self._n_samples = 0
         self._busy_s = 0.0
         self._done = False
+        self._end_sample: int | None = None  # set by finish(end_sample) for _finish
 
     def accept(self, samples: np.ndarray | bytes) -> None:
         """Feed the next chunk: an int16 array of shape (N,) or little-endian int16 bytes."""
@@ -94,11 +95,27 @@ class AsrStream(ABC):
         """The hypothesis so far ("" where the engine gives none before the end)."""
         return ""
 
-    def finish(self) -> AsrResult:
-        """End the utterance and return what was recognised."""
+    def prepare(self, end_sample: int) -> None:
+        """A hint that the utterance may end after its first `end_sample` samples (the speaker
+        paused). Engines that decode the final result from buffered audio (pocketsphinx) start
+        that decode now, in the background, so that ``finish(end_sample)`` has nothing left to
+        do if the speaker says nothing more. The default does nothing."""
+        if self._done:
+            raise AsrError("this stream is finished; open a new one")
+        self._prepare(max(0, min(int(end_sample), self._n_samples)))
+
+    def prepared(self, end_sample: int) -> str | None:
+        """The text of a finished :meth:`prepare` decode up to `end_sample` (None: not ready)."""
+        return None
+
+    def finish(self, end_sample: int | None = None) -> AsrResult:
+        """End the utterance and return what was recognised. With `end_sample`, engines that
+        decode buffered audio decode only the first `end_sample` samples (the rest being the
+        silence that ended the utterance); streaming engines (vosk) have decoded it all."""
         if self._done:
             raise AsrError("this stream is finished; open a new one")
         t0 = time.perf_counter()
+        self._end_sample = None if end_sample is None else max(0, min(int(end_sample), self._n_samples))
         try:
             text, confidence = self._finish()
         finally:
@@ -131,6 +148,9 @@ class AsrStream(ABC):
 
     @abstractmethod
     def _finish(self) -> tuple[str, float | None]: ...
+
+    def _prepare(self, end_sample: int) -> None:  # noqa: B027 - optional hook
+        """Start decoding the first `end_sample` samples as the final result (optional)."""
 
     def _release(self) -> None:  # noqa: B027 - optional hook
         """Free what the stream holds (a decoder lock); called once."""

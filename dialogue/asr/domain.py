@@ -30,6 +30,8 @@ __all__ = [
     "COMMAND_TEMPLATES",
     "CORPUS_FILE",
     "NAMES_FILE",
+    "NUMBERS",
+    "NUMBER_TEMPLATES",
     "DomainModel",
     "build_domain_model",
     "build_jsgf",
@@ -59,6 +61,17 @@ COMMAND_TEMPLATES: tuple[str, ...] = (
     "follow the {name}",
     "the {name} is in the {place}",
 )
+
+#: How numbers are said to the robot (angles, distances, counts); "{n}" is a spelled number.
+NUMBER_TEMPLATES: tuple[str, ...] = (
+    "turn left by {n} degrees",
+    "turn right by {n} degrees",
+    "rotate {n} degrees",
+    "move forward {n} meters",
+    "go back {n} meters",
+    "bring me {n} bottles",
+)
+NUMBERS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 20, 30, 45, 60, 90, 120, 180, 270, 360)
 
 _ONES = [
     "zero",
@@ -206,9 +219,11 @@ def build_domain_model(
     all_names = list(extra_names) + (corpus_sentences(NAMES_FILE) if corpus_names else [])
     names = sorted({n for n in (normalize_text(x) for x in all_names) if n})
     held_out = {normalize_text(s) for s in exclude}
-    lines = [s for s in base if s and s not in held_out]
+    lines = [s for s in base if s]
     if names:
         lines.extend(_template_sentences(names))
+    lines.extend(t.format(n=number_to_words(n)) for t in NUMBER_TEMPLATES for n in NUMBERS)
+    lines = [s for s in lines if s not in held_out]  # held out of templates too
     if not lines:
         raise ValueError("the domain LM needs at least one sentence")
     dictionary = load_dictionary(dictionary_path)

@@ -13,8 +13,10 @@ audio (a live running decode) loses many words on synthesised and new-speaker sp
 "bring me little bit want" for "bring me the coffee mug"). So the final transcript of both a
 file (`transcribe`) and a stream is decoded over the whole utterance (``full_utt``) from a fresh
 front end, deterministically; with `partial_results` a stream also decodes as chunks arrive.
-The cost is that a stream's `finish` decodes the utterance once more (RTF x its length).
-One utterance at a time per engine (a decoder holds one).
+That final decode costs RTF x the utterance's length, so a stream can start it early, in a
+background thread, on the audio up to a pause (`prepare(end_sample)`, which the listener calls
+60 ms into a silence); `finish(end_sample)` then returns that result at once. One utterance at
+a time per engine (a decoder holds one).
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class PocketsphinxConfig:
     `pad_s`: that noise floor alone, decoded before and after each utterance, so audio cut
     tightly around the words (files, push-to-talk) still starts and ends in "silence".
     `partial_results`: also decode a stream as chunks arrive, for `partial()` (costs CPU twice).
+    `fwdflat`: PocketSphinx's second (flat-lexicon) search pass; None (default): off for the
+    domain LM and grammars, where it halves the decode time at no cost in WER (the 17 golden
+    commands in 4 espeak voices: mean WER 0.167 with it, 0.150 without), on for the generic LM.
     """
 
     mode: Literal["domain", "grammar", "generic"] = "domain"
@@ -65,6 +70,7 @@ class PocketsphinxConfig:
     pad_s: float = 0.25
     seed: int = 0
     partial_results: bool = False
+    fwdflat: bool | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("domain", "grammar", "generic"):
@@ -96,6 +102,13 @@ class _PsStream(AsrStream):
         self._running = not full_utterance and engine.config.partial_results
         if self._pad.size and self._running:
             self._feed(self._pad)
+        # speculative final decode (prepare): one worker thread, the latest request wins
+        self._cv = threading.Condition()
+        self._worker: threading.Thread | None = None
+        self._want: int | None = None  # requested end sample, not started yet
+        self._busy: int | None = None  # end sample being decoded now
+        self._spec: tuple[int, tuple[str, float | None]] | None = None  # a finished decode
+        self._stop = False
 
     def _feed(self, chunk: np.ndarray, *, full_utt: bool = False) -> None:
         if self._dither > 0:
@@ -104,7 +117,8 @@ class _PsStream(AsrStream):
         self._dec.process_raw(chunk.tobytes(), False, full_utt)
 
     def _accept(self, chunk: np.ndarray) -> None:
-        self._held.append(chunk)
+        with self._cv:
+            self._held.append(chunk)
         if self._running:
             self._feed(chunk)
 
@@ -112,28 +126,101 @@ class _PsStream(AsrStream):
         hyp = self._dec.hyp()
         return str(hyp.hypstr) if hyp is not None else ""
 
-    def _finish(self) -> tuple[str, float | None]:
-        if self._full:
-            self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
+    def _audio(self, end_sample: int | None) -> np.ndarray:
+        with self._cv:
+            chunks = list(self._held)
+        audio = np.concatenate(chunks) if chunks else np.zeros(0, np.int16)
+        return audio if end_sample is None else audio[:end_sample]
+
+    def _decode(self, audio: np.ndarray) -> tuple[str, float | None]:
+        """The final decode: a fresh front end, normalised over the whole utterance, seeded noise
+        (so `transcribe`, `finish` and a prepared decode of the same audio agree exactly)."""
+        if not self._ended:
+            self._ended = True
+            self._dec.end_utt()
+        self._dec.reinit_feat()
+        self._dec.set_cmn(self._owner._initial_cmn)
+        self._dec.start_utt()
+        self._ended = False
+        self._rng = np.random.default_rng(self._owner.config.seed)
+        self._feed(np.concatenate([self._pad, audio, self._pad]), full_utt=True)
         self._ended = True
         self._dec.end_utt()
-        if not self._full:
-            # The running decode used the cepstral mean of earlier audio, which costs many words
-            # on a new speaker or level; the final answer is decoded normalised over the utterance.
-            self._dec.reinit_feat()
-            self._dec.set_cmn(self._owner._initial_cmn)
-            self._dec.start_utt()
-            self._rng = np.random.default_rng(self._owner.config.seed)  # same noise as transcribe
-            self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
-            self._dec.end_utt()
         hyp = self._dec.hyp()
         if hyp is None:
             return "", None
         confidence = float(self._dec.get_logmath().exp(hyp.prob))
         return str(hyp.hypstr), min(1.0, max(0.0, confidence))
 
+    def _prepare(self, end_sample: int) -> None:
+        if self._full or self._running:  # a running decode owns the decoder while chunks arrive
+            return
+        with self._cv:
+            if end_sample in (self._busy, self._want) or (self._spec and self._spec[0] == end_sample):
+                return
+            self._want = end_sample
+            if self._worker is None:
+                self._worker = threading.Thread(target=self._work, name="pocketsphinx-prepare", daemon=True)
+                self._worker.start()
+            self._cv.notify_all()
+
+    def prepared(self, end_sample: int) -> str | None:
+        with self._cv:
+            spec = self._spec
+        return spec[1][0] if spec is not None and spec[0] == end_sample else None
+
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                while self._want is None and not self._stop:
+                    self._cv.wait()
+                if self._stop or self._want is None:
+                    return
+                end: int = self._want
+                self._want, self._busy = None, end
+            try:
+                result = self._decode(self._audio(end))
+            except Exception:  # finish() decodes again and reports the error
+                result = None
+            with self._cv:
+                self._busy = None
+                self._spec = (end, result) if result is not None else None
+                self._cv.notify_all()
+
+    def _stop_worker(self) -> None:
+        """Cancel a request not started, wait for a decode in progress, end the thread."""
+        with self._cv:
+            self._want = None
+            self._stop = True
+            self._cv.notify_all()
+            while self._busy is not None:
+                self._cv.wait()
+        if self._worker is not None:
+            self._worker.join()
+            self._worker = None
+
+    def _finish(self) -> tuple[str, float | None]:
+        if self._full:
+            self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
+            self._ended = True
+            self._dec.end_utt()
+            hyp = self._dec.hyp()
+            if hyp is None:
+                return "", None
+            confidence = float(self._dec.get_logmath().exp(hyp.prob))
+            return str(hyp.hypstr), min(1.0, max(0.0, confidence))
+        self._stop_worker()
+        end = self._end_sample
+        if self._spec is not None and self._spec[0] == (self._n_samples if end is None else end):
+            return self._spec[1]  # decoded while the speaker was silent
+        # A running decode (partial_results) used the cepstral mean of earlier audio, which costs
+        # many words on a new speaker or level; the final answer is decoded normalised over the
+        # utterance.
+        return self._decode(self._audio(end))
+
     def _release(self) -> None:
         try:
+            self._stop_worker()
             if not self._ended:  # abandoned: close the utterance so the decoder can start another
                 self._ended = True
                 self._dec.end_utt()
@@ -173,6 +260,7 @@ class PocketsphinxEngine(AsrEngine):
             "samprate": self.sample_rate_hz,
             "logfn": os.devnull,
             "remove_noise": False,
+            "fwdflat": cfg.fwdflat if cfg.fwdflat is not None else cfg.mode == "generic",
         }
         if cfg.mode == "generic":
             kwargs.update(lm=str(model / "en-us.lm.bin"), dict=str(model / "cmudict-en-us.dict"))

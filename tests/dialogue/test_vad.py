@@ -104,3 +104,21 @@ def test_max_utterance_and_config_validation() -> None:
         SegmenterConfig(hangover_ms=0)
     with pytest.raises(ValueError):
         SegmenterConfig(start_frames=6, start_window=5)
+
+
+def test_on_speech_sees_silence_and_can_end_the_utterance_early() -> None:
+    tone = (9000 * np.sin(2 * np.pi * 300 * np.arange(RATE // 2) / RATE)).astype(np.int16)
+    audio = np.concatenate([np.zeros(RATE // 2, np.int16), tone, np.zeros(RATE, np.int16)])
+    seen: list[int] = []
+
+    def watch(frame: np.ndarray, started: bool) -> bool:
+        seen.append(0 if started else seg.silence_frames)
+        return seg.silence_frames >= 4  # end after 120 ms of silence, not the 300 ms hangover
+
+    seg = UtteranceSegmenter(EnergyVad(), SegmenterConfig(hangover_ms=300), on_speech=watch)
+    (utt,) = seg.push(audio)
+    assert utt.complete and utt.trailing_samples == 4 * 480 and seen[-4:] == [1, 2, 3, 4]
+    assert seg.silence_frames == 0 and not seg.in_speech
+    plain = UtteranceSegmenter(EnergyVad(), SegmenterConfig(hangover_ms=300))
+    (full,) = plain.push(audio)
+    assert full.trailing_samples == 10 * 480 and full.samples.size - utt.samples.size == 6 * 480

@@ -73,6 +73,14 @@ def test_domain_model_words_names_and_exclusion() -> None:
     assert "bedstand" in base.words
 
 
+def test_numbers_are_in_the_domain_and_exclusion_covers_templates() -> None:
+    said = "turn right by thirty degrees"
+    base = build_domain_model()
+    assert said in base.sentences and {"thirty", "ninety", "degrees", "meters"} <= set(base.words)
+    held = build_domain_model(exclude=["turn right by 30 degrees"])  # normalised like the LM
+    assert said not in held.sentences and "turn left by thirty degrees" in held.sentences
+
+
 def test_jsgf_grammar() -> None:
     g = build_jsgf(["Go", "stop", "turn left", "stop"])
     assert g.startswith("#JSGF V1.0;") and "public <commands> = go | stop | turn left;" in g
