@@ -6,7 +6,9 @@ stay the robot's, so the console's latency figure is the real capture-to-display
 two machines' clocks must agree, e.g. by NTP; on one machine they do). Commands go out with this console's id as the Zenoh
 attachment; the agent runs only the lease holder's.
 
-The link is up while the agent's status arrives (at 5 Hz; down after ``link_timeout_s``).
+The link is up while the robot is heard: the agent's status (5 Hz) or any sensor sample, so
+a ROS 2 robot behind zenoh-bridge-ros2dds, which has no agent, is watched and driven the
+same way (no lease then: the bridge forwards every command). Down after ``link_timeout_s``.
 The session reconnects by itself: Zenoh retries the connect endpoint, and when the link stays
 down for ``reopen_after_s`` the session is reopened.
 """
@@ -78,7 +80,8 @@ class ZenohBackend(RobotBackend):
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._agent_status: dict[str, Any] = {}
-        self._status_seen: float | None = None
+        self._status_seen: float | None = None  # the agent's last status
+        self._heard: float | None = None  # anything from the robot: status or a sensor sample
         self._latest_odometry: Odometry | None = None
         self._hold = False
         self.reconnects = 0
@@ -151,6 +154,13 @@ class ZenohBackend(RobotBackend):
 
     @property
     def link_up(self) -> bool:
+        """Heard from the robot within ``link_timeout_s``: the agent's status, or any sensor
+        sample (a ROS 2 robot behind zenoh-bridge-ros2dds has no agent, only its topics)."""
+        heard = self._heard
+        return heard is not None and time.monotonic() - heard < self.link_timeout_s
+
+    @property
+    def agent_up(self) -> bool:
         seen = self._status_seen
         return seen is not None and time.monotonic() - seen < self.link_timeout_s
 
@@ -200,7 +210,7 @@ class ZenohBackend(RobotBackend):
     def _on_status(self, sample: Any) -> None:
         try:
             self._agent_status = json.loads(sample.payload.to_bytes())
-            self._status_seen = time.monotonic()
+            self._status_seen = self._heard = time.monotonic()
         except Exception as exc:
             log.warning("bad agent status: %s", exc)
 
@@ -208,6 +218,7 @@ class ZenohBackend(RobotBackend):
         as_topic = _AS_TOPIC.get(topic, topic)
 
         def handle(sample: Any) -> None:
+            self._heard = time.monotonic()
             try:
                 msg = rm.deserialize(sample.payload.to_bytes(), msgtype)
                 with self._decode_lock:
@@ -228,7 +239,7 @@ class ZenohBackend(RobotBackend):
     # --- commands and the lease ------------------------------------------------------------------
 
     def holder(self) -> str | None:
-        if not self.link_up:
+        if not self.agent_up:
             return None
         holder = self._agent_status.get("holder")
         return None if holder is None else str(holder)
@@ -280,11 +291,12 @@ class ZenohBackend(RobotBackend):
 
     def link_status(self) -> dict[str, Any]:
         """For the console's status: link state, agent, who holds control."""
-        seen = self._status_seen
-        status = self._agent_status
+        seen = self._heard
+        status = self._agent_status if self.agent_up else {}
         holder = self.holder()
         return {
             "link_up": self.link_up,
+            "peer": "hri-agent" if self.agent_up else ("ros2" if self.link_up else None),
             "endpoint": self.endpoint,
             "namespace": self.namespace,
             "console_id": self.console_id,
