@@ -55,7 +55,9 @@ def train_laser(
 
     Trains on positive_1..3 (+ negative_2 left/right lasers) and reports precision, recall and
     F1 of leg-cluster classification on the held-out positive_4 (+ negative_2 rear laser).
-    Writes the model and a .meta.json with its SHA-256 beside it. About 30 s.
+    The decision threshold is chosen by leave-one-bag-out validation over positive_1..3 (never
+    the held-out bag); training scans are also resampled to 0.5 deg rays. Writes the model and a
+    .meta.json with its SHA-256 beside it. About 90 s.
     """
     from perception.people.bags import BagError
     from perception.people.laser_training import default_data_dir, train_laser_model
@@ -229,6 +231,10 @@ def evaluate_sim(
     scan. Ground truth per scan: the walkers the laser sees (see :func:`sim_ground_truth`);
     unmatched tracks within 0.6 m of a walker it does not see are don't-care. A crossing is
     two seen walkers coming within 0.6 m of each other (counted once per pair and approach).
+    ``id_switches_by_kind`` splits the switches (all of which MOTA counts): ``near_another_person``
+    (the walker was within 1 m of another in the last 2 s: a crossing), ``after_2s_unmatched``
+    (the walker was not matched for over 2 s before: left the room or the laser's view and came
+    back, which a laser-only tracker cannot re-identify), ``other``.
     ``frames``: also run the depth detector on a 160x120 camera frame every 0.5 s.
     ``detector``: a scan detector instead of the shipped leg model (e.g. the baseline).
     """
@@ -247,6 +253,10 @@ def evaluate_sim(
     acc = MotAccumulator(threshold_m=0.5)
     close_pairs: set[tuple[int, int]] = set()
     crossings = 0
+    last_hyp: dict[int, int] = {}
+    last_matched: dict[int, int] = {}
+    last_close: dict[int, int] = {}
+    switch_kinds = {"near_another_person": 0, "after_2s_unmatched": 0, "other": 0}
     scan_ms: list[float] = []
     n_scans = round(duration_s / 0.1)
     for k in range(n_scans):
@@ -260,23 +270,36 @@ def evaluate_sim(
         hxy = np.array([[t.x_m, t.y_m] for t in tracks]).reshape(-1, 2)
         hid = np.array(hidden).reshape(-1, 2)
         ignorable = [bool(len(hid)) and bool(np.hypot(*(hid - h).T).min() < 0.6) for h in hxy]
-        acc.update(
+        matches = acc.update(
             ids, np.array(xy).reshape(-1, 2), [t.track_id for t in tracks], hxy, hyp_ignorable=ignorable
         )
         for i in range(len(ids)):
             for j in range(i + 1, len(ids)):
                 pair = (min(ids[i], ids[j]), max(ids[i], ids[j]))
                 d = math.hypot(xy[i][0] - xy[j][0], xy[i][1] - xy[j][1])
+                if d < 1.0:
+                    last_close[ids[i]] = last_close[ids[j]] = k
                 if d < 0.6 and pair not in close_pairs:
                     close_pairs.add(pair)
                     crossings += 1
                 elif d > 1.0:
                     close_pairs.discard(pair)
+        # Where each identity switch comes from (diagnostic only; MOTA counts them all).
+        for gid, hyp_id in matches.items():
+            if gid in last_hyp and last_hyp[gid] != hyp_id:
+                if k - last_matched[gid] > 20:
+                    switch_kinds["after_2s_unmatched"] += 1
+                elif k - last_close.get(gid, -(10**9)) <= 20:
+                    switch_kinds["near_another_person"] += 1
+                else:
+                    switch_kinds["other"] += 1
+            last_hyp[gid], last_matched[gid] = hyp_id, k
     summary = acc.summary().as_dict()
     return {
         **summary,
         "crossings": crossings,
         "switches_per_crossing": summary["id_switches"] / crossings if crossings else None,
+        "id_switches_by_kind": switch_kinds,
         "seed": seed,
         "people": people,
         "duration_s": duration_s,
@@ -316,5 +339,6 @@ def eval_sim(
         f"sim seed={seed} people={people} {duration_s:.0f} s: MOTA={report['mota']:.3f} "
         f"MOTP={report['motp_m']:.3f} m id_switches={report['id_switches']} crossings={report['crossings']} "
         f"FP={report['false_positives']} FN={report['misses']} (GT={report['n_ground_truth']}); "
+        f"switches by kind {report['id_switches_by_kind']}; "
         f"{report['pipeline_ms_per_scan']['mean']:.1f} ms/scan"
     )

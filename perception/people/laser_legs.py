@@ -33,10 +33,10 @@ class LegDetectorConfig:
     """Clusters farther than this are ignored (legs are a few rays wide there)."""
     max_pair_distance_m: float = 0.6
     """Two legs closer than this are paired into one person."""
-    single_leg_min_probability: float = 0.5
-    """An unpaired leg is reported as a person only above this leg probability (0.5 and 0.7
-    were compared by leave-one-bag-out over positive_1..3: 0.5 found 10-20 points more of the
-    people at the same precision in the labelled arcs)."""
+    single_leg_min_probability: float = 0.0
+    """An unpaired leg is reported as a person only at or above this leg probability (and the
+    threshold). 0: the threshold alone decides, which is what the training's validation chose
+    the threshold for (half the labelled scans show one leg only)."""
     single_leg_penalty: float = 0.7
     """Confidence factor for a person seen as one leg (the other is occluded)."""
     threshold: float | None = None

@@ -17,6 +17,8 @@ another; negatives train on ``negative_2``'s left and right lasers and test on i
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +26,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from robot_io.messages import LaserScan
 
 from .bags import BagError, read_labelled_scans, read_scans
 from .forest import Forest, forest_from_sklearn, save_forest
@@ -86,15 +90,38 @@ def arc_mask(
     return (ang > arc_deg[0] - margin_deg) & (ang < arc_deg[1] + margin_deg) & (rng < max_range_m)
 
 
-def positive_bag_clusters(bag: Path, arc_deg: tuple[float, float]) -> ClusterSet:
-    """Leg clusters (labelled) and assumed-negative background clusters of one extracted bag."""
+def resample_scan(scan: LaserScan, resolution_deg: float) -> LaserScan:
+    """The scan as a coarser laser would see it: rays every ``resolution_deg`` over the same
+    field of view, each taking the range of the nearest original ray. Used to train on the
+    sparser returns of lasers like the simulator's (0.5 deg) from the real 0.35 deg bags."""
+    inc = math.radians(resolution_deg)
+    if inc < scan.angle_increment_rad:
+        raise ValueError(
+            f"can only resample to a coarser resolution than {math.degrees(scan.angle_increment_rad):.3f} deg"
+        )
+    span = (scan.ranges_m.size - 1) * scan.angle_increment_rad
+    n = int(span // inc) + 1
+    src = np.rint(np.arange(n) * inc / scan.angle_increment_rad).astype(np.int64)
+    return dataclasses.replace(
+        scan, ranges_m=scan.ranges_m[np.minimum(src, scan.ranges_m.size - 1)], angle_increment_rad=inc
+    )
+
+
+def positive_bag_clusters(
+    bag: Path, arc_deg: tuple[float, float], *, resample_deg: tuple[float, ...] = ()
+) -> ClusterSet:
+    """Leg clusters (labelled) and assumed-negative background clusters of one extracted bag;
+    with ``resample_deg``, also those of each scan resampled to those resolutions."""
     feats, labels, kinds = [], [], []
-    for item in read_labelled_scans(bag):
-        clusters, f = scan_cluster_features(item.scan)
+    items = read_labelled_scans(bag)
+    views = [(it.scan, it.legs_xy_m) for it in items]
+    views += [(resample_scan(it.scan, res), it.legs_xy_m) for res in resample_deg for it in items]
+    for scan, legs_xy in views:
+        clusters, f = scan_cluster_features(scan)
         if not clusters:
             continue
         c = np.stack([k.centroid for k in clusters])
-        d = np.hypot(*(c[:, None, :] - item.legs_xy_m[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        d = np.hypot(*(c[:, None, :] - legs_xy[None, :, :]).transpose(2, 0, 1)).min(axis=1)
         leg = d < MATCH_RADIUS_M
         far_out = ~arc_mask(c, arc_deg, margin_deg=BACKGROUND_MARGIN_DEG, max_range_m=np.inf)
         background = far_out & (d > BACKGROUND_MIN_LEG_DISTANCE_M)
@@ -109,9 +136,14 @@ def positive_bag_clusters(bag: Path, arc_deg: tuple[float, float]) -> ClusterSet
     )
 
 
-def negative_bag_clusters(bag: Path, topics: tuple[str, ...]) -> ClusterSet:
-    """Every cluster of the given laser topics of a bag without people."""
-    feats = [f for _, scan in read_scans(bag, topics=list(topics)) for f in [scan_cluster_features(scan)[1]]]
+def negative_bag_clusters(
+    bag: Path, topics: tuple[str, ...], *, resample_deg: tuple[float, ...] = ()
+) -> ClusterSet:
+    """Every cluster of the given laser topics of a bag without people (and of the scans
+    resampled to ``resample_deg``)."""
+    scans = [scan for _, scan in read_scans(bag, topics=list(topics))]
+    scans += [resample_scan(s, res) for res in resample_deg for s in scans]
+    feats = [scan_cluster_features(scan)[1] for scan in scans]
     x = np.concatenate(feats) if feats else np.zeros((0, len(FEATURE_NAMES)))
     return ClusterSet(features=x, labels=np.zeros(len(x), dtype=bool), kinds=np.full(len(x), "empty"))
 
@@ -154,7 +186,17 @@ class TrainConfig:
     n_trees: int = 60
     max_depth: int = 12
     min_samples_leaf: int = 2
-    threshold: float = 0.5
+    threshold: float | None = None
+    """Leg probability threshold; None chooses it by leave-one-bag-out validation over the
+    training bags (:func:`choose_threshold`), never looking at the test bags."""
+    target_recall: float = 0.9
+    """:func:`choose_threshold` takes the highest candidate whose validation person recall
+    reaches this (while validation precision stays >= ``min_precision``)."""
+    min_precision: float = 0.9
+    threshold_candidates: tuple[float, ...] = (0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2, 0.15, 0.12, 0.1)
+    augment_resolutions_deg: tuple[float, ...] = (0.5,)
+    """Training scans are also resampled to these angular resolutions (the bags' laser has
+    0.35 deg; the simulator's, like a SICK LMS 200's, 0.5 deg: legs a few returns wide)."""
     train_bags: tuple[str, ...] = DEFAULT_TRAIN_BAGS
     test_bags: tuple[str, ...] = DEFAULT_TEST_BAGS
     extra: dict[str, Any] = field(default_factory=dict)
@@ -162,8 +204,9 @@ class TrainConfig:
 
 def fit_forest(train: ClusterSet, *, seed: int, config: TrainConfig) -> Forest:
     """Fit a scikit-learn random forest with balanced class weights (legs are ~2% of the
-    clusters); decide at probability 0.5. (An out-of-bag-F1 threshold was tried and
-    over-fitted: consecutive scans of one walk make out-of-bag samples look unseen.)"""
+    clusters); decide at ``config.threshold`` (0.5 when None; :func:`train_laser_model` chooses
+    it by leave-one-bag-out validation). (An out-of-bag-F1 threshold was tried and over-fitted:
+    consecutive scans of one walk make out-of-bag samples look unseen.)"""
     try:
         from sklearn.ensemble import RandomForestClassifier
     except ImportError as exc:  # pragma: no cover
@@ -177,7 +220,7 @@ def fit_forest(train: ClusterSet, *, seed: int, config: TrainConfig) -> Forest:
         n_jobs=1,
     )
     model.fit(train.features.astype(np.float32), train.labels.astype(np.int64))
-    threshold = config.threshold
+    threshold = 0.5 if config.threshold is None else config.threshold
     forest = forest_from_sklearn(model, feature_names=FEATURE_NAMES, threshold=threshold)
     sample = train.features[:: max(1, len(train.features) // 2000)]
     if not np.allclose(
@@ -187,14 +230,80 @@ def fit_forest(train: ClusterSet, *, seed: int, config: TrainConfig) -> Forest:
     return forest
 
 
-def load_split(bag_dir: Path, positive_bags: tuple[str, ...], negative_topics: tuple[str, ...]) -> ClusterSet:
+def load_split(
+    bag_dir: Path,
+    positive_bags: tuple[str, ...],
+    negative_topics: tuple[str, ...],
+    *,
+    resample_deg: tuple[float, ...] = (),
+) -> ClusterSet:
     """Clusters of the named positive bags plus the negative bag's given lasers."""
     sets = [
-        positive_bag_clusters(bag_path(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0)))
+        positive_bag_clusters(
+            bag_path(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0)), resample_deg=resample_deg
+        )
         for b in positive_bags
     ]
-    sets.append(negative_bag_clusters(bag_path(bag_dir, NEGATIVE_BAG), negative_topics))
+    sets.append(
+        negative_bag_clusters(bag_path(bag_dir, NEGATIVE_BAG), negative_topics, resample_deg=resample_deg)
+    )
     return ClusterSet.concat(sets)
+
+
+def pick_threshold(curve: list[dict[str, float]], *, target_recall: float, min_precision: float) -> float:
+    """From validation points (keys threshold, precision, recall, f1): the highest threshold
+    with recall >= ``target_recall`` and precision >= ``min_precision``, else the best F1."""
+    if not curve:
+        raise ValueError("no validation points")
+    ok = [c for c in curve if c["recall"] >= target_recall and c["precision"] >= min_precision]
+    best = max(ok, key=lambda c: c["threshold"]) if ok else max(curve, key=lambda c: c["f1"])
+    return float(best["threshold"])
+
+
+def choose_threshold(
+    bag_dir: Path, *, seed: int, config: TrainConfig, train_negatives: ClusterSet | None = None
+) -> dict[str, Any]:
+    """Pick the leg probability threshold on the training bags only: for each training bag,
+    fit a forest on the other training bags (+ negative_2's training lasers) and measure
+    person-level precision and recall on it at every candidate threshold (pooled over the
+    folds). Returns ``threshold`` (the highest candidate with recall >= ``target_recall`` and
+    precision >= ``min_precision``; else the one with the best F1) and the validation curve."""
+    from .laser_eval import evaluate_detection
+    from .laser_legs import LegDetector, LegDetectorConfig
+
+    names = tuple(config.train_bags)
+    if len(names) < 2:
+        raise BagError("choosing the threshold needs at least two training bags (one is held out per fold)")
+    aug = config.augment_resolutions_deg
+    pos = {
+        b: positive_bag_clusters(bag_path(bag_dir, b), LABEL_ARCS_DEG.get(b, (-15.0, 15.0)), resample_deg=aug)
+        for b in names
+    }
+    neg = train_negatives or negative_bag_clusters(
+        bag_path(bag_dir, NEGATIVE_BAG), TRAIN_NEGATIVE_TOPICS, resample_deg=aug
+    )
+    totals = {th: [0, 0, 0] for th in config.threshold_candidates}  # tp, fp, n
+    fold_cfg = TrainConfig(**{**config.__dict__, "threshold": 0.5})
+    for held in names:
+        forest = fit_forest(
+            ClusterSet.concat([pos[b] for b in names if b != held] + [neg]), seed=seed, config=fold_cfg
+        )
+        for th in config.threshold_candidates:
+            det = LegDetector(forest, config=LegDetectorConfig(threshold=th))
+            res = evaluate_detection(det, [bag_path(bag_dir, held)])
+            t = totals[th]
+            t[0], t[1], t[2] = t[0] + res["tp"], t[1] + res["fp"], t[2] + res["n"]
+    curve: list[dict[str, float]] = []
+    for th, (tp, fp, n) in totals.items():
+        p = tp / (tp + fp) if tp + fp else 0.0
+        r = tp / n if n else 0.0
+        curve.append(
+            {"threshold": th, "precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r else 0.0}
+        )
+    best = pick_threshold(curve, target_recall=config.target_recall, min_precision=config.min_precision)
+    return {"threshold": best, "rule": "highest threshold with validation recall >= "
+            f"{config.target_recall} and precision >= {config.min_precision}, else best F1",
+            "validation": curve, "folds": list(names)}  # fmt: skip
 
 
 def train_laser_model(
@@ -212,8 +321,14 @@ def train_laser_model(
     config = config or TrainConfig()
     bag_dir = bag_dir or default_data_dir()
     out_path = out_path or DEFAULT_MODEL_PATH
-    train = load_split(bag_dir, config.train_bags, TRAIN_NEGATIVE_TOPICS)
+    train = load_split(
+        bag_dir, config.train_bags, TRAIN_NEGATIVE_TOPICS, resample_deg=config.augment_resolutions_deg
+    )
     test = load_split(bag_dir, config.test_bags, TEST_NEGATIVE_TOPICS)
+    chosen: dict[str, Any] | None = None
+    if config.threshold is None:
+        chosen = choose_threshold(bag_dir, seed=seed, config=config)
+        config = TrainConfig(**{**config.__dict__, "threshold": chosen["threshold"]})
     forest = fit_forest(train, seed=seed, config=config)
     meta: dict[str, Any] = {
         "what": "random forest leg/not-leg classifier over laser cluster features",
@@ -222,6 +337,7 @@ def train_laser_model(
         "n_trees": config.n_trees,
         "max_depth": config.max_depth,
         "threshold": forest.threshold,
+        "threshold_selection": chosen or "fixed by the caller",
         "train_bags": list(config.train_bags) + [f"{NEGATIVE_BAG}:{t}" for t in TRAIN_NEGATIVE_TOPICS],
         "test_bags": list(config.test_bags) + [f"{NEGATIVE_BAG}:{t}" for t in TEST_NEGATIVE_TOPICS],
         "n_train": {"leg": int(train.labels.sum()), "not_leg": int((~train.labels).sum())},

@@ -46,6 +46,10 @@ class PipelineConfig:
     face_every_n_frames: int = 5
     """Faces are slow (~0.2 s per face on one core): run them on every n-th frame only."""
     face_to_track_max_m: float = 0.6
+    static_before_track_m: float = 0.5
+    static_margin_s: float = 1.0
+    """A detection whose cells were static this long before its nearest track settled there
+    is clutter the track was dragged onto (see ``PeoplePipeline._static_before_track``)."""
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     static_map: StaticMapConfig | None = field(default_factory=StaticMapConfig)
     """Refuse new tracks on laser returns that stay put (door frames, furniture legs); None: off.
@@ -104,18 +108,25 @@ class PeoplePipeline:
             for fd in self.frame_detectors:
                 dets.extend(fd.detect(frame))
         fused = fuse_detections(dets, radius_m=self.config.fusion_radius_m, stamp_s=stamp_s)
-        self.last_detections = fused
         can_birth = None
         if self.static_map is not None:
             if scan is not None:
                 self.static_map.add_scan(scan)
+                self.static_map.mark_clutter(self.tracker.positions())
             xy = np.array([[d.x_m, d.y_m] for d in fused]).reshape(-1, 2)
             # Only laser-only detections can be clutter: a camera detector's shape test vouches.
-            static = self.static_map.is_static(xy, stamp_s)
+            laser_only = [set(d.sources) - {"laser", "fused"} == set() for d in fused]
+            clutter = self.static_map.is_clutter(xy, stamp_s) | self._static_before_track(xy, stamp_s)
+            keep = [not (c and lo) for c, lo in zip(clutter, laser_only, strict=True)]
+            fused = [d for d, k in zip(fused, keep, strict=True) if k]
+            static = self.static_map.is_static(xy[np.asarray(keep, bool)], stamp_s)
             can_birth = [
-                not st or set(d.sources) - {"laser", "fused"} != set()
-                for st, d in zip(static, fused, strict=True)
+                not st or not lo
+                for st, lo in zip(
+                    static, [lo for lo, k in zip(laser_only, keep, strict=True) if k], strict=True
+                )
             ]
+        self.last_detections = fused
         tracks = self.tracker.update(fused, stamp_s, can_birth=can_birth)
         if frame is not None and self.faces is not None:
             self._frames += 1
@@ -123,6 +134,21 @@ class PeoplePipeline:
                 self._identify(frame, tracks)
                 tracks = self.tracker.tracks
         return tracks
+
+    def _static_before_track(self, xy: np.ndarray, stamp_s: float) -> np.ndarray:
+        """True for detections on cells that were static before the nearest track (within
+        ``static_before_track_m``) settled there: a track dragged onto a door frame or a table
+        leg, not a person standing still (their cells turn static after they stopped)."""
+        assert self.static_map is not None
+        out = np.zeros(len(xy), bool)
+        txy, settled = self.tracker.settled()
+        if not len(xy) or not len(txy):
+            return out
+        d = np.hypot(*(xy[:, None, :] - txy[None, :, :]).transpose(2, 0, 1))
+        near = d.argmin(axis=1)
+        close = d[np.arange(len(xy)), near] <= self.config.static_before_track_m
+        since = self.static_map.static_since(xy, stamp_s)
+        return out | (close & (since < settled[near] - self.config.static_margin_s))
 
     def _identify(self, frame: RgbdFrame, tracks: list[Track]) -> None:
         assert self.faces is not None

@@ -36,10 +36,17 @@ class StaticMapConfig:
     """No new tracks at all until the map has seen this many seconds of scans."""
     scan_period_s: float = 0.1
     """The expected time between scans, to scale "hit by every scan"."""
+    clutter_clear_m: float = 0.6
+    """Static cells farther than this from every track may become clutter."""
+    clutter_after_s: float = 5.0
+    """A static cell with no track within ``clutter_clear_m`` for this long is clutter
+    (door frames, table legs) until it stops being static."""
 
     def __post_init__(self) -> None:
         if not (self.cell_m > 0 and self.size_m > self.cell_m and self.tau_s > 0 and self.scan_period_s > 0):
             raise PeopleInputError("cell_m, size_m, tau_s and scan_period_s must be positive")
+        if not (self.clutter_clear_m > 0 and self.clutter_after_s >= 0):
+            raise PeopleInputError("clutter_clear_m must be positive and clutter_after_s >= 0")
         if not 0 < self.static_fraction <= 1:
             raise PeopleInputError(f"static_fraction must be in (0, 1], got {self.static_fraction}")
 
@@ -52,6 +59,11 @@ class StaticMap:
         self._n = math.ceil(cfg.size_m / cfg.cell_m)
         self._value = np.zeros((self._n, self._n), np.float32)
         self._stamp = np.zeros((self._n, self._n), np.float64)
+        self._free_since = np.full((self._n, self._n), np.nan, np.float64)
+        self._static_since = np.full((self._n, self._n), np.nan, np.float64)
+        self._clutter = np.zeros((self._n, self._n), bool)
+        self._last_hits = np.zeros(0, np.int64)
+        self._last_stamp_s = 0.0
         self._origin: npt.NDArray[np.float64] | None = None
         self._first_s: float | None = None
         # Steady state of a cell hit every scan: sum_k exp(-k dt / tau) = 1 / (1 - exp(-dt / tau)).
@@ -83,6 +95,77 @@ class StaticMap:
         i, j = flat // self._n, flat % self._n
         self._value[i, j] = self._decayed(i, j, scan.stamp_s) + 1.0
         self._stamp[i, j] = scan.stamp_s
+        # When each hit cell last became static (a cell that stopped being static, hit or
+        # not, is static again only after a fresh run of hits: see static_since).
+        level = self.config.static_fraction * self._full
+        now_static = self._value[i, j] >= level
+        was = self._static_since[i, j]
+        self._static_since[i, j] = np.where(now_static, np.where(np.isnan(was), scan.stamp_s, was), np.nan)
+        self._last_hits, self._last_stamp_s = flat, scan.stamp_s
+
+    def mark_clutter(self, track_xy_m: npt.ArrayLike) -> None:
+        """Update the clutter cells from the last scan: a hit cell that has been static with no
+        track (``track_xy_m``, (N, 2)) within ``clutter_clear_m`` for ``clutter_after_s`` is
+        clutter (door frames, table legs) until it stops being static. Detections on clutter
+        are not people: they neither start nor feed tracks. A person who stands still makes
+        static cells too, but their track is near, so those do not become clutter."""
+        if self._origin is None or not self._last_hits.size:
+            return
+        cfg, now = self.config, self._last_stamp_s
+        i, j = self._last_hits // self._n, self._last_hits % self._n
+        static = self._value[i, j] >= cfg.static_fraction * self._full
+        if self._first_s is not None and now - self._first_s < cfg.warmup_s:
+            static[:] = False
+        self._free_since[i[~static], j[~static]] = np.nan
+        self._clutter[i[~static], j[~static]] = False
+        i, j = i[static], j[static]
+        tracks = np.asarray(track_xy_m, np.float64).reshape(-1, 2)
+        free = np.ones(len(i), bool)
+        if len(tracks) and len(i):
+            centres = (np.stack([i, j], axis=1) - self._n // 2 + 0.5) * cfg.cell_m + self._origin
+            d = np.hypot(*(centres[:, None, :] - tracks[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+            free = d > cfg.clutter_clear_m
+        self._free_since[i[~free], j[~free]] = np.nan
+        fi, fj = i[free], j[free]
+        since = self._free_since[fi, fj]
+        since = np.where(np.isnan(since), now, since)
+        self._free_since[fi, fj] = since
+        self._clutter[fi, fj] |= now - since >= cfg.clutter_after_s
+
+    def static_since(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.float64]:
+        """For each (x, y) (N, 2): the earliest time since which a cell of its 3x3
+        neighbourhood has been static (inf where none is static now)."""
+        xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
+        out = np.full(len(xy), np.inf)
+        if self._origin is None or not len(xy):
+            return out
+        ij, _ = self._cells(xy)
+        level = self.config.static_fraction * self._full
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                i, j = ij[:, 0] + di, ij[:, 1] + dj
+                ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
+                i, j = i[ok], j[ok]
+                since = self._static_since[i, j]
+                since = np.where((self._decayed(i, j, stamp_s) >= level) & ~np.isnan(since), since, np.inf)
+                out[ok] = np.minimum(out[ok], since)
+        return out
+
+    def is_clutter(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.bool_]:
+        """True for (x, y) (N, 2) whose cell or a neighbour is clutter and still static."""
+        xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
+        out = np.zeros(len(xy), bool)
+        if self._origin is None or not len(xy):
+            return out
+        ij, _ = self._cells(xy)
+        level = self.config.static_fraction * self._full
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                i, j = ij[:, 0] + di, ij[:, 1] + dj
+                ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
+                i, j = i[ok], j[ok]
+                out[ok] |= self._clutter[i, j] & (self._decayed(i, j, stamp_s) >= level)
+        return out
 
     def static_score(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.float32]:
         """For each (x, y) (N, 2): the largest hit fraction in its 3x3 cell neighbourhood, in

@@ -36,12 +36,18 @@ class TrackerConfig:
     max_gate_distance_m: float = 1.0
     """Hard cap on the Euclidean distance between a track and a detection it may take."""
     birth_hits: int = 3
-    max_misses: int = 5
+    max_misses: int = 10
+    """Consecutive misses (scans) before a confirmed track dies: 1 s at 10 Hz, enough to coast
+    through a crossing or a far person's missed legs (with 5, the simulator's seeds 1 and 2 had
+    11-14 % more misses)."""
     tentative_max_misses: int = 1
     trail_length: int = 30
     max_speed_mps: float = 3.0
     """Velocity estimates are clipped to this (people walk at up to ~2 m/s)."""
     frame_id: str = "world"
+    settle_radius_m: float = 0.3
+    """A track that stays within this of where it stopped has settled there (see
+    :meth:`PeopleTracker.settled`)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -51,6 +57,7 @@ class TrackerConfig:
             "gate_chi2",
             "max_gate_distance_m",
             "max_speed_mps",
+            "settle_radius_m",
         ):
             if not getattr(self, name) > 0:
                 raise PeopleInputError(f"{name} must be positive, got {getattr(self, name)}")
@@ -73,6 +80,9 @@ class _KalmanTrack:
         self.trail: deque[tuple[float, float]] = deque([(det.x_m, det.y_m)], maxlen=cfg.trail_length)
         self.identity: Identity | None = None
         self.sources = det.sources
+        self.anchor_xy = (det.x_m, det.y_m)
+        self.settled_since_s = det.stamp_s
+        """Since when the track has stayed within ``settle_radius_m`` of ``anchor_xy``."""
 
     def predict(self, dt: float, cfg: TrackerConfig) -> None:
         f = np.eye(4)
@@ -105,6 +115,9 @@ class _KalmanTrack:
         self.stamp_s = det.stamp_s
         self.sources = det.sources
         self.trail.append((float(self.x[0]), float(self.x[1])))
+        if math.hypot(self.x[0] - self.anchor_xy[0], self.x[1] - self.anchor_xy[1]) > cfg.settle_radius_m:
+            self.anchor_xy = (float(self.x[0]), float(self.x[1]))
+            self.settled_since_s = det.stamp_s
         if self.hits >= cfg.birth_hits:
             self.confirmed = True
 
@@ -146,6 +159,15 @@ class PeopleTracker:
     def tracks(self) -> list[Track]:
         """Confirmed tracks as of the last update."""
         return [t.snapshot(self.config) for t in self._tracks if t.confirmed]
+
+    def positions(self) -> npt.NDArray[np.float64]:
+        """(x, y) of every track, tentative ones included, (N, 2)."""
+        return np.array([t.x[:2] for t in self._tracks], dtype=np.float64).reshape(-1, 2)
+
+    def settled(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(x, y) of every track (N, 2), tentative ones included, and since when (s) each has
+        stayed within ``settle_radius_m`` of where it is."""
+        return self.positions(), np.array([t.settled_since_s for t in self._tracks], dtype=np.float64)
 
     def set_identity(self, track_id: int, identity: Identity) -> bool:
         """Attach a recognised identity to a track; False when the track no longer exists."""

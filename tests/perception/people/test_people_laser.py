@@ -15,7 +15,9 @@ from perception.people.laser_training import (
     ClusterSet,
     cluster_metrics,
     negative_bag_clusters,
+    pick_threshold,
     positive_bag_clusters,
+    resample_scan,
 )
 from perception.people.types import PeopleInputError
 from robot_io.messages import MessageError
@@ -167,10 +169,38 @@ def test_shipped_model_on_held_out_bag(leg_bags: Path) -> None:
     )
     m = cluster_metrics(forest, test)
     assert m["n_positive"] > 350 and m["n_empty"] > 10_000
-    # Measured: recall 0.63, F1 0.19 against all 19.7k held-out negatives (chair and table legs
-    # of cluttered rooms look like legs in one scan; the tracker and pairing remove most).
-    assert m["all"]["recall"] > 0.55
-    assert m["all"]["f1"] > 0.15
+    # Measured: recall 0.92, F1 0.14 against all 19.7k held-out negatives (chair and table legs
+    # of cluttered rooms look like legs in one scan at the validation-chosen threshold 0.25;
+    # the static map and the tracker remove most).
+    assert m["all"]["recall"] > 0.85
+    assert m["all"]["f1"] > 0.12
     people = evaluate_detection(LegDetector(forest), [leg_bags / "positive_4_extracted.bag"])
     assert people["n"] == 295
-    assert people["precision"] > 0.95 and people["recall"] > 0.45
+    # Measured: precision 1.000, recall 0.919 (the target: both >= 0.85).
+    assert people["precision"] >= 0.95 and people["recall"] >= 0.85
+
+
+def test_threshold_is_chosen_on_validation_points_only() -> None:
+    curve = [
+        {"threshold": t, "precision": p, "recall": r, "f1": 2 * p * r / (p + r)}
+        for t, p, r in ((0.5, 1.0, 0.70), (0.3, 0.99, 0.88), (0.25, 0.99, 0.91), (0.1, 0.8, 0.97))
+    ]
+    assert pick_threshold(curve, target_recall=0.9, min_precision=0.9) == 0.25
+    assert pick_threshold(curve, target_recall=0.99, min_precision=0.9) == 0.25  # best F1
+    _, meta = load_forest(DEFAULT_MODEL_PATH)
+    sel = meta["threshold_selection"]
+    assert meta["threshold"] == sel["threshold"] and "positive_4" not in sel["folds"]
+    assert pick_threshold(sel["validation"], target_recall=0.9, min_precision=0.9) == meta["threshold"]
+
+
+def test_resampled_scan_is_a_coarser_laser_over_the_same_view() -> None:
+    _, ranges = _two_legs_and_wall_scan()
+    scan = make_scan(ranges)
+    coarse = resample_scan(scan, 0.5)
+    assert coarse.angle_increment_rad == pytest.approx(np.radians(0.5))
+    assert coarse.angles_rad[-1] <= scan.angles_rad[-1] + 1e-9
+    assert coarse.ranges_m.size == 360  # 514 rays of 0.35 deg span 179.55 deg
+    legs = [c for c in segment_scan(coarse) if np.hypot(*c.centroid) < 2.0]
+    assert len(legs) == 2 and all(c.indices.size < 12 for c in legs)
+    with pytest.raises(ValueError, match="coarser"):
+        resample_scan(scan, 0.2)

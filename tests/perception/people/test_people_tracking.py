@@ -129,9 +129,11 @@ def test_track_state_velocity_trail_and_identity() -> None:
     assert len(tr.trail) == 5 and tr.trail[-1][0] == pytest.approx(1.9, abs=0.05)
     assert tracker.set_identity(1, Identity(name="doctor", confidence=0.9, distance=0.3, stamp_s=2.0))
     assert not tracker.set_identity(99, Identity(name="x", confidence=0.9, distance=0.3, stamp_s=2.0))
+    assert tracker.settled()[1][0] >= 1.5  # walking: it settled only at its latest 0.3 m
     tracks = tracker.update([], 2.0)
     assert tracks[0].identity is not None and tracks[0].identity.name == "doctor"
-    for k in range(6):  # dies after max_misses misses
+    for k in range(10):  # coasts through max_misses (10) misses, then dies
+        assert tracks, k
         tracks = tracker.update([], 2.1 + 0.1 * k)
     assert tracks == []
 
