@@ -17,12 +17,19 @@ number travels in a label updated in the same atomic block, so latency is measur
 delivered frame from its sensor stamp. Server CPU is the producer process's CPU time per
 published frame. Writes ``report.json`` and ``report.md`` to --out.
 
-    python benchmarks/stream.py [--seconds 8] [--rates-hz 30,0] [--out benchmarks/results/stream]
+With ``--contended`` every row is measured twice: with the server alone, and with the
+producer (viser server included) sharing its core with what shares it in ``hri run``: the
+simulator rendering 640x480 RGB-D frames flat out in another process pinned to the same core
+(the client keeps the other core). On an idle machine both paths reach a 30 Hz source rate,
+so the delivered-rate ratio can only show once the server's CPU is contended.
+
+    python benchmarks/stream.py [--seconds 8] [--rates-hz 30,0] [--contended] [--out benchmarks/results/stream]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import multiprocessing as mp
@@ -65,9 +72,26 @@ def render_frames(width: int, height: int, count: int) -> list[Any]:
 # --- the client (separate process) -------------------------------------------------------
 
 
-def client_main(port: int, seconds: float, result_queue: Any, ready: Any) -> None:
+def contender_main(core: int | None, stop: Any) -> None:
+    """Render simulator frames at 640x480 as fast as possible (the console's own renderer)."""
+    if core is not None:
+        os.sched_setaffinity(0, {core})
+    from robot_io.messages import VelocityCommand
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(image_size=(640, 480), realtime=False, seed=1)
+    sim.send(VelocityCommand(linear_mps=0.0, angular_radps=0.6))
+    while not stop.is_set():
+        sim.step(1.0 / 30.0)
+        sim.render_rgbd()
+
+
+def client_main(port: int, seconds: float, result_queue: Any, ready: Any, core: int | None = None) -> None:
     """Receive viser messages and log (seq, receive time) for every delivered frame."""
     import asyncio
+
+    if core is not None:
+        os.sched_setaffinity(0, {core})
 
     import msgspec
     import viser
@@ -165,7 +189,30 @@ class ConsolePath:
             self.label.text = str(seq)
 
 
-def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float) -> dict[str, Any]:
+def measure(
+    path_name: str, frames: list[Any], *, rate_hz: float, seconds: float, contended: bool = False
+) -> dict[str, Any]:
+
+    ctx = mp.get_context("spawn")
+    server_core = client_core = None
+    contender, stop_contender = None, ctx.Event()
+    if contended:
+        server_core, client_core = 0, 1
+        os.sched_setaffinity(0, {server_core})  # the producer and viser's threads
+        contender = ctx.Process(target=contender_main, args=(server_core, stop_contender), daemon=True)
+        contender.start()
+    try:
+        return _measure(path_name, frames, rate_hz=rate_hz, seconds=seconds, client_core=client_core)
+    finally:
+        if contender is not None:
+            stop_contender.set()
+            contender.join(timeout=10)
+            os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+
+
+def _measure(
+    path_name: str, frames: list[Any], *, rate_hz: float, seconds: float, client_core: int | None
+) -> dict[str, Any]:
     import viser
 
     port = free_port()
@@ -178,7 +225,7 @@ def measure(path_name: str, frames: list[Any], *, rate_hz: float, seconds: float
         path = ConsolePath(server, max_points=150_000)
     ctx = mp.get_context("spawn")
     queue, ready = ctx.Queue(), ctx.Event()
-    client = ctx.Process(target=client_main, args=(port, seconds + 3.0, queue, ready))
+    client = ctx.Process(target=client_main, args=(port, seconds + 3.0, queue, ready, client_core))
     client.start()
     if not ready.wait(timeout=60):
         raise RuntimeError("the benchmark client did not connect")
@@ -233,33 +280,44 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--sizes", default="320x240,640x480", help="comma-separated WIDTHxHEIGHT list")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "stream")
+    parser.add_argument(
+        "--contended",
+        action="store_true",
+        help="also measure with the server sharing its core with the simulator's renderer",
+    )
     args = parser.parse_args(argv)
+    if args.contended and (os.cpu_count() or 1) < 2:
+        parser.error("--contended needs at least 2 CPUs (server core and client core)")
 
     rates = [float(r) for r in args.rates_hz.split(",")]
+    loads = ("alone", "with renderer") if args.contended else ("alone",)
     rows = []
     for size in args.sizes.split(","):
         width, height = (int(v) for v in size.lower().split("x"))
         print(f"rendering {width}x{height} frames…", flush=True)
         frames = render_frames(width, height, 20)
-        for rate in rates:
-            for path_name in PATHS:
-                row = measure(path_name, frames, rate_hz=rate, seconds=args.seconds)
-                row["size"] = f"{width}x{height}"
-                row["rate_hz"] = rate
-                rows.append(row)
-                print(
-                    f"  {_rate_name(rate):>4s} {path_name:8s} delivered {row['delivered_fps']:5.1f} fps, "
-                    f"p50 {row['latency_p50_ms']:6.1f} ms, p95 {row['latency_p95_ms']:6.1f} ms, "
-                    f"cpu {row['server_cpu_ms_per_frame']:5.1f} ms/frame",
-                    flush=True,
-                )
+        for load, rate, path_name in itertools.product(loads, rates, PATHS):
+            row = measure(
+                path_name, frames, rate_hz=rate, seconds=args.seconds, contended=load == "contended"
+            )
+            row["size"] = f"{width}x{height}"
+            row["rate_hz"] = rate
+            row["server_core"] = load
+            rows.append(row)
+            print(
+                f"  {load:13s} {_rate_name(rate):>4s} {path_name:8s} delivered {row['delivered_fps']:5.1f} fps, "
+                f"p50 {row['latency_p50_ms']:6.1f} ms, p95 {row['latency_p95_ms']:6.1f} ms, "
+                f"cpu {row['server_cpu_ms_per_frame']:5.1f} ms/frame",
+                flush=True,
+            )
 
     ratios = {}
-    for size, rate in sorted({(r["size"], r["rate_hz"]) for r in rows}):
-        base = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, "baseline"))
+    for size, rate, load in sorted({(r["size"], r["rate_hz"], r["server_core"]) for r in rows}):
+        same = [r for r in rows if (r["size"], r["rate_hz"], r["server_core"]) == (size, rate, load)]
+        base = next(r for r in same if r["path"] == "baseline")
         for name in PATHS[1:]:
-            ours = next(r for r in rows if (r["size"], r["rate_hz"], r["path"]) == (size, rate, name))
-            ratios[f"{size}@{_rate_name(rate)} {name}"] = {
+            ours = next(r for r in same if r["path"] == name)
+            ratios[f"{size}@{_rate_name(rate)} {load} {name}"] = {
                 "delivered_fps_ratio": ours["delivered_fps"] / max(base["delivered_fps"], 1e-9),
                 "latency_p95_ratio": ours["latency_p95_ms"] / base["latency_p95_ms"],
                 "cpu_ratio": ours["server_cpu_ms_per_frame"] / base["server_cpu_ms_per_frame"],
@@ -283,12 +341,16 @@ def main(argv: list[str] | None = None) -> int:
         f"# Point-cloud delivery ({args.seconds:.0f} s per row, {mp.cpu_count()} CPUs, load average "
         f"{os.getloadavg()[0]:.1f}; rate 'max' = unthrottled producer)",
         "",
-        "| size | rate | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "Server 'alone': nothing else of ours runs (other jobs on the machine may; see the load average). "
+        "Server 'with renderer': the producer and viser share one core with the simulator rendering "
+        "640x480 frames flat out (as in `hri run`); the client has the other core.",
+        "",
+        "| size | rate | server core | path | points | delivered fps | p50 ms | p95 ms | server CPU ms/frame | MB/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['size']} | {_rate_name(r['rate_hz'])} | {r['path']} | {r['points_per_frame']} | "
+            f"| {r['size']} | {_rate_name(r['rate_hz'])} | {r['server_core']} | {r['path']} | {r['points_per_frame']} | "
             f"{r['delivered_fps']:.1f} | {r['latency_p50_ms']:.1f} | {r['latency_p95_ms']:.1f} | "
             f"{r['server_cpu_ms_per_frame']:.1f} | {r['mbytes_per_s']:.1f} |"
         )
