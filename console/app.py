@@ -22,6 +22,15 @@ from .runtime import ConsoleRuntime
 log = logging.getLogger(__name__)
 
 
+VISITOR_CAMERA_PITCH_DEG = -8.0
+"""Simulator camera pitch (degrees down) when people walk in it: tilted 8 deg up, as a
+PeopleBot-style pan-tilt camera at 1 m looks at visitors, so that faces (at 1.6 m) are in view
+from 1 m away; the default 15 deg down never shows a face closer than the depth range (4.5 m)."""
+VISITOR_IMAGE_SIZE = (640, 480)
+"""Simulator image size when people walk in it: faces are 45-65 px at 1.5-2.3 m (at 320x240
+they are under the Haar cascade's 24 px minimum beyond 1.8 m)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class ConsoleOptions:
     backend: str = "sim"
@@ -30,7 +39,11 @@ class ConsoleOptions:
     viser_port: int | None = None
     headless: bool = False
     duration_s: float | None = None
-    image_size: tuple[int, int] = (320, 240)
+    image_size: tuple[int, int] | None = None
+    """None: 320x240, or :data:`VISITOR_IMAGE_SIZE` with ``people``."""
+    camera_pitch_deg: float | None = None
+    """Simulator camera pitch, degrees down; None: the simulator's 15, or
+    :data:`VISITOR_CAMERA_PITCH_DEG` with ``people`` (the Welcoming-visitors use case)."""
     camera_rate_hz: float = 15.0
     people: int = 0
     seed: int = 0
@@ -59,12 +72,19 @@ class ConsoleOptions:
 
     def backend_options(self) -> dict[str, Any]:
         if self.backend == "sim":
-            return {
-                "image_size": self.image_size,
+            visitors = self.people > 0
+            opts: dict[str, Any] = {
+                "image_size": self.image_size or (VISITOR_IMAGE_SIZE if visitors else (320, 240)),
                 "camera_rate_hz": self.camera_rate_hz,
                 "people": self.people,
                 "seed": self.seed,
             }
+            pitch = self.camera_pitch_deg
+            if pitch is None and visitors:
+                pitch = VISITOR_CAMERA_PITCH_DEG
+            if pitch is not None:
+                opts["camera_pitch_deg"] = pitch
+            return opts
         if self.backend == "replay":
             return {"source": self.source, "config": self.replay_config, "loop": self.loop, "rate": self.rate}
         if self.backend == "zenoh":

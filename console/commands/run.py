@@ -27,8 +27,20 @@ def run(
         float | None,
         typer.Option(help="Run this many seconds, then exit 0 printing a JSON summary line."),
     ] = None,
-    width: Annotated[int, typer.Option(help="Simulated camera width in pixels (320 or 640).")] = 320,
-    height: Annotated[int, typer.Option(help="Simulated camera height in pixels (240 or 480).")] = 240,
+    width: Annotated[
+        int | None,
+        typer.Option(help="Simulated camera width in pixels (320 or 640; default 320, 640 with --people)."),
+    ] = None,
+    height: Annotated[
+        int | None,
+        typer.Option(help="Simulated camera height in pixels (240 or 480; default 240, 480 with --people)."),
+    ] = None,
+    camera_pitch_deg: Annotated[
+        float | None,
+        typer.Option(
+            help="Simulated camera pitch in degrees down (default 15; -8, tilted up to see faces, with --people)."
+        ),
+    ] = None,
     camera_rate_hz: Annotated[float, typer.Option(help="Simulated camera frame rate.")] = 15.0,
     people: Annotated[int, typer.Option(help="Scripted people walking in the simulated home.")] = 0,
     seed: Annotated[int, typer.Option(help="Seed of the simulation.")] = 0,
@@ -85,7 +97,8 @@ def run(
             viser_port=viser_port,
             headless=headless,
             duration_s=duration_s,
-            image_size=(width, height),
+            image_size=None if width is None and height is None else (width or 320, height or 240),
+            camera_pitch_deg=camera_pitch_deg,
             camera_rate_hz=camera_rate_hz,
             people=people,
             seed=seed,

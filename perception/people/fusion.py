@@ -48,9 +48,9 @@ def fuse_detections(
         out.append(
             PersonDetection(
                 stamp_s=stamp_s if stamp_s is not None else max(m.stamp_s for m in members),
-                x_m=float(np.average(xy[near, 0], weights=w)),
-                y_m=float(np.average(xy[near, 1], weights=w)),
-                z_m=float(np.average([m.z_m for m in members], weights=w)),
+                x_m=float(xy[near, 0] @ w / w.sum()),
+                y_m=float(xy[near, 1] @ w / w.sum()),
+                z_m=float(np.array([m.z_m for m in members]) @ w / w.sum()),
                 confidence=min(max(fused_conf, 0.0), 1.0),
                 sources=tuple(sorted(best)),
                 frame_id=members[0].frame_id,

@@ -51,6 +51,10 @@ class StaticMapConfig:
             raise PeopleInputError(f"static_fraction must be in (0, 1], got {self.static_fraction}")
 
 
+_DI = np.repeat(np.arange(-1, 2), 3)
+_DJ = np.tile(np.arange(-1, 2), 3)
+
+
 class StaticMap:
     """Decaying hit counts per cell; :meth:`is_static` for floor positions (x, y)."""
 
@@ -132,57 +136,47 @@ class StaticMap:
         self._free_since[fi, fj] = since
         self._clutter[fi, fj] |= now - since >= cfg.clutter_after_s
 
+    def _neighbourhood(
+        self, xy_m: npt.ArrayLike, stamp_s: float
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
+        """The 3x3 cells around each (x, y): row and column indices (N, 9) clipped to the grid,
+        which of them lie inside it, and their decayed hit counts (0 outside)."""
+        xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
+        ij, _ = self._cells(xy)
+        i = ij[:, :1] + _DI[None, :]
+        j = ij[:, 1:] + _DJ[None, :]
+        ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
+        i, j = np.clip(i, 0, self._n - 1), np.clip(j, 0, self._n - 1)
+        return i, j, ok, np.where(ok, self._decayed(i, j, stamp_s), np.float32(0.0))
+
     def static_since(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.float64]:
         """For each (x, y) (N, 2): the earliest time since which a cell of its 3x3
         neighbourhood has been static (inf where none is static now)."""
         xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
-        out = np.full(len(xy), np.inf)
         if self._origin is None or not len(xy):
-            return out
-        ij, _ = self._cells(xy)
-        level = self.config.static_fraction * self._full
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                i, j = ij[:, 0] + di, ij[:, 1] + dj
-                ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
-                i, j = i[ok], j[ok]
-                since = self._static_since[i, j]
-                since = np.where((self._decayed(i, j, stamp_s) >= level) & ~np.isnan(since), since, np.inf)
-                out[ok] = np.minimum(out[ok], since)
-        return out
+            return np.full(len(xy), np.inf)
+        i, j, ok, value = self._neighbourhood(xy, stamp_s)
+        since = self._static_since[i, j]
+        live = ok & (value >= self.config.static_fraction * self._full) & ~np.isnan(since)
+        return np.asarray(np.where(live, since, np.inf).min(axis=1), np.float64)
 
     def is_clutter(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.bool_]:
         """True for (x, y) (N, 2) whose cell or a neighbour is clutter and still static."""
         xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
-        out = np.zeros(len(xy), bool)
         if self._origin is None or not len(xy):
-            return out
-        ij, _ = self._cells(xy)
-        level = self.config.static_fraction * self._full
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                i, j = ij[:, 0] + di, ij[:, 1] + dj
-                ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
-                i, j = i[ok], j[ok]
-                out[ok] |= self._clutter[i, j] & (self._decayed(i, j, stamp_s) >= level)
-        return out
+            return np.zeros(len(xy), bool)
+        i, j, ok, value = self._neighbourhood(xy, stamp_s)
+        live = ok & self._clutter[i, j] & (value >= self.config.static_fraction * self._full)
+        return np.asarray(live.any(axis=1), bool)
 
     def static_score(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.float32]:
         """For each (x, y) (N, 2): the largest hit fraction in its 3x3 cell neighbourhood, in
         [0, 1] (1 = hit by every scan for several ``tau_s``)."""
         xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
-        out = np.zeros(len(xy), np.float32)
         if self._origin is None or not len(xy):
-            return out
-        ij, _ = self._cells(xy)
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                i, j = ij[:, 0] + di, ij[:, 1] + dj
-                ok = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
-                vals = np.zeros(len(xy), np.float32)
-                vals[ok] = self._decayed(i[ok], j[ok], stamp_s)
-                out = np.maximum(out, vals)
-        return np.minimum(out / np.float32(self._full), 1.0)
+            return np.zeros(len(xy), np.float32)
+        _, _, _, value = self._neighbourhood(xy, stamp_s)
+        return np.asarray(np.minimum(value.max(axis=1) / np.float32(self._full), 1.0), np.float32)
 
     def is_static(self, xy_m: npt.ArrayLike, stamp_s: float) -> npt.NDArray[np.bool_]:
         """True where a new track must not start: static cells, and everywhere while warming up."""

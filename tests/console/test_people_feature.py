@@ -9,6 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from console.api import create_api
+from console.app import VISITOR_CAMERA_PITCH_DEG, ConsoleOptions
 from console.executor import TaskExecutor
 from console.people_feature import PeopleFeature, PeopleFeatureConfig, track_to_dict
 from console.runtime import ConsoleRuntime
@@ -85,12 +86,12 @@ def test_tracks_near_the_walkers_and_commands_need_the_token(tmp_path):
 
 @pytest.fixture
 def facing_walker(tmp_path):
-    """The robot 1.9 m in front of walker 1 (seed 5: waiting at (2.2, 2.9), facing +y), camera
-    tilted up so the head is in view; laser tracking from the first scan (no static-map
-    warm-up), frames and faces on every frame."""
+    """The robot 1.9 m in front of walker 1 (seed 5: waiting at (2.2, 2.9), facing +y), with the
+    simulator camera `hri run --people 1` gives (tilted up, 640x480: the head is in view); laser
+    tracking from the first scan (no static-map warm-up), frames and faces on every frame."""
     pytest.importorskip("dlib")
-    sim = SimBackend(realtime=False, people=1, seed=5, image_size=(640, 480), camera_pitch_deg=-8.0,
-                     camera_rate_hz=10.0)  # fmt: skip
+    options = ConsoleOptions(people=1, seed=5, camera_rate_hz=10.0).backend_options()
+    sim = SimBackend(realtime=False, **options)
     sim.set_pose(Pose2D(x_m=2.2, y_m=4.8, yaw_rad=-math.pi / 2))
     runtime = ConsoleRuntime(sim)
     pipeline = PeoplePipeline(
@@ -171,6 +172,17 @@ def test_follow_a_named_person_then_stop_on_estop(facing_walker):
     assert executor.last_result == "aborted: emergency stop" and executor.current is None
     nobody = CommandFrame("Cotheme", {"Cotheme": "Grace"})
     assert executor.plan(nobody, ground_frame(nobody, world.entities())).problem == "I cannot see Grace"
+
+
+def test_console_sim_camera_sees_visitors_faces_only_with_people():
+    """`hri run` keeps the simulator's camera (15 deg down, 320x240) without people; with
+    --people it tilts up and renders 640x480 so faces are in view; explicit options win."""
+    assert "camera_pitch_deg" not in ConsoleOptions().backend_options()
+    assert ConsoleOptions().backend_options()["image_size"] == (320, 240)
+    visitors = ConsoleOptions(people=2).backend_options()
+    assert visitors["camera_pitch_deg"] == VISITOR_CAMERA_PITCH_DEG and visitors["image_size"] == (640, 480)
+    mine = ConsoleOptions(people=2, camera_pitch_deg=5.0, image_size=(320, 240)).backend_options()
+    assert mine["camera_pitch_deg"] == 5.0 and mine["image_size"] == (320, 240)
 
 
 def test_track_json_is_never_nan():
