@@ -17,7 +17,7 @@ import numpy.typing as npt
 from robot_io.messages import LaserScan
 
 from .forest import Forest, load_forest
-from .laser_clusters import FEATURE_NAMES, scan_cluster_features
+from .laser_clusters import FEATURE_NAMES, scan_cluster_features, segment_scan
 from .types import LegDetection, PeopleInputError, PersonDetection
 
 DEFAULT_MODEL_PATH = Path(__file__).with_name("models") / "leg_forest.json.gz"
@@ -46,6 +46,12 @@ class LegDetectorConfig:
     still make a person when they pair at leg spacing (0.1 m to ``max_pair_distance_m``):
     far legs are 3-4 returns wide and score low on their own. None: only legs above
     ``threshold`` pair."""
+
+    far_pair_min_range_m: float | None = 4.5
+    """Beyond this range a leg is only 2-3 returns of a 0.5 deg laser, too few for the forest
+    (trained on legs closer than 5 m): two such small clusters (at most 0.2 m wide) at leg
+    spacing (0.1-0.45 m) are a person with confidence ``far_pair_confidence``. None: off."""
+    far_pair_confidence: float = 0.3
 
     def __post_init__(self) -> None:
         if self.jump_m <= 0 or self.max_pair_distance_m <= 0 or self.max_range_m <= 0:
@@ -144,6 +150,7 @@ class LegDetector:
         keep = all_prob >= floor
         xy, prob = centroids[keep].reshape(-1, 2), all_prob[keep]
         people: list[PersonDetection] = []
+        centres: list[tuple[npt.NDArray[np.float64], float]] = []
         rot, trans = scan.world_from_laser[:3, :3], scan.world_from_laser[:3, 3]
         for group in pair_legs(xy, max_pair_distance_m=cfg.max_pair_distance_m):
             idx = list(group)
@@ -156,7 +163,10 @@ class LegDetector:
                 if weak and float(np.hypot(*(xy[idx[0]] - xy[idx[1]]))) < 0.1:
                     continue
                 conf = float(prob[idx].mean())
-            centre = xy[idx].mean(axis=0)
+            centres.append((xy[idx].mean(axis=0), conf))
+        if cfg.far_pair_min_range_m is not None:
+            centres.extend(self._far_pairs(scan, [c for c, _ in centres]))
+        for centre, conf in centres:
             p_world = rot @ np.array([centre[0], centre[1], 0.0]) + trans
             people.append(
                 PersonDetection(
@@ -170,3 +180,33 @@ class LegDetector:
                 )
             )
         return people
+
+    def _far_pairs(
+        self, scan: LaserScan, found: list[npt.NDArray[np.float64]]
+    ) -> list[tuple[npt.NDArray[np.float64], float]]:
+        """People as two small far clusters at leg spacing (see ``far_pair_min_range_m``), laser
+        frame, away from the people already ``found``."""
+        cfg = self.config
+        assert cfg.far_pair_min_range_m is not None
+        small = []
+        for c in segment_scan(scan, jump_m=cfg.jump_m, min_points=2):
+            if c.indices.size > 3:
+                continue
+            centre = c.centroid
+            rng = float(np.hypot(*centre))
+            if (
+                cfg.far_pair_min_range_m <= rng <= cfg.max_range_m
+                and np.hypot(*(c.points[-1] - c.points[0])) <= 0.2
+            ):
+                small.append(centre)
+        xy = np.array(small).reshape(-1, 2)
+        done = np.array(found).reshape(-1, 2)
+        out = []
+        for group in pair_legs(xy, max_pair_distance_m=0.45):
+            if len(group) != 2 or np.hypot(*(xy[group[0]] - xy[group[1]])) < 0.1:
+                continue
+            centre = xy[list(group)].mean(axis=0)
+            if len(done) and np.hypot(*(done - centre).T).min() < 0.3:
+                continue
+            out.append((centre, cfg.far_pair_confidence))
+        return out

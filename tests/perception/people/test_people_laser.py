@@ -9,7 +9,7 @@ from perception.people.bags import BagError, read_labelled_scans
 from perception.people.forest import ModelFileError, forest_from_sklearn, load_forest, save_forest
 from perception.people.laser_clusters import FEATURE_NAMES, ScanCluster, cluster_features, segment_scan
 from perception.people.laser_eval import evaluate_detection
-from perception.people.laser_legs import DEFAULT_MODEL_PATH, LegDetector, pair_legs
+from perception.people.laser_legs import DEFAULT_MODEL_PATH, LegDetector, LegDetectorConfig, pair_legs
 from perception.people.laser_training import (
     TEST_NEGATIVE_TOPICS,
     ClusterSet,
@@ -178,6 +178,23 @@ def test_shipped_model_on_held_out_bag(leg_bags: Path) -> None:
     assert people["n"] == 295
     # Measured: precision 1.000, recall 0.919 (the issue's target: both >= 0.85).
     assert people["precision"] >= 0.95 and people["recall"] >= 0.85
+
+
+def test_far_legs_of_a_coarse_laser_pair_into_a_person() -> None:
+    """At 5.5 m a 0.5 deg laser gets 2-3 returns per leg: too few for the forest, but two such
+    clusters at leg spacing are a (low-confidence) person; one small cluster alone is not."""
+    angles = -np.pi / 2 + np.radians(0.5) * np.arange(361)
+    ranges = np.full(angles.size, np.inf)
+    for centre in ((5.5, 0.15), (5.5, -0.15)):  # feet apart mid-stride: two clusters
+        ranges = np.minimum(ranges, _ray_circle(angles, centre, 0.065))
+    scan = make_scan(ranges, inc=np.radians(0.5))
+    assert {c.indices.size for c in segment_scan(scan, min_points=2)} <= {2, 3}
+    (person,) = LegDetector.load().detect(scan)
+    assert (person.x_m, person.y_m) == pytest.approx((5.47, 0.0), abs=0.05)
+    assert person.confidence == pytest.approx(0.3)
+    assert LegDetector.load(config=LegDetectorConfig(far_pair_min_range_m=None)).detect(scan) == []
+    one = np.minimum(np.full(angles.size, np.inf), _ray_circle(angles, (5.5, 0.1), 0.065))
+    assert LegDetector.load().detect(make_scan(one, inc=np.radians(0.5))) == []
 
 
 def test_threshold_is_chosen_on_validation_points_only() -> None:
