@@ -63,13 +63,18 @@ class PeopleFeatureConfig:
     enroll_frames: int = 3
     enroll_timeout_s: float = 3.0
     colour: bool = True
-    """Run OpenCV's HOG people detector on frames (the slowest detector)."""
+    """Run the colour people detectors (``colour_detectors``) on frames (the slowest ones)."""
+    colour_detectors: tuple[str, ...] = ("hog",)
+    """Which: "hog" (OpenCV's HOG, ~40 ms at 320x240) and/or "yolo" (YOLOv3-tiny's person
+    class, ~130 ms); their boxes are lifted to 3D with the depth and fused with the laser's."""
 
     def __post_init__(self) -> None:
         if not (self.frame_period_s >= 0 and self.face_every_n_frames >= 1 and self.enroll_frames >= 1):
             raise ValueError("frame_period_s >= 0, face_every_n_frames >= 1 and enroll_frames >= 1 needed")
         if not (0 < self.face_threshold < 2 and self.enroll_timeout_s > 0):
             raise ValueError("face_threshold must be in (0, 2) and enroll_timeout_s positive")
+        if not set(self.colour_detectors) <= {"hog", "yolo"}:
+            raise ValueError(f"colour_detectors must be 'hog' and/or 'yolo', got {self.colour_detectors}")
 
 
 class EnrollRequest(BaseModel):
@@ -138,10 +143,15 @@ class PeopleFeature(Feature):
             face_pipeline = self._load_faces(data_dir / "faces.db")
         if pipeline is None:
             from perception.people import ColourPeopleDetector, DepthPeopleDetector, LegDetector
+            from perception.people.colour import HogPeopleDetector, YoloPersonBoxes
 
+            colour = [
+                ColourPeopleDetector(HogPeopleDetector() if name == "hog" else YoloPersonBoxes())
+                for name in (cfg.colour_detectors if cfg.colour else ())
+            ]
             pipeline = PeoplePipeline(
                 scan_detectors=[LegDetector.load()],
-                frame_detectors=[DepthPeopleDetector(), *([ColourPeopleDetector()] if cfg.colour else [])],
+                frame_detectors=[DepthPeopleDetector(), *colour],
                 faces=face_pipeline,
                 config=PipelineConfig(face_every_n_frames=cfg.face_every_n_frames),
             )

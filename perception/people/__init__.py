@@ -17,6 +17,7 @@ from .colour import BoxDetector as BoxDetector
 from .colour import ColourPeopleDetector as ColourPeopleDetector
 from .colour import HogPeopleDetector as HogPeopleDetector
 from .colour import ImageBox as ImageBox
+from .colour import YoloPersonBoxes as YoloPersonBoxes
 from .colour import box_to_person as box_to_person
 from .depth import DepthDetectorConfig as DepthDetectorConfig
 from .depth import DepthPeopleDetector as DepthPeopleDetector

@@ -85,6 +85,34 @@ class HogPeopleDetector:
         return boxes
 
 
+class YoloPersonBoxes:
+    """The "person" boxes of the semantic map's COCO YOLOv3-tiny
+    (:class:`perception.objects.detectors.YoloV3Tiny`, or anything with its ``detect_image``).
+
+    About 130 ms per frame at input 320 on one core, so the console runs it only on request
+    (``PeopleFeatureConfig.colour_detectors``). The simulator's people (cylinders with a
+    sphere head) are seldom taken for people by it or by HOG; on real camera images both are.
+    """
+
+    def __init__(
+        self, detector: object | None = None, *, input_size: int = 320, min_score: float = 0.3
+    ) -> None:
+        if detector is None:
+            from ..objects.detectors import YoloV3Tiny
+
+            detector = YoloV3Tiny(input_size=input_size, score_threshold=min_score)
+        self.detector = detector
+        self.min_score = min_score
+
+    def detect_boxes(self, rgb: npt.NDArray[np.uint8]) -> list[ImageBox]:
+        img = _check_rgb(rgb)
+        return [
+            ImageBox(u0=d.x0, v0=d.y0, u1=d.x1, v1=d.y1, score=float(d.score))
+            for d in self.detector.detect_image(img)  # type: ignore[attr-defined]
+            if d.label == "person" and d.score >= self.min_score
+        ]
+
+
 def box_to_person(
     frame: RgbdFrame, box: ImageBox, *, source: DetectionSource = "colour", centre_fraction: float = 0.4
 ) -> PersonDetection | None:

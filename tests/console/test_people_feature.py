@@ -183,6 +183,8 @@ def test_console_sim_camera_sees_visitors_faces_only_with_people():
     assert visitors["camera_pitch_deg"] == VISITOR_CAMERA_PITCH_DEG and visitors["image_size"] == (640, 480)
     mine = ConsoleOptions(people=2, camera_pitch_deg=5.0, image_size=(320, 240)).backend_options()
     assert mine["camera_pitch_deg"] == 5.0 and mine["image_size"] == (320, 240)
+    with pytest.raises(ValueError, match="colour_detectors"):
+        PeopleFeatureConfig(colour_detectors=("sift",))
 
 
 def test_track_json_is_never_nan():
