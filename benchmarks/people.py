@@ -115,6 +115,12 @@ def main() -> None:
         entry["seconds"] = time.perf_counter() - t0
         report["detectors"][name] = entry
         print(name, json.dumps({k: v for k, v in entry.items() if k != "mot_sim"})[:300], flush=True)
+    # The tracker and far-pair settings were chosen on sim seeds 1 and 2; seed 0 (above) was not
+    # looked at while choosing. Report the tuning seeds too, for the shipped detector.
+    report["sim_tuning_seeds"] = {
+        str(seed): evaluate_sim(seed=seed, people=4, duration_s=sim_s, detector=LegDetector.load())
+        for seed in (1, 2)
+    }
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "people.json").write_text(json.dumps(report, indent=1))
     md = render_markdown(report)
@@ -127,20 +133,28 @@ def render_markdown(report: dict[str, Any]) -> str:
     base = report["detectors"]["baseline"]
     rows = [
         "| detector | ms/scan mean, p95 (x baseline) | P | R | empty-room people/scan (x baseline) "
-        "| MOTA real | switches real | MOTA sim (- baseline) | MOTP sim m | switches / crossings sim |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| MOTA real | switches real | MOTA sim (- baseline) | MOTP sim m | switches / crossings sim "
+        "| sim switches near another walker / after >2 s unseen / other |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, e in report["detectors"].items():
         ms, det, mr, sim = e["time_per_scan_real"], e["detection"], e["mot_real"], e["mot_sim"]
+        kinds = sim.get("id_switches_by_kind", {})
         t_ratio = ms["mean_ms"] / base["time_per_scan_real"]["mean_ms"]
         fp_ratio = e["empty_room_people_per_scan"] / max(base["empty_room_people_per_scan"], 1e-9)
         rows.append(
             f"| {name} | {ms['mean_ms']:.1f}, {ms['p95_ms']:.1f} ({t_ratio:.2f}x) | {det['precision']:.3f} "
             f"| {det['recall']:.3f} | {e['empty_room_people_per_scan']:.2f} ({fp_ratio:.2f}x) | {mr['mota']:.3f} "
             f"| {mr['id_switches']} | {sim['mota']:.3f} ({sim['mota'] - base['mot_sim']['mota']:+.3f}) "
-            f"| {sim['motp_m']:.3f} | {sim['id_switches']} / {sim['crossings']} |"
+            f"| {sim['motp_m']:.3f} | {sim['id_switches']} / {sim['crossings']} "
+            f"| {kinds.get('near_another_person', '-')} / {kinds.get('after_2s_unmatched', '-')} / {kinds.get('other', '-')} |"
         )
     d = report["data"]
+    tuning = [
+        f"seed {seed}: MOTA {r['mota']:.3f}, {r['id_switches']} switches / {r['crossings']} crossings "
+        f"({r['id_switches_by_kind']['near_another_person']} near another walker)"
+        for seed, r in report.get("sim_tuning_seeds", {}).items()
+    ]
     return "\n".join(
         [
             "# People benchmark",
@@ -151,8 +165,17 @@ def render_markdown(report: dict[str, Any]) -> str:
             f"{d['raw']} (CLEAR MOT; its first 300 scans timed through the whole pipeline), {d['empty_room']} "
             f"(every person reported is false), simulator {d['sim']} (robot still in a corner).",
             "Targets: P and R >= 0.85, MOTA sim >= 0.8 with <= 1 switch per crossing, < 30 ms per scan.",
+            "The shipped forest's threshold was chosen on positive_1..3 only (leave-one-bag-out); positive_4 "
+            "and negative_2 /rear_scan were never used for training or choosing. Switch kinds are a "
+            "diagnostic (MOTA counts all): a walker who leaves the room and comes back gets a new track.",
             "",
             *rows,
+            "",
+            *(
+                ["Sim seeds the tracker settings were chosen on (shipped forest): " + "; ".join(tuning) + "."]
+                if tuning
+                else []
+            ),
             "",
         ]
     )
