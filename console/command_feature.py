@@ -93,8 +93,9 @@ class CommandFeature(Feature):
             return {"frames": [], "cfr": "", "reply": "I cannot understand commands right now.",
                     "actions": [], "error": self._parser_error}  # fmt: skip
         with self._lock:
-            result = self._parser.parse(text)
-            groundings = ground_result(result, self.world.entities())
+            entities = self.world.entities()
+            result = self._parser.parse(text, entities)  # the map settles "take X on Y" (goal or not)
+            groundings = ground_result(result, entities)
             turn = self.manager.respond(text, result.frames)
             actions: list[dict[str, str]] = []
             reply = turn.reply

@@ -66,13 +66,31 @@ def train(
     supplement: Annotated[
         bool, typer.Option(help="Add the packaged supplementary commands (rare frames, questions).")
     ] = True,
+    tune: Annotated[
+        bool,
+        typer.Option(
+            help="Choose the CRF regularisation first, by leave-one-subcorpus-out on the corpus (slow)."
+        ),
+    ] = False,
 ) -> None:
     """Train the frame parser on a corpus, reproducibly, and write the model directory."""
     from dialogue.nlu import train_parser
     from dialogue.nlu.parser import DEFAULT_MODEL_DIR
 
+    config = None
+    if tune:
+        from dialogue.nlu import evaluate as ev
+        from dialogue.nlu.data import supplement_commands
+
+        extra = supplement_commands() if supplement else []
+        config, table = ev.select_config(ev.load_annotated(corpus), ev.CONFIG_GRID, extra=extra)
+        for row in table:
+            typer.echo(
+                f"inner CV: c1={row['c1']} c2={row['c2']}: AcC {row['acc']:.3f} AgC F1 {row['agc_f1']:.3f}"
+            )
+        typer.echo(f"chosen: c1={config.c1} c2={config.c2}")
     target = out if out is not None else DEFAULT_MODEL_DIR
-    path = train_parser(corpus, target, seed, supplement=supplement, progress=typer.echo)
+    path = train_parser(corpus, target, seed, config=config, supplement=supplement, progress=typer.echo)
     size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     typer.echo(f"model written to {path} ({size / 1024:.0f} KiB)")
 
@@ -104,6 +122,20 @@ def evaluate(
         ),
     ] = True,
     seed: Annotated[int, typer.Option(help="Seed of the fold split.")] = 0,
+    tune: Annotated[
+        bool,
+        typer.Option(
+            help="With --folds/--by-subcorpus: choose the CRF regularisation per fold by an inner "
+            "leave-one-subcorpus-out on that fold's training part only (slow)."
+        ),
+    ] = False,
+    use_map: Annotated[
+        bool,
+        typer.Option(
+            "--map/--no-map",
+            help="Give the parser each command's semantic map (HuRIC has one per command).",
+        ),
+    ] = True,
     json_output: Annotated[
         bool, typer.Option("--json", help="Print one JSON object (acc, agc_f1, agc_head_f1, exact, n, ...).")
     ] = False,
@@ -119,15 +151,30 @@ def evaluate(
     if not commands:
         raise typer.BadParameter("no annotated commands found", param_hint="--corpus")
     progress = None if json_output else (lambda msg: typer.echo(msg, err=True))
+    grid = ev.CONFIG_GRID if tune else ()
     if by_subcorpus:
-        report = ev.leave_one_group_out(commands, baseline=baseline, supplement=supplement, progress=progress)
+        report = ev.leave_one_group_out(
+            commands,
+            baseline=baseline,
+            supplement=supplement,
+            progress=progress,
+            use_map=use_map,
+            grid=grid,
+        )
     elif folds:
         report = ev.cross_validate(
-            commands, folds=folds, seed=seed, baseline=baseline, supplement=supplement, progress=progress
+            commands,
+            folds=folds,
+            seed=seed,
+            baseline=baseline,
+            supplement=supplement,
+            progress=progress,
+            use_map=use_map,
+            grid=grid,
         )
     else:
         parser = ev.make_parser(baseline=True) if baseline else _load_parser(model)
-        report = ev.evaluate_parser(parser, commands)
+        report = ev.evaluate_parser(parser, commands, use_map=use_map)
     if json_output:
         typer.echo(json.dumps(report.to_dict()))
     else:

@@ -62,6 +62,7 @@ class Token:
     head: int
     idx: int  # character offset in the sentence
     whitespace: str
+    chunk: str = "O"  # position in a spaCy noun chunk: "B" (first token), "I" (inside) or "O"
 
 
 def load_nlp() -> Any:
@@ -82,6 +83,10 @@ def load_nlp() -> Any:
 def analyse(text: str) -> list[Token]:
     """Tokenise, tag, parse and lemmatise `text` (one command) into :class:`Token` objects."""
     doc = load_nlp()(text)
+    chunk = ["O"] * len(doc)
+    for nc in doc.noun_chunks:
+        for k in range(nc.start, nc.end):
+            chunk[k] = "B" if k == nc.start else "I"
     return [
         Token(
             i=t.i,
@@ -94,6 +99,7 @@ def analyse(text: str) -> list[Token]:
             head=t.head.i,
             idx=t.idx,
             whitespace=t.whitespace_,
+            chunk=chunk[t.i],
         )
         for t in doc
     ]

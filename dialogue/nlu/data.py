@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..frames import CommandFrame
+from ..grounding import Entity, entities_from_huric
 from ..huric import HuricExample, iter_hrc_files, read_hrc
 
 __all__ = [
@@ -57,12 +58,14 @@ class AnnotatedFrame:
 
 @dataclass(frozen=True)
 class AnnotatedCommand:
-    """A gold command: text, frames, where it came from (`source`) and its subcorpus (`group`)."""
+    """A gold command: text, frames, where it came from (`source`), its subcorpus (`group`) and
+    the semantic map it was given in (`entities`; HuRIC has one per command, JSONL none)."""
 
     text: str
     frames: tuple[AnnotatedFrame, ...]
     source: str = ""
     group: str = ""
+    entities: tuple[Entity, ...] = ()
 
     def command_frames(self) -> list[CommandFrame]:
         """The gold frames as CommandFrames."""
@@ -85,7 +88,11 @@ def from_huric(example: HuricExample) -> AnnotatedCommand:
         lu = _runs(fr.lexical_unit)
         frames.append(AnnotatedFrame(fr.name, tuple(elements), tuple(cmd.char_span(run) for run in lu)))
     return AnnotatedCommand(
-        cmd.sentence, tuple(frames), source=str(example.path or example.id), group=example.subcorpus
+        cmd.sentence,
+        tuple(frames),
+        source=str(example.path or example.id),
+        group=example.subcorpus,
+        entities=tuple(entities_from_huric(example)),
     )
 
 

@@ -28,6 +28,7 @@ from .parser import FrameParser, ParseResult
 from .training import TrainingConfig, train_parser_on
 
 __all__ = [
+    "CONFIG_GRID",
     "Report",
     "cross_validate",
     "evaluate_parser",
@@ -35,6 +36,7 @@ __all__ = [
     "load_annotated",
     "make_parser",
     "score",
+    "select_config",
     "stratified_folds",
 ]
 
@@ -115,6 +117,8 @@ class Report:
     groups: dict[str, Report] = field(default_factory=dict)
     parse_ms: float = 0.0
     errors: list[dict[str, Any]] = field(default_factory=list)
+    predictions: list[ParseResult] = field(default_factory=list, repr=False)
+    selection: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: acc, agc_f1, agc_head_f1, exact, n, precision/recall, per_frame, groups."""
@@ -129,6 +133,8 @@ class Report:
             "parse_ms": round(self.parse_ms, 3),
             "per_frame": self.per_frame,
         }
+        if self.selection:
+            out["selection"] = self.selection
         if self.groups:
             out["groups"] = {
                 k: {kk: vv for kk, vv in v.to_dict().items() if kk != "per_frame"}
@@ -150,6 +156,13 @@ class Report:
                 lines.append(
                     f"{name:<14}{g.n:>5}{g.acc:>8.3f}{g.agc_f1:>8.3f}{g.agc_head_f1:>9.3f}{g.exact:>8.3f}"
                 )
+        for name, sel in self.selection.items():
+            inner = ", ".join(
+                f"c1={r['c1']} c2={r['c2']}: {r['acc']:.3f}/{r['agc_f1']:.3f}" for r in sel["inner"]
+            )
+            lines.append(
+                f"{name}: chose c1={sel['config']['c1']} c2={sel['config']['c2']} (inner AcC/AgC {inner})"
+            )
         lines.append("")
         lines.append(f"{'frame':<26}{'gold':>6}{'pred':>6}{'frame F1':>10}{'AgC F1':>8}")
         for name, row in sorted(self.per_frame.items(), key=lambda kv: -kv[1]["gold"]):
@@ -233,13 +246,22 @@ def make_parser(model: str | Path | None = None, *, baseline: bool = False) -> P
     return FrameParser.load(model)
 
 
-def evaluate_parser(parser: Parser, commands: Sequence[AnnotatedCommand]) -> Report:
-    """Parse every command's text and score the result; records mean parse time."""
+def _parse(parser: Parser, cmd: AnnotatedCommand, use_map: bool) -> ParseResult:
+    if use_map and cmd.entities and isinstance(parser, FrameParser):
+        return parser.parse(cmd.text, cmd.entities)
+    return parser.parse(cmd.text)
+
+
+def evaluate_parser(parser: Parser, commands: Sequence[AnnotatedCommand], *, use_map: bool = True) -> Report:
+    """Parse every command's text (with its semantic map where it has one and `use_map`) and
+    score the result; records mean parse time."""
     parser.parse("warm up")  # loads spaCy outside the timing
     t0 = time.perf_counter()
-    preds = [parser.parse(c.text) for c in commands]
+    preds = [_parse(parser, c, use_map) for c in commands]
     ms = (time.perf_counter() - t0) * 1000 / max(len(commands), 1)
-    return score(list(zip(commands, preds, strict=True)), parse_ms=ms)
+    report = score(list(zip(commands, preds, strict=True)), parse_ms=ms)
+    report.predictions = preds
+    return report
 
 
 def stratified_folds(commands: Sequence[AnnotatedCommand], folds: int, seed: int = 0) -> list[list[int]]:
@@ -270,29 +292,87 @@ def _held_out(
     config: TrainingConfig | None,
     supplement: bool,
     progress: Callable[[str], None] | None,
+    use_map: bool = True,
+    grid: Sequence[TrainingConfig] = (),
 ) -> Report:
     say = progress or (lambda _m: None)
     extra = supplement_commands() if supplement and not baseline else []
     pairs: list[tuple[AnnotatedCommand, ParseResult]] = []
     groups: dict[str, Report] = {}
+    chosen: dict[str, Any] = {}
     total_ms = 0.0
     with tempfile.TemporaryDirectory(prefix="hri-nlu-") as tmp:
         for name, test_idx in splits.items():
             test_set = set(test_idx)
             train = [c for i, c in enumerate(commands) if i not in test_set] + extra
             test = [commands[i] for i in test_idx]
+            fold_config = config
+            if grid and not baseline:
+                inner = [c for i, c in enumerate(commands) if i not in test_set]
+                fold_config, table = select_config(inner, grid, extra=extra, use_map=use_map)
+                chosen[name] = {"config": _config_dict(fold_config), "inner": table}
+                say(f"{name}: inner CV chose c1={fold_config.c1} c2={fold_config.c2}")
             if baseline:
                 parser: Parser = make_parser(baseline=True)
             else:
-                parser = FrameParser.load(train_parser_on(train, Path(tmp) / name, seed=seed, config=config))
-            rep = evaluate_parser(parser, test)
+                parser = FrameParser.load(
+                    train_parser_on(train, Path(tmp) / name, seed=seed, config=fold_config)
+                )
+            rep = evaluate_parser(parser, test, use_map=use_map)
             groups[name] = rep
             total_ms += rep.parse_ms * len(test)
-            pairs.extend(zip(test, [parser.parse(c.text) for c in test], strict=True))
+            pairs.extend(zip(test, rep.predictions, strict=True))
             say(f"{name}: train {len(train)}, test {len(test)}: AcC {rep.acc:.3f} AgC F1 {rep.agc_f1:.3f}")
     report = score(pairs, parse_ms=total_ms / max(len(pairs), 1))
     report.groups = groups
+    report.selection = chosen
     return report
+
+
+#: The CRF regularisation grid searched by inner cross-validation (`--tune`).
+CONFIG_GRID: tuple[TrainingConfig, ...] = (
+    TrainingConfig(c1=0.05, c2=0.02),  # the default
+    TrainingConfig(c1=0.15, c2=0.01),  # sparser
+    TrainingConfig(c1=0.02, c2=0.08),  # denser, smoother
+)
+
+
+def _config_dict(config: TrainingConfig) -> dict[str, float]:
+    return {"c1": config.c1, "c2": config.c2}
+
+
+def select_config(
+    commands: Sequence[AnnotatedCommand],
+    grid: Sequence[TrainingConfig],
+    *,
+    extra: Sequence[AnnotatedCommand] = (),
+    use_map: bool = True,
+) -> tuple[TrainingConfig, list[dict[str, float]]]:
+    """The config of `grid` with the best mean of AcC and AgC F1 under leave-one-subcorpus-out
+    (or 4-fold when the commands come from one subcorpus) within `commands` only; `extra`
+    joins every training part. Returns it and the table of inner scores."""
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i, c in enumerate(commands):
+        groups[c.group or "?"].append(i)
+    splits = list(groups.values()) if len(groups) >= 2 else stratified_folds(commands, 4, 0)
+    table = []
+    best: tuple[float, TrainingConfig] | None = None
+    with tempfile.TemporaryDirectory(prefix="hri-nlu-inner-") as tmp:
+        for k, config in enumerate(grid):
+            pairs: list[tuple[AnnotatedCommand, ParseResult]] = []
+            for j, test_idx in enumerate(splits):
+                held = set(test_idx)
+                train = [c for i, c in enumerate(commands) if i not in held] + list(extra)
+                parser = FrameParser.load(train_parser_on(train, Path(tmp) / f"{k}-{j}", config=config))
+                test = [commands[i] for i in test_idx]
+                pairs.extend(zip(test, [_parse(parser, c, use_map) for c in test], strict=True))
+            rep = score(pairs)
+            fit = (rep.acc + rep.agc_f1) / 2
+            table.append({**_config_dict(config), "acc": round(rep.acc, 4), "agc_f1": round(rep.agc_f1, 4)})
+            if best is None or fit > best[0] + 1e-9:
+                best = (fit, config)
+    assert best is not None
+    return best[1], table
 
 
 def cross_validate(
@@ -304,6 +384,8 @@ def cross_validate(
     config: TrainingConfig | None = None,
     supplement: bool = True,
     progress: Callable[[str], None] | None = None,
+    use_map: bool = True,
+    grid: Sequence[TrainingConfig] = (),
 ) -> Report:
     """Stratified k-fold cross-validation; the pooled report has one group per fold.
 
@@ -318,6 +400,8 @@ def cross_validate(
         config=config,
         supplement=supplement,
         progress=progress,
+        use_map=use_map,
+        grid=grid,
     )
 
 
@@ -329,6 +413,8 @@ def leave_one_group_out(
     config: TrainingConfig | None = None,
     supplement: bool = True,
     progress: Callable[[str], None] | None = None,
+    use_map: bool = True,
+    grid: Sequence[TrainingConfig] = (),
 ) -> Report:
     """Train on all subcorpora but one, test on it, for each subcorpus (`AnnotatedCommand.group`).
 
@@ -347,4 +433,6 @@ def leave_one_group_out(
         config=config,
         supplement=supplement,
         progress=progress,
+        use_map=use_map,
+        grid=grid,
     )

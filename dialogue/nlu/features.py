@@ -8,12 +8,29 @@ distance, the dependency link to the predicate (via which child of it the token 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 from .analysis import Token
 from .lexicon import frames_for_lemma
 
-__all__ = ["argument_features", "predicate_features"]
+if TYPE_CHECKING:
+    from ..grounding import Entity
+
+__all__ = [
+    "NEAR_DISTANCE",
+    "MapPoints",
+    "argument_features",
+    "map_points",
+    "predicate_features",
+    "spatial_relations",
+]
+
+#: Name (lower case: "table", "coffee table") -> positions (x, y) of the map entities it names.
+MapPoints = dict[str, list[tuple[float, float]]]
+#: Two entities this close (map units: HuRIC's grid, metres in our worlds) are "near".
+NEAR_DISTANCE = 3.0
 
 FeatureSeq = list[list[str]]
 
@@ -97,8 +114,64 @@ def _lexical(tok: Token, prefix: str = "") -> list[str]:
     ]
 
 
-def predicate_features(tokens: Sequence[Token]) -> FeatureSeq:
-    """Stage-1 features: one list of feature strings per token."""
+def map_points(entities: Iterable[Entity]) -> MapPoints:
+    """Name -> (x, y) positions of a semantic map's entities (each full name and its last word)."""
+    points: MapPoints = {}
+    for e in entities:
+        if e.position_m is None:
+            continue
+        xy = (float(e.position_m[0]), float(e.position_m[1]))
+        for name in e.names():
+            words = name.split()
+            for key in {name, words[-1]} if words else ():
+                points.setdefault(key, []).append(xy)
+    return points
+
+
+def _points(tokens: Sequence[Token], i: int, points: MapPoints) -> list[tuple[float, float]]:
+    tok = tokens[i]
+    if i > 0 and f"{tokens[i - 1].lower} {tok.lower}" in points:  # "coffee table"
+        return points[f"{tokens[i - 1].lower} {tok.lower}"]
+    return points.get(tok.lower) or points.get(tok.lemma) or []
+
+
+def spatial_relations(tokens: Sequence[Token], points: MapPoints | None) -> list[str]:
+    """Per token, where the semantic map puts a place phrase after a verb's object, relative to
+    that object: "near" ("take the mug on the table": the mug is on it, so the phrase says which
+    mug) or "far" ("take the box on the couch": a goal), "" when unknown or not such a phrase.
+    The tag covers the phrase from its preposition to its noun."""
+    out = [""] * len(tokens)
+    if not points:
+        return out
+    n = len(tokens)
+    for v in range(n):
+        if tokens[v].pos != "VERB":
+            continue
+        obj: list[tuple[float, float]] = []
+        for j in range(v + 1, n):
+            tok = tokens[j]
+            if tok.pos in ("VERB", "AUX"):
+                break
+            if tok.pos not in ("NOUN", "PROPN"):
+                continue
+            where = _points(tokens, j, points)
+            if tok.dep != "pobj":
+                if not obj and where:
+                    obj = where
+                continue
+            if not obj or not where:
+                continue
+            d = min(math.dist(a, b) for a in obj for b in where)
+            rel = "near" if d <= NEAR_DISTANCE else "far"
+            start = tok.head if tokens[tok.head].pos == "ADP" and tok.head < j else j
+            for k in range(start, j + 1):
+                out[k] = out[k] or rel
+    return out
+
+
+def predicate_features(tokens: Sequence[Token], spatial: Sequence[str] | None = None) -> FeatureSeq:
+    """Stage-1 features: one list of feature strings per token (`spatial`: see
+    :func:`spatial_relations`)."""
     kids = _children(tokens)
     n = len(tokens)
     out: FeatureSeq = []
@@ -127,8 +200,10 @@ def predicate_features(tokens: Sequence[Token]) -> FeatureSeq:
                 f += [f"{off}l={tokens[j].lemma}", f"{off}p={tokens[j].pos}"]
             else:
                 f.append(f"{off}pad")
+        f.append(f"ch={tok.chunk}")
         if tok.pos in ("VERB", "AUX"):
             # what follows in the clause: "take X to Y" (Bringing) vs "take X" (Taking)
+            n_preps = 0
             for j in range(tok.i + 1, n):
                 nxt = tokens[j]
                 if nxt.pos in ("VERB", "AUX") or nxt.dep == "cc":
@@ -138,6 +213,21 @@ def predicate_features(tokens: Sequence[Token]) -> FeatureSeq:
                 if nxt.pos == "ADP" or nxt.lower in ("me", "here", "there", "on", "off", "up", "down"):
                     f.append(f"rc={nxt.lower}")
                     f.append(f"lrc={tok.lemma}|{nxt.lower}")
+                    n_preps += nxt.pos == "ADP"
+            # "take the box on the table on the couch": a second place phrase is a goal
+            npp = str(min(n_preps, 2))
+            f += [f"npp={npp}", f"lnpp={tok.lemma}|{npp}"]
+            if spatial is not None:
+                rels: list[str] = []
+                for j in range(tok.i + 1, n):
+                    if tokens[j].pos in ("VERB", "AUX"):
+                        break
+                    if spatial[j] and (not rels or spatial[j - 1] != spatial[j] or tokens[j].pos == "ADP"):
+                        rels.append(spatial[j])
+                if rels:
+                    f += [f"mapLast={rels[-1]}", f"lmapLast={tok.lemma}|{rels[-1]}"]
+                    if "far" in rels:
+                        f += ["mapFar", f"lmapFar={tok.lemma}"]
         if tok.i > 0:
             f.append(f"bg-={tokens[tok.i - 1].lemma}|{tok.lemma}")
         if tok.i + 1 < n:
@@ -159,8 +249,10 @@ def argument_features(
     predicate: int,
     lexical_unit: Sequence[int],
     other_predicates: Sequence[int] = (),
+    spatial: Sequence[str] | None = None,
 ) -> FeatureSeq:
-    """Stage-2 features of every token relative to one predicate (its head token index)."""
+    """Stage-2 features of every token relative to one predicate (its head token index);
+    `spatial`: see :func:`spatial_relations`."""
     kids = _children(tokens)
     n = len(tokens)
     pred = tokens[predicate]
@@ -180,6 +272,15 @@ def argument_features(
         f += [f"hl={head.lemma}", f"hp={head.pos}", f"Fp={frame}|{tok.pos}", f"Fd={frame}|{tok.dep}"]
         cls = _word_class(tok)
         f += [f"cls={cls}", f"Fcls={frame}|{cls}", f"suf={tok.lower[-3:]}"]
+        # noun chunks mark where a phrase starts and ends ("follow me | slowly")
+        prev_chunk = tokens[i - 1].chunk if i > 0 else "-"
+        f += [f"ch={tok.chunk}", f"Fch={frame}|{tok.chunk}", f"chtr={prev_chunk}|{tok.chunk}"]
+        if tok.pos == "ADP":
+            f.append(f"adpHead={'pred' if tok.head == predicate else head.pos}")
+        if spatial is not None and spatial[i]:
+            f += [f"map={spatial[i]}", f"Fmap={frame}|{spatial[i]}"]
+            if i == 0 or spatial[i - 1] != spatial[i] or tok.pos == "ADP":
+                f.append(f"Fmap0={frame}|{spatial[i]}")
         if tok.pos not in ("NOUN", "PROPN", "ADJ", "NUM"):
             f.append(f"Fw={frame}|{tok.lower}")
         if i in lu:
@@ -194,7 +295,12 @@ def argument_features(
             a = f"{anchor.dep}|{anchor.lemma}" if anchor.pos in ("ADP", "PART", "ADV", "PRON") else anchor.dep
             acls = _word_class(anchor)
             f += [f"a={a}", f"Fa={frame}|{a}", f"Fal={frame}|{anchor.dep}|{pred.lemma}", f"depth={min(k, 3)}"]
-            f += [f"Facls={frame}|{anchor.dep}|{acls}"]
+            f += [f"Facls={frame}|{anchor.dep}|{acls}", f"acls={anchor.dep}|{acls}"]
+            if anchor.pos == "ADP":  # what the phrase is about: "to your left" (a direction)
+                pobj = next((c for c in kids[anchor.i] if tokens[c].dep == "pobj"), None)
+                if pobj is not None:
+                    pcls = _word_class(tokens[pobj])
+                    f += [f"Fapc={frame}|{anchor.lemma}|{pcls}", f"apc={anchor.lemma}|{pcls}"]
             f.append(f"Fad={frame}|{a}|{min(k, 3)}")
             if anchor.i == i:
                 f.append("anchor")

@@ -12,15 +12,20 @@ the result says so.
 from __future__ import annotations
 
 import json
+import math
 import threading
 import unicodedata
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..frames import CommandFrame, format_cfr
+
+if TYPE_CHECKING:
+    from ..grounding import Entity
 from .analysis import Token, analyse, semantic_head, span_text
-from .features import argument_features, predicate_features
+from .features import argument_features, map_points, predicate_features, spatial_relations
 from .lexicon import FRAME_LEXICON
 from .training import ARGUMENTS_FILE, META_FILE, PREDICATES_FILE, predicate_head
 
@@ -30,6 +35,9 @@ DEFAULT_MODEL_DIR = Path(__file__).parent / "models" / "huric_en"
 #: Longest input parsed; longer text is cut (a spoken command is rarely over 200 characters).
 MAX_CHARS = 500
 NO_COMMAND = "no command understood"
+#: Other frames the CRF gives at least this probability at a lexical unit are decoded too; the
+#: frame whose elements fit it best (see FrameParser._signature_p) wins.
+CANDIDATE_MARGINAL = 0.05
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,16 @@ class FrameParser:
         self._allowed: dict[str, frozenset[str]] = {
             k: frozenset(v) for k, v in self.meta.get("frame_elements", {}).items()
         }
+        self._frame_labels = [lab for lab in self._predicates.labels() if lab.startswith("B-")]
+        lemmas_of: dict[str, set[str]] = {k: set(v) for k, v in FRAME_LEXICON.items()}
+        for k, v in self.meta.get("frame_lemmas", {}).items():
+            lemmas_of.setdefault(k, set()).update(v)
+        self._frame_lemmas = {k: frozenset(v) for k, v in lemmas_of.items()}
+        # element-type sets seen with each frame in training (joint decoding of frame + elements)
+        self._signatures: dict[str, dict[frozenset[str], int]] = {
+            frame: {frozenset(k.split("+")) - {""}: int(v) for k, v in sigs.items()}
+            for frame, sigs in self.meta.get("signatures", {}).items()
+        }
         self._lock = threading.Lock()
 
     @classmethod
@@ -153,16 +171,23 @@ class FrameParser:
         analyse("warm up")  # loads spaCy now rather than on the first command
         return parser
 
-    def parse(self, text: str) -> ParseResult:
-        """Parse one command (a sentence, possibly with several frames). Never raises on input."""
+    def parse(self, text: str, entities: Sequence[Entity] | None = None) -> ParseResult:
+        """Parse one command (a sentence, possibly with several frames). Never raises on input.
+
+        `entities`, the semantic map the command is given in, help where words alone are
+        ambiguous: in "take the box on the table on the couch" the box standing on the table
+        makes "on the couch" a goal (Bringing) rather than part of which box (Taking)."""
         clean, truncated, reason = _clean(text)
         note = f"input cut to its first {len(clean)} characters" if truncated else None
         if reason is not None:
             return ParseResult(text=clean, reason=reason, truncated=truncated)
         tokens = analyse(clean)
         words = tuple(t.text for t in tokens)
+        spatial = None
+        if entities and self.meta.get("config", {}).get("use_map", False):
+            spatial = spatial_relations(tokens, map_points(entities))
         with self._lock:
-            parsed, unknown = self._parse_tokens(tokens)
+            parsed, unknown = self._parse_tokens(tokens, spatial)
         if not parsed:
             why = NO_COMMAND
             if unknown:
@@ -179,8 +204,10 @@ class FrameParser:
             truncated=truncated,
         )
 
-    def _parse_tokens(self, tokens: list[Token]) -> tuple[list[ParsedFrame], list[str]]:
-        labels = self._predicates.tag(predicate_features(tokens))
+    def _parse_tokens(
+        self, tokens: list[Token], spatial: list[str] | None = None
+    ) -> tuple[list[ParsedFrame], list[str]]:
+        labels = self._predicates.tag(predicate_features(tokens, spatial))
         predicates = []
         unknown = []
         for frame, start, end in _spans(labels):
@@ -193,25 +220,15 @@ class FrameParser:
         heads = [p[2] for p in predicates]
         out = []
         for frame, lu, head, confidence in predicates:
-            feats = argument_features(
-                tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads
-            )
-            elements = []
-            seen = set()
-            for etype, s0, e0 in _spans(self._arguments.tag(feats)):
-                s, e = _trim(tokens, s0, e0)
-                if etype in seen or s >= e or any(s <= i < e for i in lu):
-                    continue
-                allowed = self._allowed.get(frame)
-                if allowed is not None and etype not in allowed:
-                    continue
-                seen.add(etype)
-                h = semantic_head(tokens, s, e)
-                start_char = tokens[s].idx
-                end_char = tokens[e - 1].idx + len(tokens[e - 1].text)
-                elements.append(
-                    ParsedElement(etype, span_text(tokens, s, e), start_char, end_char, tokens[h].text)
-                )
+            best: tuple[float, str, list[ParsedElement], float] | None = None
+            lemmas = {tokens[i].lemma for i in lu}
+            for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
+                elements = self._elements(tokens, cand, lu, head, heads, spatial)
+                fit = math.log(max(marginal, 1e-6)) + math.log(self._signature_p(cand, elements))
+                if best is None or fit > best[0]:
+                    best = (fit, cand, elements, marginal)
+            assert best is not None
+            _, frame, elements, confidence = best
             out.append(
                 ParsedFrame(
                     frame, span_text(tokens, lu[0], lu[-1] + 1), tuple(elements), round(confidence, 3)
@@ -220,6 +237,69 @@ class FrameParser:
         if not out and not unknown:
             unknown = [t.text for t in tokens if t.pos == "VERB" and t.lemma not in self._known_lemmas]
         return out, unknown
+
+    def _candidates(
+        self, frame: str, start: int, confidence: float, lemmas: set[str]
+    ) -> list[tuple[str, float]]:
+        """The tagged frame and the others the CRF gives some probability at the lexical unit,
+        among those this verb evokes (in training or in the lexicon: "take" -> Bringing, Taking)."""
+        out = [(frame, confidence)]
+        for label in self._frame_labels:
+            other = label[2:]
+            if other != frame and lemmas & self._frame_lemmas.get(other, frozenset()):
+                m = self._predicates.marginal(label, start)
+                if m >= CANDIDATE_MARGINAL:
+                    out.append((other, m))
+        return out
+
+    def _signature_p(self, frame: str, elements: Sequence[ParsedElement]) -> float:
+        """P(this set of element types | frame) from the training commands, add-one smoothed
+        over a naive-Bayes back-off (each type present or not on its own), so a Bringing with
+        neither Goal nor Beneficiary (1 in 128 in HuRIC) loses to a Taking with a Theme only."""
+        counts = self._signatures.get(frame)
+        if not counts:
+            return 1.0
+        types = {e.type for e in elements}
+        total = sum(counts.values())
+        present: dict[str, int] = {}
+        for key, c in counts.items():
+            for t in key:
+                present[t] = present.get(t, 0) + c
+        backoff = 1.0
+        for t in set(present) | types:
+            p = (present.get(t, 0) + 0.5) / (total + 1.0)
+            backoff *= p if t in types else 1.0 - p
+        return (counts.get(frozenset(types), 0) + backoff) / (total + 1.0)
+
+    def _elements(
+        self,
+        tokens: list[Token],
+        frame: str,
+        lu: list[int],
+        head: int,
+        heads: list[int],
+        spatial: list[str] | None,
+    ) -> list[ParsedElement]:
+        feats = argument_features(
+            tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads, spatial=spatial
+        )
+        elements: list[ParsedElement] = []
+        seen = set()
+        allowed = self._allowed.get(frame)
+        for etype, s0, e0 in _spans(self._arguments.tag(feats)):
+            s, e = _trim(tokens, s0, e0)
+            if etype in seen or s >= e or any(s <= i < e for i in lu):
+                continue
+            if allowed is not None and etype not in allowed:
+                continue
+            seen.add(etype)
+            h = semantic_head(tokens, s, e)
+            start_char = tokens[s].idx
+            end_char = tokens[e - 1].idx + len(tokens[e - 1].text)
+            elements.append(
+                ParsedElement(etype, span_text(tokens, s, e), start_char, end_char, tokens[h].text)
+            )
+        return elements
 
 
 def _trim(tokens: list[Token], start: int, end: int) -> tuple[int, int]:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .analysis import Token, analyse_cached
 from .data import AnnotatedCommand, load_annotated, supplement_commands
-from .features import argument_features, predicate_features
+from .features import argument_features, map_points, predicate_features, spatial_relations
 
 __all__ = ["MODEL_FORMAT", "TrainingConfig", "predicate_head", "train_parser", "train_parser_on"]
 
@@ -35,6 +35,11 @@ class TrainingConfig:
     c2: float = 0.02
     max_iterations: int = 150
     min_feature_freq: int = 1
+    #: learn from the semantic map of each command (where HuRIC gives one): place phrases near
+    #: the verb's object vs far from it
+    use_map: bool = True
+    #: with `use_map`, train on each command with a map a second time without it
+    also_without_map: bool = True
 
 
 def _token_range(tokens: Sequence[Token], start: int, end: int) -> list[int]:
@@ -56,12 +61,14 @@ class _Instance:
     tokens: list[Token]
     pred_labels: list[str]
     frames: list[tuple[str, list[int], list[str]]]  # frame, lexical-unit tokens, element labels
+    spatial: list[str] | None = None  # map relations of place phrases (None: no map)
 
 
-def _instance(cmd: AnnotatedCommand) -> _Instance | None:
+def _instance(cmd: AnnotatedCommand, *, use_map: bool = True) -> _Instance | None:
     tokens = list(analyse_cached(cmd.text))
     if not tokens:
         return None
+    spatial = spatial_relations(tokens, map_points(cmd.entities)) if use_map and cmd.entities else None
     pred_labels = ["O"] * len(tokens)
     frames = []
     for fr in cmd.frames:
@@ -80,7 +87,7 @@ def _instance(cmd: AnnotatedCommand) -> _Instance | None:
             for k, i in enumerate(span):
                 labels[i] = ("B-" if k == 0 else "I-") + el.type
         frames.append((fr.name, lu, labels))
-    return _Instance(tokens, pred_labels, frames)
+    return _Instance(tokens, pred_labels, frames, spatial)
 
 
 def _train(path: Path, data: Iterable[tuple[list[list[str]], list[str]]], config: TrainingConfig) -> None:
@@ -119,15 +126,27 @@ def train_parser_on(
     out = Path(out_path)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    instances = [inst for cmd in commands if (inst := _instance(cmd)) is not None]
+    instances = [inst for cmd in commands if (inst := _instance(cmd, use_map=config.use_map)) is not None]
     say(f"analysed {len(instances)} commands with spaCy in {time.perf_counter() - t0:.1f} s")
-    stage1 = [(predicate_features(inst.tokens), inst.pred_labels) for inst in instances]
+    if config.use_map and config.also_without_map:
+        # each command with a map once more without it: the parser also works on text alone
+        examples = instances + [
+            _Instance(i.tokens, i.pred_labels, i.frames, None) for i in instances if i.spatial
+        ]
+    else:
+        examples = instances
+    stage1 = [(predicate_features(inst.tokens, inst.spatial), inst.pred_labels) for inst in examples]
     stage2 = []
-    for inst in instances:
+    for inst in examples:
         heads = [predicate_head(inst.tokens, lu) for _, lu, _ in inst.frames]
         for (frame, lu, labels), head in zip(inst.frames, heads, strict=True):
             feats = argument_features(
-                inst.tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads
+                inst.tokens,
+                frame=frame,
+                predicate=head,
+                lexical_unit=lu,
+                other_predicates=heads,
+                spatial=inst.spatial,
             )
             stage2.append((feats, labels))
     t1 = time.perf_counter()
@@ -141,8 +160,20 @@ def train_parser_on(
     for inst in instances:
         for frame, _, labels in inst.frames:
             frame_elements.setdefault(frame, set()).update(lab[2:] for lab in labels if lab != "O")
+    signatures: dict[str, Counter[str]] = {}
+    for inst in instances:
+        for frame, _, labels in inst.frames:
+            key = "+".join(sorted({lab[2:] for lab in labels if lab != "O"}))
+            signatures.setdefault(frame, Counter())[key] += 1
     meta = {
         "format": MODEL_FORMAT,
+        "signatures": {k: dict(sorted(v.items())) for k, v in sorted(signatures.items())},
+        "frame_lemmas": {
+            k: sorted(
+                {inst.tokens[i].lemma for inst in instances for f, lu, _ in inst.frames if f == k for i in lu}
+            )
+            for k in sorted(frame_counts)
+        },
         "seed": seed,
         "commands": len(instances),
         "frames": dict(sorted(frame_counts.items())),
@@ -155,6 +186,8 @@ def train_parser_on(
             "c2": config.c2,
             "max_iterations": config.max_iterations,
             "min_feature_freq": config.min_feature_freq,
+            "use_map": config.use_map,
+            "also_without_map": config.also_without_map,
         },
     }
     (out / META_FILE).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n", encoding="utf-8")

@@ -25,12 +25,29 @@ def test_unseen_subcorpus_accuracy(huric_en: Path, tmp_path: Path) -> None:
     test = [c for c in commands if c.group == "Rockin2"]
     assert len(test) == 120 and not {c.text for c in test} & {c.text for c in train}
     model = train_parser_on(train + supplement_commands(), tmp_path / "model")
-    crf = evaluate_parser(FrameParser.load(model), test)
+    parser = FrameParser.load(model)
+    crf = evaluate_parser(parser, test)  # each command with its semantic map, as HuRIC gives it
+    text_only = evaluate_parser(parser, test, use_map=False)
     keyword = evaluate_parser(KeywordParser(), test)
-    # measured: AcC 0.89, AgC F1 0.83 (keyword baseline: AcC 0.87, AgC F1 0.47)
-    assert crf.acc >= 0.82 and crf.agc_f1 >= 0.75 and crf.agc_head_f1 >= 0.75
+    # measured: AcC 0.90, AgC F1 0.85 (0.89 / 0.83 before the map, noun chunks and joint
+    # frame/element decoding); keyword baseline: AcC 0.87, AgC F1 0.47
+    assert crf.acc >= 0.87 and crf.agc_f1 >= 0.82 and crf.agc_head_f1 >= 0.84
+    assert text_only.acc >= 0.82 and text_only.agc_f1 >= 0.75
     assert crf.acc > keyword.acc and crf.agc_f1 > keyword.agc_f1 + 0.1
     assert set(crf.per_frame) >= {"Bringing", "Motion", "Change_operational_state"}
+
+
+def test_supplement_holds_no_huric_sentence(huric_en: Path) -> None:
+    """The supplement joins every training part: none of its sentences may be a HuRIC one."""
+
+    def norm(text: str) -> str:
+        return " ".join(text.lower().strip(" .!?").split())
+
+    huric = {norm(c.text) for c in load_annotated([huric_en])}
+    extra = supplement_commands()
+    assert len(extra) >= 50 and {c.group for c in extra} == {"supplement"}
+    assert not [c.text for c in extra if norm(c.text) in huric]
+    assert not [c for c in extra if c.entities]  # no semantic maps: nothing from HuRIC's
 
 
 def test_training_is_reproducible(huric_en: Path, tmp_path: Path) -> None:
