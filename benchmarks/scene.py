@@ -1,9 +1,9 @@
 """Scene classification benchmark (thesis Table 3.2 form): accuracy and time per frame.
 
 Data: the simulated home (``hri scene dataset --sim``; generated into artifacts/scene_sim if
-missing: 8 sequences x 120 frames, 320x240, each sequence under its own room lighting).
-Protocol: train on sequences seq00-seq04 (every 2nd frame), test on all frames of the unseen
-sequences seq05-seq07 (other trajectories, other lighting). Choices (the best single
+missing: 24 sequences x 120 frames, 320x240, each sequence under its own room lighting).
+Protocol: train on the 21 sequences seq00-04 and seq08-23 (every 2nd frame), test on all
+frames of the unseen sequences seq05-seq07 (other trajectories, other lighting). Choices (the best single
 descriptor, the best combination) by block-fold CV accuracy on the training set.
 
 Measures, in one run:
@@ -43,26 +43,23 @@ TEST_SEQUENCES = ("seq05", "seq06", "seq07")
 #: single descriptors: one mid-size configuration per local feature and source (fixed before the full
 #: study finished; see benchmarks/results/scene/study for the best per size interval), the 3D
 #: baselines and the CNN
+#: (2026-12: with 7x the training frames, the per-keypoint SIFT (350 ms/frame), ORB and 3DSP
+#: rows of the earlier runs no longer fit the shared machine's time; they are in study/)
 SINGLES = (
     "rgb-dsift-D200-L1-xy",
-    "rgb-sift-D200-L1-xy",
-    "rgb-orb-D100-L1-xy",
     "depth-dsift-D200-L1-xy",
-    "depth-orb-D100-L1-xy",
-    "cloud-fpfh-dense-D50-L1-xyz",
-    "cloud-spin-iss-D50-L1-xyz",
-    "cloud-esf",
     "cloud-vfh",
     "rgb-cnn",
+    "rgb-cnn192",
+    "rgb-cnn160",
 )
 PAIRS = (
     ("rgb-dsift-D200-L1-xy", "depth-dsift-D200-L1-xy"),
-    ("rgb-dsift-D200-L1-xy", "rgb-orb-D100-L1-xy"),
-    ("rgb-dsift-D200-L1-xy", "cloud-fpfh-dense-D50-L1-xyz"),
-    ("depth-dsift-D200-L1-xy", "cloud-esf"),
-    ("rgb-cnn", "rgb-dsift-D200-L1-xy"),
     ("rgb-cnn", "depth-dsift-D200-L1-xy"),
+    ("rgb-cnn192", "depth-dsift-D200-L1-xy"),
+    ("rgb-cnn160", "depth-dsift-D200-L1-xy"),
 )
+N_SEQUENCES = 24
 QUICK_SINGLES = ("rgb-dsift-D50-L1-xy", "depth-dsift-D50-L1-xy", "cloud-vfh")
 QUICK_PAIRS = (("rgb-dsift-D50-L1-xy", "depth-dsift-D50-L1-xy"),)
 
@@ -76,9 +73,14 @@ def ensure_dataset(path: Path, *, log: Any = print) -> Path:
     from perception.scene.simdata import SimDatasetConfig, generate_sim_dataset
 
     if (path / "labels.csv").is_file():
+        n = json.loads((path / "dataset.json").read_text())["sequences"]
+        if n < N_SEQUENCES:
+            raise SystemExit(
+                f"{path} holds {n} sequences, this benchmark needs {N_SEQUENCES}: delete it to regenerate"
+            )
         return path
     log(f"generating the simulated-home dataset in {path} (a few minutes)")
-    return generate_sim_dataset(path, SimDatasetConfig(frames=960, frames_per_sequence=120))
+    return generate_sim_dataset(path, SimDatasetConfig(frames=120 * N_SEQUENCES, frames_per_sequence=120))
 
 
 def render_frames_640(dataset: Any, n: int) -> list[Any]:
@@ -269,11 +271,11 @@ def run(data: Path, out: Path, *, quick: bool = False, log: Any = print) -> dict
 def markdown(r: dict[str, Any]) -> str:
     lines = [
         "# Scene classification benchmark\n",
-        f"Simulated home, trained on {r['n_train']} frames of seq00-04, tested on {r['n_test']} frames of the unseen "
+        f"Simulated home, trained on {r['n_train']} frames (every 2nd) of the 21 sequences seq00-04, seq08-23, tested on {r['n_test']} frames of the unseen "
         f"sequences {', '.join(r['held_out_sequences'])} (other trajectories and lighting). Baseline: the best single "
         f"descriptor by CV, **{r['baseline']}**. Times: median wall-clock ms per frame (descriptor + classification), "
         "in brackets the median CPU ms of the process per frame: on a machine shared with other jobs the CPU time is "
-        "the better estimate of the cost on an idle core.\n",
+        "the better estimate of the cost on an idle core. Depth images: log-encoded, dense SIFT with 32 px patches.\n",
         "| configuration | size | CV acc | test acc | error / baseline | 320x240 1 core | 320x240 2 cores | 640x480 1 core | 640x480 2 cores | time / baseline |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]

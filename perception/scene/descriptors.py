@@ -8,7 +8,8 @@ Names (``DescriptorSpec.parse`` / ``.name``):
 - ``cloud-<f>-<kp>-D<words>-L<level>-<scheme>``: 3DSP; ``f`` in fpfh, spin; ``kp`` in
   dense, iss; ``scheme`` over the bounding box: x, y, z, xy, ..., xyz.
 - ``cloud-esf``, ``cloud-vfh``: global 3D baselines; ``rgb-cnn``: EfficientNet-Lite0
-  penultimate features (needs the ONNX model, see :mod:`perception.scene.cnn`).
+  penultimate features at 224 px input, ``rgb-cnn<S>`` at S px (S a multiple of 32 in
+  [96, 448], e.g. ``rgb-cnn160``; needs the ONNX model, see :mod:`perception.scene.cnn`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,15 @@ import numpy.typing as npt
 from robot_io.messages import CameraIntrinsics
 
 from .bovw import SCHEMES, VisualDictionary, pyramid_size, spatial_pyramid
-from .local2d import FEATURES_2D, LocalFeatures, dense_features, depth_to_image, to_grey
+from .local2d import (
+    DEPTH_ENCODINGS,
+    FEATURES_2D,
+    DepthEncoding,
+    LocalFeatures,
+    dense_features,
+    depth_to_image,
+    to_grey,
+)
 from .local3d import (
     FEATURES_3D,
     KEYPOINTS_3D,
@@ -45,6 +54,11 @@ _NAME = re.compile(
 )
 
 
+_CNN = re.compile(r"^cnn(\d+)?$")
+CNN_DEFAULT_PX = 224
+CNN_FEATURES = 1280
+
+
 class DescriptorError(ValueError):
     """A descriptor name or its parameters are not valid."""
 
@@ -62,16 +76,30 @@ class FrameLike(Protocol):
 
 @dataclass(frozen=True, kw_only=True)
 class ExtractParams:
-    """Dense grid on images (pixels) and the cloud processing."""
+    """Dense grid on images (pixels), the depth image rendering and the cloud processing.
+
+    ``size_px`` is the patch of colour-image features, ``depth_size_px`` that of depth-image
+    features: the depth image is smooth, and wider patches see its edges (simulated home,
+    block-fold CV on the training sequences: 32 px 0.80 vs 16 px 0.74; the log encoding
+    beat the linear one; benchmarks/results/scene/experiments.md). Model files written before
+    these options existed read as ``depth_size_px = size_px`` and ``linear``.
+    """
 
     step_px: int = 8
     size_px: float = 16.0
+    depth_size_px: float = 32.0
+    depth_encoding: DepthEncoding = "log"
     cloud: CloudParams = field(default_factory=CloudParams)
 
     def __post_init__(self) -> None:
-        if not (2 <= self.step_px <= 64 and 4 <= self.size_px <= 128):
+        if not (2 <= self.step_px <= 64 and 4 <= self.size_px <= 128 and 4 <= self.depth_size_px <= 128):
             raise DescriptorError(
-                f"need 2 <= step_px <= 64 and 4 <= size_px <= 128, got {self.step_px}, {self.size_px}"
+                "need 2 <= step_px <= 64 and 4 <= size_px, depth_size_px <= 128, got "
+                f"{self.step_px}, {self.size_px}, {self.depth_size_px}"
+            )
+        if self.depth_encoding not in DEPTH_ENCODINGS:
+            raise DescriptorError(
+                f"depth encoding must be one of {', '.join(DEPTH_ENCODINGS)}, got {self.depth_encoding!r}"
             )
 
 
@@ -87,6 +115,11 @@ class DescriptorSpec:
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
             raise DescriptorError(f"unknown source {self.source!r}; known: {', '.join(SOURCES)}")
+        m = _CNN.match(self.feature) if self.source == "rgb" else None
+        if m is not None and m.group(1):
+            px = int(m.group(1))
+            if not (96 <= px <= 448 and px % 32 == 0):
+                raise DescriptorError(f"CNN input size must be a multiple of 32 in [96, 448], got {px}")
         if self.is_global:
             if self.words or self.scheme:
                 raise DescriptorError(f"{self.source}-{self.feature} is global: no dictionary or pyramid")
@@ -115,7 +148,17 @@ class DescriptorSpec:
 
     @property
     def is_global(self) -> bool:
+        if self.source == "rgb" and _CNN.match(self.feature):
+            return True
         return self.feature in GLOBAL_FEATURES.get(self.source, ())
+
+    @property
+    def cnn_input_px(self) -> int:
+        """The CNN's square input size (``rgb-cnn``: 224, ``rgb-cnn160``: 160); 0 if no CNN."""
+        m = _CNN.match(self.feature) if self.source == "rgb" else None
+        if m is None:
+            return 0
+        return int(m.group(1)) if m.group(1) else CNN_DEFAULT_PX
 
     @property
     def needs_depth(self) -> bool:
@@ -137,7 +180,9 @@ class DescriptorSpec:
         if self.is_global:
             from .global3d import ESF_SIZE, VFH_SIZE
 
-            return {"esf": ESF_SIZE, "vfh": VFH_SIZE, "cnn": 1280}[self.feature]
+            if self.cnn_input_px:
+                return CNN_FEATURES
+            return {"esf": ESF_SIZE, "vfh": VFH_SIZE}[self.feature]
         return pyramid_size(self.words, self.level, self.scheme)
 
     @classmethod
@@ -146,7 +191,7 @@ class DescriptorSpec:
         if m is None:
             raise DescriptorError(
                 f"not a descriptor name: {text!r} (e.g. rgb-dsift-D100-L1-xy, depth-orb-D50-L0-xy, "
-                "cloud-fpfh-dense-D50-L1-xyz, cloud-esf, cloud-vfh, rgb-cnn)"
+                "cloud-fpfh-dense-D50-L1-xyz, cloud-esf, cloud-vfh, rgb-cnn, rgb-cnn160)"
             )
         g = m.groupdict()
         kp = g["kp"] or ("dense" if g["source"] == "cloud" and g["words"] else "grid")
@@ -181,7 +226,7 @@ class FrameView:
 
     @cached_property
     def depth_image(self) -> npt.NDArray[np.uint8]:
-        return depth_to_image(self._depth())
+        return depth_to_image(self._depth(), encoding=self.params.depth_encoding)
 
     @cached_property
     def cloud(self) -> Cloud:
@@ -197,7 +242,7 @@ class FrameView:
                 )
             elif spec.source == "depth":
                 self._local[key] = dense_features(
-                    self.depth_image, spec.feature, step_px=p.step_px, size_px=p.size_px
+                    self.depth_image, spec.feature, step_px=p.step_px, size_px=p.depth_size_px
                 )
             else:
                 if spec.keypoints not in self._kp3d:
@@ -217,10 +262,10 @@ def global_descriptor(spec: DescriptorSpec, view: FrameView) -> npt.NDArray[np.f
         return esf(view.cloud)
     if spec.feature == "vfh":
         return vfh(view.cloud)
-    if spec.feature == "cnn":
+    if spec.cnn_input_px:
         from .cnn import cnn_features
 
-        return cnn_features(view.frame.rgb)
+        return cnn_features(view.frame.rgb, input_size=spec.cnn_input_px)
     raise DescriptorError(f"unknown global descriptor {spec.name}")
 
 

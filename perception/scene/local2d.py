@@ -7,8 +7,12 @@ as VLFeat's dense SIFT does: ~50x faster than per-keypoint SIFT, no keypoint ori
 give float descriptors (128,), ORB and
 BRISK binary ones, unpacked to bits (256,) / (512,) as float32 0/1 so that one Euclidean
 k-means serves all of them (squared Euclidean distance between bit vectors is the Hamming
-distance). Depth images are rendered as 8-bit images (0..``DEPTH_RANGE_M`` -> 0..255, no
-return = 0), as ImageCLEF RobotVision distributed them.
+distance). Depth images are rendered as 8-bit images, as ImageCLEF RobotVision distributed
+them: ``linear`` maps 0..``DEPTH_RANGE_M`` -> 0..255; ``log`` maps log depth between
+``DEPTH_LOG_NEAR_M`` and ``DEPTH_LOG_FAR_M`` to 1..255, which keeps the far walls of a room
+(beyond 5 m) apart and gives near and far surfaces similar gradient contrast (chosen by
+block-fold CV on the simulated home's training sequences, see
+benchmarks/results/scene/experiments.md). No return = 0 in both.
 """
 
 from __future__ import annotations
@@ -23,9 +27,14 @@ import numpy.typing as npt
 Feature2D = Literal["sift", "dsift", "orb", "brisk"]
 FEATURES_2D: tuple[str, ...] = ("sift", "dsift", "orb", "brisk")
 DEPTH_RANGE_M = 5.0
+DEPTH_LOG_NEAR_M = 0.3
+DEPTH_LOG_FAR_M = 10.0
+DepthEncoding = Literal["linear", "log"]
+DEPTH_ENCODINGS: tuple[str, ...] = ("linear", "log")
 _MARGIN_PX = {"sift": 0, "dsift": 8, "orb": 16, "brisk": 12}
 _DIMS = {"sift": 128, "dsift": 128, "orb": 256, "brisk": 512}
 _local = threading.local()
+_LUT: dict[str, npt.NDArray[np.uint8]] = {}
 
 
 @dataclass(frozen=True)
@@ -36,11 +45,32 @@ class LocalFeatures:
     xy_norm: npt.NDArray[np.float32]
 
 
-def depth_to_image(depth_m: npt.NDArray[np.floating]) -> npt.NDArray[np.uint8]:
-    """Depth (H, W) metres -> grey uint8 (H, W); 0 / NaN / inf -> 0."""
+def depth_to_image(
+    depth_m: npt.NDArray[np.floating], *, encoding: DepthEncoding = "linear"
+) -> npt.NDArray[np.uint8]:
+    """Depth (H, W) metres -> grey uint8 (H, W) (see the module docstring); 0 / NaN / inf -> 0."""
     d = np.nan_to_num(np.asarray(depth_m, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-    out: npt.NDArray[np.uint8] = np.clip(d * (255.0 / DEPTH_RANGE_M), 0, 255).astype(np.uint8)
+    if encoding == "linear":
+        out: npt.NDArray[np.uint8] = np.clip(d * (255.0 / DEPTH_RANGE_M), 0, 255).astype(np.uint8)
+        return out
+    if encoding != "log":
+        raise ValueError(f"depth encoding must be one of {', '.join(DEPTH_ENCODINGS)}, got {encoding!r}")
+    # a look-up table over whole millimetres (the depth sensor's resolution): 0.3 ms instead of
+    # 2 ms of float logs per 320x240 frame
+    mm = np.clip(d * 1000.0 + 0.5, 0, 65535).astype(np.uint16)
+    out = _log_lut()[mm]
     return out
+
+
+def _log_lut() -> npt.NDArray[np.uint8]:
+    lut: npt.NDArray[np.uint8] | None = _LUT.get("log")
+    if lut is None:
+        d = np.arange(65536, dtype=np.float64) / 1000.0
+        scale = 254.0 / np.log(DEPTH_LOG_FAR_M / DEPTH_LOG_NEAR_M)
+        v = 1.0 + np.log(np.maximum(d, DEPTH_LOG_NEAR_M) / DEPTH_LOG_NEAR_M) * scale
+        lut = np.where(d > 0, np.clip(np.round(v), 1, 255), 0).astype(np.uint8)
+        _LUT["log"] = lut
+    return lut
 
 
 def to_grey(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:

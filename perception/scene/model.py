@@ -100,6 +100,7 @@ class SceneModel:
             "classes": list(self.classes), "descriptors": [d.spec.name for d in self.descriptors],
             "classifiers": [{"kind": c.kind, "k": c.k} for c in self.classifiers],
             "params": {"step_px": self.params.step_px, "size_px": self.params.size_px,
+                       "depth_size_px": self.params.depth_size_px, "depth_encoding": self.params.depth_encoding,
                        "cloud": {"voxel_m": cp.voxel_m, "keypoint_voxel_m": cp.keypoint_voxel_m,
                                  "radius_m": cp.radius_m, "max_points": cp.max_points}},
             "info": self.info,
@@ -130,9 +131,10 @@ class SceneModel:
             )
         try:
             p = header["params"]
-            params = ExtractParams(
-                step_px=p["step_px"], size_px=p["size_px"], cloud=CloudParams(**p["cloud"])
-            )
+            params = ExtractParams(  # files from before the depth options: what they were made with
+                step_px=p["step_px"], size_px=p["size_px"], depth_size_px=p.get("depth_size_px", p["size_px"]),
+                depth_encoding=p.get("depth_encoding", "linear"), cloud=CloudParams(**p["cloud"]),
+            )  # fmt: skip
             descs = []
             for i, name in enumerate(header["descriptors"]):
                 spec = DescriptorSpec.parse(name)

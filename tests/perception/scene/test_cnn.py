@@ -25,6 +25,10 @@ def test_cnn_features_and_a_combined_model(converted: None, tiny_sim: Path, tmp_
     assert fa.shape == (1280,) and fa.dtype == np.float32 and (fa >= 0).all() and fa.max() > 0
     assert not np.allclose(fa, fb)
     assert np.allclose(cnn.cnn_features(a), fa)  # deterministic
+    small = cnn.cnn_features(a, input_size=160)  # rgb-cnn160: its own session, its own features
+    assert small.shape == (1280,) and not np.allclose(small, fa)
+    assert set(cnn._NET) == {"net224", "net160"}
+    assert cnn._NET["net160"].input_size == 160
     specs = [DescriptorSpec.parse("rgb-cnn"), DescriptorSpec.parse("rgb-dsift-D10-L0-xy")]
     model = train_model(ds, specs, combination="dlc")
     loaded = SceneModel.load(model.save(tmp_path / "cnn.npz"))

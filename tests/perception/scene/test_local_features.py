@@ -50,6 +50,19 @@ def test_dense_sift_sees_gradient_orientation() -> None:
 def test_depth_to_image_scale_and_no_return() -> None:
     d = np.array([[0.0, np.nan, 2.5, 10.0]], np.float32)
     assert depth_to_image(d).tolist() == [[0, 0, 127, 255]]
+    assert depth_to_image(d, encoding="linear").tolist() == [[0, 0, 127, 255]]
+
+
+def test_log_depth_encoding_keeps_far_walls_apart() -> None:
+    d = np.array([[0.0, np.nan, np.inf, 0.1, 0.3, 1.0, 5.0, 6.0, 8.0, 10.0, 30.0]], np.float32)
+    img = depth_to_image(d, encoding="log")[0].tolist()
+    assert img[:3] == [0, 0, 0]  # no return
+    assert img[3] == img[4] == 1 and img[-2] == img[-1] == 255  # clipped at 0.3 m and 10 m
+    assert img[4] < img[5] < img[6] < img[7] < img[8] < img[9]  # 5, 6 and 8 m all distinct
+    # equal depth ratios give equal steps: 1 m -> 5 m spans log(5) of the 254 levels
+    assert img[6] - img[5] == pytest.approx(254 * math.log(5) / math.log(10 / 0.3), abs=1)
+    with pytest.raises(ValueError, match="depth encoding"):
+        depth_to_image(d, encoding="sqrt")  # type: ignore[arg-type]
 
 
 def test_too_small_image_is_a_clear_error() -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from perception.scene.dataset import load_dataset, load_frame
-from perception.scene.descriptors import DescriptorError, DescriptorSpec
+from perception.scene.descriptors import DescriptorError, DescriptorSpec, ExtractParams, FrameView
 from perception.scene.model import FORMAT_VERSION, ModelFileError, SceneModel, evaluate_model, train_model
 
 
@@ -23,12 +23,19 @@ def test_descriptor_names_round_trip_and_errors() -> None:
         "cloud-fpfh-iss-D50-L1-xyz",
         "cloud-esf",
         "rgb-cnn",
+        "rgb-cnn160",
     ):
         assert DescriptorSpec.parse(name).name == name
+    for name, px in (("rgb-cnn", 224), ("rgb-cnn160", 160), ("rgb-cnn96", 96), ("rgb-dsift-D10-L0-xy", 0)):
+        spec = DescriptorSpec.parse(name)
+        assert spec.cnn_input_px == px and spec.is_global == (px > 0)
+        assert spec.size == (1280 if px else 10) and spec.needs_depth is False
     assert DescriptorSpec.parse("rgb-sift-D50-L2-xy").size == 50 * (1 + 4 + 16)
     assert DescriptorSpec.parse("cloud-spin-dense-D10-L1-xyz").size == 10 * 9
     for bad, msg in (("rgb-hog-D10-L0-xy", "unknown rgb feature"), ("rgb-sift-D10-L0-xyz", "scheme"),
-                     ("rgb-sift-D1-L0-xy", "dictionary size"), ("nonsense", "not a descriptor")):  # fmt: skip
+                     ("rgb-sift-D1-L0-xy", "dictionary size"), ("nonsense", "not a descriptor"),
+                     ("rgb-cnn100", "multiple of 32"), ("rgb-cnn512", "multiple of 32"),
+                     ("depth-cnn", "unknown depth feature")):  # fmt: skip
         with pytest.raises(DescriptorError, match=msg):
             DescriptorSpec.parse(bad)
 
@@ -122,3 +129,33 @@ def test_colour_only_dataset(tmp_path: Path, tiny_sim: Path) -> None:
     assert not model.needs_depth
     report = evaluate_model(model, colour)
     assert report["n"] == 24 and set(report["per_class"]) == set(colour.classes)
+
+
+def test_depth_options_reach_the_features_and_the_model_file(
+    tmp_path: Path, tiny_sim: Path, trained: tuple[SceneModel, SceneModel]
+) -> None:
+    ds = load_dataset(tiny_sim)
+    frame = load_frame(ds.samples[2], intrinsics=ds.intrinsics)
+    spec = DescriptorSpec.parse("depth-dsift-D10-L0-xy")
+    new = FrameView(frame, ExtractParams())
+    assert (new.params.depth_encoding, new.params.depth_size_px) == ("log", 32.0)
+    old = FrameView(frame, ExtractParams(depth_encoding="linear", depth_size_px=16.0))
+    assert not np.array_equal(new.depth_image, old.depth_image)
+    # 32 px patches (four 8 px cells) need a wider border than 16 px ones: fewer of them
+    assert len(new.local(spec).descriptors) < len(old.local(spec).descriptors)
+    with pytest.raises(DescriptorError, match="depth encoding"):
+        ExtractParams(depth_encoding="sqrt")  # type: ignore[arg-type]
+    # saved and loaded with the model
+    model = trained[1]
+    assert model.params == ExtractParams()
+    path = model.save(tmp_path / "new.npz")
+    assert SceneModel.load(path).params == model.params
+    # a file written before the options existed reads as what it was made with
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    header = json.loads(data["header"].tobytes().decode())
+    del header["params"]["depth_size_px"], header["params"]["depth_encoding"]
+    data["header"] = np.frombuffer(json.dumps(header).encode(), np.uint8)
+    np.savez(tmp_path / "legacy.npz", **data)
+    legacy = SceneModel.load(tmp_path / "legacy.npz")
+    assert (legacy.params.depth_encoding, legacy.params.depth_size_px) == ("linear", model.params.size_px)
