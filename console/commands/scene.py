@@ -81,7 +81,9 @@ def dataset(
     typer.echo(json.loads((out / "dataset.json").read_text())["counts"])
 
 
-DEFAULT_DESCRIPTORS = ("rgb-dsift-D100-L1-xy", "depth-dsift-D50-L1-xy")
+#: the benchmark's best combination within 30 ms per 320x240 frame on one core (chosen by
+#: block CV on the training sequences; benchmarks/results/scene/report.md)
+DEFAULT_DESCRIPTORS = ("rgb-cnn192", "depth-dsift-D200-L1-xy")
 
 
 @app.command()
@@ -93,10 +95,11 @@ def train(
     descriptor: Annotated[
         list[str] | None,
         typer.Option(
-            help="Descriptor name, repeat to combine (default: dsift on colour + depth, or colour only)."
+            help="Descriptor name, repeat to combine (default: rgb-cnn192 + depth-dsift-D200-L1-xy, "
+            "or rgb-cnn192 alone without depth)."
         ),
     ] = None,
-    combine: Annotated[str, typer.Option(help="dlc (concatenate) or clc (combine probabilities).")] = "clc",
+    combine: Annotated[str, typer.Option(help="dlc (concatenate) or clc (combine probabilities).")] = "dlc",
     classifier: Annotated[str, typer.Option(help="svm or knn.")] = "svm",
     seed: Annotated[int, typer.Option()] = 0,
 ) -> None:

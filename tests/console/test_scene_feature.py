@@ -109,6 +109,10 @@ def test_the_shipped_model_classifies_sim_frames() -> None:
     assert path.stat().st_size < 2_000_000
     (feature,) = scene_features(None)
     assert isinstance(feature, SceneFeature)
-    frames = frames_at((1.5, 4.0, 1.6), (3.5, 1.8, 3.14), size=(320, 240))
+    # the benchmark's best combination under 30 ms (benchmarks/results/scene/report.md)
+    assert feature.model.name == "dlc(rgb-cnn192+depth-dsift-D200-L1-xy)"
+    assert (feature.model.params.depth_encoding, feature.model.params.depth_size_px) == ("log", 32.0)
+    # standing well inside an area, facing into it: the kitchen counter, the dining table
+    frames = frames_at((1.3, 4.4, 1.57), (4.3, 3.6, 1.57), size=(320, 240))
     labels = [feature.model.predict(f).label for f in frames]
-    assert all(label in ("kitchen", "dining", "living room") for label in labels)
+    assert labels == ["kitchen", "dining"]

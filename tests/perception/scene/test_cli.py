@@ -15,7 +15,7 @@ def test_train_and_eval_json(tmp_path: Path, tiny_sim: Path) -> None:
     r = runner.invoke(app, ["scene", "train", "--data", str(tiny_sim), "--out", str(model),
                             "--descriptor", "rgb-orb-D10-L1-xy", "--descriptor", "depth-dsift-D10-L0-xy"])  # fmt: skip
     assert r.exit_code == 0, r.output
-    assert model.is_file() and "clc(" in r.output
+    assert model.is_file() and "dlc(" in r.output  # DLC by default: the best by CV in the benchmark
     r = runner.invoke(app, ["scene", "eval", "--model", str(model), "--data", str(tiny_sim), "--json"])
     assert r.exit_code == 0, r.output
     report = json.loads(r.stdout.strip().splitlines()[-1])
