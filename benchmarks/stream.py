@@ -47,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 SEQ_LABEL = "/bench/seq"
 PATHS = ("baseline", "console", "console-150k")
+CONTENDED = "with renderer"  # the server shares its core with the simulator's renderer
 
 
 def free_port() -> int:
@@ -290,16 +291,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--contended needs at least 2 CPUs (server core and client core)")
 
     rates = [float(r) for r in args.rates_hz.split(",")]
-    loads = ("alone", "with renderer") if args.contended else ("alone",)
+    loads = ("alone", CONTENDED) if args.contended else ("alone",)
     rows = []
     for size in args.sizes.split(","):
         width, height = (int(v) for v in size.lower().split("x"))
         print(f"rendering {width}x{height} frames…", flush=True)
         frames = render_frames(width, height, 20)
         for load, rate, path_name in itertools.product(loads, rates, PATHS):
-            row = measure(
-                path_name, frames, rate_hz=rate, seconds=args.seconds, contended=load == "contended"
-            )
+            row = measure(path_name, frames, rate_hz=rate, seconds=args.seconds, contended=load == CONTENDED)
             row["size"] = f"{width}x{height}"
             row["rate_hz"] = rate
             row["server_core"] = load
