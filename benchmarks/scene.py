@@ -262,10 +262,35 @@ def run(data: Path, out: Path, *, quick: bool = False, log: Any = print) -> dict
         },
         "real_frames": real_labels, "cpu_count_visible": len(os.sched_getaffinity(0)), "load_avg_at_end": os.getloadavg(),
     }  # fmt: skip
+    report["targets_real_time_pick"] = real_time_pick(configs, baseline["descriptor"])
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(report, indent=1))
     (out / "report.md").write_text(markdown(report))
     return report
+
+
+def real_time_pick(
+    configs: list[dict[str, Any]], baseline: str, budget_ms: float = 30.0
+) -> dict[str, Any] | None:
+    """The target judged on the combination the console ships: the best by CV among the
+    combinations under ``budget_ms`` wall ms per 320x240 frame on one core (the issue's "best
+    per size interval" rule, with time as the interval). None when no combination fits."""
+    fast = [c for c in configs if len(c["descriptors"]) > 1 and c["ms"]["320x240_1_core"] < budget_ms]
+    if not fast:
+        return None
+    pick = max(fast, key=lambda c: c["cv_accuracy"] or 0)
+    base = next(c for c in configs if c["name"] == baseline)
+    reduction = 1 - (1 - pick["test_accuracy"]) / (1 - base["test_accuracy"])
+    return {
+        "combination": pick["name"],
+        "ms_320x240_1_core": pick["ms"]["320x240_1_core"],
+        "cpu_ms_320x240_1_core": pick["cpu_ms"]["320x240_1_core"],
+        "under_30_ms": pick["ms"]["320x240_1_core"] < 30.0,
+        "test_accuracy": pick["test_accuracy"],
+        "baseline_test_accuracy": base["test_accuracy"],
+        "error_reduction_vs_best_single": reduction,
+        "error_reduction_at_least_30pct": reduction >= 0.3,
+    }
 
 
 def markdown(r: dict[str, Any]) -> str:
