@@ -86,11 +86,9 @@ def receiver(transport: str, port: int, ready: Any) -> None:
     if transport == "zenoh":
         import zenoh
 
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
-        session = zenoh.open(conf)
+        from robot_io.zenoh.keys import zenoh_config
+
+        session = zenoh.open(zenoh_config(listen=f"tcp/127.0.0.1:{port}"))
         done = threading.Event()
 
         def on_sample(sample: Any) -> None:
@@ -173,11 +171,9 @@ def run_case(transport: str, size: tuple[int, int], compressed: bool, seconds: f
     if transport == "zenoh":
         import zenoh
 
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
-        session = zenoh.open(conf)
+        from robot_io.zenoh.keys import zenoh_config
+
+        session = zenoh.open(zenoh_config(connect=f"tcp/127.0.0.1:{port}"))
         sub = session.declare_subscriber(f"{NS}/ack", lambda s: on_ack(s.payload.to_bytes()))
         time.sleep(1.0)  # let the subscription reach the receiver
 

@@ -320,17 +320,17 @@ def markdown(r: dict[str, Any]) -> str:
                  f"{t['best_combined_cpu_ms_320x240_1_core']:.1f} CPU ms, at 320x240 on one core (target < 30: wall "
                  f"{'met' if t['under_30_ms'] else 'NOT met'}, CPU {'met' if t['under_30_cpu_ms'] else 'NOT met'}); error reduction vs the best "
                  f"single: {t['error_reduction_vs_best_single']:.0%} (target >= 30%: {'met' if t['error_reduction_at_least_30pct'] else 'NOT met'}).")  # fmt: skip
-    fast = [c for c in r["configs"] if len(c["descriptors"]) > 1 and c["ms"]["320x240_1_core"] < 30.0]
-    if fast:
-        f = max(fast, key=lambda c: c["cv_accuracy"] or 0)
-        base = next(c for c in r["configs"] if c["name"] == r["baseline"])
+    pick = real_time_pick(r["configs"], r["baseline"])
+    if pick is not None:
+        f = next(c for c in r["configs"] if c["name"] == pick["combination"])
         singles = [c for c in r["configs"] if c["name"] in f["descriptors"]]
         own = max(singles, key=lambda c: c["cv_accuracy"] or 0)
-        red = lambda a, b: 1 - (1 - b["test_accuracy"]) / (1 - a["test_accuracy"])  # noqa: E731
+        own_reduction = 1 - (1 - f["test_accuracy"]) / (1 - own["test_accuracy"])
         lines.append(
             f"\nBest combination under 30 ms (by CV): **{f['name']}**, {f['ms']['320x240_1_core']:.1f} ms "
             f"({f['cpu_ms']['320x240_1_core']:.1f} CPU ms), test accuracy {f['test_accuracy']:.3f}: error reduction "
-            f"{red(own, f):.0%} vs its better part ({own['name']}), {red(base, f):.0%} vs the baseline ({base['name']})."
+            f"{own_reduction:.0%} vs its better part ({own['name']}), {pick['error_reduction_vs_best_single']:.0%} "
+            f"vs the baseline ({r['baseline']})."
         )
     if r["real_frames"]:
         lines.append(

@@ -196,16 +196,18 @@ class PerceptionRecorder(Feature):
         record = getattr(self.runtime.backend, "record_perception", None)
         if record is None:
             return
+        statuses: dict[str, dict[str, Any] | None] = {}
         for feature in self.runtime.features:
             if feature is self or feature.name in ("replay", "link"):
                 continue
-            status = feature.status()
+            status = statuses[feature.name] = feature.status()
             if status:
                 record(feature.name, status)
                 self.written += 1
         record_snapshot = getattr(self.runtime.backend, "record_snapshot", None)
         if record_snapshot is not None:
-            record_snapshot(perception_snapshot(self.runtime.features, time.time()))
+            snapshot = perception_snapshot(self.runtime.features, statuses.get("scene"), time.time())
+            record_snapshot(snapshot)
             self.written += 1
 
     def status(self) -> dict[str, Any]:
@@ -217,12 +219,15 @@ class PerceptionRecorder(Feature):
         }
 
 
-def perception_snapshot(features: Sequence[Feature], stamp_s: float) -> PerceptionSnapshot:
-    """What the scene, map and people features know now, in recordable form."""
+def perception_snapshot(
+    features: Sequence[Feature], scene_status: dict[str, Any] | None, stamp_s: float
+) -> PerceptionSnapshot:
+    """What the scene (its ``status()``, already taken), map and people features know now, in
+    recordable form."""
     from robot_io.recording.perception import MapObjectRecord, PerceptionSnapshot, PersonRecord
 
     by_name = {f.name: f for f in features}
-    scene: dict[str, Any] = (by_name["scene"].status() if "scene" in by_name else None) or {}
+    scene = scene_status or {}
     objects = people = None
     semantic_map = getattr(by_name.get("semantic_map"), "map", None)
     if semantic_map is not None:

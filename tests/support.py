@@ -1,8 +1,11 @@
 """Helpers shared by tests: paths, ports, the installed `hri` executable."""
 
+import json
 import os
 import socket
 import sys
+import time
+import urllib.request
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -15,3 +18,34 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def api_status(port: int) -> dict:
+    """``GET /api/status`` of a console on 127.0.0.1:``port``."""
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=2) as r:
+        return json.loads(r.read())
+
+
+def api_post(port: int, path: str, body: dict, token: str) -> dict:
+    """POST ``body`` as JSON with the bearer ``token``; the decoded JSON reply."""
+    request = urllib.request.Request(
+        f"http://127.0.0.1:{port}{path}",
+        data=json.dumps(body).encode(),
+        headers={"Authorization": f"Bearer {token}", "Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(request, timeout=2) as r:
+        return json.loads(r.read())
+
+
+def wait_until(cond, timeout_s: float) -> bool:
+    """Poll ``cond`` every 0.1 s until it is true; connection errors (a server still starting
+    or restarting) count as not yet."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            if cond():
+                return True
+        except OSError:
+            pass
+        time.sleep(0.1)
+    return False

@@ -144,6 +144,10 @@ class _PsStream(AsrStream):
         self._ended = False
         self._rng = np.random.default_rng(self._owner.config.seed)
         self._feed(np.concatenate([self._pad, audio, self._pad]), full_utt=True)
+        return self._end_utterance()
+
+    def _end_utterance(self) -> tuple[str, float | None]:
+        """End the decoder's utterance: its transcript and a confidence in [0, 1]."""
         self._ended = True
         self._dec.end_utt()
         hyp = self._dec.hyp()
@@ -202,13 +206,7 @@ class _PsStream(AsrStream):
     def _finish(self) -> tuple[str, float | None]:
         if self._full:
             self._feed(np.concatenate([self._pad, *self._held, self._pad]), full_utt=True)
-            self._ended = True
-            self._dec.end_utt()
-            hyp = self._dec.hyp()
-            if hyp is None:
-                return "", None
-            confidence = float(self._dec.get_logmath().exp(hyp.prob))
-            return str(hyp.hypstr), min(1.0, max(0.0, confidence))
+            return self._end_utterance()
         self._stop_worker()
         end = self._end_sample
         if self._spec is not None and self._spec[0] == (self._n_samples if end is None else end):

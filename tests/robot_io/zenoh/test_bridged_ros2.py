@@ -4,12 +4,10 @@ publishes what the bridge routes (CDR from rosbags' own serializer on ``<ns>/<to
 watches it and drives it with no setting beyond --connect and --namespace."""
 
 import dataclasses
-import json
 import os
 import subprocess
 import threading
 import time
-import urllib.request
 
 import numpy as np
 import pytest
@@ -17,7 +15,8 @@ import pytest
 from robot_io import ros_msgs as rm
 from robot_io.messages import RgbdFrame
 from robot_io.sim import SimBackend
-from tests.support import HRI, free_port
+from robot_io.zenoh.keys import zenoh_config
+from tests.support import HRI, api_post, api_status, free_port, wait_until
 
 NS = "bridged"
 
@@ -48,33 +47,12 @@ def _ros2_robot(session, stop: threading.Event) -> None:
         time.sleep(0.1)
 
 
-def _status(port: int) -> dict:
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=2) as r:
-        return json.loads(r.read())
-
-
-def _wait(cond, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            if cond():
-                return True
-        except OSError:
-            pass
-        time.sleep(0.1)
-    return False
-
-
 @pytest.mark.slow
 def test_bridged_ros2_robot_is_watched_and_driven(tmp_path):
     import zenoh
 
     zport, port = free_port(), free_port()
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{zport}"]))
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh_config(listen=f"tcp/127.0.0.1:{zport}"))
     twists: list[tuple[float, float, float]] = []
     store = rm.typestore()
 
@@ -93,27 +71,22 @@ def test_bridged_ros2_robot_is_watched_and_driven(tmp_path):
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
     )  # fmt: skip
     try:
-        assert _wait(lambda: _status(port)["connected"] and _status(port)["frames_per_s"] > 0, 60), (
-            "the console never saw the bridged robot's frames"
-        )
-        link = _status(port)["link"]
+        assert wait_until(
+            lambda: api_status(port)["connected"] and api_status(port)["frames_per_s"] > 0, 60
+        ), "the console never saw the bridged robot's frames"
+        link = api_status(port)["link"]
         assert link["link_up"] and link["peer"] == "ros2" and link["holder"] is None
         assert link["decode_errors"] == 0 and link["reconnects"] == 0
 
-        body = json.dumps({"linear_mps": 0.2, "angular_radps": 0.1}).encode()
-        request = urllib.request.Request(
-            f"http://127.0.0.1:{port}/api/teleop", data=body,
-            headers={"Authorization": "Bearer bridge-test-token", "Content-Type": "application/json"},
-        )  # fmt: skip
-        with urllib.request.urlopen(request, timeout=2) as r:
-            applied = json.loads(r.read())
+        body = {"linear_mps": 0.2, "angular_radps": 0.1}
+        applied = api_post(port, "/api/teleop", body, "bridge-test-token")
         assert applied["linear_mps"] == pytest.approx(0.2) and not applied["clipped"]
-        assert _wait(
+        assert wait_until(
             lambda: any(x == pytest.approx(0.2) and z == pytest.approx(0.1) for _, x, z in twists), 5
         )
         sent_at = next(t for t, x, _ in twists if x == pytest.approx(0.2))
         # No more teleop: the console's watchdog sends the robot a zero Twist.
-        assert _wait(lambda: twists[-1][1:] == (0.0, 0.0), 3)
+        assert wait_until(lambda: twists[-1][1:] == (0.0, 0.0), 3)
         stop_at = next(t for t, x, z in twists if t > sent_at and (x, z) == (0.0, 0.0))
         assert stop_at - sent_at < 0.6
     finally:

@@ -2,18 +2,17 @@
 two consoles, kill -9 the driving console (robot stops within 300 ms), kill the agent (link
 down, then back when it returns)."""
 
-import json
 import os
 import signal
 import subprocess
 import threading
 import time
-import urllib.request
 
 import pytest
 
 from robot_io import ros_msgs as rm
-from tests.support import HRI, free_port
+from robot_io.zenoh.keys import zenoh_config
+from tests.support import HRI, api_post, api_status, free_port, wait_until
 
 NS = "t_link"
 
@@ -31,36 +30,12 @@ def _console(zport: int, port: int, data_dir) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
 
 
-def _get(port: int) -> dict:
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=2) as r:
-        return json.loads(r.read())
-
-
 def _teleop(port: int, token: str, linear: float) -> dict:
-    body = json.dumps({"linear_mps": linear, "angular_radps": 0.0}).encode()
-    request = urllib.request.Request(
-        f"http://127.0.0.1:{port}/api/teleop",
-        data=body,
-        headers={"Authorization": f"Bearer {token}", "Content-Type": "application/json"},
-    )
-    with urllib.request.urlopen(request, timeout=2) as r:
-        return json.loads(r.read())
-
-
-def _wait(cond, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            if cond():
-                return True
-        except OSError:
-            pass
-        time.sleep(0.1)
-    return False
+    return api_post(port, "/api/teleop", {"linear_mps": linear, "angular_radps": 0.0}, token)
 
 
 def _link(port: int) -> dict:
-    return _get(port).get("link", {})
+    return api_status(port).get("link", {})
 
 
 @pytest.mark.slow
@@ -74,13 +49,10 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
     procs += [_console(zport, port_a, a_dir), _console(zport, port_b, b_dir)]
     odom: list[tuple[float, float]] = []
     lock = threading.Lock()
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{zport}"]))
+    conf = zenoh_config(connect=f"tcp/127.0.0.1:{zport}", mode="client")
     session = None
     try:
-        assert _wait(lambda: _link(port_a).get("link_up") and _link(port_b).get("link_up"), 40)
+        assert wait_until(lambda: _link(port_a).get("link_up") and _link(port_b).get("link_up"), 40)
         token_a = (a_dir / "token").read_text().strip()
         token_b = (b_dir / "token").read_text().strip()
         session = zenoh.open(conf)
@@ -91,9 +63,9 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
                 odom.append((time.monotonic(), float(msg.twist.twist.linear.x)))
 
         sub = session.declare_subscriber(f"{NS}/odom", on_odom)
-        assert _wait(lambda: len(odom) > 10, 10)
-        counts = lambda: _get(port_a)["counts"]  # noqa: E731
-        assert _wait(lambda: counts()["frames"] > 0 and counts()["scans"] > 0, 10)  # sensors flow
+        assert wait_until(lambda: len(odom) > 10, 10)
+        counts = lambda: api_status(port_a)["counts"]  # noqa: E731
+        assert wait_until(lambda: counts()["frames"] > 0 and counts()["scans"] > 0, 10)  # sensors flow
 
         # console A drives and so holds the lease; B sees who holds it and is refused
         for _ in range(10):
@@ -102,7 +74,7 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
         with lock:
             assert odom[-1][1] == pytest.approx(0.2)
         a_id = _link(port_a)["console_id"]
-        assert _wait(lambda: _link(port_b)["holder"] == a_id and _link(port_a)["in_control"], 2)
+        assert wait_until(lambda: _link(port_b)["holder"] == a_id and _link(port_a)["in_control"], 2)
         refused = _teleop(port_b, token_b, 0.3)
         assert refused["clipped"] and "held by" in refused["reason"]
 
@@ -113,15 +85,15 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
         killed_at = time.monotonic()
         procs[1].send_signal(signal.SIGKILL)
         procs[1].wait(5)
-        assert _wait(lambda: any(t > killed_at and v == 0.0 for t, v in list(odom)), 3)
+        assert wait_until(lambda: any(t > killed_at and v == 0.0 for t, v in list(odom)), 3)
         with lock:
             stopped_at = next(t for t, v in odom if t > killed_at and v == 0.0)
         assert stopped_at - killed_at < 0.3
 
         # A's lease lapses: B may drive now
-        assert _wait(lambda: _link(port_b)["holder"] is None, 3)
+        assert wait_until(lambda: _link(port_b)["holder"] is None, 3)
         assert not _teleop(port_b, token_b, 0.1)["clipped"]
-        assert _wait(lambda: _link(port_b)["in_control"], 2)
+        assert wait_until(lambda: _link(port_b)["in_control"], 2)
 
         # the agent dies: B reports the link down, and up again when the agent returns
         sub.undeclare()
@@ -129,10 +101,10 @@ def test_agent_and_consoles_over_zenoh(tmp_path):
         session = None
         procs[0].send_signal(signal.SIGKILL)
         procs[0].wait(5)
-        assert _wait(lambda: not _link(port_b)["link_up"], 3)
-        assert _get(port_b)["connected"] is False
+        assert wait_until(lambda: not _link(port_b)["link_up"], 3)
+        assert api_status(port_b)["connected"] is False
         procs[0] = _agent(zport)
-        assert _wait(lambda: _link(port_b)["link_up"], 30)
+        assert wait_until(lambda: _link(port_b)["link_up"], 30)
     finally:
         if session is not None:
             session.close()
