@@ -166,14 +166,11 @@ def run(data: Path, out: Path, *, quick: bool = False, log: Any = print) -> dict
     from perception.scene.dataset import load_dataset, load_frame
     from perception.scene.descriptors import DescriptorSpec
     from perception.scene.model import train_model
-    from perception.scene.study import StudyConfig, run_study, split_by_sequence
+    from perception.scene.study import StudyConfig, benchmark_split, run_study
 
     singles, pairs = (QUICK_SINGLES, QUICK_PAIRS) if quick else (SINGLES, PAIRS)
     full = load_dataset(ensure_dataset(data, log=log))
-    seqs = {s.sequence for s in full.samples}
-    keep = [i for i, s in enumerate(full.samples) if s.sequence in TEST_SEQUENCES or s.index % 2 == 0]
-    ds = full.subset(np.array(keep))
-    split = split_by_sequence(ds, [s for s in TEST_SEQUENCES if s in seqs])
+    ds, split = benchmark_split(full, TEST_SEQUENCES, train_stride=2)
     log(f"accuracy: {len(split.train)} training frames, {len(split.test)} held-out frames")
     t0 = time.time()
     study = run_study(ds, StudyConfig(explicit=singles, pairs=pairs, classifiers=("svm",)), split=split,

@@ -23,9 +23,16 @@ def _fail(msg: str) -> typer.Exit:
 
 @contextmanager
 def _progress(enabled: bool = True) -> Iterator[Callable[[str, int, int], None]]:
-    """A rich progress bar fed by (stage, done, total) calls; on stderr."""
+    """A rich progress bar fed by (stage, done, total) calls; on stderr. Not on a terminal
+    (a log file): a plain line per stage at most every 30 s, with the time per item and the
+    time left."""
     if not enabled:
         yield lambda stage, done, total: None
+        return
+    import sys
+
+    if not sys.stderr.isatty():
+        yield _plain_progress(sys.stderr.write)
         return
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -42,6 +49,29 @@ def _progress(enabled: bool = True) -> Iterator[Callable[[str, int, int], None]]
             bar.update(tasks[stage], completed=done, total=total)
 
         yield update
+
+
+def _plain_progress(write: Callable[[str], Any], every_s: float = 30.0) -> Callable[[str, int, int], None]:
+    import time
+
+    started: dict[str, tuple[float, int]] = {}
+    last: dict[str, float] = {}
+
+    def update(stage: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if stage not in started:
+            started[stage] = (now, max(done - 1, 0))
+            last[stage] = 0.0
+        if done < total and now - last[stage] < every_s:
+            return
+        last[stage] = now
+        t0, d0 = started[stage]
+        rate = (now - t0) / max(done - d0, 1)
+        left = rate * (total - done)
+        write(f"{time.strftime('%H:%M:%S')} {stage}: {done}/{total}, {now - t0:.0f} s, "
+              f"{rate:.2f} s each, ~{left / 60:.1f} min left\n")  # fmt: skip
+
+    return update
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -172,9 +202,15 @@ def sweep(
         "benchmarks/results/scene/study"
     ),
     quick: Annotated[bool, typer.Option(help="A small grid (minutes), for a first look.")] = False,
+    standard: Annotated[
+        bool, typer.Option(help="The committed study's grid: the whole grid, the CNN and the shipped pair.")
+    ] = False,
     test_sequences: Annotated[
         str | None, typer.Option(help="Comma-separated held-out sequences (default: the last third).")
     ] = None,
+    train_stride: Annotated[
+        int, typer.Option(help="Train on every N-th frame of the training sequences (the benchmark: 2).")
+    ] = 1,
     cnn: Annotated[
         bool, typer.Option(help="Add the EfficientNet-Lite0 CNN descriptor (needs its ONNX model).")
     ] = False,
@@ -184,26 +220,39 @@ def sweep(
     classifier: Annotated[
         list[str] | None, typer.Option(help="svm and/or knn (repeat; default both).")
     ] = None,
+    cache: Annotated[
+        Path | None,
+        typer.Option(help="Keep features and results here; a rerun resumes a stopped study."),
+    ] = None,
 ) -> None:
     """The parameter study: accuracy vs descriptor size, best per size interval, DLC/CLC pairs."""
     import dataclasses
 
     from perception.scene.dataset import SceneDataError, load_dataset
     from perception.scene.descriptors import DescriptorError
-    from perception.scene.study import StudyConfig, run_study, split_by_sequence, write_study
+    from perception.scene.study import StudyConfig, benchmark_split, run_study, split_by_sequence, write_study
 
     try:
         ds = load_dataset(data)
-        cfg = StudyConfig.quick() if quick else StudyConfig()
+        cfg = StudyConfig.quick() if quick else StudyConfig.standard() if standard else StudyConfig()
         if cnn:
-            cfg = dataclasses.replace(cfg, globals_=(*cfg.globals_, "rgb-cnn"))
+            extra = tuple(g for g in ("rgb-cnn", "rgb-cnn192", "rgb-cnn160") if g not in cfg.globals_)
+            cfg = dataclasses.replace(cfg, globals_=(*cfg.globals_, *extra))
         if descriptor:
             cfg = dataclasses.replace(cfg, explicit=tuple(descriptor))
         if classifier:
             cfg = dataclasses.replace(cfg, classifiers=tuple(classifier))
-        split = split_by_sequence(ds, test_sequences.split(",") if test_sequences else None)
+        held = test_sequences.split(",") if test_sequences else None
+        if train_stride != 1:
+            if held is None:
+                raise ValueError("--train-stride needs --test-sequences")
+            ds, split = benchmark_split(ds, held, train_stride=train_stride)
+        else:
+            split = split_by_sequence(ds, held)
         with _progress() as progress:
-            result = run_study(ds, cfg, split=split, progress=progress)
+            result = run_study(
+                ds, cfg, split=split, progress=progress, cache=cache, on_phase=lambda r: write_study(r, out)
+            )
         files = write_study(result, out)
     except (SceneDataError, DescriptorError, ValueError, RuntimeError) as exc:
         raise _fail(str(exc)) from exc

@@ -100,3 +100,54 @@ def spatial_pyramid(
         weight = 1.0 if levels == "top" else 1.0 / 2 ** (level - lv)
         parts.append((hist * weight).ravel())
     return np.concatenate(parts).astype(np.float32)
+
+
+def pyramid_level_histograms(
+    words: npt.NDArray[np.integer],
+    positions: npt.NDArray[np.floating],
+    counts: npt.NDArray[np.integer],
+    *,
+    dictionary_size: int,
+    max_level: int,
+    scheme: str,
+) -> list[npt.NDArray[np.float32]]:
+    """Per-level cell histograms of many frames at once, for every level 0..``max_level``:
+    entry l is (N, cells_l * |D|), each cell L1-normalised and not yet weighted. ``words``
+    (M,) and ``positions`` (M, k) are all frames' features concatenated; ``counts`` (N,) says
+    how many belong to each frame, in order. :func:`pyramid_from_levels` turns them into
+    the pyramid of any level <= ``max_level``, equal to :func:`spatial_pyramid` per frame."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown pyramid scheme {scheme!r}; known: {', '.join(SCHEMES)}")
+    axes = SCHEMES[scheme]
+    n = len(counts)
+    if int(np.sum(counts)) != len(words) or len(words) != len(positions):
+        raise ValueError(
+            f"counts sum to {int(np.sum(counts))} for {len(words)} words, {len(positions)} positions"
+        )
+    if len(positions) and max(axes) >= positions.shape[1]:
+        raise ValueError(f"scheme {scheme!r} needs {max(axes) + 1}-D positions, got {positions.shape[1]}-D")
+    frame = np.repeat(np.arange(n, dtype=np.int64), counts)
+    w = np.asarray(words, np.int64)
+    pos = np.clip(np.asarray(positions, np.float64), 0.0, 1.0 - 1e-9)
+    out: list[npt.NDArray[np.float32]] = []
+    for lv in range(max_level + 1):
+        splits = 2**lv
+        cell = np.zeros(len(w), np.int64)
+        for a in axes:
+            cell = cell * splits + (pos[:, a] * splits).astype(np.int64)
+        n_cells = splits ** len(axes)
+        flat = (frame * n_cells + cell) * dictionary_size + w
+        hist = np.bincount(flat, minlength=n * n_cells * dictionary_size).astype(np.float32)
+        hist = hist.reshape(n, n_cells, dictionary_size)
+        sums = hist.sum(axis=2, keepdims=True)
+        hist = np.divide(hist, sums, out=np.zeros_like(hist), where=sums > 0)
+        out.append(hist.reshape(n, n_cells * dictionary_size))
+    return out
+
+
+def pyramid_from_levels(levels: list[npt.NDArray[np.float32]], level: int) -> npt.NDArray[np.float32]:
+    """The (N, size) pyramids of ``level`` from :func:`pyramid_level_histograms`' output."""
+    if not 0 <= level < len(levels):
+        raise ValueError(f"level {level} not in the {len(levels)} computed levels")
+    parts = [levels[lv] * np.float32(1.0 / 2 ** (level - lv)) for lv in range(level + 1)]
+    return np.concatenate(parts, axis=1).astype(np.float32)

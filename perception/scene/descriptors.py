@@ -28,6 +28,7 @@ from .bovw import SCHEMES, VisualDictionary, pyramid_size, spatial_pyramid
 from .local2d import (
     DEPTH_ENCODINGS,
     FEATURES_2D,
+    SIFT_PATCH_SCALE,
     DepthEncoding,
     LocalFeatures,
     dense_features,
@@ -78,17 +79,21 @@ class FrameLike(Protocol):
 class ExtractParams:
     """Dense grid on images (pixels), the depth image rendering and the cloud processing.
 
-    ``size_px`` is the patch of colour-image features, ``depth_size_px`` that of depth-image
-    features: the depth image is smooth, and wider patches see its edges (simulated home,
-    block-fold CV on the training sequences: 32 px 0.80 vs 16 px 0.74; the log encoding
-    beat the linear one; benchmarks/results/scene/experiments.md). Model files written before
-    these options existed read as ``depth_size_px = size_px`` and ``linear``.
+        ``size_px`` is the patch of colour-image features, ``depth_size_px`` that of depth-image
+        features: the depth image is smooth, and wider patches see its edges (simulated home,
+        block-fold CV on the training sequences: 32 px 0.80 vs 16 px 0.74; the log encoding
+        beat the linear one; benchmarks/results/scene/experiments.md). Model files written before
+        these options existed read as ``depth_size_px = size_px`` and ``linear``, and those from
+    before ``sift_scale`` as ``sift_scale = 1`` (OpenCV SIFT keypoints of the patch's size, whose
+    descriptor spans 6x the patch).
     """
 
     step_px: int = 8
     size_px: float = 16.0
     depth_size_px: float = 32.0
     depth_encoding: DepthEncoding = "log"
+    #: OpenCV SIFT keypoint size / patch size (see :func:`~perception.scene.local2d.dense_features`)
+    sift_scale: float = SIFT_PATCH_SCALE
     cloud: CloudParams = field(default_factory=CloudParams)
 
     def __post_init__(self) -> None:
@@ -97,6 +102,8 @@ class ExtractParams:
                 "need 2 <= step_px <= 64 and 4 <= size_px, depth_size_px <= 128, got "
                 f"{self.step_px}, {self.size_px}, {self.depth_size_px}"
             )
+        if not 0 < self.sift_scale <= 1:
+            raise DescriptorError(f"sift_scale must be in (0, 1], got {self.sift_scale}")
         if self.depth_encoding not in DEPTH_ENCODINGS:
             raise DescriptorError(
                 f"depth encoding must be one of {', '.join(DEPTH_ENCODINGS)}, got {self.depth_encoding!r}"
@@ -238,11 +245,15 @@ class FrameView:
             p = self.params
             if spec.source == "rgb":
                 self._local[key] = dense_features(
-                    self.grey, spec.feature, step_px=p.step_px, size_px=p.size_px
+                    self.grey, spec.feature, step_px=p.step_px, size_px=p.size_px, sift_scale=p.sift_scale
                 )
             elif spec.source == "depth":
                 self._local[key] = dense_features(
-                    self.depth_image, spec.feature, step_px=p.step_px, size_px=p.depth_size_px
+                    self.depth_image,
+                    spec.feature,
+                    step_px=p.step_px,
+                    size_px=p.depth_size_px,
+                    sift_scale=p.sift_scale,
                 )
             else:
                 if spec.keypoints not in self._kp3d:

@@ -109,17 +109,31 @@ def grid_keypoints(
     return np.stack([gx.ravel(), gy.ravel()], axis=1)
 
 
+#: OpenCV SIFT's keypoint size that makes its 4x4 descriptor cells span a ``size_px`` patch:
+#: a cell is 3 * size / 2 pixels wide (SIFT_DESCR_SCL_FCTR), so size = patch / 6
+SIFT_PATCH_SCALE = 1.0 / 6.0
+
+
 def dense_features(
-    grey: npt.NDArray[np.uint8], kind: str, *, step_px: int = 8, size_px: float = 16.0
+    grey: npt.NDArray[np.uint8],
+    kind: str,
+    *,
+    step_px: int = 8,
+    size_px: float = 16.0,
+    sift_scale: float = SIFT_PATCH_SCALE,
 ) -> LocalFeatures:
-    """Dense ``kind`` descriptors on a grey uint8 image (H, W)."""
+    """Dense ``kind`` descriptors on a grey uint8 image (H, W). OpenCV SIFT keypoints get the
+    size ``size_px * sift_scale``: with the default its descriptor covers the same patch as
+    dsift's (and costs ~7 ms per 320x240 frame); ``sift_scale=1`` (models made before the
+    option) gives a 6x wider support (~0.15-1.6 s per frame)."""
     import cv2
 
     if kind == "dsift":
         return dense_sift(grey, step_px=step_px, size_px=size_px)
     h, w = grey.shape[:2]
     pts = grid_keypoints(w, h, step_px=step_px, size_px=size_px, margin_px=_MARGIN_PX.get(kind, 0))
-    kps = [cv2.KeyPoint(float(x), float(y), float(size_px), 0.0) for x, y in pts]
+    kp_size = size_px * sift_scale if kind == "sift" else size_px
+    kps = [cv2.KeyPoint(float(x), float(y), float(kp_size), 0.0) for x, y in pts]
     extractor = _extractor(kind)
     kps_out, desc = extractor.compute(np.ascontiguousarray(grey), kps)  # type: ignore[attr-defined]
     if desc is None or len(kps_out) == 0:

@@ -101,6 +101,7 @@ class SceneModel:
             "classifiers": [{"kind": c.kind, "k": c.k} for c in self.classifiers],
             "params": {"step_px": self.params.step_px, "size_px": self.params.size_px,
                        "depth_size_px": self.params.depth_size_px, "depth_encoding": self.params.depth_encoding,
+                       "sift_scale": self.params.sift_scale,
                        "cloud": {"voxel_m": cp.voxel_m, "keypoint_voxel_m": cp.keypoint_voxel_m,
                                  "radius_m": cp.radius_m, "max_points": cp.max_points}},
             "info": self.info,
@@ -133,7 +134,8 @@ class SceneModel:
             p = header["params"]
             params = ExtractParams(  # files from before the depth options: what they were made with
                 step_px=p["step_px"], size_px=p["size_px"], depth_size_px=p.get("depth_size_px", p["size_px"]),
-                depth_encoding=p.get("depth_encoding", "linear"), cloud=CloudParams(**p["cloud"]),
+                depth_encoding=p.get("depth_encoding", "linear"), sift_scale=p.get("sift_scale", 1.0),
+                cloud=CloudParams(**p["cloud"]),
             )  # fmt: skip
             descs = []
             for i, name in enumerate(header["descriptors"]):

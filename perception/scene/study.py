@@ -7,15 +7,21 @@ other trajectories under other lighting). Choices (best per interval, which pair
 accuracy of the training set (out-of-fold predictions of the calibration folds), never on the
 test set; test accuracy is reported beside it.
 
-Local features are extracted twice per frame kind: once on a sample of training frames to fit
-every dictionary size, then for all frames, keeping only word ids and positions (memory stays
-small for any grid).
+Cost: every frame is read once and each local feature extracted once; only word ids (for
+every |D|) and positions are kept, and one word map per (feature, |D|, scheme) gives the
+pyramids of all levels for all frames at once (:func:`pyramid_levels`). CLC pairs reuse
+their parts' stored probabilities. With a cache folder, features and every result are
+stored as they come, so a stopped study resumes and a larger grid computes only what is new.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import itertools
 import json
+import re
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -25,13 +31,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .bovw import VisualDictionary, fit_dictionary, spatial_pyramid
-from .classifier import CalibratedClassifier, ClassifierParams, block_groups, fit_classifier
+from .bovw import VisualDictionary, fit_dictionary, pyramid_from_levels, pyramid_level_histograms
+from .classifier import ClassifierParams, block_groups, fit_classifier
 from .dataset import SceneDataset, load_frame
 from .descriptors import DescriptorSpec, ExtractParams, FrameView, global_descriptor, postprocess
 from .model import scores_report
 
 SIZE_INTERVALS = ((0, 100), (100, 1000), (1000, 10_000), (10_000, 10**9))
+CACHE_VERSION = 1
 Progress = Callable[[str, int, int], None]
 
 
@@ -57,9 +64,13 @@ class StudyConfig:
     classifiers: tuple[str, ...] = ("svm", "knn")
     dictionary_frames: int = 120
     top_pairs: int = 3  # per source: the best this many by CV accuracy enter the pairs
+    #: pairs are made of descriptors up to this size (the DLC classifier's cost grows with it)
+    pair_max_size: int = 10_000
     #: if given, exactly these descriptors (names) instead of the grid, and these pairs
     explicit: tuple[str, ...] = ()
     pairs: tuple[tuple[str, str], ...] = ()
+    #: pairs studied besides the candidates' (e.g. the shipped model's)
+    extra_pairs: tuple[tuple[str, str], ...] = ()
     seed: int = 0
     params: ExtractParams = field(default_factory=ExtractParams)
 
@@ -72,17 +83,25 @@ class StudyConfig:
 
     @classmethod
     def standard(cls) -> StudyConfig:
-        """What benchmarks/results/scene/study holds, sized for a shared 2-core machine: dsift and
-        ORB at |D| 10, 50, 200, 500 and L 0-2 (XY), X and Y at |D| 200, L 1-2; BRISK at |D| 50,
-        200, L 0-1; 3DSP (FPFH, spin; dense, ISS) at |D| 10, 50 and L 0-1; ESF, VFH. L 3 and
-        |D| 20, 100 are left to ``hri scene sweep`` with a bigger budget; OpenCV's per-keypoint
-        SIFT (~10x dsift's time) and the CNN are compared in the benchmark."""
+        """What benchmarks/results/scene/study holds: the whole grid. 2D (colour and depth
+        images): dsift, OpenCV SIFT, ORB, BRISK x |D| 10-500 x L 0-3 x schemes X, Y, XY; 3DSP:
+        FPFH, spin images x dense, ISS keypoints x |D| 10-500 x L 0-2 (XYZ; at L 3 the 512 cells
+        hold ~100-200 keypoints of a cloud); ESF, VFH; the CNN at 224, 192 and 160 px; SVM and
+        k-NN; pairs of the best 3 per source (different features, size <= 10,000) plus the
+        shipped model's pair."""
         return cls(
-            features_2d=("dsift", "orb"), words=(10, 50, 200, 500), levels=(0, 1, 2), schemes_2d=("xy",),
-            limited_features_2d=("brisk",), limited_words=(50, 200), limited_levels=(0, 1),
-            features_3d=("fpfh", "spin"), keypoints_3d=("dense", "iss"), words_3d=(10, 50), levels_3d=(0, 1),
-            scheme_variants=((200,), (1, 2)),
-        )  # fmt: skip
+            globals_=("cloud-esf", "cloud-vfh", "rgb-cnn", "rgb-cnn192", "rgb-cnn160"),
+            extra_pairs=(("rgb-cnn192", "depth-dsift-D200-L1-xy"),),
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """The grid, JSON-able (for the study's results.json)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = repr(v) if f.name == "params" else v
+        out["n_descriptors"] = len(self.specs())
+        return out
 
     def specs(self) -> list[DescriptorSpec]:
         if self.explicit:
@@ -115,95 +134,211 @@ class StudyConfig:
                     out.append(
                         DescriptorSpec(source=src, feature=f, keypoints=kp, words=d, level=lv, scheme=sc)
                     )
-        out += [
-            DescriptorSpec.parse(g)
-            for g in self.globals_
-            if g.split("-")[0] in self.sources or g == "rgb-cnn"
-        ]
+        out += [DescriptorSpec.parse(g) for g in self.globals_ if g.split("-")[0] in self.sources]
         return out
 
 
 @dataclass
 class FeatureBank:
-    """Word ids per (local key, |D|) and positions per local key, per frame; global vectors."""
+    """Per local key: features per frame (``counts``), their positions and word ids per |D|,
+    all frames concatenated in order; global vectors per name; extraction ms per frame."""
 
-    words: dict[tuple[str, int], list[npt.NDArray[np.int16]]] = field(default_factory=dict)
-    positions: dict[str, list[npt.NDArray[np.float32]]] = field(default_factory=dict)
+    counts: dict[str, npt.NDArray[np.int64]] = field(default_factory=dict)
+    positions: dict[str, npt.NDArray[np.float32]] = field(default_factory=dict)
+    words: dict[tuple[str, int], npt.NDArray[np.int16]] = field(default_factory=dict)
     globals_: dict[str, npt.NDArray[np.float32]] = field(default_factory=dict)
     extract_ms: dict[str, float] = field(default_factory=dict)
+
+
+def _savez(path: Path, **arrays: npt.NDArray[Any]) -> None:
+    np.savez(path, **arrays)  # type: ignore[arg-type]
+
+
+def _safe_name(key: str) -> str:
+    return re.sub(r"[^a-z0-9_.-]", "_", key.lower())
+
+
+def _digest(obj: object) -> str:
+    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _check_fingerprint(cache: Path, what: dict[str, Any]) -> None:
+    """A cache folder serves one (dataset, frames, parameters) setting; refuse another's."""
+    cache.mkdir(parents=True, exist_ok=True)
+    f = cache / "fingerprint.json"
+    fp = {"version": CACHE_VERSION, **what}
+    if f.is_file():
+        old = json.loads(f.read_text())
+        if old != json.loads(json.dumps(fp, default=str)):
+            diff = sorted(
+                k for k in set(old) | set(fp) if old.get(k) != json.loads(json.dumps(fp, default=str)).get(k)
+            )
+            raise ValueError(f"{cache}: this cache was made for other inputs ({', '.join(diff)} differ); "
+                             "give another cache folder or delete it")  # fmt: skip
+    else:
+        f.write_text(json.dumps(fp, indent=1, default=str))
 
 
 def build_bank(
     dataset: SceneDataset, specs: Sequence[DescriptorSpec], train_idx: npt.NDArray[np.int64],
     params: ExtractParams, *, dictionary_frames: int, seed: int, progress: Progress | None = None,
+    cache: Path | None = None, chunk: int = 120,
 ) -> tuple[FeatureBank, dict[tuple[str, int], VisualDictionary]]:  # fmt: skip
+    """Dictionaries from the local features of ``dictionary_frames`` training frames (seeded),
+    then word ids (every |D|) and positions of every frame, and the global descriptors: each
+    frame is read and each local feature extracted once (the dictionary frames' features are
+    kept for the second pass). With ``cache`` (a folder), dictionaries and per-chunk results
+    are stored per local key / global descriptor and reused by later runs, so a stopped run
+    resumes and a run with more descriptors computes only the new ones."""
     bank = FeatureBank()
     rng = np.random.default_rng(seed)
     dict_frames = np.sort(rng.choice(train_idx, min(dictionary_frames, len(train_idx)), replace=False))
     local_specs = {s.local_key: s for s in specs if not s.is_global}
-    sizes: dict[str, set[int]] = {}
+    sizes: dict[str, list[int]] = {}
     for s in specs:
         if not s.is_global:
-            sizes.setdefault(s.local_key, set()).add(s.words)
-    need_depth = any(s.needs_depth for s in specs)
+            sizes.setdefault(s.local_key, [])
+            if s.words not in sizes[s.local_key]:
+                sizes[s.local_key].append(s.words)
+    glob = {s.name: s for s in specs if s.is_global}
+    if cache is not None:
+        _check_fingerprint(cache, {"frames": _digest([str(x.rgb_path) for x in dataset.samples]),
+                                   "dictionary_frames": dict_frames.tolist(), "seed": seed,
+                                   "params": repr(params), "chunk": chunk})  # fmt: skip
 
-    def frames(idx: npt.NDArray[np.int64]) -> Any:
-        for i in idx:
-            yield FrameView(
-                load_frame(dataset.samples[i], intrinsics=dataset.intrinsics, with_depth=need_depth), params
-            )
+    def load(i: int, depth: bool) -> FrameView:
+        return FrameView(
+            load_frame(dataset.samples[i], intrinsics=dataset.intrinsics, with_depth=depth), params
+        )
 
-    # pass 1: dictionaries
-    pool: dict[str, list[npt.NDArray[np.float32]]] = {k: [] for k in local_specs}
-    for n, view in enumerate(frames(dict_frames)):
-        for k, s in local_specs.items():
-            pool[k].append(view.local(s).descriptors)
-        if progress:
-            progress("dictionary features", n + 1, len(dict_frames))
+    def key_dir(key: str) -> Path:
+        assert cache is not None
+        return cache / _safe_name(key)
+
     dictionaries: dict[tuple[str, int], VisualDictionary] = {}
-    jobs = [(k, d) for k in local_specs for d in sorted(sizes[k])]
-    for n, (k, d) in enumerate(jobs):
-        dictionaries[(k, d)] = fit_dictionary(np.vstack(pool[k]), d, seed=seed)
-        if progress:
-            progress("k-means", n + 1, len(jobs))
-    del pool
-    # pass 2: words for every frame
-    for key in local_specs:
-        bank.positions[key] = []
-        bank.extract_ms[key] = 0.0
-        for d in sizes[key]:
-            bank.words[(key, d)] = []
-    glob = [s for s in specs if s.is_global]
-    gl: dict[str, list[npt.NDArray[np.float32]]] = {s.name: [] for s in glob}
-    all_idx = np.arange(len(dataset))
-    for n, view in enumerate(frames(all_idx)):
-        for key, s in local_specs.items():
-            t0 = time.perf_counter()
-            lf = view.local(s)
-            bank.extract_ms[key] += (time.perf_counter() - t0) * 1000
-            bank.positions[key].append(lf.xy_norm)
-            for d in sizes[key]:
-                bank.words[(key, d)].append(dictionaries[(key, d)].assign(lf.descriptors).astype(np.int16))
-        for s in glob:
-            t0 = time.perf_counter()
-            gl[s.name].append(global_descriptor(s, view))
-            bank.extract_ms[s.name] = bank.extract_ms.get(s.name, 0.0) + (time.perf_counter() - t0) * 1000
-        if progress:
-            progress("features", n + 1, len(dataset))
-    bank.globals_ = {k: np.stack(v) for k, v in gl.items()}
-    bank.extract_ms = {k: v / max(len(dataset), 1) for k, v in bank.extract_ms.items()}
+    need_dict: list[str] = []
+    for k in local_specs:
+        f = key_dir(k) / "dictionaries.npz" if cache is not None else None
+        if f is not None and f.is_file():
+            with np.load(f) as z:
+                if all(f"D{d}" in z.files for d in sizes[k]):
+                    dictionaries.update({(k, d): VisualDictionary(z[f"D{d}"]) for d in sizes[k]})
+                    continue
+        if cache is not None and key_dir(k).exists():
+            shutil.rmtree(key_dir(k))  # other dictionary sizes: its word ids are stale
+        need_dict.append(k)
+    # pass 1: dictionaries (the features are kept for pass 2)
+    kept: dict[tuple[int, str], tuple[Any, float]] = {}
+    if need_dict:
+        pool: dict[str, list[npt.NDArray[np.float32]]] = {k: [] for k in need_dict}
+        depth = any(local_specs[k].needs_depth for k in need_dict)
+        for n, i in enumerate(dict_frames):
+            dview = load(int(i), depth)
+            for k in need_dict:
+                t0 = time.perf_counter()
+                lf = dview.local(local_specs[k])
+                kept[(int(i), k)] = (lf, (time.perf_counter() - t0) * 1000)
+                pool[k].append(lf.descriptors)
+            if progress:
+                progress("dictionary features", n + 1, len(dict_frames))
+        jobs = [(k, d) for k in need_dict for d in sizes[k]]
+        for n, (k, d) in enumerate(jobs):
+            dictionaries[(k, d)] = fit_dictionary(np.vstack(pool[k]), d, seed=seed)
+            if progress:
+                progress("k-means", n + 1, len(jobs))
+        del pool
+        if cache is not None:
+            for k in need_dict:
+                key_dir(k).mkdir(parents=True, exist_ok=True)
+                _savez(
+                    key_dir(k) / "dictionaries.npz",
+                    **{f"D{d}": dictionaries[(k, d)].centers for d in sizes[k]},
+                )
+    # pass 2: word ids and positions of every frame, global descriptors; chunk by chunk
+    parts: dict[str, list[dict[str, npt.NDArray[Any]]]] = {k: [] for k in [*local_specs, *glob]}
+    n_frames = len(dataset)
+    for start in range(0, n_frames, chunk):
+        idx = range(start, min(start + chunk, n_frames))
+        todo: list[str] = []
+        for k in parts:
+            f = key_dir(k) / f"c{start:06d}.npz" if cache is not None else None
+            if f is not None and f.is_file():
+                with np.load(f) as z:
+                    parts[k].append({name: z[name] for name in z.files})
+            else:
+                todo.append(k)
+        if todo:
+            depth = any((local_specs.get(k) or glob[k]).needs_depth for k in todo)
+            acc: dict[str, dict[str, list[Any]]] = {k: {} for k in todo}
+            for i in idx:
+                view: FrameView | None = None
+                for k in todo:
+                    a = acc[k]
+                    if k in local_specs:
+                        if (i, k) in kept:
+                            lf, ms = kept.pop((i, k))
+                        else:
+                            view = view or load(i, depth)
+                            t0 = time.perf_counter()
+                            lf = view.local(local_specs[k])
+                            ms = (time.perf_counter() - t0) * 1000
+                        a.setdefault("pos", []).append(lf.xy_norm)
+                        a.setdefault("counts", []).append(len(lf.descriptors))
+                        for d in sizes[k]:
+                            a.setdefault(f"w{d}", []).append(
+                                dictionaries[(k, d)].assign(lf.descriptors).astype(np.int16)
+                            )
+                    else:
+                        view = view or load(i, depth)
+                        t0 = time.perf_counter()
+                        a.setdefault("x", []).append(global_descriptor(glob[k], view))
+                        ms = (time.perf_counter() - t0) * 1000
+                    a.setdefault("ms", []).append(ms)
+                if progress:
+                    progress("features", i + 1, n_frames)
+            for k in todo:
+                a = acc[k]
+                part = {name: (np.stack(v) if name == "x" else np.concatenate(v) if name in ("pos",) or name.startswith("w")
+                               else np.asarray(v)) for name, v in a.items()}  # fmt: skip
+                if "pos" in part and part["pos"].ndim == 1:
+                    part["pos"] = part["pos"].reshape(0, 2)
+                parts[k].append(part)
+                if cache is not None:
+                    key_dir(k).mkdir(parents=True, exist_ok=True)
+                    tmp = key_dir(k) / f"c{start:06d}.tmp.npz"
+                    _savez(tmp, **part)
+                    tmp.replace(key_dir(k) / f"c{start:06d}.npz")
+        elif progress:
+            progress("features", idx[-1] + 1, n_frames)
+    for k, ps in parts.items():
+        bank.extract_ms[k] = float(np.mean(np.concatenate([p["ms"] for p in ps]))) if ps else 0.0
+        if k in local_specs:
+            bank.counts[k] = np.concatenate([p["counts"] for p in ps]).astype(np.int64)
+            bank.positions[k] = np.concatenate([p["pos"] for p in ps]).astype(np.float32)
+            for d in sizes[k]:
+                bank.words[(k, d)] = np.concatenate([p[f"w{d}"] for p in ps]).astype(np.int16)
+        else:
+            bank.globals_[k] = np.concatenate([p["x"] for p in ps]).astype(np.float32)
     return bank, dictionaries
 
 
-def vectors_for(spec: DescriptorSpec, bank: FeatureBank) -> npt.NDArray[np.float32]:
-    """Post-processed descriptor matrix (N, size) for every frame of the bank."""
+def pyramid_levels(spec: DescriptorSpec, bank: FeatureBank, max_level: int) -> list[npt.NDArray[np.float32]]:
+    """Cell histograms of every level 0..``max_level`` for ``spec``'s (local key, |D|, scheme),
+    all frames at once: every level's pyramid is then :func:`pyramid_from_levels`."""
+    key = spec.local_key
+    return pyramid_level_histograms(bank.words[(key, spec.words)], bank.positions[key], bank.counts[key],
+                                    dictionary_size=spec.words, max_level=max_level, scheme=spec.scheme)  # fmt: skip
+
+
+def vectors_for(
+    spec: DescriptorSpec, bank: FeatureBank, levels: list[npt.NDArray[np.float32]] | None = None
+) -> npt.NDArray[np.float32]:
+    """Post-processed descriptor matrix (N, size) for every frame of the bank (``levels``:
+    precomputed :func:`pyramid_levels` of this spec's key, |D| and scheme, to at least its level)."""
     if spec.is_global:
         return postprocess(bank.globals_[spec.name])
-    words = bank.words[(spec.local_key, spec.words)]
-    pos = bank.positions[spec.local_key]
-    raw = [spatial_pyramid(w.astype(np.int64), p, dictionary_size=spec.words, level=spec.level, scheme=spec.scheme)
-           for w, p in zip(words, pos, strict=True)]  # fmt: skip
-    return postprocess(np.stack(raw))
+    lv = levels if levels is not None else pyramid_levels(spec, bank, spec.level)
+    return postprocess(pyramid_from_levels(lv, spec.level))
 
 
 @dataclass
@@ -234,42 +369,172 @@ def split_by_sequence(
     )  # fmt: skip
 
 
-def _fit_eval(
-    x_parts: Sequence[npt.NDArray[np.float32]], split: Split, kind: str, combination: str, seed: int
+def benchmark_split(
+    dataset: SceneDataset, test_sequences: Sequence[str], *, train_stride: int = 2
+) -> tuple[SceneDataset, Split]:
+    """benchmarks/scene.py's protocol: every ``train_stride``-th frame (by its index in the
+    sequence) of the training sequences, every frame of ``test_sequences``."""
+    seqs = {s.sequence for s in dataset.samples}
+    missing = sorted(set(test_sequences) - seqs)
+    if missing:
+        raise ValueError(
+            f"{dataset.root}: no test sequence(s) {', '.join(missing)}; it has {', '.join(sorted(seqs))}"
+        )
+    if train_stride < 1:
+        raise ValueError(f"train_stride must be >= 1, got {train_stride}")
+    held = set(test_sequences)
+    keep = [i for i, s in enumerate(dataset.samples) if s.sequence in held or s.index % train_stride == 0]
+    ds = dataset.subset(np.array(keep))
+    return ds, split_by_sequence(ds, list(test_sequences))
+
+
+Probas = dict[str, npt.NDArray[np.float64]]
+
+
+def _labels_idx(split: Split, idx: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    pos = {c: i for i, c in enumerate(split.classes)}
+    return np.array([pos[split.labels[i]] for i in idx], np.int64)
+
+
+def _scores(
+    split: Split, test_proba: npt.NDArray[np.float64], oof: npt.NDArray[np.float64] | None
 ) -> dict[str, Any]:
-    y = split.labels
-    ytr = [y[i] for i in split.train]
-    yte = [y[i] for i in split.test]
+    yte = [split.labels[i] for i in split.test]
+    pred = [split.classes[i] for i in np.argmax(test_proba, axis=1)]
+    rep = scores_report(yte, pred, split.classes)
+    cv = (
+        float(np.mean(np.argmax(oof, axis=1) == _labels_idx(split, split.train))) if oof is not None else None
+    )
+    return {"test_accuracy": rep["accuracy"], "cv_accuracy": cv, "confusion": rep["confusion"], "per_class": rep["per_class"]}  # fmt: skip
+
+
+def _fit_eval(
+    x_parts: Sequence[npt.NDArray[np.float32]], split: Split, kind: str, combination: str, seed: int,
+    *, stored: Sequence[Probas | None] = (),
+) -> tuple[dict[str, Any], Probas]:  # fmt: skip
+    """Fit on the training frames, score the test frames. DLC: one classifier on the
+    concatenation. CLC: the product of the parts' calibrated probabilities (sum of logs), on
+    the test frames and on the out-of-fold training frames (the CV estimate); ``stored``
+    gives parts' probabilities already computed (``oof``, ``test``) so they are not refitted."""
+    ytr = [split.labels[i] for i in split.train]
     params = ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
     g = split.groups[split.train]
     t0 = time.perf_counter()
     if combination == "dlc":
         x = np.hstack(x_parts) if len(x_parts) > 1 else x_parts[0]
         clf = fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
-        proba = clf.predict_proba(x[split.test])
-        cv = clf.cv_accuracy
+        probas: Probas = {"test": clf.predict_proba(x[split.test])}
+        if clf.oof_proba is not None:
+            probas["oof"] = clf.oof_proba
     else:
-        clfs: list[CalibratedClassifier] = [
-            fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
-            for x in x_parts
-        ]
-        logp = sum(
-            np.log(np.clip(c.predict_proba(x[split.test]), 1e-12, 1))
-            for c, x in zip(clfs, x_parts, strict=True)
-        )
-        proba = np.asarray(logp)
-        oof = sum(np.log(np.clip(c.oof_proba, 1e-12, 1)) for c in clfs if c.oof_proba is not None)
-        idx = {c: i for i, c in enumerate(split.classes)}
-        ytr_i = np.array([idx[v] for v in ytr])
-        cv = (
-            float(np.mean(np.argmax(np.asarray(oof), axis=1) == ytr_i))
-            if all(c.oof_proba is not None for c in clfs)
+        parts: list[Probas] = []
+        for i in range(max(len(x_parts), len(stored))):
+            have = stored[i] if i < len(stored) else None
+            if have is None:
+                x = x_parts[i]
+                c = fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
+                have = {"test": c.predict_proba(x[split.test])}
+                if c.oof_proba is not None:
+                    have["oof"] = c.oof_proba
+            parts.append(have)
+        probas = {"test": _softmax_rows(sum(np.log(np.clip(p["test"], 1e-12, 1)) for p in parts))}
+        if all("oof" in p for p in parts):
+            probas["oof"] = _softmax_rows(sum(np.log(np.clip(p["oof"], 1e-12, 1)) for p in parts))
+    r = _scores(split, probas["test"], probas.get("oof"))
+    r["fit_s"] = round(time.perf_counter() - t0, 2)
+    return r, probas
+
+
+def _softmax_rows(z: Any) -> npt.NDArray[np.float64]:
+    z = np.asarray(z, np.float64)
+    e = np.exp(z - z.max(axis=1, keepdims=True))
+    return np.asarray(e / e.sum(axis=1, keepdims=True))
+
+
+class RowStore:
+    """Results per configuration id, with their probabilities; with a folder, appended to
+    ``rows.jsonl`` (+ ``proba/<id>.npz``) as they come, so a stopped study resumes."""
+
+    def __init__(self, folder: Path | None, fingerprint: dict[str, Any] | None = None) -> None:
+        self.folder = folder
+        self.rows: dict[str, dict[str, Any]] = {}
+        self.probas: dict[str, Probas] = {}
+        if folder is None:
+            return
+        if fingerprint is not None:  # None: read what is there (e.g. to inspect it)
+            _check_fingerprint(folder, fingerprint)
+        f = folder / "rows.jsonl"
+        if f.is_file():
+            for line in f.read_text().splitlines():
+                if not line.strip():
+                    continue
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut by a stop
+                pf = folder / "proba" / f"{_safe_name(row['id'])}.npz"
+                if pf.is_file():
+                    with np.load(pf) as z:
+                        self.probas[row["id"]] = {k: z[k] for k in z.files}
+                    self.rows[row["id"]] = row
+
+    def get(self, rid: str) -> dict[str, Any] | None:
+        return self.rows.get(rid)
+
+    def put(self, row: dict[str, Any], probas: Probas) -> None:
+        rid = row["id"]
+        self.rows[rid] = row
+        self.probas[rid] = probas
+        if self.folder is None:
+            return
+        (self.folder / "proba").mkdir(parents=True, exist_ok=True)
+        _savez(self.folder / "proba" / f"{_safe_name(rid)}.npz", **probas)
+        with (self.folder / "rows.jsonl").open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def _groups(specs: Sequence[DescriptorSpec]) -> list[list[DescriptorSpec]]:
+    """Specs sharing (local key, |D|, scheme) together: one word map gives all their levels.
+    Level-0 pyramids are the same for every scheme; they join their xy group."""
+    out: dict[tuple[str, int, str], list[DescriptorSpec]] = {}
+    for s in specs:
+        out.setdefault((s.name, 0, "") if s.is_global else (s.local_key, s.words, s.scheme), []).append(s)
+    return list(out.values())
+
+
+def _single_row(spec: DescriptorSpec, kind: str, r: dict[str, Any]) -> dict[str, Any]:
+    return {"id": f"{spec.name}|{kind}", "descriptor": spec.name, "source": spec.source, "feature": spec.feature,
+            "keypoints": spec.keypoints, "words": spec.words, "level": spec.level, "scheme": spec.scheme,
+            "size": spec.size, "classifier": kind, **r}  # fmt: skip
+
+
+def run_grid(
+    specs: Sequence[DescriptorSpec], kind: str, bank: FeatureBank, split: Split, store: RowStore, seed: int,
+    *, progress: Progress | None = None,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """Every spec with classifier ``kind`` (rows already in ``store`` are reused)."""
+    rows: list[dict[str, Any]] = []
+    done = 0
+    stage = f"descriptors ({kind})"
+    for group in _groups(specs):
+        todo = [s for s in group if store.get(f"{s.name}|{kind}") is None]
+        levels = (
+            pyramid_levels(group[0], bank, max(s.level for s in todo))
+            if todo and not group[0].is_global
             else None
         )
-    pred = [split.classes[i] for i in np.argmax(proba, axis=1)]
-    rep = scores_report(yte, pred, split.classes)
-    return {"test_accuracy": rep["accuracy"], "cv_accuracy": cv, "confusion": rep["confusion"],
-            "per_class": rep["per_class"], "fit_s": round(time.perf_counter() - t0, 2)}  # fmt: skip
+        for spec in group:
+            have = store.get(f"{spec.name}|{kind}")
+            if have is None:
+                r, probas = _fit_eval([vectors_for(spec, bank, levels)], split, kind, "dlc", seed)
+                have = _single_row(spec, kind, r)
+                store.put(have, probas)
+            rows.append(have)
+            done += 1
+            if progress:
+                progress(stage, done, len(specs))
+        del levels
+    return rows
 
 
 def run_study(
@@ -278,35 +543,41 @@ def run_study(
     *,
     split: Split | None = None,
     progress: Progress | None = None,
-    checkpoint: Path | None = None,
+    cache: Path | None = None,
+    on_phase: Callable[[dict[str, Any]], object] | None = None,
 ) -> dict[str, Any]:
-    """The whole study; returns a JSON-able dict (see ``write_study``). With ``checkpoint``,
-    the rows so far are written there (JSON) after every configuration."""
+    """The whole study; returns a JSON-able dict (see ``write_study``). Order: the grid with
+    the first classifier (SVM), the DLC / CLC pairs, then the grid with the others (k-NN);
+    ``on_phase`` gets the result so far after each. With ``cache`` (a folder) features, word
+    ids and every result are kept there, and a rerun continues where a stopped one ended."""
     split = split or split_by_sequence(dataset)
     specs = config.specs()
     if not dataset.has_depth:
         specs = [s for s in specs if not s.needs_depth]
+    t_start = time.perf_counter()
     bank, _ = build_bank(dataset, specs, split.train, config.params, dictionary_frames=config.dictionary_frames,
-                         seed=config.seed, progress=progress)  # fmt: skip
+                         seed=config.seed, progress=progress, cache=cache / "features" if cache else None)  # fmt: skip
+    fingerprint = {"frames": _digest([str(s.rgb_path) for s in dataset.samples]), "labels": _digest(split.labels),
+                   "train": _digest(split.train.tolist()), "test": _digest(split.test.tolist()),
+                   "groups": _digest(split.groups.tolist()), "seed": config.seed, "params": repr(config.params),
+                   "dictionary_frames": config.dictionary_frames, "classifier": repr(ClassifierParams())}  # fmt: skip
+    store = RowStore(cache / "results" if cache else None, fingerprint)
+    t_features = time.perf_counter() - t_start
     rows: list[dict[str, Any]] = []
-    cache: dict[str, npt.NDArray[np.float32]] = {}
-    jobs = [(s, k) for s in specs for k in config.classifiers]
-    for n, (spec, kind) in enumerate(jobs):
-        if spec.name not in cache:
-            cache.clear()  # keep one descriptor matrix in memory
-            cache[spec.name] = vectors_for(spec, bank)
-        r = _fit_eval([cache[spec.name]], split, kind, "dlc", config.seed)
-        rows.append({"descriptor": spec.name, "source": spec.source, "feature": spec.feature,
-                     "keypoints": spec.keypoints, "words": spec.words, "level": spec.level, "scheme": spec.scheme,
-                     "size": spec.size, "classifier": kind, **r})  # fmt: skip
-        if checkpoint is not None:
-            checkpoint.write_text(json.dumps(rows))
-        if progress:
-            progress("descriptors", n + 1, len(jobs))
-    cache.clear()
-    selection = select_per_interval(rows)
-    combos = combine_pairs(rows, bank, split, config, progress=progress)
-    return summarise(rows, selection, combos, bank, split, config)
+    combos: list[dict[str, Any]] = []
+    kinds = list(config.classifiers)
+    result: dict[str, Any] = {}
+    for n, kind in enumerate(kinds):
+        rows += run_grid(specs, kind, bank, split, store, config.seed, progress=progress)
+        if n == 0:
+            combos = combine_pairs(rows, bank, split, config, progress=progress, store=store)
+        result = summarise(rows, select_per_interval(rows), combos, bank, split, config)
+        result["timing_s"] = {"features": round(t_features, 1), "total": round(time.perf_counter() - t_start, 1),
+                              "fits": round(sum(r.get("fit_s", 0.0) for r in [*rows, *combos]), 1)}  # fmt: skip
+        result["phases_done"] = kinds[: n + 1]
+        if on_phase is not None:
+            on_phase(result)
+    return result
 
 
 def _cv(r: dict[str, Any]) -> float:
@@ -325,12 +596,34 @@ def select_per_interval(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                     {
                         "source": src,
                         "interval": [lo, hi],
+                        "candidates": len(cand),
                         **{
                             k: best[k]
                             for k in ("descriptor", "classifier", "size", "cv_accuracy", "test_accuracy")
                         },
                     }
                 )
+    return out
+
+
+def _family(r: dict[str, Any]) -> str:
+    """Local feature (and 3D keypoints) without a size suffix: rgb-cnn160 is a cnn."""
+    return f"{r['source']}-{re.sub(r'[0-9]+$', '', r['feature'])}-{r['keypoints']}"
+
+
+def pair_candidates(rows: Sequence[dict[str, Any]], top: int, max_size: int) -> list[dict[str, Any]]:
+    """Per source, the best ``top`` rows by CV of different feature families, of size <= ``max_size``."""
+    out: list[dict[str, Any]] = []
+    for src in sorted({r["source"] for r in rows}):
+        seen: set[str] = set()
+        for r in sorted(
+            (r for r in rows if r["source"] == src and r["size"] <= max_size), key=_cv, reverse=True
+        ):
+            if _family(r) not in seen:
+                out.append(r)
+                seen.add(_family(r))
+            if len(seen) >= top:
+                break
     return out
 
 
@@ -341,36 +634,57 @@ def combine_pairs(
     config: StudyConfig,
     *,
     progress: Progress | None = None,
+    store: RowStore | None = None,
 ) -> list[dict[str, Any]]:
-    """DLC and CLC of pairs of the best descriptors (same source and different sources)."""
-    svm_rows = [r for r in rows if r["classifier"] == "svm"] or list(rows)
-    top: list[dict[str, Any]] = []
-    for src in sorted({r["source"] for r in svm_rows}):
-        cand = sorted((r for r in svm_rows if r["source"] == src), key=_cv, reverse=True)
-        seen: set[str] = set()
-        for r in cand:  # different local features first: pairs of near-identical configs teach little
-            key = r["feature"] + r["keypoints"]
-            if key not in seen:
-                top.append(r)
-                seen.add(key)
-            if len([t for t in top if t["source"] == src]) >= config.top_pairs:
-                break
-    pairs = list(itertools.combinations(top, 2))
+    """DLC and CLC of pairs of the best descriptors (same source and different sources):
+    every pair of :func:`pair_candidates` (``config.top_pairs`` per source, of size at most
+    ``config.pair_max_size``) plus ``config.extra_pairs``; ``config.pairs`` replaces them."""
+    store = store or RowStore(None)
+    kind = "svm" if any(r["classifier"] == "svm" for r in rows) else rows[0]["classifier"]
+    by_name = {r["descriptor"]: r for r in rows if r["classifier"] == kind}
     if config.pairs:
-        by_name = {r["descriptor"]: r for r in svm_rows}
         pairs = [(by_name[a], by_name[b]) for a, b in config.pairs]
+    else:
+        top = pair_candidates(list(by_name.values()), config.top_pairs, config.pair_max_size)
+        pairs = list(itertools.combinations(top, 2))
+        have = {frozenset((a["descriptor"], b["descriptor"])) for a, b in pairs}
+        for na, nb in config.extra_pairs:
+            if frozenset((na, nb)) not in have and na in by_name and nb in by_name:
+                pairs.append((by_name[na], by_name[nb]))
+                have.add(frozenset((na, nb)))
     out: list[dict[str, Any]] = []
     for n, (a, b) in enumerate(pairs):
         sa, sb = DescriptorSpec.parse(a["descriptor"]), DescriptorSpec.parse(b["descriptor"])
-        xa, xb = vectors_for(sa, bank), vectors_for(sb, bank)
+        xs: list[npt.NDArray[np.float32]] | None = None
         for comb in ("dlc", "clc"):
-            r = _fit_eval([xa, xb], split, "svm", comb, config.seed)
-            out.append({"descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
-                        "pair": "same-source" if a["source"] == b["source"] else "different-source",
-                        "size": a["size"] + b["size"], "single_cv": [a["cv_accuracy"], b["cv_accuracy"]],
-                        "single_test": [a["test_accuracy"], b["test_accuracy"]], **r})  # fmt: skip
+            rid = f"{comb}({a['descriptor']} + {b['descriptor']})|{kind}"
+            row = store.get(rid)
+            if row is None:
+                stored = [store.probas.get(f"{x['descriptor']}|{kind}") for x in (a, b)]
+                if comb == "dlc" or any(p is None for p in stored):
+                    xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
+                r, probas = _fit_eval(
+                    xs or [], split, kind, comb, config.seed, stored=stored if comb == "clc" else ()
+                )
+                row = {"id": rid, "descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
+                       "pair": "same-source" if a["source"] == b["source"] else "different-source",
+                       "size": a["size"] + b["size"], "single_cv": [a["cv_accuracy"], b["cv_accuracy"]],
+                       "single_test": [a["test_accuracy"], b["test_accuracy"]], **r}  # fmt: skip
+                store.put(row, probas)
+            out.append(row)
         if progress:
             progress("combinations", n + 1, len(pairs))
+    return out
+
+
+def best_pairs(combos: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The best combination by CV per (same-/different-source, DLC/CLC)."""
+    out = []
+    for pair in ("same-source", "different-source"):
+        for comb in ("dlc", "clc"):
+            cand = [c for c in combos if c["pair"] == pair and c["combination"] == comb]
+            if cand:
+                out.append(max(cand, key=_cv))
     return out
 
 
@@ -378,14 +692,16 @@ def summarise(rows: list[dict[str, Any]], selection: list[dict[str, Any]], combo
               bank: FeatureBank, split: Split, config: StudyConfig) -> dict[str, Any]:  # fmt: skip
     best_single = max(rows, key=_cv)
     best_combo = max(combos, key=_cv) if combos else None
-    summary: dict[str, Any] = {"best_single": best_single, "best_combined": best_combo}
+    summary: dict[str, Any] = {"best_single": best_single, "best_combined": best_combo,
+                               "best_per_source": {src: max((r for r in rows if r["source"] == src), key=_cv)
+                                                   for src in sorted({r["source"] for r in rows})},
+                               "best_pairs": best_pairs(combos)}  # fmt: skip
     if best_combo is not None:
         e1, e2 = 1 - best_single["test_accuracy"], 1 - best_combo["test_accuracy"]
         summary["error_reduction"] = (e1 - e2) / e1 if e1 > 0 else None
     return {"classes": list(split.classes), "n_train": len(split.train), "n_test": len(split.test),
             "rows": rows, "selection": selection, "combinations": combos, "summary": summary,
-            "extract_ms_per_frame": bank.extract_ms,
-            "config": {"words": list(config.words), "levels": list(config.levels), "seed": config.seed}}  # fmt: skip
+            "extract_ms_per_frame": bank.extract_ms, "config": config.describe()}  # fmt: skip
 
 
 def write_study(result: dict[str, Any], out: Path) -> list[Path]:

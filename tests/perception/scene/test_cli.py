@@ -73,3 +73,28 @@ def test_sweep_writes_plots_selection_and_combinations(tmp_path: Path, tiny_sim:
         "report.md",
     ):
         assert (out / name).stat().st_size > 500
+
+
+def test_plain_progress_for_a_log_file() -> None:
+    from console.commands.scene import _plain_progress
+
+    lines: list[str] = []
+    update = _plain_progress(lines.append, every_s=3600)
+    for i in range(1, 11):
+        update("features", i, 10)
+    assert len(lines) == 2  # the first call and the last, nothing in between
+    assert "features: 10/10" in lines[-1] and "min left" in lines[-1]
+
+
+def test_sweep_benchmark_protocol_and_cache(tmp_path: Path, tiny_sim: Path) -> None:
+    out, cache = tmp_path / "study", tmp_path / "cache"
+    args = ["scene", "sweep", "--data", str(tiny_sim), "--out", str(out), "--test-sequences", "seq02",
+            "--train-stride", "2", "--descriptor", "rgb-dsift-D10-L0-xy", "--descriptor", "depth-dsift-D10-L0-xy",
+            "--classifier", "svm", "--cache", str(cache)]  # fmt: skip
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    result = json.loads((out / "results.json").read_text())
+    assert (result["n_train"], result["n_test"]) == (8, 8)
+    assert (cache / "results" / "rows.jsonl").is_file()
+    r = runner.invoke(app, [a for a in args if a != "--test-sequences" and a != "seq02"])
+    assert r.exit_code == 2 and "--test-sequences" in r.output

@@ -35,6 +35,24 @@ def test_dense_features_cover_the_grid(kind: str) -> None:
         assert set(np.unique(lf.descriptors)) <= {0.0, 1.0}
 
 
+def test_opencv_sift_support_follows_the_patch_size() -> None:
+    img = textured(seed=2)
+    narrow = dense_features(img, "sift", step_px=8, size_px=16)  # cells span the 16 px patch
+    wide = dense_features(img, "sift", step_px=8, size_px=16, sift_scale=1.0)  # 6x: what old models used
+    assert narrow.descriptors.shape == wide.descriptors.shape
+    assert not np.allclose(narrow.descriptors, wide.descriptors)
+    # a change of the image outside a keypoint's 16 px patch leaves its narrow descriptor alone
+    far = img.copy()
+    far[:, 80:] = 255 - far[:, 80:]
+    i = int(np.argmin(np.abs(narrow.xy_norm[:, 0] * 128 - 24) + np.abs(narrow.xy_norm[:, 1] * 96 - 48)))
+    np.testing.assert_allclose(
+        dense_features(far, "sift", step_px=8, size_px=16).descriptors[i], narrow.descriptors[i]
+    )
+    assert not np.allclose(
+        dense_features(far, "sift", step_px=8, size_px=16, sift_scale=1.0).descriptors[i], wide.descriptors[i]
+    )
+
+
 def test_dense_sift_sees_gradient_orientation() -> None:
     x = np.tile(np.arange(64, dtype=np.float64) * 3, (64, 1)).astype(np.uint8)  # brightness grows with x
     d = dense_sift(x, step_px=8, size_px=16).descriptors.reshape(-1, 16, 8)

@@ -154,8 +154,9 @@ def test_depth_options_reach_the_features_and_the_model_file(
     with np.load(path) as z:
         data = {k: z[k] for k in z.files}
     header = json.loads(data["header"].tobytes().decode())
-    del header["params"]["depth_size_px"], header["params"]["depth_encoding"]
+    del header["params"]["depth_size_px"], header["params"]["depth_encoding"], header["params"]["sift_scale"]
     data["header"] = np.frombuffer(json.dumps(header).encode(), np.uint8)
     np.savez(tmp_path / "legacy.npz", **data)
     legacy = SceneModel.load(tmp_path / "legacy.npz")
     assert (legacy.params.depth_encoding, legacy.params.depth_size_px) == ("linear", model.params.size_px)
+    assert legacy.params.sift_scale == 1.0 and model.params.sift_scale == pytest.approx(1 / 6)
