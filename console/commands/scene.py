@@ -224,6 +224,10 @@ def sweep(
         Path | None,
         typer.Option(help="Keep features and results here; a rerun resumes a stopped study."),
     ] = None,
+    time_limit_min: Annotated[
+        float | None,
+        typer.Option(help="Start no classifier fit after this many minutes (0: report what --cache holds)."),
+    ] = None,
 ) -> None:
     """The parameter study: accuracy vs descriptor size, best per size interval, DLC/CLC pairs."""
     import dataclasses
@@ -251,10 +255,13 @@ def sweep(
             split = split_by_sequence(ds, held)
         with _progress() as progress:
             result = run_study(
-                ds, cfg, split=split, progress=progress, cache=cache, on_phase=lambda r: write_study(r, out)
-            )
+                ds, cfg, split=split, progress=progress, cache=cache, on_phase=lambda r: write_study(r, out),
+                time_limit_s=None if time_limit_min is None else time_limit_min * 60,
+            )  # fmt: skip
         files = write_study(result, out)
     except (SceneDataError, DescriptorError, ValueError, RuntimeError) as exc:
         raise _fail(str(exc)) from exc
     typer.echo("\n".join(str(f) for f in files))
     typer.echo(json.dumps({k: v for k, v in result["summary"].items() if k == "error_reduction"}))
+    if any(result.get("not_done", {}).values()):
+        typer.echo(f"not done (time limit): {json.dumps(result['not_done'])}")

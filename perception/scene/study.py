@@ -510,14 +510,17 @@ def _single_row(spec: DescriptorSpec, kind: str, r: dict[str, Any]) -> dict[str,
 
 def run_grid(
     specs: Sequence[DescriptorSpec], kind: str, bank: FeatureBank, split: Split, store: RowStore, seed: int,
-    *, progress: Progress | None = None,
+    *, progress: Progress | None = None, deadline: float | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
-    """Every spec with classifier ``kind`` (rows already in ``store`` are reused)."""
+    """Every spec with classifier ``kind`` (rows already in ``store`` are reused), groups of
+    smaller descriptors first; after ``deadline`` (``time.monotonic()``) no new fit starts and
+    the rows not done are left out."""
     rows: list[dict[str, Any]] = []
     done = 0
     stage = f"descriptors ({kind})"
-    for group in _groups(specs):
-        todo = [s for s in group if store.get(f"{s.name}|{kind}") is None]
+    for group in sorted(_groups(specs), key=lambda g: max(s.size for s in g)):
+        late = deadline is not None and time.monotonic() > deadline
+        todo = [] if late else [s for s in group if store.get(f"{s.name}|{kind}") is None]
         levels = (
             pyramid_levels(group[0], bank, max(s.level for s in todo))
             if todo and not group[0].is_global
@@ -525,11 +528,12 @@ def run_grid(
         )
         for spec in group:
             have = store.get(f"{spec.name}|{kind}")
-            if have is None:
+            if have is None and (deadline is None or time.monotonic() <= deadline):
                 r, probas = _fit_eval([vectors_for(spec, bank, levels)], split, kind, "dlc", seed)
                 have = _single_row(spec, kind, r)
                 store.put(have, probas)
-            rows.append(have)
+            if have is not None:
+                rows.append(have)
             done += 1
             if progress:
                 progress(stage, done, len(specs))
@@ -545,11 +549,14 @@ def run_study(
     progress: Progress | None = None,
     cache: Path | None = None,
     on_phase: Callable[[dict[str, Any]], object] | None = None,
+    time_limit_s: float | None = None,
 ) -> dict[str, Any]:
     """The whole study; returns a JSON-able dict (see ``write_study``). Order: the grid with
     the first classifier (SVM), the DLC / CLC pairs, then the grid with the others (k-NN);
     ``on_phase`` gets the result so far after each. With ``cache`` (a folder) features, word
-    ids and every result are kept there, and a rerun continues where a stopped one ended."""
+    ids and every result are kept there, and a rerun continues where a stopped one ended.
+    ``time_limit_s``: no classifier fit starts after that many seconds from the start (0: only
+    what the cache holds); ``result["not_done"]`` counts what was left out."""
     split = split or split_by_sequence(dataset)
     specs = config.specs()
     if not dataset.has_depth:
@@ -567,14 +574,24 @@ def run_study(
     combos: list[dict[str, Any]] = []
     kinds = list(config.classifiers)
     result: dict[str, Any] = {}
+    deadline = (
+        None if time_limit_s is None else time.monotonic() - (time.perf_counter() - t_start) + time_limit_s
+    )
+    not_done: dict[str, int] = {}
     for n, kind in enumerate(kinds):
-        rows += run_grid(specs, kind, bank, split, store, config.seed, progress=progress)
+        got = run_grid(specs, kind, bank, split, store, config.seed, progress=progress, deadline=deadline)
+        not_done[kind] = len(specs) - len(got)
+        rows += got
         if n == 0:
-            combos = combine_pairs(rows, bank, split, config, progress=progress, store=store)
+            combos = combine_pairs(
+                rows, bank, split, config, progress=progress, store=store, deadline=deadline
+            )
+            not_done["pairs"] = 2 * len(_pairs_for(rows, config)) - len(combos)
         result = summarise(rows, select_per_interval(rows), combos, bank, split, config)
         result["timing_s"] = {"features": round(t_features, 1), "total": round(time.perf_counter() - t_start, 1),
                               "fits": round(sum(r.get("fit_s", 0.0) for r in [*rows, *combos]), 1)}  # fmt: skip
         result["phases_done"] = kinds[: n + 1]
+        result["not_done"] = dict(not_done)
         if on_phase is not None:
             on_phase(result)
     return result
@@ -627,6 +644,27 @@ def pair_candidates(rows: Sequence[dict[str, Any]], top: int, max_size: int) -> 
     return out
 
 
+def _pair_kind(rows: Sequence[dict[str, Any]]) -> str:
+    return "svm" if any(r["classifier"] == "svm" for r in rows) else str(rows[0]["classifier"])
+
+
+def _pairs_for(
+    rows: Sequence[dict[str, Any]], config: StudyConfig
+) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    kind = _pair_kind(rows)
+    by_name = {r["descriptor"]: r for r in rows if r["classifier"] == kind}
+    if config.pairs:
+        return [(by_name[a], by_name[b]) for a, b in config.pairs if a in by_name and b in by_name]
+    top = pair_candidates(list(by_name.values()), config.top_pairs, config.pair_max_size)
+    pairs = list(itertools.combinations(top, 2))
+    have = {frozenset((a["descriptor"], b["descriptor"])) for a, b in pairs}
+    for na, nb in config.extra_pairs:
+        if frozenset((na, nb)) not in have and na in by_name and nb in by_name:
+            pairs.append((by_name[na], by_name[nb]))
+            have.add(frozenset((na, nb)))
+    return pairs
+
+
 def combine_pairs(
     rows: Sequence[dict[str, Any]],
     bank: FeatureBank,
@@ -635,23 +673,14 @@ def combine_pairs(
     *,
     progress: Progress | None = None,
     store: RowStore | None = None,
+    deadline: float | None = None,
 ) -> list[dict[str, Any]]:
     """DLC and CLC of pairs of the best descriptors (same source and different sources):
     every pair of :func:`pair_candidates` (``config.top_pairs`` per source, of size at most
     ``config.pair_max_size``) plus ``config.extra_pairs``; ``config.pairs`` replaces them."""
     store = store or RowStore(None)
-    kind = "svm" if any(r["classifier"] == "svm" for r in rows) else rows[0]["classifier"]
-    by_name = {r["descriptor"]: r for r in rows if r["classifier"] == kind}
-    if config.pairs:
-        pairs = [(by_name[a], by_name[b]) for a, b in config.pairs]
-    else:
-        top = pair_candidates(list(by_name.values()), config.top_pairs, config.pair_max_size)
-        pairs = list(itertools.combinations(top, 2))
-        have = {frozenset((a["descriptor"], b["descriptor"])) for a, b in pairs}
-        for na, nb in config.extra_pairs:
-            if frozenset((na, nb)) not in have and na in by_name and nb in by_name:
-                pairs.append((by_name[na], by_name[nb]))
-                have.add(frozenset((na, nb)))
+    kind = _pair_kind(rows)
+    pairs = _pairs_for(rows, config)
     out: list[dict[str, Any]] = []
     for n, (a, b) in enumerate(pairs):
         sa, sb = DescriptorSpec.parse(a["descriptor"]), DescriptorSpec.parse(b["descriptor"])
@@ -659,6 +688,8 @@ def combine_pairs(
         for comb in ("dlc", "clc"):
             rid = f"{comb}({a['descriptor']} + {b['descriptor']})|{kind}"
             row = store.get(rid)
+            if row is None and deadline is not None and time.monotonic() > deadline:
+                continue
             if row is None:
                 stored = [store.probas.get(f"{x['descriptor']}|{kind}") for x in (a, b)]
                 if comb == "dlc" or any(p is None for p in stored):
@@ -690,6 +721,8 @@ def best_pairs(combos: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def summarise(rows: list[dict[str, Any]], selection: list[dict[str, Any]], combos: list[dict[str, Any]],
               bank: FeatureBank, split: Split, config: StudyConfig) -> dict[str, Any]:  # fmt: skip
+    if not rows:
+        raise ValueError("no descriptor results yet (a time limit of 0 reports only what the cache holds)")
     best_single = max(rows, key=_cv)
     best_combo = max(combos, key=_cv) if combos else None
     summary: dict[str, Any] = {"best_single": best_single, "best_combined": best_combo,
@@ -704,53 +737,134 @@ def summarise(rows: list[dict[str, Any]], selection: list[dict[str, Any]], combo
             "extract_ms_per_frame": bank.extract_ms, "config": config.describe()}  # fmt: skip
 
 
+_SCHEME_COLOURS = {"x": "tab:blue", "y": "tab:orange", "xy": "tab:green", "xyz": "tab:purple", "": "tab:red"}
+_LEVEL_MARKERS = {0: "o", 1: "s", 2: "^", 3: "D"}
+
+
+def _panel_key(r: dict[str, Any]) -> str:
+    if r["scheme"] == "":
+        return "global"
+    return r["feature"] + (f"-{r['keypoints']}" if r["source"] == "cloud" else "")
+
+
+def _combo_name(c: dict[str, Any]) -> str:
+    return f"{c['combination']}({' + '.join(c['descriptors'])})"
+
+
 def write_study(result: dict[str, Any], out: Path) -> list[Path]:
-    """results.json, report.md, accuracy_vs_size_<source>.png and confusion PNGs."""
+    """results.json, rows.csv, report.md, accuracy_vs_size_<source>.png (one panel per
+    local feature: colour = pyramid scheme, marker = level, filled = SVM, hollow = k-NN; stars
+    = the best per size interval by CV), accuracy_vs_size_best.png (the best per interval
+    per source and the pairs) and confusion_<what>.png."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "results.json"]
+    written = [out / "results.json", out / "rows.csv"]
     (out / "results.json").write_text(json.dumps(result, indent=1))
     rows = result["rows"]
+    cols = ("descriptor", "source", "feature", "keypoints", "words", "level", "scheme", "size", "classifier",
+            "cv_accuracy", "test_accuracy", "fit_s")  # fmt: skip
+    (out / "rows.csv").write_text(
+        "\n".join([",".join(cols)] + [",".join(str(r.get(c, "")) for c in cols) for r in rows]) + "\n"
+    )
+    picked = {(s["descriptor"], s["classifier"]) for s in result["selection"]}
     for src in sorted({r["source"] for r in rows}):
-        fig, ax = plt.subplots(figsize=(7, 4.5))
         sub = [r for r in rows if r["source"] == src]
-        for (feat, kp, sc, clf), grp in itertools.groupby(
-            sorted(
-                sub, key=lambda r: (r["feature"], r["keypoints"], r["scheme"], r["classifier"], r["size"])
-            ),
-            key=lambda r: (r["feature"], r["keypoints"], r["scheme"], r["classifier"]),
-        ):
-            g = list(grp)
-            label = "-".join(v for v in (feat, kp if src == "cloud" else "", sc, clf) if v)
-            ax.scatter([r["size"] for r in g], [r["test_accuracy"] for r in g], s=14, label=label,
-                       marker="o" if clf == "svm" else "x")  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_xlabel("descriptor size")
-        ax.set_ylabel("accuracy (held-out sequences)")
-        ax.set_title(f"{src}: accuracy vs descriptor size")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, ncol=2)
-        fig.tight_layout()
+        panels = sorted({_panel_key(r) for r in sub}, key=lambda k: (k == "global", k))
+        ncol = min(len(panels), 3)
+        nrow = -(-len(panels) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.6 * nrow), squeeze=False, sharey=True)
+        for ax, panel in zip(axes.ravel(), panels, strict=False):
+            grp = [r for r in sub if _panel_key(r) == panel]
+            series: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
+            for r in grp:
+                series.setdefault((r["scheme"], r["level"], r["classifier"]), []).append(r)
+            for (sc, lv, clf), g in sorted(series.items()):
+                g = sorted(g, key=lambda r: r["size"])
+                colour = _SCHEME_COLOURS.get(sc, "k")
+                ax.plot([r["size"] for r in g], [r["test_accuracy"] for r in g], color=colour, alpha=0.35 if clf == "svm" else 0.15,
+                        lw=0.8, ls="-" if clf == "svm" else ":")  # fmt: skip
+                ax.scatter([r["size"] for r in g], [r["test_accuracy"] for r in g], s=16, marker=_LEVEL_MARKERS.get(lv, "o"),
+                           facecolors=colour if clf == "svm" else "none", edgecolors=colour, linewidths=0.8)  # fmt: skip
+            for r in grp:
+                if (r["descriptor"], r["classifier"]) in picked:
+                    ax.scatter([r["size"]], [r["test_accuracy"]], s=110, marker="*", color="k", zorder=5)
+            if panel == "global":
+                for r in grp:
+                    ax.annotate(
+                        f"{r['descriptor']} ({r['classifier']})", (r["size"], r["test_accuracy"]), fontsize=5
+                    )
+            ax.set_xscale("log")
+            ax.set_title(f"{src}: {panel}", fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.set_xlabel("descriptor size", fontsize=8)
+        for ax in axes.ravel()[len(panels) :]:
+            ax.axis("off")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("test accuracy (held-out seqs)", fontsize=8)
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color=c, marker="o", ls="", label=f"scheme {k}") for k, c in _SCHEME_COLOURS.items()
+                   if k and any(r["scheme"] == k for r in sub)]  # fmt: skip
+        handles += [Line2D([], [], color="grey", marker=m, ls="", label=f"L{lv}") for lv, m in _LEVEL_MARKERS.items()
+                    if any(r["level"] == lv and r["scheme"] for r in sub)]  # fmt: skip
+        handles += [Line2D([], [], color="grey", marker="o", ls="", mfc="none", label="k-NN (hollow)"),
+                    Line2D([], [], color="k", marker="*", ls="", ms=10, label="best per size interval (CV)")]  # fmt: skip
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+        fig.tight_layout(rect=(0, 0.05, 1, 1))
         p = out / f"accuracy_vs_size_{src}.png"
-        fig.savefig(p, dpi=110)
+        fig.savefig(p, dpi=100)
         plt.close(fig)
         written.append(p)
-    summary = result["summary"]
-    for tag in ("best_single", "best_combined"):
-        r = summary.get(tag)
-        if r is None:
-            continue
-        p = out / f"confusion_{tag}.png"
-        save_confusion(
-            np.array(r["confusion"]),
-            result["classes"],
-            p,
-            title=r.get("descriptor") or f"{r['combination']}({' + '.join(r['descriptors'])})",
+    # the best per interval per source and the combinations (thesis Fig. 3.6 style)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for src, colour in zip(
+        sorted({r["source"] for r in rows}), ("tab:blue", "tab:green", "tab:red"), strict=False
+    ):
+        sel = sorted((s for s in result["selection"] if s["source"] == src), key=lambda s: s["size"])
+        ax.plot(
+            [s["size"] for s in sel],
+            [s["test_accuracy"] for s in sel],
+            "-o",
+            color=colour,
+            label=f"{src}: best per interval (test)",
         )
+        ax.plot([s["size"] for s in sel], [s["cv_accuracy"] for s in sel], "--", color=colour, alpha=0.6, label=f"{src}: same, CV")  # fmt: skip
+    for c in result["combinations"]:
+        m = {"dlc": "P", "clc": "X"}[c["combination"]]
+        colour = "k" if c["pair"] == "different-source" else "tab:gray"
+        ax.scatter([c["size"]], [c["test_accuracy"]], marker=m, color=colour, s=30)
+    ax.scatter([], [], marker="P", color="k", label="DLC different-source")
+    ax.scatter([], [], marker="X", color="k", label="CLC different-source")
+    ax.scatter([], [], marker="P", color="tab:gray", label="DLC same-source")
+    ax.scatter([], [], marker="X", color="tab:gray", label="CLC same-source")
+    ax.set_xscale("log")
+    ax.set_xlabel("descriptor size")
+    ax.set_ylabel("accuracy")
+    ax.set_title("best descriptor per size interval and pairs")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    p = out / "accuracy_vs_size_best.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    written.append(p)
+    summary = result["summary"]
+    shows: list[tuple[str, dict[str, Any]]] = [
+        (tag, summary[tag]) for tag in ("best_single", "best_combined") if summary.get(tag) is not None
+    ]
+    shows += [(f"best_{src}", r) for src, r in summary.get("best_per_source", {}).items()]
+    shows += [
+        (f"best_{c['pair'].replace('-', '_')}_{c['combination']}", c) for c in summary.get("best_pairs", [])
+    ]
+    for tag, r in shows:
+        p = out / f"confusion_{tag}.png"
+        title = r.get("descriptor") or _combo_name(r)
+        save_confusion(np.array(r["confusion"]), result["classes"], p,
+                       title=f"{title} ({r.get('classifier', 'svm')}): test {r['test_accuracy']:.3f}")  # fmt: skip
         written.append(p)
     (out / "report.md").write_text(study_markdown(result))
     written.append(out / "report.md")
@@ -779,33 +893,77 @@ def save_confusion(conf: npt.NDArray[np.int64], classes: Sequence[str], path: Pa
 
 
 def study_markdown(result: dict[str, Any]) -> str:
+    rows, combos, s = result["rows"], result["combinations"], result["summary"]
+    cfg = result.get("config", {})
     lines = [f"# Scene classification study\n\nTrain {result['n_train']} frames, test {result['n_test']} "
              f"frames of held-out sequences; classes {', '.join(result['classes'])}. Choices by block-fold CV "
-             "accuracy on the training set.\n",
-             "## Best per size interval\n", "| source | size interval | descriptor | classifier | size | CV acc | test acc |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
-    for s in result["selection"]:
-        lines.append(f"| {s['source']} | [{s['interval'][0]}, {s['interval'][1]}) | {s['descriptor']} | {s['classifier']} "
-                     f"| {s['size']} | {_f(s['cv_accuracy'])} | {_f(s['test_accuracy'])} |")  # fmt: skip
+             "accuracy on the training set (out-of-fold predictions of the calibration folds); test accuracy beside it. "
+             f"{len(rows)} descriptor x classifier rows ({len({r['descriptor'] for r in rows})} descriptors, "
+             f"classifiers {', '.join(sorted({r['classifier'] for r in rows}))}), {len(combos)} combinations.\n"]  # fmt: skip
+    if "timing_s" in result:
+        t = result["timing_s"]
+        n_frames = result["n_train"] + result["n_test"]
+        extract_min = sum(result["extract_ms_per_frame"].values()) * n_frames / 60_000
+        lines.append(f"Compute: feature extraction {extract_min:.1f} min (per-frame ms x {n_frames} frames), classifier "
+                     f"fits {t['fits'] / 60:.1f} min (sum over rows, resumed ones included); this invocation's wall time "
+                     f"{t['total'] / 60:.1f} min.\n")  # fmt: skip
     lines += [
-        "\n## Combinations (SVM)\n",
-        "| pair | kind | descriptors | size | CV acc | test acc | singles (test) |",
-        "|---|---|---|---|---|---|---|",
+        "## Grid\n",
+        "| source | feature | dictionary sizes | L | schemes | descriptors |",
+        "|---|---|---|---|---|---|",
     ]
-    for c in result["combinations"]:
-        lines.append(f"| {c['pair']} | {c['combination']} | {' + '.join(c['descriptors'])} | {c['size']} | {_f(c['cv_accuracy'])} "
-                     f"| {_f(c['test_accuracy'])} | {', '.join(_f(v) for v in c['single_test'])} |")  # fmt: skip
-    s = result["summary"]
-    lines.append(
-        f"\nBest single (by CV): {s['best_single']['descriptor']} ({s['best_single']['classifier']}), test accuracy {_f(s['best_single']['test_accuracy'])}."
-    )
+    fam: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["classifier"] == rows[0]["classifier"]:
+            fam.setdefault((r["source"], _panel_key(r)), []).append(r)
+    for (src, feat), g in sorted(fam.items()):
+        if feat == "global":
+            lines.append(
+                f"| {src} | global: {', '.join(sorted(r['descriptor'] for r in g))} | - | - | - | {len(g)} |"
+            )
+            continue
+        lines.append(f"| {src} | {feat} | {', '.join(str(v) for v in sorted({r['words'] for r in g}))} "
+                     f"| {', '.join(str(v) for v in sorted({r['level'] for r in g}))} "
+                     f"| {', '.join(sorted({r['scheme'] for r in g}))} | {len(g)} |")  # fmt: skip
+    if cfg:
+        lines.append(f"\nPairs: the best {cfg.get('top_pairs')} per source by CV (SVM; one per feature family, size <= "
+                     f"{cfg.get('pair_max_size')}), every pair of them, plus {', '.join(' + '.join(p) for p in cfg.get('extra_pairs', ())) or 'none'}.")  # fmt: skip
+    lines += ["\n## Best per size interval (by CV)\n",
+              "| source | size interval | candidates | descriptor | classifier | size | CV acc | test acc |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for x in result["selection"]:
+        lines.append(f"| {x['source']} | [{x['interval'][0]}, {x['interval'][1]}) | {x.get('candidates', '')} | {x['descriptor']} "
+                     f"| {x['classifier']} | {x['size']} | {_f(x['cv_accuracy'])} | {_f(x['test_accuracy'])} |")  # fmt: skip
+    lines += ["\n## Best per local feature (by CV)\n", "| source | feature | descriptor | classifier | size | CV acc | test acc |",
+              "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (src, feat), _ in sorted(fam.items()):
+        cand = [r for r in rows if r["source"] == src and _panel_key(r) == feat]
+        b = max(cand, key=_cv)
+        lines.append(f"| {src} | {feat} | {b['descriptor']} | {b['classifier']} | {b['size']} | {_f(b['cv_accuracy'])} | {_f(b['test_accuracy'])} |")  # fmt: skip
+    lines += ["\n## Best pairs (by CV)\n", "| pair | kind | descriptors | size | CV acc | test acc | singles (CV) | singles (test) |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in s.get("best_pairs", []):
+        lines.append(_combo_line(c))
+    lines += ["\n## All combinations (SVM)\n", "| pair | kind | descriptors | size | CV acc | test acc | singles (CV) | singles (test) |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in sorted(combos, key=lambda c: -_cv(c)):
+        lines.append(_combo_line(c))
+    bs = s["best_single"]
+    lines.append(f"\nBest single (by CV): {bs['descriptor']} ({bs['classifier']}), CV {_f(bs['cv_accuracy'])}, test accuracy {_f(bs['test_accuracy'])}.")  # fmt: skip
     if s.get("best_combined"):
         bc = s["best_combined"]
-        lines.append(f"Best combined (by CV): {bc['combination']}({' + '.join(bc['descriptors'])}), test accuracy {_f(bc['test_accuracy'])}; "
+        lines.append(f"Best combined (by CV): {_combo_name(bc)}, CV {_f(bc['cv_accuracy'])}, test accuracy {_f(bc['test_accuracy'])}; "
                      f"error reduction vs the best single: {_f(s.get('error_reduction'))}.")  # fmt: skip
-    lines.append("\nFeature extraction, ms per frame (this run, whole dataset): " +
-                 ", ".join(f"{k} {v:.1f}" for k, v in sorted(result["extract_ms_per_frame"].items())))  # fmt: skip
+    lines.append("\nFeature extraction, ms per frame (this run's machine, whole dataset; the 3D key that comes first "
+                 "also pays for the cloud): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(result["extract_ms_per_frame"].items())))  # fmt: skip
+    if result.get("phases_done"):
+        lines.append(f"\nClassifier phases done: {', '.join(result['phases_done'])}.")
     return "\n".join(lines) + "\n"
+
+
+def _combo_line(c: dict[str, Any]) -> str:
+    return (f"| {c['pair']} | {c['combination']} | {' + '.join(c['descriptors'])} | {c['size']} | {_f(c['cv_accuracy'])} "
+            f"| {_f(c['test_accuracy'])} | {', '.join(_f(v) for v in c['single_cv'])} | {', '.join(_f(v) for v in c['single_test'])} |")  # fmt: skip
 
 
 def _f(v: object) -> str:

@@ -1,5 +1,6 @@
 """The study's grids and its selection of the best configuration per size interval."""
 
+import dataclasses
 import itertools
 from pathlib import Path
 from typing import Any
@@ -208,6 +209,11 @@ def test_study_resumes_from_its_cache_and_clc_reuses_the_parts(
     monkeypatch.setattr(study, "fit_classifier", lambda *a, **k: pytest.fail("refitted"))
     again = study.run_study(ds, cfg, split=split, cache=tmp_path / "c")
     assert again["rows"] == first["rows"] and again["combinations"] == first["combinations"]
+    # with no time left, a larger grid reports what the cache holds and counts the rest
+    more = dataclasses.replace(cfg, explicit=(*SPECS[:3], "rgb-dsift-D10-L0-xy"))
+    part = study.run_study(ds, more, split=split, cache=tmp_path / "c", time_limit_s=0)
+    assert sorted(r["id"] for r in part["rows"]) == sorted(r["id"] for r in first["rows"])
+    assert part["not_done"] == {"svm": 1, "knn": 1, "pairs": 0}
 
 
 def test_pair_candidates_one_per_feature_family_and_size_cap() -> None:
