@@ -15,6 +15,7 @@ from typing import Any
 __all__ = ["Token", "analyse", "analyse_cached", "load_nlp", "semantic_head", "span_text"]
 
 _NLP: Any = None
+_RULER: _MemoAttributeRuler | None = None
 _LOCK = threading.Lock()
 
 #: Nouns that name a part or a region of something else: "the left of the table" -> table.
@@ -80,9 +81,91 @@ def load_nlp() -> Any:
         return _NLP
 
 
+class _MemoAttributeRuler:
+    """spaCy's attribute ruler (tag -> POS, morphology, a few lemmas), memoised per token.
+
+    The ruler runs a Matcher with ~180 patterns over every sentence, a tenth of the parse
+    time. All but a handful of its patterns look at one token's LOWER / TAG / DEP / IS_SPACE
+    only, so what it writes on a token is a function of those four: the first time a key is
+    seen the real ruler runs and its output is remembered. Sentences that may match one
+    of the few multi-token patterns ("gon na", "let 's", "there is") go through the real ruler. The output is
+    the real ruler's, token for token (tests/dialogue/nlu/test_analysis.py checks it)."""
+
+    _KEYS = frozenset(["LOWER", "TAG", "DEP", "IS_SPACE"])
+    _MAX_ENTRIES = 100_000
+
+    def __init__(self, ruler: Any) -> None:
+        self._ruler = ruler
+        self._memo: dict[tuple[int, int, int, bool], tuple[int, int, int, int, int]] = {}
+        # per multi-token pattern, conditions each of which some token must meet for it to
+        # match ("let 's": a token "let" and a token "'s"); a sentence meeting all of one
+        # pattern's conditions goes through the real ruler
+        self._multi: list[list[tuple[str, frozenset[str]]]] = []
+        self.usable = True
+        for pattern in ruler.patterns:
+            for token_patterns in pattern["patterns"]:
+                if not isinstance(token_patterns, list):
+                    self.usable = False  # a phrase pattern: not per token
+                    continue
+                if any(not set(tp) <= self._KEYS for tp in token_patterns):
+                    self.usable = False
+                if len(token_patterns) > 1:
+                    conditions = []
+                    for tp in token_patterns:
+                        for attr in ("LOWER", "DEP"):
+                            value = tp.get(attr)
+                            if isinstance(value, str):
+                                conditions.append((attr, frozenset([value])))
+                            elif isinstance(value, dict) and set(value) == {"IN"}:
+                                conditions.append((attr, frozenset(value["IN"])))
+                    if not conditions:
+                        self.usable = False
+                    self._multi.append(conditions)
+
+    def _might_match_multi(self, doc: Any) -> bool:
+        values = {"LOWER": {t.lower_ for t in doc}, "DEP": {t.dep_ for t in doc}}
+        return any(all(values[attr] & allowed for attr, allowed in cond) for cond in self._multi)
+
+    def __call__(self, doc: Any) -> Any:
+        keys = [(t.lower, t.tag, t.dep, t.is_space) for t in doc]
+        if self.usable and not self._might_match_multi(doc):
+            memo = self._memo
+            hits = [memo.get(k) for k in keys]
+            if all(h is not None for h in hits):
+                for tok, h in zip(doc, hits, strict=True):
+                    assert h is not None
+                    tok.tag, tok.pos, tok.dep, tok.lemma = h[0], h[1], h[2], h[3]
+                    if h[4]:
+                        tok.set_morph(h[4])
+                return doc
+            doc = self._ruler(doc)
+            if len(memo) < self._MAX_ENTRIES:
+                for tok, k in zip(doc, keys, strict=True):
+                    memo[k] = (tok.tag, tok.pos, tok.dep, tok.lemma, tok.morph.key)
+            return doc
+        return self._ruler(doc)
+
+
+def _pipeline() -> list[tuple[str, Any]]:
+    """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`)."""
+    global _RULER
+    nlp = load_nlp()
+    with _LOCK:
+        if _RULER is None and "attribute_ruler" in nlp.pipe_names:
+            _RULER = _MemoAttributeRuler(nlp.get_pipe("attribute_ruler"))
+    out = []
+    for name, proc in nlp.pipeline:
+        if name == "attribute_ruler" and _RULER is not None and _RULER.usable:
+            proc = _RULER
+        out.append((name, proc))
+    return out
+
+
 def analyse(text: str) -> list[Token]:
     """Tokenise, tag, parse and lemmatise `text` (one command) into :class:`Token` objects."""
-    doc = load_nlp()(text)
+    doc = load_nlp().make_doc(text)
+    for _name, proc in _pipeline():
+        doc = proc(doc)
     chunk = ["O"] * len(doc)
     for nc in doc.noun_chunks:
         for k in range(nc.start, nc.end):

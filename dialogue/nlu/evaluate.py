@@ -24,11 +24,12 @@ from typing import Any, Protocol
 
 from .analysis import analyse_cached, semantic_head
 from .data import AnnotatedCommand, load_annotated, supplement_commands
-from .parser import FrameParser, ParseResult
+from .parser import DecodingOptions, FrameParser, ParseResult
 from .training import TrainingConfig, train_parser_on
 
 __all__ = [
     "CONFIG_GRID",
+    "DECODING_GRID",
     "Report",
     "cross_validate",
     "evaluate_parser",
@@ -37,6 +38,7 @@ __all__ = [
     "make_parser",
     "score",
     "select_config",
+    "select_config_and_decoding",
     "stratified_folds",
 ]
 
@@ -246,9 +248,10 @@ def make_parser(model: str | Path | None = None, *, baseline: bool = False) -> P
     return FrameParser.load(model)
 
 
-def _parse(parser: Parser, cmd: AnnotatedCommand, use_map: bool) -> ParseResult:
-    if use_map and cmd.entities and isinstance(parser, FrameParser):
-        return parser.parse(cmd.text, cmd.entities)
+def _parse(parser: Parser, cmd: AnnotatedCommand, use_map: bool, *, memoised: bool = False) -> ParseResult:
+    if isinstance(parser, FrameParser):
+        entities = cmd.entities if use_map and cmd.entities else None
+        return parser.parse(cmd.text, entities, memoised=memoised)
     return parser.parse(cmd.text)
 
 
@@ -294,6 +297,7 @@ def _held_out(
     progress: Callable[[str], None] | None,
     use_map: bool = True,
     grid: Sequence[TrainingConfig] = (),
+    decodings: Sequence[DecodingOptions] = (),
 ) -> Report:
     say = progress or (lambda _m: None)
     extra = supplement_commands() if supplement and not baseline else []
@@ -307,16 +311,24 @@ def _held_out(
             train = [c for i, c in enumerate(commands) if i not in test_set] + extra
             test = [commands[i] for i in test_idx]
             fold_config = config
+            fold_decoding: DecodingOptions | None = None
             if grid and not baseline:
                 inner = [c for i, c in enumerate(commands) if i not in test_set]
-                fold_config, table = select_config(inner, grid, extra=extra, use_map=use_map)
-                chosen[name] = {"config": _config_dict(fold_config), "inner": table}
-                say(f"{name}: inner CV chose c1={fold_config.c1} c2={fold_config.c2}")
+                fold_config, fold_decoding, table = select_config_and_decoding(
+                    inner, grid, decodings=decodings, extra=extra, use_map=use_map
+                )
+                chosen[name] = {
+                    "config": _config_dict(fold_config),
+                    "decoding": fold_decoding.to_dict(),
+                    "inner": table,
+                }
+                say(f"{name}: inner CV chose c1={fold_config.c1} c2={fold_config.c2} {fold_decoding}")
             if baseline:
                 parser: Parser = make_parser(baseline=True)
             else:
                 parser = FrameParser.load(
-                    train_parser_on(train, Path(tmp) / name, seed=seed, config=fold_config)
+                    train_parser_on(train, Path(tmp) / name, seed=seed, config=fold_config),
+                    decoding=fold_decoding,
                 )
             rep = evaluate_parser(parser, test, use_map=use_map)
             groups[name] = rep
@@ -341,38 +353,77 @@ def _config_dict(config: TrainingConfig) -> dict[str, float]:
     return {"c1": config.c1, "c2": config.c2}
 
 
+#: Parse-time options searched with each config of the grid (cheap: no retraining). The
+#: first is the parser's default.
+DECODING_GRID: tuple[DecodingOptions, ...] = tuple(
+    DecodingOptions(cut_loose_ends=cut, signature_weight=w, candidate_marginal=m)
+    for cut in (False, True)
+    for w in (1.0, 0.5, 2.0)
+    for m in (0.05, 0.01)
+)
+
+
 def select_config(
     commands: Sequence[AnnotatedCommand],
     grid: Sequence[TrainingConfig],
     *,
     extra: Sequence[AnnotatedCommand] = (),
     use_map: bool = True,
-) -> tuple[TrainingConfig, list[dict[str, float]]]:
+) -> tuple[TrainingConfig, list[dict[str, Any]]]:
     """The config of `grid` with the best mean of AcC and AgC F1 under leave-one-subcorpus-out
-    (or 4-fold when the commands come from one subcorpus) within `commands` only; `extra`
-    joins every training part. Returns it and the table of inner scores."""
+    (or 4-fold when the commands come from one subcorpus) within `commands` only, with the
+    default decoding; see :func:`select_config_and_decoding`."""
+    config, _, table = select_config_and_decoding(commands, grid, extra=extra, use_map=use_map)
+    return config, table
+
+
+def select_config_and_decoding(
+    commands: Sequence[AnnotatedCommand],
+    grid: Sequence[TrainingConfig],
+    *,
+    decodings: Sequence[DecodingOptions] = (),
+    extra: Sequence[AnnotatedCommand] = (),
+    use_map: bool = True,
+) -> tuple[TrainingConfig, DecodingOptions, list[dict[str, Any]]]:
+    """The (config, decoding) pair with the best mean of AcC and AgC F1 under
+    leave-one-subcorpus-out (or 4-fold when the commands come from one subcorpus) within
+    `commands` only; `extra` joins every training part. Each config is trained once per split
+    and its models parse with every decoding of `decodings` (default: the parser's default
+    only). Returns the pair and the table of inner scores."""
+    decodings = list(decodings) or [DecodingOptions()]
     groups: dict[str, list[int]] = defaultdict(list)
     for i, c in enumerate(commands):
         groups[c.group or "?"].append(i)
     splits = list(groups.values()) if len(groups) >= 2 else stratified_folds(commands, 4, 0)
     table = []
-    best: tuple[float, TrainingConfig] | None = None
+    best: tuple[float, TrainingConfig, DecodingOptions] | None = None
     with tempfile.TemporaryDirectory(prefix="hri-nlu-inner-") as tmp:
         for k, config in enumerate(grid):
-            pairs: list[tuple[AnnotatedCommand, ParseResult]] = []
+            pairs: list[list[tuple[AnnotatedCommand, ParseResult]]] = [[] for _ in decodings]
             for j, test_idx in enumerate(splits):
                 held = set(test_idx)
                 train = [c for i, c in enumerate(commands) if i not in held] + list(extra)
-                parser = FrameParser.load(train_parser_on(train, Path(tmp) / f"{k}-{j}", config=config))
+                model = train_parser_on(train, Path(tmp) / f"{k}-{j}", config=config)
                 test = [commands[i] for i in test_idx]
-                pairs.extend(zip(test, [_parse(parser, c, use_map) for c in test], strict=True))
-            rep = score(pairs)
-            fit = (rep.acc + rep.agc_f1) / 2
-            table.append({**_config_dict(config), "acc": round(rep.acc, 4), "agc_f1": round(rep.agc_f1, 4)})
-            if best is None or fit > best[0] + 1e-9:
-                best = (fit, config)
+                for d, decoding in enumerate(decodings):
+                    parser = FrameParser.load(model, decoding=decoding)
+                    preds = [_parse(parser, c, use_map, memoised=True) for c in test]
+                    pairs[d].extend(zip(test, preds, strict=True))
+            for d, decoding in enumerate(decodings):
+                rep = score(pairs[d])
+                fit = (rep.acc + rep.agc_f1) / 2
+                row: dict[str, Any] = {
+                    **_config_dict(config),
+                    "acc": round(rep.acc, 4),
+                    "agc_f1": round(rep.agc_f1, 4),
+                }
+                if len(decodings) > 1:
+                    row["decoding"] = decoding.to_dict()
+                table.append(row)
+                if best is None or fit > best[0] + 1e-9:
+                    best = (fit, config, decoding)
     assert best is not None
-    return best[1], table
+    return best[1], best[2], table
 
 
 def cross_validate(
@@ -386,6 +437,7 @@ def cross_validate(
     progress: Callable[[str], None] | None = None,
     use_map: bool = True,
     grid: Sequence[TrainingConfig] = (),
+    decodings: Sequence[DecodingOptions] = (),
 ) -> Report:
     """Stratified k-fold cross-validation; the pooled report has one group per fold.
 
@@ -402,6 +454,7 @@ def cross_validate(
         progress=progress,
         use_map=use_map,
         grid=grid,
+        decodings=decodings,
     )
 
 
@@ -415,6 +468,7 @@ def leave_one_group_out(
     progress: Callable[[str], None] | None = None,
     use_map: bool = True,
     grid: Sequence[TrainingConfig] = (),
+    decodings: Sequence[DecodingOptions] = (),
 ) -> Report:
     """Train on all subcorpora but one, test on it, for each subcorpus (`AnnotatedCommand.group`).
 
@@ -435,4 +489,5 @@ def leave_one_group_out(
         progress=progress,
         use_map=use_map,
         grid=grid,
+        decodings=decodings,
     )

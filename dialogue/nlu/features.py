@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 __all__ = [
     "NEAR_DISTANCE",
     "MapPoints",
+    "SentenceView",
     "argument_features",
     "map_points",
     "predicate_features",
@@ -242,6 +243,36 @@ def _bucket(d: int) -> str:
     return ("-" if d < 0 else "+") + b
 
 
+class SentenceView:
+    """What :func:`argument_features` needs of a sentence regardless of the predicate: children,
+    ancestor chains, frame-independent token features. Build it once per sentence when
+    labelling elements for several predicates or candidate frames."""
+
+    __slots__ = ("chains", "classes", "kids", "static")
+
+    def __init__(self, tokens: Sequence[Token]) -> None:
+        n = len(tokens)
+        self.kids = _children(tokens)
+        self.chains = [_ancestors(tokens, i) for i in range(n)]
+        self.classes = [_word_class(tok) for tok in tokens]
+        self.static: FeatureSeq = []
+        for tok in tokens:
+            i = tok.i
+            head = tokens[tok.head]
+            prev_chunk = tokens[i - 1].chunk if i > 0 else "-"
+            f = ["bias", *_lexical(tok), f"hl={head.lemma}", f"hp={head.pos}", f"cls={self.classes[i]}"]
+            f += [f"suf={tok.lower[-3:]}", f"ch={tok.chunk}", f"chtr={prev_chunk}|{tok.chunk}"]
+            if self.kids[i]:
+                f.append(f"nk={min(len(self.kids[i]), 3)}")
+            for off in (-1, 1):
+                j = i + off
+                if 0 <= j < n:
+                    f += [f"{off}l={tokens[j].lemma}", f"{off}p={tokens[j].pos}", f"{off}d={tokens[j].dep}"]
+                else:
+                    f.append(f"{off}pad")
+            self.static.append(f)
+
+
 def argument_features(
     tokens: Sequence[Token],
     *,
@@ -250,31 +281,34 @@ def argument_features(
     lexical_unit: Sequence[int],
     other_predicates: Sequence[int] = (),
     spatial: Sequence[str] | None = None,
+    view: SentenceView | None = None,
 ) -> FeatureSeq:
     """Stage-2 features of every token relative to one predicate (its head token index);
-    `spatial`: see :func:`spatial_relations`."""
-    kids = _children(tokens)
+    `spatial`: see :func:`spatial_relations`; `view`: this sentence's :class:`SentenceView`
+    (built here when not given)."""
+    v = view if view is not None else SentenceView(tokens)
+    kids, chains = v.kids, v.chains
     n = len(tokens)
     pred = tokens[predicate]
     lu = set(lexical_unit)
     others = [q for q in other_predicates if q != predicate]
-    ancestors_of_pred = set(_ancestors(tokens, predicate))
-    anchors = []  # the child of the predicate each token hangs under (None: not under it)
-    for tok in tokens:
-        chain = [tok.i, *_ancestors(tokens, tok.i)]
-        k = chain.index(predicate) if predicate in chain else -1
-        anchors.append(chain[k - 1] if k > 0 else None)
+    ancestors_of_pred = set(chains[predicate])
+    anchors: list[int | None] = []  # the child of the predicate each token hangs under (None: not under it)
+    for i in range(n):
+        chain = chains[i]
+        if i != predicate and predicate in chain:
+            k = chain.index(predicate)
+            anchors.append(chain[k - 1] if k > 0 else i)
+        else:
+            anchors.append(None)
+    fl = f"Fl={frame}|{pred.lemma}"
     out: FeatureSeq = []
     for tok in tokens:
         i = tok.i
         head = tokens[tok.head]
-        f = ["bias", *_lexical(tok), f"F={frame}", f"Fl={frame}|{pred.lemma}"]
-        f += [f"hl={head.lemma}", f"hp={head.pos}", f"Fp={frame}|{tok.pos}", f"Fd={frame}|{tok.dep}"]
-        cls = _word_class(tok)
-        f += [f"cls={cls}", f"Fcls={frame}|{cls}", f"suf={tok.lower[-3:]}"]
-        # noun chunks mark where a phrase starts and ends ("follow me | slowly")
-        prev_chunk = tokens[i - 1].chunk if i > 0 else "-"
-        f += [f"ch={tok.chunk}", f"Fch={frame}|{tok.chunk}", f"chtr={prev_chunk}|{tok.chunk}"]
+        cls = v.classes[i]
+        f = [*v.static[i], f"F={frame}", fl, f"Fp={frame}|{tok.pos}", f"Fd={frame}|{tok.dep}"]
+        f += [f"Fcls={frame}|{cls}", f"Fch={frame}|{tok.chunk}"]
         if tok.pos == "ADP":
             f.append(f"adpHead={'pred' if tok.head == predicate else head.pos}")
         if spatial is not None and spatial[i]:
@@ -287,24 +321,24 @@ def argument_features(
             f.append("inLU")
         rel = _bucket(i - predicate) if i != predicate else "0"
         f += [f"rel={rel}", f"Frel={frame}|{rel}", f"Fside={frame}|{'L' if i < predicate else 'R'}"]
-        chain = _ancestors(tokens, i)
+        chain = chains[i]
         if predicate in chain:
             # the child of the predicate under which this token hangs
             k = chain.index(predicate)
             anchor = tokens[chain[k - 1]] if k > 0 else tok
             a = f"{anchor.dep}|{anchor.lemma}" if anchor.pos in ("ADP", "PART", "ADV", "PRON") else anchor.dep
-            acls = _word_class(anchor)
+            acls = v.classes[anchor.i]
             f += [f"a={a}", f"Fa={frame}|{a}", f"Fal={frame}|{anchor.dep}|{pred.lemma}", f"depth={min(k, 3)}"]
             f += [f"Facls={frame}|{anchor.dep}|{acls}", f"acls={anchor.dep}|{acls}"]
             if anchor.pos == "ADP":  # what the phrase is about: "to your left" (a direction)
                 pobj = next((c for c in kids[anchor.i] if tokens[c].dep == "pobj"), None)
                 if pobj is not None:
-                    pcls = _word_class(tokens[pobj])
+                    pcls = v.classes[pobj]
                     f += [f"Fapc={frame}|{anchor.lemma}|{pcls}", f"apc={anchor.lemma}|{pcls}"]
             f.append(f"Fad={frame}|{a}|{min(k, 3)}")
             if anchor.i == i:
                 f.append("anchor")
-            if any(q in chain[:k] for q in others):
+            if others and any(q in chain[:k] for q in others):
                 f.append("underOtherPred")
         elif i in ancestors_of_pred:
             f += ["predAncestor", f"Fpa={frame}|{tok.dep}"]
@@ -323,13 +357,5 @@ def argument_features(
             f.append("anchorEnd")
         nearest = min([predicate, *others], key=lambda q: (abs(q - i), q != predicate))
         f.append("nearest" if nearest == predicate else "notNearest")
-        if kids[i]:
-            f.append(f"nk={min(len(kids[i]), 3)}")
-        for off in (-1, 1):
-            j = i + off
-            if 0 <= j < n:
-                f += [f"{off}l={tokens[j].lemma}", f"{off}p={tokens[j].pos}", f"{off}d={tokens[j].dep}"]
-            else:
-                f.append(f"{off}pad")
         out.append(f)
     return out

@@ -24,12 +24,20 @@ from ..frames import CommandFrame, format_cfr
 
 if TYPE_CHECKING:
     from ..grounding import Entity
-from .analysis import Token, analyse, semantic_head, span_text
-from .features import argument_features, map_points, predicate_features, spatial_relations
+from .analysis import Token, analyse, analyse_cached, semantic_head, span_text
+from .features import SentenceView, argument_features, map_points, predicate_features, spatial_relations
 from .lexicon import FRAME_LEXICON
 from .training import ARGUMENTS_FILE, META_FILE, PREDICATES_FILE, predicate_head
 
-__all__ = ["DEFAULT_MODEL_DIR", "MAX_CHARS", "FrameParser", "ParseResult", "ParsedElement", "ParsedFrame"]
+__all__ = [
+    "DEFAULT_MODEL_DIR",
+    "MAX_CHARS",
+    "DecodingOptions",
+    "FrameParser",
+    "ParseResult",
+    "ParsedElement",
+    "ParsedFrame",
+]
 
 DEFAULT_MODEL_DIR = Path(__file__).parent / "models" / "huric_en"
 #: Longest input parsed; longer text is cut (a spoken command is rarely over 200 characters).
@@ -38,6 +46,45 @@ NO_COMMAND = "no command understood"
 #: Other frames the CRF gives at least this probability at a lexical unit are decoded too; the
 #: frame whose elements fit it best (see FrameParser._signature_p) wins.
 CANDIDATE_MARGINAL = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class DecodingOptions:
+    """Parse-time choices, kept in the model's ``model.json`` ("decoding") where training chose
+    them by cross-validation (``hri nlu train --tune``); these defaults otherwise.
+
+    - `candidate_marginal`: other frames of the lexical unit decoded when the CRF gives them at
+      least this probability;
+    - `signature_weight`: weight of log P(element types | frame) against the CRF's log marginal
+      when choosing among those frames;
+    - `cut_loose_ends`: cut an element span where it runs into a separate adverbial or
+      coordinated phrase of the verb ("me | slowly", "to the kitchen | and then in the bathroom",
+      "quickly | to the corner"): a later root of the span, in the dependency tree, that is a
+      cc / conj / advmod / npadvmod of something outside the span."""
+
+    candidate_marginal: float = CANDIDATE_MARGINAL
+    signature_weight: float = 1.0
+    cut_loose_ends: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields."""
+        return {
+            "candidate_marginal": self.candidate_marginal,
+            "signature_weight": self.signature_weight,
+            "cut_loose_ends": self.cut_loose_ends,
+        }
+
+    @classmethod
+    def from_dict(cls, data: object) -> DecodingOptions:
+        """From :meth:`to_dict` output (missing or malformed fields: defaults)."""
+        if not isinstance(data, dict):
+            return cls()
+        d = cls()
+        return cls(
+            candidate_marginal=float(data.get("candidate_marginal", d.candidate_marginal)),
+            signature_weight=float(data.get("signature_weight", d.signature_weight)),
+            cut_loose_ends=bool(data.get("cut_loose_ends", d.cut_loose_ends)),
+        )
 
 
 @dataclass(frozen=True)
@@ -132,7 +179,7 @@ def _spans(labels: list[str]) -> list[tuple[str, int, int]]:
 class FrameParser:
     """Two-stage CRF parser (predicates, then frame elements per predicate). Thread-safe."""
 
-    def __init__(self, model_dir: Path) -> None:
+    def __init__(self, model_dir: Path, *, decoding: DecodingOptions | None = None) -> None:
         import pycrfsuite
 
         self.model_dir = model_dir
@@ -162,26 +209,33 @@ class FrameParser:
             frame: {frozenset(k.split("+")) - {""}: int(v) for k, v in sigs.items()}
             for frame, sigs in self.meta.get("signatures", {}).items()
         }
+        #: parse-time options: given, else the model's own, else the defaults
+        self.decoding = decoding or DecodingOptions.from_dict(self.meta.get("decoding"))
         self._lock = threading.Lock()
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> FrameParser:
-        """Load a model directory (default: the model shipped in the package) and spaCy."""
-        parser = cls(Path(path) if path is not None else DEFAULT_MODEL_DIR)
+    def load(cls, path: str | Path | None = None, *, decoding: DecodingOptions | None = None) -> FrameParser:
+        """Load a model directory (default: the model shipped in the package) and spaCy;
+        `decoding` overrides the model's parse-time options."""
+        parser = cls(Path(path) if path is not None else DEFAULT_MODEL_DIR, decoding=decoding)
         analyse("warm up")  # loads spaCy now rather than on the first command
         return parser
 
-    def parse(self, text: str, entities: Sequence[Entity] | None = None) -> ParseResult:
+    def parse(
+        self, text: str, entities: Sequence[Entity] | None = None, *, memoised: bool = False
+    ) -> ParseResult:
         """Parse one command (a sentence, possibly with several frames). Never raises on input.
 
         `entities`, the semantic map the command is given in, help where words alone are
         ambiguous: in "take the box on the table on the couch" the box standing on the table
-        makes "on the couch" a goal (Bringing) rather than part of which box (Taking)."""
+        makes "on the couch" a goal (Bringing) rather than part of which box (Taking).
+        `memoised` reuses spaCy's analysis of a sentence seen before (evaluation, where the
+        same sentences are parsed by many models)."""
         clean, truncated, reason = _clean(text)
         note = f"input cut to its first {len(clean)} characters" if truncated else None
         if reason is not None:
             return ParseResult(text=clean, reason=reason, truncated=truncated)
-        tokens = analyse(clean)
+        tokens = list(analyse_cached(clean)) if memoised else analyse(clean)
         words = tuple(t.text for t in tokens)
         spatial = None
         if entities and self.meta.get("config", {}).get("use_map", False):
@@ -218,13 +272,16 @@ class FrameParser:
             confidence = self._predicates.marginal(f"B-{frame}", start)
             predicates.append((frame, lu, predicate_head(tokens, lu), confidence))
         heads = [p[2] for p in predicates]
+        view = SentenceView(tokens) if predicates else None
         out = []
         for frame, lu, head, confidence in predicates:
             best: tuple[float, str, list[ParsedElement], float] | None = None
             lemmas = {tokens[i].lemma for i in lu}
             for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
-                elements = self._elements(tokens, cand, lu, head, heads, spatial)
-                fit = math.log(max(marginal, 1e-6)) + math.log(self._signature_p(cand, elements))
+                elements = self._elements(tokens, cand, lu, head, heads, spatial, view)
+                fit = math.log(max(marginal, 1e-6)) + self.decoding.signature_weight * math.log(
+                    self._signature_p(cand, elements)
+                )
                 if best is None or fit > best[0]:
                     best = (fit, cand, elements, marginal)
             assert best is not None
@@ -248,7 +305,7 @@ class FrameParser:
             other = label[2:]
             if other != frame and lemmas & self._frame_lemmas.get(other, frozenset()):
                 m = self._predicates.marginal(label, start)
-                if m >= CANDIDATE_MARGINAL:
+                if m >= self.decoding.candidate_marginal:
                     out.append((other, m))
         return out
 
@@ -279,15 +336,24 @@ class FrameParser:
         head: int,
         heads: list[int],
         spatial: list[str] | None,
+        view: SentenceView | None = None,
     ) -> list[ParsedElement]:
         feats = argument_features(
-            tokens, frame=frame, predicate=head, lexical_unit=lu, other_predicates=heads, spatial=spatial
+            tokens,
+            frame=frame,
+            predicate=head,
+            lexical_unit=lu,
+            other_predicates=heads,
+            spatial=spatial,
+            view=view,
         )
         elements: list[ParsedElement] = []
         seen = set()
         allowed = self._allowed.get(frame)
         for etype, s0, e0 in _spans(self._arguments.tag(feats)):
             s, e = _trim(tokens, s0, e0)
+            if self.decoding.cut_loose_ends:
+                s, e = _trim(tokens, *_cut_loose_ends(tokens, s, e))
             if etype in seen or s >= e or any(s <= i < e for i in lu):
                 continue
             if allowed is not None and etype not in allowed:
@@ -308,4 +374,27 @@ def _trim(tokens: list[Token], start: int, end: int) -> tuple[int, int]:
         start += 1
     while end > start and tokens[end - 1].pos == "PUNCT":
         end -= 1
+    return start, end
+
+
+_LOOSE_DEPS = frozenset(["cc", "conj", "advmod", "npadvmod"])
+
+
+def _span_roots(tokens: list[Token], start: int, end: int) -> list[int]:
+    return [i for i in range(start, end) if not start <= tokens[i].head < end or tokens[i].head == i]
+
+
+def _cut_loose_ends(tokens: list[Token], start: int, end: int) -> tuple[int, int]:
+    """Cut [start, end) before a later root that is an adverbial or a coordination hanging
+    outside the span ("me slowly" -> "me"), and drop a leading one ("quickly to the corner")."""
+    roots = _span_roots(tokens, start, end)
+    if len(roots) < 2:
+        return start, end
+    if tokens[roots[0]].dep in _LOOSE_DEPS and roots[0] == start:
+        start = roots[1]
+        roots = roots[1:]
+    for r in roots[1:]:
+        if tokens[r].dep in _LOOSE_DEPS:
+            end = r
+            break
     return start, end

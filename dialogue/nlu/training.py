@@ -14,10 +14,11 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .analysis import Token, analyse_cached
 from .data import AnnotatedCommand, load_annotated, supplement_commands
-from .features import argument_features, map_points, predicate_features, spatial_relations
+from .features import SentenceView, argument_features, map_points, predicate_features, spatial_relations
 
 __all__ = ["MODEL_FORMAT", "TrainingConfig", "predicate_head", "train_parser", "train_parser_on"]
 
@@ -115,10 +116,12 @@ def train_parser_on(
     seed: int = 0,
     config: TrainingConfig | None = None,
     progress: Callable[[str], None] | None = None,
+    decoding: dict[str, Any] | None = None,
 ) -> Path:
     """Train a model on these commands into directory `out_path`; returns the directory.
 
-    `seed` is recorded (L-BFGS itself is deterministic; the seed only matters to callers that
+    `decoding` (a :class:`~dialogue.nlu.parser.DecodingOptions` as a dict) is stored in the
+    model for the parser to use. `seed` is recorded (L-BFGS itself is deterministic; the seed only matters to callers that
     split data).
     """
     config = config or TrainingConfig()
@@ -139,6 +142,7 @@ def train_parser_on(
     stage2 = []
     for inst in examples:
         heads = [predicate_head(inst.tokens, lu) for _, lu, _ in inst.frames]
+        view = SentenceView(inst.tokens)
         for (frame, lu, labels), head in zip(inst.frames, heads, strict=True):
             feats = argument_features(
                 inst.tokens,
@@ -147,6 +151,7 @@ def train_parser_on(
                 lexical_unit=lu,
                 other_predicates=heads,
                 spatial=inst.spatial,
+                view=view,
             )
             stage2.append((feats, labels))
     t1 = time.perf_counter()
@@ -190,6 +195,8 @@ def train_parser_on(
             "also_without_map": config.also_without_map,
         },
     }
+    if decoding is not None:
+        meta["decoding"] = dict(decoding)
     (out / META_FILE).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return out
 
@@ -202,6 +209,7 @@ def train_parser(
     config: TrainingConfig | None = None,
     supplement: bool = True,
     progress: Callable[[str], None] | None = None,
+    decoding: dict[str, Any] | None = None,
 ) -> Path:
     """Train the frame parser on HuRIC directories / JSONL files into directory `out_path`.
 
@@ -217,4 +225,4 @@ def train_parser(
         commands = commands + extra
         if progress:
             progress(f"added {len(extra)} supplementary commands")
-    return train_parser_on(commands, out_path, seed=seed, config=config, progress=progress)
+    return train_parser_on(commands, out_path, seed=seed, config=config, progress=progress, decoding=decoding)
