@@ -26,7 +26,7 @@ import argparse
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,9 @@ class BenchConfig:
     models_per_scene: int = 3
     eps_mr: float = 2.0
     pr_scale_mr: float = 9.0
+    #: SBP occupancy grids besides the default one whose precision-recall is measured too
+    #: (descriptor size against distinctiveness, thesis Table 5.2)
+    sbp_grids: tuple[tuple[int, int, int], ...] = ((8, 8, 2), (8, 8, 4))
     diagonal_m: float = 0.2
     seed: int = 0
 
@@ -84,6 +87,7 @@ class BenchConfig:
             n_scenes=2,
             n_views=2,
             pr_scale_mr=6.0,
+            sbp_grids=(),
         )
 
 
@@ -261,10 +265,10 @@ def pr_curve(ratio: np.ndarray, correct: np.ndarray, n_positive: int) -> dict[st
 
 def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     """Run the whole benchmark and write report.json, report.md and plots to `out_dir`."""
-    from perception.keypoints import FPFH_BYTES, SHOT_BYTES, DescriptorConfig, compute_descriptors
-    from perception.keypoints.matching import match_float, match_hamming
+    from perception.keypoints import FPFH_BYTES, SHOT_BYTES, DescriptorConfig
 
     t_start = time.perf_counter()
+    load_start = os.getloadavg()[0]
     data = shared_data_dir()
     rng = np.random.default_rng(cfg.seed)
     meshes = load_meshes(cfg, data)
@@ -279,6 +283,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     pr: dict[str, Any] = {}
     match_time: dict[str, Any] = {}
     desc_time = {"SBP": [0.0, 0], "FPFH": [0.0, 0]}
+    grid_bytes = {_grid_name(g): DescriptorConfig(radius_m=1.0, grid=g).n_bytes for g in cfg.sbp_grids}
     dcfg_bytes = DescriptorConfig(radius_m=1.0).n_bytes
     for scale in cfg.scales_mr:
         radius = scale * mr
@@ -288,7 +293,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
             for noise in cfg.noise_mr:
                 key = f"{dataset}|{scale:g}|{noise:g}"
                 acc = {d: [0, 0, 0] for d in DETECTORS}  # repeatable, visible, instances
-                pr_acc: dict[str, list[np.ndarray]] = {"SBP": [], "FPFH": []}
+                pr_acc: dict[str, list[np.ndarray]] = {k: [] for k in _pr_methods(cfg)}
                 n_pos = 0
                 do_pr = scale == cfg.pr_scale_mr
                 for scene in scenes:
@@ -307,8 +312,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
                         if d == "SBP" and do_pr:
                             n_pos += _pr_scene(
                                 pts, kp, scene, models, model_kp["SBP"], radius, mr, pr_acc,
-                                match_time, desc_time, compute_descriptors, DescriptorConfig,
-                                match_hamming, match_float,
+                                match_time, desc_time, cfg.sbp_grids,
                             )  # fmt: skip
                     tscale["points"] += len(pts)
                 rep[key] = {
@@ -337,13 +341,14 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     us_by_scale = {
         s: {d: 1e6 * v[d] / max(v["points"], 1) for d in DETECTORS} for s, v in timing_by_scale.items()
     }
-    us_per_corr = _time_matching(match_time, match_hamming, match_float)
+    us_per_corr = _time_matching(match_time)
     us_per_desc = {k: 1e6 * v[0] / max(v[1], 1) for k, v in desc_time.items()}
     report = _summarise(
         cfg, mr, rep, pr, us_per_point, us_by_scale, us_per_corr, us_per_desc,
-        {"SBP": dcfg_bytes, "FPFH": FPFH_BYTES, "SHOT": SHOT_BYTES},
+        {"SBP": dcfg_bytes, "FPFH": FPFH_BYTES, "SHOT": SHOT_BYTES} | grid_bytes,
     )  # fmt: skip
     report["wall_s"] = time.perf_counter() - t_start
+    report["load_average"] = {"start": load_start, "end": os.getloadavg()[0], "cpus": os.cpu_count()}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1))
     (out_dir / "report.md").write_text(_markdown(report))
@@ -352,30 +357,89 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     return report
 
 
-def _time_matching(sets: dict[str, Any], match_hamming: Any, match_float: Any) -> dict[str, float]:
-    """Microseconds per correspondence (NN + second NN for the ratio test), on the same
-    keypoints for both: every model keypoint descriptor of the run (queries) against every
-    scene keypoint descriptor of the run, pooled (train); FPFH by scipy's KD-tree (built in the
-    timed call), SBP by exact brute-force Hamming. Best of 3 repeats."""
+def _grid_name(grid: tuple[int, int, int]) -> str:
+    return "SBP " + "x".join(map(str, grid))
+
+
+def _pr_methods(cfg: BenchConfig) -> list[str]:
+    return ["SBP", "FPFH"] + [_grid_name(g) for g in cfg.sbp_grids]
+
+
+def _numpy_hamming_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> None:
+    """The reference brute force in numpy (all-pairs distances, two smallest per row)."""
+    from perception.keypoints.matching import hamming_matrix
+
+    dist = hamming_matrix(query, train)
+    two = np.partition(dist, 1, axis=1)[:, :2] if dist.shape[1] > 1 else dist
+    _ = two[:, 0] <= max_ratio * two[:, -1]
+
+
+def _faiss_l2_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> None:
+    """Exact brute-force L2 (faiss IndexFlatL2, BLAS), the fastest exact float matcher here."""
+    import faiss
+
+    index = faiss.IndexFlatL2(query.shape[1])
+    index.add(np.ascontiguousarray(train, dtype=np.float32))
+    dist, _ = index.search(np.ascontiguousarray(query, dtype=np.float32), 2)
+    _ = np.sqrt(dist[:, 0]) <= max_ratio * np.sqrt(dist[:, 1])
+
+
+def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, float]:
+    """Microseconds per correspondence (nearest and second nearest neighbour for the ratio
+    test), on the same keypoints for every method: all model keypoint descriptors of the run
+    (queries) against all scene keypoint descriptors of the run, pooled (train). Any index is
+    built inside the timed call. Everything runs on one thread (faiss/OpenMP and BLAS pinned to
+    1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is kept beside it
+    as `<method>_median`, which includes the machine's background load). Methods:
+    SBP: exact Hamming in faiss (perception.keypoints.match_hamming);
+    SBP-numpy: the same distances by numpy popcount, the reference brute force;
+    FPFH: scipy's KD-tree, the classic way (PCL/open3d use FLANN KD-trees);
+    FPFH-flat: exact brute-force L2 in faiss (BLAS), which beats the KD-tree in 33 dimensions.
+    """
+    import faiss
+    from threadpoolctl import threadpool_limits
+
+    from perception.keypoints.matching import match_float, match_hamming
+
+    methods = {
+        "SBP": ("SBP", match_hamming),
+        "SBP-numpy": ("SBP", _numpy_hamming_two),
+        "FPFH": ("FPFH", match_float),
+        "FPFH-flat": ("FPFH", _faiss_l2_two),
+    }
+    data: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for kind in ("SBP", "FPFH"):
+        pairs = sets.get(kind + "_sets", [])
+        if pairs:
+            seen: dict[int, np.ndarray] = {}
+            for p in pairs:
+                seen.setdefault(id(p[1]), p[1])
+            data[kind] = np.concatenate([p[0] for p in pairs]), np.concatenate(list(seen.values()))
+    times: dict[str, list[float]] = {name: [] for name, (kind, _) in methods.items() if kind in data}
+    threads = faiss.omp_get_max_threads()
+    faiss.omp_set_num_threads(1)
+    try:
+        with threadpool_limits(1):
+            # Interleaved repeats: every method sees the same background load.
+            for _ in range(repeats):
+                for name in times:
+                    kind, fn = methods[name]
+                    q, t = data[kind]
+                    t0 = time.perf_counter()
+                    fn(q, t, max_ratio=0.8)
+                    times[name].append(time.perf_counter() - t0)
+    finally:
+        faiss.omp_set_num_threads(threads)
     out: dict[str, float] = {}
-    for key, fn in (("SBP", match_hamming), ("FPFH", match_float)):
-        pairs = sets.get(key + "_sets", [])
-        if not pairs:
-            out[key] = float("nan")
+    for name, (kind, _) in methods.items():
+        if name not in times:
+            out[name] = float("nan")
             continue
-        q = np.concatenate([p[0] for p in pairs])
-        seen: dict[int, np.ndarray] = {}
-        for p in pairs:
-            seen.setdefault(id(p[1]), p[1])
-        t = np.concatenate(list(seen.values()))
-        best = np.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
-            fn(q, t, max_ratio=0.8)
-            best = min(best, time.perf_counter() - t0)
-        out[key] = 1e6 * best / len(q)
-        out[key + "_queries"] = float(len(q))
-        out[key + "_train"] = float(len(t))
+        q, t = data[kind]
+        out[name] = 1e6 * min(times[name]) / len(q)
+        out[name + "_median"] = 1e6 * float(np.median(times[name])) / len(q)
+        out[name + "_queries"] = float(len(q))
+        out[name + "_train"] = float(len(t))
     return out
 
 
@@ -387,12 +451,15 @@ def _cat(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, desc_time,
-              compute_descriptors, DescriptorConfig, match_hamming, match_float) -> int:  # fmt: skip
+              grids) -> int:  # fmt: skip
     """Match each present model's keypoints against the scene's keypoints, SBP and FPFH on the
-    same keypoints and the same descriptor radius (2x the support radius). A match is correct
-    when the matched scene keypoint lies within eps (2 mr) of the ground-truth-transformed model
-    keypoint; returns the possible correspondences (model keypoints with a scene keypoint
-    within eps), the denominator of recall."""
+    same keypoints and the same descriptor radius (2x the support radius); SBP also with the
+    other occupancy `grids`. A match is correct when the matched scene keypoint lies within eps
+    (2 mr) of the ground-truth-transformed model keypoint; returns the possible correspondences
+    (model keypoints with a scene keypoint within eps), the denominator of recall."""
+    from perception.keypoints import DescriptorConfig, compute_descriptors
+    from perception.keypoints.matching import match_float, match_hamming
+
     if len(kp) == 0:
         return 0
     eps = 2.0 * mr
@@ -405,6 +472,8 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
     fs, tf = fpfh(pts, kp, d_radius, mr)
     desc_time["FPFH"][0] += tf
     desc_time["FPFH"][1] += len(kp)
+    variants = {_grid_name(g): DescriptorConfig(radius_m=d_radius, grid=g) for g in grids}
+    ds_var = {k: compute_descriptors(pts, kp, c).packed for k, c in variants.items()}
     kp_tree = cKDTree(kp)
     n_pos = 0
     for n, pose in scene.instances:
@@ -414,9 +483,17 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
         n_pos += int((kp_tree.query(moved)[0] < eps).sum())
         dm = compute_descriptors(models[n], model_kp[n], dcfg).packed
         fm = fpfh(models[n], model_kp[n], d_radius, mr)[0]
-        for key, fn, q, t in (("SBP", match_hamming, dm, ds), ("FPFH", match_float, fm, fs)):
+        runs: list[tuple[str, Any, np.ndarray, np.ndarray]] = [
+            ("SBP", match_hamming, dm, ds), ("FPFH", match_float, fm, fs),
+        ]  # fmt: skip
+        runs += [
+            (k, match_hamming, compute_descriptors(models[n], model_kp[n], variants[k]).packed, ds_var[k])
+            for k in variants
+        ]
+        for key, fn, q, t in runs:
             m = fn(q, t, max_ratio=None)
-            match_time.setdefault(key + "_sets", []).append((q, t))
+            if key in ("SBP", "FPFH"):
+                match_time.setdefault(key + "_sets", []).append((q, t))
             correct = np.linalg.norm(kp[m.train] - moved[m.query], axis=1) < eps
             pr_acc[key].append(np.stack([m.ratio, correct.astype(float)], axis=1))
     return n_pos
@@ -424,6 +501,9 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
 
 def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> dict[str, Any]:  # fmt: skip
     low_noise = [k for k in rep if float(k.split("|")[2]) <= 0.3]
+    # The target compares SBP with the faster of the two exact FPFH matchers.
+    fpfh_best = min(us_corr["FPFH"], us_corr.get("FPFH-flat", np.inf))
+    matching_ratio = fpfh_best / max(us_corr["SBP"], 1e-12)
     mean_rel = {d: float(np.mean([rep[k][d]["relative"] for k in low_noise])) for d in DETECTORS}
     return {
         "config": asdict(cfg),
@@ -444,7 +524,12 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
             },
             "mean_relative_repeatability_noise_le_0.3": mean_rel,
             "sbp_minus_iss_relative_repeatability": mean_rel["SBP"] - mean_rel["ISS"],
-            "fpfh_over_sbp_time_per_correspondence": us_corr["FPFH"] / max(us_corr["SBP"], 1e-12),
+            "fpfh_kdtree_over_sbp_time_per_correspondence": us_corr["FPFH"] / max(us_corr["SBP"], 1e-12),
+            "fpfh_flat_over_sbp_time_per_correspondence": us_corr.get("FPFH-flat", np.nan)
+            / max(us_corr["SBP"], 1e-12),
+            "fpfh_best_over_sbp_time_per_correspondence": matching_ratio,
+            "sbp_numpy_over_sbp_time_per_correspondence": us_corr.get("SBP-numpy", np.nan)
+            / max(us_corr["SBP"], 1e-12),
             "fpfh_over_sbp_descriptor_time": us_desc["FPFH"] / max(us_desc["SBP"], 1e-12),
             "fpfh_over_sbp_bytes": sizes["FPFH"] / sizes["SBP"],
             "shot_over_sbp_bytes": sizes["SHOT"] / sizes["SBP"],
@@ -452,7 +537,7 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
         "targets": {
             "detection_5x_faster_than_iss": us_pt["ISS"] / max(us_pt["SBP"], 1e-12) >= 5.0,
             "repeatability_at_least_iss_noise_le_0.3": mean_rel["SBP"] >= mean_rel["ISS"],
-            "matching_5x_faster_than_fpfh": us_corr["FPFH"] / max(us_corr["SBP"], 1e-12) >= 5.0,
+            "matching_5x_faster_than_fpfh": matching_ratio >= 5.0,
         },
     }
 
@@ -462,7 +547,10 @@ def _markdown(r: dict[str, Any]) -> str:
         "# 3D keypoint benchmark (SBP vs ISS, SBP descriptor vs FPFH)",
         "",
         f"Mesh resolution mr = {r['mesh_resolution_m'] * 1e3:.2f} mm, eps = {r['config']['eps_mr']} mr; "
-        f"wall {r.get('wall_s', 0):.0f} s. Models: {', '.join(r['config']['models'])}.",
+        f"wall {r.get('wall_s', 0):.0f} s, seed {r['config']['seed']}, load average "
+        f"{r.get('load_average', {}).get('start', float('nan')):.1f} at the start and "
+        f"{r.get('load_average', {}).get('end', float('nan')):.1f} at the end. "
+        f"Models: {', '.join(r['config']['models'])}.",
         "",
         "## Relative repeatability (absolute in parentheses)",
         "",
@@ -482,18 +570,49 @@ def _markdown(r: dict[str, Any]) -> str:
             + " | ".join(f"{v[d]:.2f}" for d in DETECTORS)
             + f" | {v['ISS'] / max(v['SBP'], 1e-12):.1f}x |"
         )
-    lines += ["", "| descriptor | bytes | us / keypoint | us / correspondence |", "|---|---|---|---|"]
-    for k in ("SBP", "FPFH"):
-        lines.append(
-            f"| {k} | {r['descriptor_bytes'][k]} | {r['descriptor_us_per_keypoint'][k]:.1f} | "
-            f"{r['matching_us_per_correspondence'][k]:.2f} |"
-        )
-    lines.append(f"| SHOT (size only) | {r['descriptor_bytes']['SHOT']} | | |")
-    lines += ["", "## Precision-recall (AUC, max recall)", "", "| set | SBP | FPFH |", "|---|---|---|"]
+    corr = r["matching_us_per_correspondence"]
+    lines += [
+        "",
+        f"Matching: {corr.get('SBP_queries', 0):.0f} queries against {corr.get('SBP_train', 0):.0f} "
+        "train descriptors, one thread, index build included; best of 15 interleaved repeats "
+        "(the median, with the machine's background load, is in report.json).",
+        "",
+        "| descriptor | bytes | us / keypoint | matcher | us / correspondence |",
+        "|---|---|---|---|---|",
+    ]
+    matchers = (
+        ("SBP", "SBP", "faiss binary flat (exact)"),
+        ("SBP", "SBP-numpy", "numpy popcount (exact)"),
+        ("FPFH", "FPFH", "scipy KD-tree (exact)"),
+        ("FPFH", "FPFH-flat", "faiss flat L2 (exact)"),
+    )
+    for d, k, how in matchers:
+        if k in corr:
+            lines.append(
+                f"| {d} | {r['descriptor_bytes'][d]} | {r['descriptor_us_per_keypoint'][d]:.1f} | {how} | "
+                f"{corr[k]:.2f} |"
+            )
+    lines.append(f"| SHOT (size only) | {r['descriptor_bytes']['SHOT']} | | | |")
+    methods = [k for k in next(iter(r["precision_recall"].values()), {})] if r["precision_recall"] else []
+    lines += [
+        "",
+        "## Precision-recall (AUC, max recall)",
+        "",
+        f"SBP is the default {r['descriptor_bytes']['SBP']}-byte descriptor; the other SBP columns are "
+        "other occupancy grids (bytes: "
+        + ", ".join(f"{k} {r['descriptor_bytes'].get(k, '?')}" for k in methods if k.startswith("SBP "))
+        + ").",
+        "",
+        "| set | " + " | ".join(methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
     for key, v in r["precision_recall"].items():
         lines.append(
-            f"| {key} | {v['SBP']['auc']:.3f}, {v['SBP']['max_recall']:.3f} | {v['FPFH']['auc']:.3f}, {v['FPFH']['max_recall']:.3f} |"
+            f"| {key} | " + " | ".join(f"{v[k]['auc']:.3f}, {v[k]['max_recall']:.3f}" for k in methods) + " |"
         )
+    if methods:
+        mean_auc = {k: float(np.mean([v[k]["auc"] for v in r["precision_recall"].values()])) for k in methods}
+        lines.append("| mean AUC | " + " | ".join(f"{mean_auc[k]:.3f}" for k in methods) + " |")
     lines += [
         "",
         "## Ratios and targets",
@@ -572,8 +691,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small configuration, < 2 minutes")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument("--seed", type=int, default=None, help="scenes, poses and noise (default 0)")
     args = parser.parse_args(argv)
-    run(BenchConfig.quick() if args.quick else BenchConfig(), args.out)
+    cfg = BenchConfig.quick() if args.quick else BenchConfig()
+    run(cfg if args.seed is None else replace(cfg, seed=args.seed), args.out)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import sys
@@ -39,6 +40,7 @@ def bench(
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default benchmarks/results/keypoints/).")
     ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the scenes, poses and noise.")] = 0,
 ) -> None:
     """Repeatability (SBP, SBP without LRF, ISS), time per point, and SBP vs FPFH precision-recall.
 
@@ -52,7 +54,7 @@ def bench(
         typer.echo(str(exc), err=True)
         raise typer.Exit(2) from exc
     cfg = bench_mod.BenchConfig.quick() if quick else bench_mod.BenchConfig()
-    report = bench_mod.run(cfg, out or bench_mod.DEFAULT_OUT, log=typer.echo)
+    report = bench_mod.run(dataclasses.replace(cfg, seed=seed), out or bench_mod.DEFAULT_OUT, log=typer.echo)
     typer.echo(json.dumps({"ratios": report["ratios"], "targets": report["targets"]}, indent=1))
 
 

@@ -1,13 +1,16 @@
-"""Binary descriptors: bit packing and brute-force Hamming matching with Lowe's ratio test.
+"""Binary descriptors: bit packing and exact Hamming matching with Lowe's ratio test.
 
-Descriptors are rows of packed bytes (uint8, little-endian bit order within a byte). For
-matching they are viewed as uint64 words (zero-padded), XORed, and counted with
-np.bitwise_count, in blocks of query rows so memory stays bounded. No loop per descriptor.
+Descriptors are rows of packed bytes (uint8, little-endian bit order within a byte). Nearest
+neighbours come from faiss's brute-force binary index (:func:`knn_hamming`); `hamming_matrix`
+is the all-pairs reference in numpy (uint64 words, XOR, np.bitwise_count).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,71 +85,64 @@ class Matches:
         return len(self.query)
 
 
-def _best_two(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per row: argmin, min and second min of a distance block (second = inf for one column)."""
-    idx = np.argmin(dist, axis=1)
-    rows = np.arange(len(dist))
-    best = dist[rows, idx].astype(np.float64)
-    if dist.shape[1] < 2:
-        return idx, best, np.full(len(dist), np.inf)
-    masked = dist.copy()
-    masked[rows, idx] = np.iinfo(masked.dtype).max if masked.dtype.kind in "ui" else np.inf
-    return idx, best, masked.min(axis=1).astype(np.float64)
+@contextmanager
+def _faiss_threads(n: int) -> Iterator[Any]:
+    """faiss with `n` OpenMP threads for the calls inside (OpenMP's setting is per calling thread).
+
+    One thread by default: the console's calls are small (hundreds to a few thousand
+    descriptors), where OpenMP's fork/join and spin-waiting on a busy 2-core machine cost more
+    than they save."""
+    import faiss
+
+    before = faiss.omp_get_max_threads()
+    faiss.omp_set_num_threads(n)
+    try:
+        yield faiss
+    finally:
+        faiss.omp_set_num_threads(before)
 
 
-def _tile_rows(n_train: int, n_words: int) -> int:
-    """Query rows per tile so that one (rows, n_train) uint64 temporary stays in the L2 cache."""
-    return int(np.clip(65536 // max(n_train, 1), 4, 4096)) if n_words else 4
+def knn_hamming(
+    query: U8, train: U8, k: int, *, threads: int = 1
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The `k` nearest train descriptors of each query by Hamming distance, exact.
+
+    Returns (indices, distances), both (len(query), min(k, len(train))), nearest first. Brute
+    force in faiss's IndexBinaryFlat (SIMD popcount over 64-bit words, with kernels specialised
+    for 8/16/20/32/64-byte codes; the default SBP descriptor is 32 bytes): no index to build,
+    so the cost is the same whether the train set is a stored model or a fresh scene.
+    """
+    q = np.ascontiguousarray(query, dtype=np.uint8)
+    t = np.ascontiguousarray(train, dtype=np.uint8)
+    if q.ndim != 2 or t.ndim != 2:
+        raise ValueError(f"descriptors must be (K, n_bytes), got shapes {q.shape} and {t.shape}")
+    if q.shape[1] != t.shape[1]:
+        raise ValueError(f"descriptor sizes differ: {q.shape[1]} vs {t.shape[1]} bytes")
+    k = min(k, len(t))
+    if len(q) == 0 or k <= 0:
+        e = np.zeros((len(q), 0), dtype=np.int64)
+        return e, e.copy()
+    with _faiss_threads(threads) as faiss:
+        index = faiss.IndexBinaryFlat(8 * q.shape[1])
+        index.add(t)
+        dist, idx = index.search(q, k)
+    return idx.astype(np.int64), dist.astype(np.int64)
 
 
-def match_hamming(
-    query: U8, train: U8, *, max_ratio: float | None = 0.8, block: int | None = None
-) -> Matches:
+def match_hamming(query: U8, train: U8, *, max_ratio: float | None = 0.8, threads: int = 1) -> Matches:
     """Match each query descriptor to its nearest train descriptor by Hamming distance (exact).
 
     With `max_ratio`, keep only matches whose best distance is at most max_ratio times the
-    second best (Lowe's ratio test); None keeps all. Brute force over uint64 words, in query
-    tiles sized for the cache (`block` overrides the tile height), with preallocated XOR /
-    popcount buffers and uint8 distances when descriptors have at most 255 bits: about 3
-    numpy passes per word and pair, no temporary larger than the tile.
+    second best (Lowe's ratio test); None keeps all. The two nearest neighbours come from
+    :func:`knn_hamming`.
     """
-    wq, wt = as_words(query), as_words(train)
-    if wq.shape[1] != wt.shape[1]:
-        raise ValueError(f"descriptor sizes differ: {query.shape[1]} vs {train.shape[1]} bytes")
-    n, n_words = wq.shape
-    if n == 0 or len(wt) == 0:
+    n = len(query)
+    if n == 0 or len(train) == 0:
         e = np.zeros(0, dtype=np.int64)
         return Matches(e, e, np.zeros(0), np.zeros(0))
-    n_train = len(wt)
-    columns = np.ascontiguousarray(wt.T)  # (W, T): one contiguous row per word
-    acc_dtype = np.uint8 if np.asarray(query).shape[1] * 8 <= 255 else np.uint16
-    tile = block or _tile_rows(n_train, n_words)
-    xor = np.empty((tile, n_train), dtype=np.uint64)
-    ones = np.empty((tile, n_train), dtype=np.uint8)
-    acc = np.empty((tile, n_train), dtype=acc_dtype)
-    idx = np.empty(n, dtype=np.int64)
-    best = np.empty(n)
-    second = np.full(n, np.inf)
-    top = np.iinfo(acc_dtype).max
-    for start in range(0, n, tile):
-        q = wq[start : start + tile]
-        m = len(q)
-        x, o, a = xor[:m], ones[:m], acc[:m]
-        for w in range(n_words):
-            np.bitwise_xor(q[:, w, None], columns[w][None, :], out=x)
-            if w == 0:
-                np.bitwise_count(x, out=a)
-            else:
-                np.bitwise_count(x, out=o)
-                np.add(a, o, out=a)
-        i = np.argmin(a, axis=1)
-        rows = np.arange(m)
-        idx[start : start + m] = i
-        best[start : start + m] = a[rows, i]
-        if n_train > 1:
-            a[rows, i] = top
-            second[start : start + m] = a.min(axis=1)
-    matches = Matches(np.arange(n, dtype=np.int64), idx, best, second)
+    idx, dist = knn_hamming(query, train, 2, threads=threads)
+    second = dist[:, 1].astype(np.float64) if idx.shape[1] == 2 else np.full(n, np.inf)
+    matches = Matches(np.arange(n, dtype=np.int64), idx[:, 0], dist[:, 0].astype(np.float64), second)
     return matches if max_ratio is None else matches.filtered(max_ratio)
 
 

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from ._cloud import CloudError, FloatArray, as_points, cloud_resolution, voxel_sample
 from .descriptor import DescriptorConfig, compute_descriptors
-from .matching import as_words
+from .matching import knn_hamming
 from .sbp import SbpConfig, detect_keypoints
 
 
@@ -141,17 +141,6 @@ def ransac_pose(
     return pose, best_mask
 
 
-def _knn_hamming(query: np.ndarray, train: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (M, k) and distances of the k nearest train descriptors by Hamming distance."""
-    wq, wt = as_words(query), as_words(train)
-    dist = np.zeros((len(wq), len(wt)), dtype=np.uint16)
-    for w in range(wq.shape[1]):
-        dist += np.bitwise_count(wq[:, w, None] ^ wt[None, :, w])
-    k = min(k, len(wt))
-    idx = np.argpartition(dist, k - 1, axis=1)[:, :k]
-    return idx, np.take_along_axis(dist, idx, axis=1)
-
-
 def register_model(
     model_points: object, scene_points: object, config: RegistrationConfig | None = None
 ) -> RegistrationResult:
@@ -199,11 +188,11 @@ def register_model(
     dst = np.zeros((0, 3))
     if len(model_kp) and len(scene_kp):
         if cfg.model_keypoints == "dense":
-            idx, _ = _knn_hamming(ds.packed, dm.packed, cfg.k_matches)
+            idx, _ = knn_hamming(ds.packed, dm.packed, cfg.k_matches)
             src = model_kp[idx.ravel()]
             dst = np.repeat(scene_kp, idx.shape[1], axis=0)
         else:
-            idx, _ = _knn_hamming(dm.packed, ds.packed, cfg.k_matches)
+            idx, _ = knn_hamming(dm.packed, ds.packed, cfg.k_matches)
             src = np.repeat(model_kp, idx.shape[1], axis=0)
             dst = scene_kp[idx.ravel()]
     timing["matching"] = (time.perf_counter() - t2) * 1e3

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from perception.keypoints import (
     DescriptorConfig,
@@ -11,7 +12,7 @@ from perception.keypoints import (
     match_hamming,
     pack_bits,
 )
-from perception.keypoints.matching import as_words, match_float, unpack_bits
+from perception.keypoints.matching import as_words, knn_hamming, match_float, unpack_bits
 
 
 def _naive_hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,7 +46,7 @@ def test_match_hamming_ratio_test() -> None:
     # Queries: train rows with 3 flipped bits -> clear nearest neighbour.
     query = train[:20].copy()
     query[:, 0] ^= 0b111
-    m = match_hamming(query, train, max_ratio=0.8, block=7)
+    m = match_hamming(query, train, max_ratio=0.8)
     np.testing.assert_array_equal(m.train, np.arange(20))
     np.testing.assert_array_equal(m.distance, 3)
     # Ambiguous: two identical train rows -> ratio 1 -> rejected.
@@ -58,6 +59,32 @@ def test_match_hamming_ratio_test() -> None:
     np.testing.assert_array_equal(full.second, np.sort(naive, axis=1)[:, 1])
 
 
+@pytest.mark.parametrize("n_bytes", [32, 40, 5])
+def test_knn_hamming_is_exact(n_bytes: int) -> None:
+    """faiss's kernels (specialised for 32 bytes, generic for 40 and 5) agree with the naive count."""
+    rng = np.random.default_rng(n_bytes)
+    query = rng.integers(0, 256, size=(37, n_bytes), dtype=np.uint8)
+    train = rng.integers(0, 256, size=(120, n_bytes), dtype=np.uint8)
+    idx, dist = knn_hamming(query, train, 3)
+    naive = _naive_hamming(query, train)
+    assert idx.shape == dist.shape == (37, 3)
+    np.testing.assert_array_equal(dist, np.sort(naive, axis=1)[:, :3])
+    np.testing.assert_array_equal(np.take_along_axis(naive, idx, axis=1), dist)
+    # k larger than the train set: all of it, nearest first.
+    idx, dist = knn_hamming(query[:2], train[:2], 5)
+    assert idx.shape == (2, 2) and np.all(np.diff(dist, axis=1) >= 0)
+    with pytest.raises(ValueError, match="sizes differ"):
+        knn_hamming(query, train[:, :-1], 2)
+
+
+def test_match_hamming_single_train_row() -> None:
+    rng = np.random.default_rng(4)
+    train = rng.integers(0, 256, size=(1, 32), dtype=np.uint8)
+    m = match_hamming(train, train, max_ratio=None)
+    assert m.train.tolist() == [0] and np.isinf(m.second).all()
+    assert len(match_hamming(train[:0], train)) == 0 and len(match_hamming(train, train[:0])) == 0
+
+
 def test_match_float_nearest() -> None:
     rng = np.random.default_rng(3)
     train = rng.normal(size=(30, 33))
@@ -67,9 +94,9 @@ def test_match_float_nearest() -> None:
 
 def test_descriptor_size_and_self_match(bunny_res3: np.ndarray) -> None:
     cfg = DescriptorConfig(radius_m=0.015)
-    assert cfg.n_bytes == 40 and cfg.n_bits == 320
+    assert cfg.n_bytes == 32 and cfg.n_bits == 256
     kps = bunny_res3[::50]
     d = compute_descriptors(bunny_res3, kps, cfg)
-    assert d.packed.shape == (len(kps), 40)
+    assert d.packed.shape == (len(kps), 32)
     m = match_hamming(d.packed, d.packed, max_ratio=None)
     np.testing.assert_array_equal(m.distance, 0)
