@@ -7,6 +7,17 @@ Pipeline: voxel-downsample both clouds; SBP keypoints (with LRF) and SBP descrip
 both; Hamming nearest neighbours model -> scene (the best `k_matches` per model keypoint);
 a vectorised RANSAC over triplets of correspondences (edge-length pre-check, batched Kabsch);
 then point-to-plane ICP (open3d) on the downsampled clouds.
+
+Known limit (measured, not solved): a *whole* mesh model against a *partial* depth view of a
+small smooth object. For the sim's mustard bottle seen from 1 m (320x240), at the scene points
+that lie on the bottle (1.1 mm from the true model surface), the LRF computed on the view and
+on the posed model disagree: z flips sign at 24% of them and the x axis is within 20 degrees at
+only 29% (a TOLDI-style x axis: 28%; both axes are ill-defined on near-quadric patches). The
+descriptor of the true counterpart is then about as far as a random one (median Hamming 58 vs
+73 of 256 bits), so RANSAC sees almost no correct correspondence, with or without dropping the
+table first, and with descriptors pooled from 20-40 rendered views of the model. Models
+acquired from the same kind of views (`hri model-acquire`, the thesis's turntable) and
+structured scenes (the real Kinect and fragment tests) register well.
 """
 
 from __future__ import annotations
