@@ -88,7 +88,9 @@ def test_bridged_ros2_robot_is_watched_and_driven(tmp_path):
         # No more teleop: the console's watchdog sends the robot a zero Twist.
         assert wait_until(lambda: twists[-1][1:] == (0.0, 0.0), 3)
         stop_at = next(t for t, x, z in twists if t > sent_at and (x, z) == (0.0, 0.0))
-        assert stop_at - sent_at < 0.6
+        # The watchdog fires after 0.3 s of quiet; the rest is slack for a loaded CI machine
+        # (0.6 s failed once there). Without the watchdog nothing would stop it at all.
+        assert stop_at - sent_at < 1.0
     finally:
         console.terminate()
         console.wait(10)
