@@ -49,6 +49,7 @@ class MapConfig:
     position_alpha: float = 0.3  # weight of a new detection in the candidate's position
     visible_range_m: tuple[float, float] = (0.5, 3.0)
     visible_margin_px: int = 6
+    min_in_view_fraction: float = 0.6  # of the object's projected box, for negative evidence
     occlusion_margin_m: float = 0.12
 
     def __post_init__(self) -> None:
@@ -56,7 +57,8 @@ class MapConfig:
             raise ValueError("confirm_count must be >= 1 and confirm_window_s > 0")
         if not (self.gate_m > 0 and self.merge_m > 0):
             raise ValueError("gate_m and merge_m must be positive")
-        for name in ("initial_probability", "hit_gain", "miss_factor", "forget_below", "position_alpha"):
+        for name in ("initial_probability", "hit_gain", "miss_factor", "forget_below", "position_alpha",
+                     "min_in_view_fraction"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         lo, hi = self.visible_range_m
@@ -246,7 +248,10 @@ class SemanticMap:
     def visible_ids(self, frame: RgbdFrame, objects: list[MapObject]) -> list[int]:
         """Ids of ``objects`` whose spot this frame observes: the centroid projects inside
         the image (with a margin), lies within ``visible_range_m``, and the depth image
-        around it is valid and not in front of it by more than ``occlusion_margin_m``."""
+        around it is valid and not in front of it by more than ``occlusion_margin_m``; and at
+        least ``min_in_view_fraction`` of the rectangle that the object's box (position +-
+        extent / 2) projects to lies inside the image: a detector cannot be blamed for
+        missing an object that the image edge cuts in half."""
         if not objects:
             return []
         cfg = self.config
@@ -264,6 +269,8 @@ class SemanticMap:
             ui, vi = round(u), round(v)
             if not (m <= ui < k.width - m and m <= vi < k.height - m):
                 continue
+            if self._box_in_view(o, camera_from_world, frame) < cfg.min_in_view_fraction:
+                continue
             patch = depth[vi - 2 : vi + 3, ui - 2 : ui + 3]
             valid = patch[patch > 0]
             if valid.size < 5:
@@ -271,6 +278,20 @@ class SemanticMap:
             if float(np.median(valid)) >= z - cfg.occlusion_margin_m - 0.5 * max(o.extent_m[:2], default=0.0):
                 out.append(o.id)
         return out
+
+    def _box_in_view(self, o: MapObject, camera_from_world: np.ndarray, frame: RgbdFrame) -> float:
+        """The fraction of the object's projected box rectangle inside the image."""
+        k = frame.intrinsics
+        half = 0.5 * np.asarray(o.extent_m, np.float64)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)
+        cam = transform_points(camera_from_world, np.asarray(o.position_m, np.float64) + signs * half)
+        if not np.all(cam[:, 2] > 1e-3):
+            return 0.0
+        uv, _ = project_points(cam, k)
+        (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
+        inside_w = np.clip(min(u1, k.width) - max(u0, 0.0), 0.0, None)
+        inside_h = np.clip(min(v1, k.height) - max(v0, 0.0), 0.0, None)
+        return float(inside_w * inside_h / (max(u1 - u0, 1e-6) * max(v1 - v0, 1e-6)))
 
     def clear(self) -> None:
         """Forget everything (not persisted objects' history)."""

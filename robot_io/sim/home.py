@@ -229,7 +229,7 @@ class ObjectSpec:
 OBJECTS = (
     ObjectSpec("coffee mug", "mug", "mug", "dining table", 4.0, 4.2, 0.3),
     ObjectSpec("water bottle", "bottle", "water_bottle", "kitchen counter", 1.45, 5.3),
-    ObjectSpec("laptop", "laptop", "laptop", "coffee table", 1.9, 1.5, math.pi),
+    ObjectSpec("laptop", "laptop", "laptop", "coffee table", 1.9, 1.5),  # screen towards the room
     ObjectSpec("book", "book", "book", "bookshelf", 5.75, 1.0, level=1),
     ObjectSpec("banana", "banana", "YcbBanana", "kitchen counter", 1.75, 5.35, 0.4),
     ObjectSpec("cracker box", "cracker box", "YcbCrackerBox", "kitchen counter", 0.3, 5.45, -_HALF_PI),

@@ -9,7 +9,8 @@ primitives or loaded from the decimated YCB models in ``assets/ycb`` (CC BY 4.0)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -32,7 +33,10 @@ class TriMesh:
     texture_uvs: F32 | None = None
     """Optional texture coordinates (M, 3, 2) in [0, 1] per triangle corner: u right, v down."""
     texture_ids: npt.NDArray[np.int16] | None = None
-    """Optional texture per triangle (M,): an index into :func:`face_textures`, -1 = none."""
+    """Optional texture per triangle (M,): an index into :func:`textures`, -1 = none."""
+    corner_normals: F32 | None = None
+    """Optional smooth-shading normals (M, 3, 3) per triangle corner (unit, mesh frame);
+    the renderer interpolates them and adds a glossy highlight. None = flat shading."""
 
     @staticmethod
     def of(
@@ -58,10 +62,16 @@ class TriMesh:
                 np.zeros((0, 3), np.float32), np.zeros(0, np.int32),
             )  # fmt: skip
         offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
-        uvs = tex = None
+        uvs = tex = cn = None
         if any(m.texture_ids is not None for m in meshes):
             uvs = np.concatenate([m._uvs_or_zeros() for m in meshes])
             tex = np.concatenate([m._tex_or_none() for m in meshes])
+        if any(m.corner_normals is not None for m in meshes):
+            # flat triangles get NaN rows: the renderer keeps their face normal
+            cn = np.concatenate(
+                [m.corner_normals if m.corner_normals is not None else np.full((len(m.triangles), 3, 3), np.nan, np.float32)
+                 for m in meshes]
+            )  # fmt: skip
         return TriMesh(
             np.concatenate([m.vertices for m in meshes]),
             np.concatenate([m.triangles + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]),
@@ -69,6 +79,7 @@ class TriMesh:
             np.concatenate([m.instance_ids for m in meshes]),
             uvs,
             tex,
+            cn,
         )
 
     def _uvs_or_zeros(self) -> F32:
@@ -86,16 +97,11 @@ class TriMesh:
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], np.float32)
         v = self.vertices @ rot.T + np.array([x_m, y_m, z_m], np.float32)
-        return TriMesh(
-            v.astype(np.float32), self.triangles, self.colors, self.instance_ids,
-            self.texture_uvs, self.texture_ids,
-        )  # fmt: skip
+        cn = None if self.corner_normals is None else (self.corner_normals @ rot.T).astype(np.float32)
+        return replace(self, vertices=v.astype(np.float32), corner_normals=cn)
 
     def with_instance(self, instance_id: int) -> TriMesh:
-        return TriMesh(
-            self.vertices, self.triangles, self.colors, np.full_like(self.instance_ids, instance_id),
-            self.texture_uvs, self.texture_ids,
-        )  # fmt: skip
+        return replace(self, instance_ids=np.full_like(self.instance_ids, instance_id))
 
     def face_normals(self) -> F32:
         """Unit normals per triangle (M, 3)."""
@@ -139,62 +145,186 @@ def _shade_by_height(mesh: TriMesh, bands: list[tuple[float, tuple[int, int, int
     colors = mesh.colors.copy()
     for z_min, rgb in sorted(bands):
         colors[z >= z_min] = np.asarray(rgb, np.float32) / 255.0
-    return TriMesh(mesh.vertices, mesh.triangles, colors, mesh.instance_ids)
+    return replace(mesh, colors=colors)
+
+
+def _smooth(mesh: TriMesh, crease_deg: float = 40.0) -> TriMesh:
+    """``mesh`` with smooth-shading corner normals: each corner averages the area-weighted
+    normals of the triangles at its vertex that bend less than ``crease_deg`` from its own
+    triangle (so a cylinder's side is round and its rim stays sharp)."""
+    v = mesh.vertices[mesh.triangles].astype(np.float64)
+    cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])  # length = 2 x area
+    unit = cross / np.maximum(np.linalg.norm(cross, axis=1, keepdims=True), 1e-12)
+    n_tri = len(mesh.triangles)
+    # (corner, triangle at the same vertex) pairs via the vertex -> triangles incidence
+    order = np.argsort(mesh.triangles.ravel(), kind="stable")
+    verts = mesh.triangles.ravel()[order]
+    tri_of = order // 3
+    starts = np.searchsorted(verts, np.arange(len(mesh.vertices)))
+    ends = np.searchsorted(verts, np.arange(len(mesh.vertices)), side="right")
+    corner_v = mesh.triangles.ravel()
+    counts = (ends - starts)[corner_v]
+    corner = np.repeat(np.arange(3 * n_tri), counts)
+    offs = np.arange(len(corner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    other = tri_of[np.repeat(starts[corner_v], counts) + offs]
+    own = corner // 3
+    ok = np.einsum("ij,ij->i", unit[own], unit[other]) >= math.cos(math.radians(crease_deg))
+    acc = np.zeros((3 * n_tri, 3))
+    np.add.at(acc, corner[ok], cross[other[ok]])
+    acc /= np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-12)
+    return replace(mesh, corner_normals=acc.reshape(n_tri, 3, 3).astype(np.float32))
+
+
+def textures() -> tuple[F32, ...]:
+    """Every texture ``texture_ids`` can name: the faces (:data:`FACE_FILES`) first, then the
+    household objects' procedural textures (:data:`textures.OBJECT_TEXTURES`)."""
+    return _all_textures()
+
+
+@cache
+def _all_textures() -> tuple[F32, ...]:
+    from .textures import OBJECT_TEXTURES
+
+    return face_textures() + tuple(make() for make in OBJECT_TEXTURES.values())
+
+
+def texture_id(name: str) -> int:
+    """The ``texture_ids`` value of an object texture (a key of ``textures.OBJECT_TEXTURES``)."""
+    from .textures import OBJECT_TEXTURES
+
+    return len(FACE_FILES) + list(OBJECT_TEXTURES).index(name)
+
+
+def _with_texture(
+    mesh: TriMesh, mask: npt.NDArray[np.bool_], uv_of: Callable[[F32], F32], texture: str
+) -> TriMesh:
+    """``mesh`` with the triangles in ``mask`` textured: ``uv_of`` maps corner points (K, 3)
+    of the mesh's frame to texture coordinates (K, 2)."""
+    uvs = mesh._uvs_or_zeros().copy()
+    tex = mesh._tex_or_none().copy()
+    corners = mesh.vertices[mesh.triangles[mask]].reshape(-1, 3)
+    uvs[mask] = uv_of(corners).reshape(-1, 3, 2)
+    tex[mask] = texture_id(texture)
+    return replace(mesh, texture_uvs=uvs.astype(np.float32), texture_ids=tex)
+
+
+def _facing(mesh: TriMesh, direction: tuple[float, float, float]) -> npt.NDArray[np.bool_]:
+    return np.asarray(mesh.face_normals() @ np.asarray(direction, np.float32) > 0.9)
+
+
+def _around(z_bottom_m: float, z_top_m: float) -> Callable[[F32], F32]:
+    """Cylindrical coordinates about the z axis: u once round (from -x, anticlockwise seen
+    from above), v from ``z_top_m`` (0) down to ``z_bottom_m`` (1)."""
+
+    def uv(p: F32) -> F32:
+        u = (np.arctan2(p[:, 1], p[:, 0]) / (2 * math.pi) + 0.5).reshape(-1, 3)
+        # A triangle across the seam gets its small u's lifted past 1; the lookup wraps them.
+        seam = (u.max(axis=1) - u.min(axis=1)) > 0.5
+        u[seam] = np.where(u[seam] < 0.5, u[seam] + 1.0, u[seam])
+        v = (z_top_m - p[:, 2]) / (z_top_m - z_bottom_m)
+        return np.column_stack([u.ravel(), v]).astype(np.float32)
+
+    return uv
+
+
+def _planar(origin: tuple[float, float, float], u_axis: tuple[float, float, float],
+            v_axis: tuple[float, float, float]) -> Callable[[F32], F32]:  # fmt: skip
+    """Planar coordinates: (p - origin) . axis / |axis|^2 for u and v."""
+    o, a, b = (np.asarray(x, np.float32) for x in (origin, u_axis, v_axis))
+
+    def uv(p: F32) -> F32:
+        d = p - o
+        return np.column_stack([d @ a / (a @ a), d @ b / (b @ b)]).astype(np.float32)
+
+    return uv
+
+
+def _rigid(mesh: TriMesh, matrix: npt.NDArray[np.float64]) -> TriMesh:
+    rot = matrix[:3, :3].astype(np.float32)
+    v = mesh.vertices @ rot.T + matrix[:3, 3].astype(np.float32)
+    cn = None if mesh.corner_normals is None else (mesh.corner_normals @ rot.T).astype(np.float32)
+    return replace(mesh, vertices=v.astype(np.float32), corner_normals=cn)
 
 
 # --- household objects, local frame: centred in x/y, bottom at z = 0 ---------------------------
 
 
 def mug() -> TriMesh:
-    """A coffee mug: 8 cm wide, 10 cm tall, with a handle on +x."""
+    """A coffee mug: 8 cm wide, 10 cm tall, open at the top (a dark inside), a handle on +x,
+    a printed glaze round the outside."""
     import trimesh
 
-    body = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=20)
-    body.apply_translation((0, 0, 0.05))
-    handle = trimesh.creation.box(extents=(0.03, 0.012, 0.06))
-    handle.apply_translation((0.05, 0, 0.05))
-    return TriMesh.concat([_from_trimesh(body, (200, 40, 40)), _from_trimesh(handle, (190, 35, 35))])
+    wall = trimesh.creation.annulus(r_min=0.035, r_max=0.04, height=0.1, sections=24)
+    wall.apply_translation((0, 0, 0.05))
+    floor = trimesh.creation.cylinder(radius=0.036, height=0.008, sections=24)
+    floor.apply_translation((0, 0, 0.004))
+    # the handle: the outer half of a ring in the x-z plane
+    ring = trimesh.creation.torus(major_radius=0.026, minor_radius=0.006, major_sections=20, minor_sections=8)
+    ring.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
+    ring.apply_translation((0.038, 0, 0.05))
+    ring.update_faces(ring.triangles_center[:, 0] > 0.038)
+    body = _from_trimesh(wall, (200, 40, 40))
+    centres = body.vertices[body.triangles].mean(axis=1)
+    outward = np.einsum("ij,ij->i", body.face_normals()[:, :2], centres[:, :2]) > 0
+    inside = ~outward & (np.abs(body.face_normals()[:, 2]) < 0.5)
+    colors = body.colors.copy()
+    colors[inside] = np.asarray((120, 30, 30), np.float32) / 255.0
+    body = replace(body, colors=colors)
+    outside = outward & (np.abs(body.face_normals()[:, 2]) < 0.5)
+    body = _with_texture(body, outside, _around(0.0, 0.1), "mug_print")
+    return _smooth(
+        TriMesh.concat([body, _from_trimesh(floor, (110, 28, 28)), _from_trimesh(ring, (190, 35, 35))])
+    )
 
 
 def water_bottle() -> TriMesh:
-    """A 0.5 l water bottle: 7 cm wide, 24 cm tall, blue cap."""
+    """A 0.5 l water bottle: 7 cm wide, 24 cm tall, a wrap-around label, blue cap."""
     import trimesh
 
-    body = trimesh.creation.cylinder(radius=0.035, height=0.19, sections=16)
+    body = trimesh.creation.cylinder(radius=0.035, height=0.19, sections=24)
     body.apply_translation((0, 0, 0.095))
-    neck = trimesh.creation.cone(radius=0.035, height=0.04, sections=16)
+    neck = trimesh.creation.cone(radius=0.035, height=0.04, sections=24)
     neck.apply_translation((0, 0, 0.19))
     cap = trimesh.creation.cylinder(radius=0.015, height=0.025, sections=12)
     cap.apply_translation((0, 0, 0.2275))
-    return TriMesh.concat(
-        [
-            _from_trimesh(body, (150, 200, 230)),
-            _from_trimesh(neck, (150, 200, 230)),
-            _from_trimesh(cap, (20, 60, 200)),
-        ]
+    side = _from_trimesh(body, (150, 200, 230))
+    side = _with_texture(side, np.abs(side.face_normals()[:, 2]) < 0.5, _around(0.0, 0.19), "bottle_label")
+    return _smooth(
+        TriMesh.concat([side, _from_trimesh(neck, (150, 200, 230)), _from_trimesh(cap, (20, 60, 200))])
     )
 
 
 def laptop() -> TriMesh:
-    """An open laptop: 33 x 23 cm base, screen tilted back on -x."""
+    """An open laptop: 33 x 23 cm base with a keyboard, the screen on -x tilted back, showing
+    a desktop towards +x (where its user sits)."""
     import trimesh
 
-    base = trimesh.creation.box(extents=(0.23, 0.33, 0.02))
-    base.apply_translation((0, 0, 0.01))
-    screen = trimesh.creation.box(extents=(0.01, 0.33, 0.22))
+    base = _from_trimesh(trimesh.creation.box(extents=(0.23, 0.33, 0.02)), (60, 60, 65))
+    # keyboard: seen by the user (at +x, facing -x) with the hinge side (-x) at the top
+    base = _with_texture(base, _facing(base, (0, 0, 1)), _planar((-0.115, -0.165, 0), (0, 0.33, 0), (0.23, 0, 0)),
+                         "laptop_keyboard")  # fmt: skip
+    base = _rigid(base, trimesh.transformations.translation_matrix((0, 0, 0.01)))
+    screen = _from_trimesh(trimesh.creation.box(extents=(0.01, 0.33, 0.22)), (30, 30, 35))
+    screen = _with_texture(screen, _facing(screen, (1, 0, 0)), _planar((0, -0.165, 0.11), (0, 0.33, 0), (0, 0, -0.22)),
+                           "laptop_screen")  # fmt: skip
+    screen = _with_texture(screen, _facing(screen, (-1, 0, 0)), _planar((0, 0.165, 0.11), (0, -0.33, 0), (0, 0, -0.22)),
+                           "laptop_lid")  # fmt: skip
     tilt = trimesh.transformations.rotation_matrix(math.radians(-15), (0, 1, 0))
-    screen.apply_transform(tilt)
-    screen.apply_translation((-0.125, 0, 0.125))
-    return TriMesh.concat([_from_trimesh(base, (60, 60, 65)), _from_trimesh(screen, (30, 30, 35))])
+    screen = _rigid(screen, trimesh.transformations.translation_matrix((-0.125, 0, 0.125)) @ tilt)
+    return TriMesh.concat([base, screen])
 
 
 def book() -> TriMesh:
-    """A standing book: 3 cm thick (x), 15 cm deep (y), 22 cm tall."""
+    """A standing book: 3 cm thick (x), 15 cm deep (y), 22 cm tall, its printed front cover on
+    -x, the page block on +y and on top."""
     import trimesh
 
-    cover = trimesh.creation.box(extents=(0.03, 0.15, 0.22))
-    cover.apply_translation((0, 0, 0.11))
-    return _from_trimesh(cover, (30, 90, 160))
+    cover = _from_trimesh(trimesh.creation.box(extents=(0.03, 0.15, 0.22)), (30, 90, 160))
+    cover = _with_texture(cover, _facing(cover, (-1, 0, 0)), _planar((0, 0.075, 0.11), (0, -0.15, 0), (0, 0, -0.22)),
+                          "book_cover")  # fmt: skip
+    pages = _planar((-0.015, 0, 0.11), (0.03, 0, 0), (0, 0, -0.22))
+    cover = _with_texture(cover, _facing(cover, (0, 1, 0)) | _facing(cover, (0, 0, 1)), pages, "book_pages")
+    return _rigid(cover, np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.11], [0, 0, 0, 1]], np.float64))
 
 
 YCB_COLORS: dict[str, list[tuple[float, tuple[int, int, int]]]] = {
@@ -220,7 +350,7 @@ def ycb(name: str) -> TriMesh:
     lo, hi = v.min(axis=0), v.max(axis=0)
     v = v - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]], np.float32)
     out = TriMesh.of(v, mesh.faces, (200, 200, 200))
-    return _shade_by_height(out, YCB_COLORS.get(name, [(0.0, (200, 200, 200))]))
+    return _smooth(_shade_by_height(out, YCB_COLORS.get(name, [(0.0, (200, 200, 200))])))
 
 
 # --- people -------------------------------------------------------------------------------------

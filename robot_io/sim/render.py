@@ -3,7 +3,8 @@
 Static geometry (structure and the objects at rest) lives in one scene that is rebuilt only
 when an object is picked or placed; moving geometry (people, a carried object) goes into a
 small scene rebuilt per frame, and each ray takes the nearer of the two hits. Colour is the
-hit triangle's colour with Lambertian shading (a light from above plus a headlight); depth
+hit triangle's colour (or its texel, for textured triangles: faces, the objects' labels,
+screens and covers) with Lambertian shading (a light from above plus a headlight); depth
 is measured along the optical axis, in metres.
 """
 
@@ -16,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..messages import CameraIntrinsics
-from .meshes import TriMesh, face_textures
+from .meshes import TriMesh, textures
 
 try:
     import open3d as o3d
@@ -26,6 +27,7 @@ except ImportError as exc:  # pragma: no cover - open3d is a required dependency
 _LIGHT = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])).astype(np.float32)
 _BACKGROUND = np.array([0.0, 0.0, 0.0], np.float32)
 _CHUNK_RAYS = 76_800  # one 320x240 image
+_GLOSS = 0.35  # strength of the specular highlight on smooth-shaded (household) objects
 
 
 class _Scene:
@@ -50,23 +52,33 @@ class _Scene:
         self.ids = np.append(mesh.instance_ids, 0).astype(np.int32)
         self.texture_uvs = mesh.texture_uvs
         self.texture_ids = None if mesh.texture_ids is None else np.append(mesh.texture_ids, -1)
+        self.corner_normals = mesh.corner_normals
+        self.smooth_tri = (
+            None if mesh.corner_normals is None else np.append(~np.isnan(mesh.corner_normals[:, 0, 0]), False)
+        )
 
     def cast(
         self, rays: npt.NDArray[np.float32], *, normals: bool = False, barycentric: bool = False
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32] | None]:
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.float32] | None,
+        npt.NDArray[np.float32] | None,
+    ]:
         """Hit distance (in units of the ray direction's length; inf = miss), triangle index
-        (-1 = miss) and, if asked, the hit triangles' unit normals (N, 3). With
-        ``barycentric`` the last result is the hit's barycentric weights (N, 2) of the
-        triangle's second and third vertex instead of the normals."""
+        (-1 = miss) and, if asked, the hit triangles' unit normals (N, 3) and the hits'
+        barycentric weights (N, 2) of the triangle's second and third vertex (one cast)."""
         shape = rays.shape[:-1]
         if self.empty:
             nrm = np.zeros((*shape, 3), np.float32) if normals else None
-            return np.full(shape, np.inf, np.float32), np.full(shape, -1, np.int64), nrm
+            bary = np.zeros((*shape, 2), np.float32) if barycentric else None
+            return np.full(shape, np.inf, np.float32), np.full(shape, -1, np.int64), nrm, bary
         flat = rays.reshape(-1, 6)
         n = len(flat)
         t = np.empty(n, np.float32)
         prim = np.empty(n, np.int64)
-        nrm = np.empty((n, 2 if barycentric else 3), np.float32) if normals or barycentric else None
+        nrm = np.empty((n, 3), np.float32) if normals else None
+        uvw = np.empty((n, 2), np.float32) if barycentric else None
         # open3d holds the GIL while it casts: chunks let other Python threads (the console's
         # servers, the safety watchdog) run between them.
         for i in range(0, n, _CHUNK_RAYS):
@@ -77,33 +89,63 @@ class _Scene:
             # INVALID_ID is 2**32 - 1, which reads as -1 through an int32 view.
             prim[i : i + _CHUNK_RAYS] = ans["primitive_ids"].numpy().view(np.int32)
             if nrm is not None:
-                key = "primitive_uvs" if barycentric else "primitive_normals"
-                nrm[i : i + _CHUNK_RAYS] = ans[key].numpy()
-        return t.reshape(shape), prim.reshape(shape), None if nrm is None else nrm.reshape(*shape, -1)
+                nrm[i : i + _CHUNK_RAYS] = ans["primitive_normals"].numpy()
+            if uvw is not None:
+                uvw[i : i + _CHUNK_RAYS] = ans["primitive_uvs"].numpy()
+        return (
+            t.reshape(shape),
+            prim.reshape(shape),
+            None if nrm is None else nrm.reshape(*shape, 3),
+            None if uvw is None else uvw.reshape(*shape, 2),
+        )
+
+    @property
+    def textured(self) -> bool:
+        return self.texture_ids is not None and bool((self.texture_ids >= 0).any())
+
+    @property
+    def needs_barycentric(self) -> bool:
+        return self.textured or self.smooth_tri is not None
+
+    def smooth_normals(
+        self, prim: npt.NDArray[np.int64], bary: npt.NDArray[np.float32]
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
+        """For hits (``prim``, ``bary`` from :meth:`cast`): which are on smooth-shaded
+        triangles and their interpolated unit normals (K, 3)."""
+        if self.smooth_tri is None or self.corner_normals is None:
+            return np.zeros(len(prim), bool), np.zeros((0, 3), np.float32)
+        sm = self.smooth_tri[prim]
+        b = bary[sm]
+        w = np.column_stack([1.0 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]]).astype(np.float32)
+        n = np.einsum("kc,kcd->kd", w, self.corner_normals[prim[sm]])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-6)
+        return sm, n.astype(np.float32)
 
     def texture_colors(
-        self, prim: npt.NDArray[np.int64], rays: npt.NDArray[np.float32]
+        self, prim: npt.NDArray[np.int64], bary: npt.NDArray[np.float32]
     ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
-        """For hits on textured triangles (``prim``, (N,)): which of them are textured and their
-        texel colours (K, 3) in [0, 1], nearest texel at the hit's texture coordinates."""
+        """For hits (``prim`` (N,), barycentric weights ``bary`` (N, 2) from :meth:`cast`):
+        which of them are on textured triangles and their texel colours (K, 3) in [0, 1],
+        nearest texel at the hit's texture coordinates (u past 1 wraps round)."""
         if self.texture_ids is None or self.texture_uvs is None:
             return np.zeros(len(prim), bool), np.zeros((0, 3), np.float32)
         tex = self.texture_ids[prim]
         textured = tex >= 0
         if not textured.any():
             return textured, np.zeros((0, 3), np.float32)
-        _, _, bary = self.cast(np.ascontiguousarray(rays[textured]), barycentric=True)
-        assert bary is not None
         p = prim[textured]
-        w = np.column_stack([1.0 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]]).astype(np.float32)
+        b = bary[textured]
+        w = np.column_stack([1.0 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]]).astype(np.float32)
         uv = np.einsum("kc,kcd->kd", w, self.texture_uvs[p])
+        u = np.where(uv[:, 0] > 1.0, uv[:, 0] - 1.0, uv[:, 0])
         out = np.empty((len(p), 3), np.float32)
-        images = face_textures()
-        for t_id in np.unique(tex[textured]):
-            sel = tex[textured] == t_id
+        images = textures()
+        tex_hit = tex[textured]
+        for t_id in np.unique(tex_hit):
+            sel = tex_hit == t_id
             img = images[int(t_id)]
             h, wdt = img.shape[:2]
-            col = np.clip((uv[sel, 0] * wdt).astype(np.int64), 0, wdt - 1)
+            col = np.clip((u[sel] * wdt).astype(np.int64), 0, wdt - 1)
             row = np.clip((uv[sel, 1] * h).astype(np.int64), 0, h - 1)
             out[sel] = img[row, col]
         return textured, out
@@ -189,28 +231,45 @@ class Renderer:
         for i in range(3):
             rays[:, 3 + i] = dx * rot[i, 0] + dy * rot[i, 1] + dz * rot[i, 2]
         scene = self._static
-        t, prim, nrm = scene.cast(rays, normals=True)
+        t, prim, nrm, bary = scene.cast(rays, normals=True, barycentric=scene.needs_barycentric)
         assert nrm is not None
         colors = np.take(scene.colors, prim, axis=0)
         key = np.take(scene.key, prim)
         ids = np.take(scene.ids, prim)
+        glossy = np.zeros(n, bool)
+        if bary is not None:  # the household objects' labels, screens, covers; round shapes
+            textured, texels = scene.texture_colors(prim, bary)
+            colors[textured] = texels
+            smooth, sn = scene.smooth_normals(prim, bary)
+            if smooth.any():
+                nrm[smooth] = sn
+                key[smooth] = np.abs(sn @ self._light)
+                glossy = smooth
         roi = self._moving_roi(intrinsics, world_from_camera, moving)
         if roi is not None:
             dyn = _Scene(TriMesh.concat(list(moving)), self._light)
             sel = np.flatnonzero(roi)
-            t2, prim2, nrm2 = dyn.cast(np.ascontiguousarray(rays[sel]), normals=True)
+            t2, prim2, nrm2, bary2 = dyn.cast(np.ascontiguousarray(rays[sel]), normals=True,
+                                              barycentric=dyn.needs_barycentric)  # fmt: skip
             assert nrm2 is not None
             near = t2 < t[sel]
             if near.any():
                 idx, p2 = sel[near], prim2[near]
                 t[idx] = t2[near]
                 colors[idx] = dyn.colors[p2]
-                textured, texels = dyn.texture_colors(p2, rays[idx])
-                if textured.any():  # people's faces
+                if bary2 is not None:  # people's faces, a carried object's label
+                    textured, texels = dyn.texture_colors(p2, bary2[near])
                     colors[idx[textured]] = texels
                 key[idx] = dyn.key[p2]
                 ids[idx] = dyn.ids[p2]
                 nrm[idx] = nrm2[near]
+                glossy[idx] = False
+                if bary2 is not None:  # a carried object stays round
+                    smooth, sn = dyn.smooth_normals(p2, bary2[near])
+                    if smooth.any():
+                        nrm[idx[smooth]] = sn
+                        key[idx[smooth]] = np.abs(sn @ self._light)
+                        glossy[idx[smooth]] = True
         head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
         if self._room_light == 1.0 and np.all(self._tint == 1.0):
             shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
@@ -219,6 +278,9 @@ class Renderer:
             room = (0.25 + 0.45 * key) * np.float32(self._room_light)
             lit = room[:, None] * self._tint + (0.35 * head)[:, None]
             rgb = (colors * np.minimum(lit, 1.0) * 255.0).astype(np.uint8)
+        if glossy.any():  # a highlight of the headlight on glazed and plastic surfaces
+            spec = (np.float32(_GLOSS) * head[glossy] ** 24 * 255.0)[:, None]
+            rgb[glossy] = np.minimum(rgb[glossy].astype(np.float32) + spec, 255.0).astype(np.uint8)
         h, w = intrinsics.height, intrinsics.width
         # Directions have z = 1 in the optical frame, so t_hit is already depth along z.
         return RenderResult(rgb.reshape(h, w, 3), t.reshape(h, w), ids.reshape(h, w))
@@ -263,7 +325,7 @@ class Renderer:
         rays[:, :3] = np.asarray(origin_m, np.float32)
         rays[:, 3] = np.cos(angles)
         rays[:, 4] = np.sin(angles)
-        t, _, _ = self._static.cast(rays)
+        t = self._static.cast(rays)[0]
         if any(len(m.triangles) for m in moving):
             t = np.minimum(t, _Scene(TriMesh.concat(list(moving))).cast(rays)[0])
         return t.astype(np.float32)
