@@ -1,13 +1,20 @@
 """NLU on unseen HuRIC subcorpora: train on four of the five, test on the fifth, for each.
 
-Three parsers in the same run: the CRF frame parser given each command's semantic map (HuRIC's
-protocol: every command comes with one), the same trained models on the text alone, and the
-keyword baseline (verb lexicon + preposition rules, no training). The packaged supplement joins
-every training part (it holds no HuRIC sentence: tests/dialogue/nlu/test_heldout.py). c1/c2 are
-the defaults, which leave-one-subcorpus-out on all of HuRIC also picks (`hri nlu train --tune`);
-for the nested choice per fold run ``hri nlu eval --by-subcorpus --tune`` (slow).
+Per held-out subcorpus, one CRF model is trained on the other four plus the packaged supplement
+(it holds no HuRIC sentence: tests/dialogue/nlu/test_heldout.py). Its parse-time options
+(dialogue.nlu.parser.DecodingOptions: span cutting, joint frame/element decoding weights) are
+chosen by an inner leave-one-subcorpus-out on those four subcorpora only (nested: the held-out
+subcorpus is never looked at), as ``hri nlu train --tune`` chooses them for the shipped model.
+The same model is also scored with the default options (the previous protocol) and on the text
+alone, and the keyword baseline (verb lexicon + preposition rules, no training) in the same run.
 
-    nice -n 15 .venv/bin/python benchmarks/nlu_heldout.py [--corpus DIR]
+Parse time: the shipped model on the 527 commands, spaCy's pipeline as it ships ("before") and
+with the speed-ups of dialogue.nlu.analysis ("after": memoised attribute ruler, lean LayerNorm;
+the same output), alternating per command in the same process;
+median over commands of each command's median over the repetitions, in wall time and in the
+thread's CPU time (steadier on a shared machine).
+
+    nice -n 15 .venv/bin/python benchmarks/nlu_heldout.py [--corpus DIR] [--reps N] [--timing-only]
 
 Writes benchmarks/results/nlu/heldout.json and heldout.md.
 """
@@ -18,6 +25,8 @@ import argparse
 import json
 import os
 import platform
+import statistics
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -33,27 +42,119 @@ def _row(rep: Any) -> dict[str, Any]:
         "agc_f1": round(rep.agc_f1, 4),
         "agc_head_f1": round(rep.agc_head_f1, 4),
         "exact": round(rep.exact, 4),
-        "parse_ms": round(rep.parse_ms, 2),
+    }
+
+
+def parse_timing(commands: list[Any], reps: int) -> dict[str, Any]:
+    """Shipped model, per command: spaCy as it ships vs with the speed-ups of dialogue.nlu.analysis."""
+    from dialogue.nlu import FrameParser
+
+    parser = FrameParser.load()
+    texts = [c.text for c in commands]
+    same = 0
+    first: dict[bool, list[float]] = {False: [], True: []}  # first sight: the ruler's memo is cold
+    for t in texts:
+        parser.plain_spacy = True
+        c0 = time.thread_time()
+        a = parser.parse(t).to_dict()
+        first[False].append(time.thread_time() - c0)
+        parser.plain_spacy = False
+        c0 = time.thread_time()
+        same += a == parser.parse(t).to_dict()
+        first[True].append(time.thread_time() - c0)
+    # wall time, and the thread's CPU time (steadier on a shared machine: waiting for a core
+    # is not counted; the parse is single-threaded)
+    wall: dict[bool, list[list[float]]] = {False: [[] for _ in texts], True: [[] for _ in texts]}
+    cpu: dict[bool, list[list[float]]] = {False: [[] for _ in texts], True: [[] for _ in texts]}
+    for _ in range(reps):
+        for k, t in enumerate(texts):
+            for fast in (False, True):
+                parser.plain_spacy = not fast
+                c0, t0 = time.thread_time(), time.perf_counter()
+                parser.parse(t)
+                wall[fast][k].append(time.perf_counter() - t0)
+                cpu[fast][k].append(time.thread_time() - c0)
+    out: dict[str, Any] = {"commands": len(texts), "repetitions": reps, "identical_output": same}
+    for fast, name in ((False, "before"), (True, "after")):
+        per_command = [statistics.median(x) * 1000 for x in wall[fast]]
+        per_command_cpu = [statistics.median(x) * 1000 for x in cpu[fast]]
+        out[name] = {
+            "median_ms": round(statistics.median(per_command), 3),
+            "mean_ms": round(statistics.mean(per_command), 3),
+            "cpu_median_ms": round(statistics.median(per_command_cpu), 3),
+            "cpu_mean_ms": round(statistics.mean(per_command_cpu), 3),
+            "first_pass_cpu_mean_ms": round(1000 * statistics.mean(first[fast]), 3),
+        }
+    out["ratio_after_over_before"] = round(out["after"]["median_ms"] / out["before"]["median_ms"], 3)
+    out["cpu_ratio_after_over_before"] = round(
+        out["after"]["cpu_median_ms"] / out["before"]["cpu_median_ms"], 3
+    )
+    return out
+
+
+def held_out(commands: list[Any], progress: Any) -> dict[str, Any]:
+    from dialogue.nlu import FrameParser
+    from dialogue.nlu.baseline import KeywordParser
+    from dialogue.nlu.data import supplement_commands
+    from dialogue.nlu.evaluate import DECODING_GRID, evaluate_parser, score, select_config_and_decoding
+    from dialogue.nlu.training import TrainingConfig, train_parser_on
+
+    extra = supplement_commands()
+    groups = sorted({c.group for c in commands})
+    names = ("crf+map nested", "crf+map default decoding", "crf text only nested", "keyword baseline")
+    pairs: dict[str, list[Any]] = {k: [] for k in names}
+    per_group: dict[str, dict[str, Any]] = {k: {} for k in names}
+    chosen = {}
+    with tempfile.TemporaryDirectory(prefix="hri-nlu-bench-") as tmp:
+        for g in groups:
+            inner = [c for c in commands if c.group != g]
+            test = [c for c in commands if c.group == g]
+            config, decoding, table = select_config_and_decoding(
+                inner, (TrainingConfig(),), decodings=DECODING_GRID, extra=extra
+            )
+            chosen[g] = {"decoding": decoding.to_dict(), "inner": table}
+            model = train_parser_on(inner + extra, Path(tmp) / g, config=config)
+            runs = {
+                "crf+map nested": evaluate_parser(FrameParser.load(model, decoding=decoding), test),
+                "crf+map default decoding": evaluate_parser(FrameParser.load(model), test),
+                "crf text only nested": evaluate_parser(
+                    FrameParser.load(model, decoding=decoding), test, use_map=False
+                ),
+                "keyword baseline": evaluate_parser(KeywordParser(), test),
+            }
+            for k, rep in runs.items():
+                pairs[k].extend(zip(test, rep.predictions, strict=True))
+                per_group[k][g] = _row(rep)
+            progress(
+                f"{g}: chose {decoding}; AcC {runs['crf+map nested'].acc:.3f} "
+                f"AgC F1 {runs['crf+map nested'].agc_f1:.3f}"
+            )
+    pooled = {k: score(v) for k, v in pairs.items()}
+    return {
+        "pooled": {k: _row(v) for k, v in pooled.items()},
+        "per_subcorpus": per_group,
+        "chosen_decoding": chosen,
+        "per_frame_crf+map_nested": pooled["crf+map nested"].per_frame,
+        "errors_crf+map_nested": pooled["crf+map nested"].errors,
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "data" / "huric" / "en")
+    ap.add_argument("--reps", type=int, default=15, help="parse-time repetitions per command")
+    ap.add_argument("--timing-only", action="store_true", help="only the parse time (no training)")
     args = ap.parse_args()
     from dialogue.nlu.data import load_annotated
-    from dialogue.nlu.evaluate import leave_one_group_out
 
     load_start = round(os.getloadavg()[0], 2)
     commands = load_annotated([args.corpus])
     t0 = time.perf_counter()
-    with_map = leave_one_group_out(commands, progress=print)
-    train_s = time.perf_counter() - t0
-    # the same five models on the text alone (retrained: training is deterministic)
-    text_only = leave_one_group_out(commands, use_map=False)
-    keyword = leave_one_group_out(commands, baseline=True)
-    parsers = {"crf+map": with_map, "crf text only": text_only, "keyword baseline": keyword}
-    groups = sorted(with_map.groups)
+    timing = parse_timing(commands, args.reps)
+    print(json.dumps(timing))
+    report: dict[str, Any] = {}
+    if not args.timing_only:
+        report = held_out(commands, print)
     report = {
         "machine": {
             "cpus": os.cpu_count(),
@@ -61,43 +162,74 @@ def main() -> None:
             "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
             "python": platform.python_version(),
         },
-        "protocol": "leave one HuRIC subcorpus out (train on 4 + supplement, test on the 5th)",
-        "seconds": round(train_s, 1),
-        "pooled": {k: _row(v) for k, v in parsers.items()},
-        "per_subcorpus": {k: {g: _row(v.groups[g]) for g in groups} for k, v in parsers.items()},
-        "ratio_over_keyword_baseline": {
-            "acc": round(with_map.acc / keyword.acc, 3),
-            "agc_f1": round(with_map.agc_f1 / keyword.agc_f1, 3),
-        },
-        "per_frame_crf+map": with_map.per_frame,
+        "protocol": "leave one HuRIC subcorpus out (train on 4 + supplement, test on the 5th); "
+        "decoding options chosen by inner leave-one-subcorpus-out on the 4 training subcorpora",
+        "seconds": round(time.perf_counter() - t0, 1),
+        "parse_time": timing,
+        **report,
     }
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "heldout.json").write_text(json.dumps(report, indent=1) + "\n")
+    name = "parse_time" if args.timing_only else "heldout"
+    (OUT / f"{name}.json").write_text(json.dumps(report, indent=1) + "\n")
+    m = report["machine"]
     md = [
-        "# NLU on unseen HuRIC subcorpora",
+        "# NLU on unseen HuRIC subcorpora" if not args.timing_only else "# NLU parse time",
         "",
-        f"{len(commands)} HuRIC commands; each subcorpus tested by models trained on the other four plus the "
-        f"packaged supplement. {os.cpu_count()} CPUs, 1-min load average {load_start} at the start, "
-        f"{report['machine']['load_avg_1min_at_end']} at the end (shared machine).",
+        f"{len(commands)} HuRIC commands. {m['cpus']} CPUs, 1-min load average {m['load_avg_1min_at_start']} "
+        f"at the start, {m['load_avg_1min_at_end']} at the end (shared machine, run under nice -n 15).",
         "",
-        "| subcorpus | n | " + " | ".join(f"{k} AcC | {k} AgC F1" for k in parsers) + " |",
-        "|---|---|" + "---|---|" * len(parsers),
     ]
-    for g in [*groups, "pooled"]:
-        cells = []
-        for v in parsers.values():
-            r = v if g == "pooled" else v.groups[g]
-            cells += [f"{r.acc:.3f}", f"{r.agc_f1:.3f}"]
-        n = with_map.n if g == "pooled" else with_map.groups[g].n
-        md.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
+    if not args.timing_only:
+        parsers = list(report["pooled"])
+        md += [
+            "Each subcorpus is tested by a model trained on the other four plus the packaged supplement; "
+            "'nested': its decoding options chosen by leave-one-subcorpus-out inside those four.",
+            "",
+            "| subcorpus | n | " + " | ".join(f"{k} AcC / AgC F1 / head F1 / exact" for k in parsers) + " |",
+            "|---|---|" + "---|" * len(parsers),
+        ]
+        for g in [*report["per_subcorpus"][parsers[0]], "pooled"]:
+            cells = []
+            for k in parsers:
+                r = report["pooled"][k] if g == "pooled" else report["per_subcorpus"][k][g]
+                cells.append(
+                    f"{r['acc']:.3f} / {r['agc_f1']:.3f} / {r['agc_head_f1']:.3f} / {r['exact']:.3f}"
+                )
+            n = (
+                report["pooled"][parsers[0]]["n"]
+                if g == "pooled"
+                else report["per_subcorpus"][parsers[0]][g]["n"]
+            )
+            md.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
+        nested, kw = report["pooled"]["crf+map nested"], report["pooled"]["keyword baseline"]
+        md += [
+            "",
+            f"CRF+map (nested) over the keyword baseline: AcC x{nested['acc'] / kw['acc']:.3f}, "
+            f"AgC F1 x{nested['agc_f1'] / kw['agc_f1']:.3f}. Targets: AcC >= 0.95 and AgC F1 >= 0.90.",
+            "",
+            "Decoding chosen per held-out subcorpus: "
+            + "; ".join(
+                f"{g}: {', '.join(f'{k}={v}' for k, v in c['decoding'].items())}"
+                for g, c in report["chosen_decoding"].items()
+            ),
+            "",
+        ]
+    b, a = timing["before"], timing["after"]
     md += [
+        f"Parse time (shipped model, {timing['commands']} commands x {timing['repetitions']} repetitions "
+        "alternating before/after, median over commands of the per-command median; text only):",
         "",
-        f"CRF+map over the keyword baseline: AcC x{report['ratio_over_keyword_baseline']['acc']}, "
-        f"AgC F1 x{report['ratio_over_keyword_baseline']['agc_f1']}. AgC on semantic heads (pooled): "
-        f"{with_map.agc_head_f1:.3f}. Parse {with_map.parse_ms:.2f} ms per command (spaCy included).",
-        "Targets: AcC >= 0.95 and AgC F1 >= 0.90 on unseen subcorpora.",
+        "| | wall median ms | wall mean ms | CPU median ms | CPU mean ms |",
+        "|---|---|---|---|---|",
+        f"| spaCy as it ships | {b['median_ms']} | {b['mean_ms']} | {b['cpu_median_ms']} | {b['cpu_mean_ms']} |",
+        f"| with the speed-ups | {a['median_ms']} | {a['mean_ms']} | {a['cpu_median_ms']} | {a['cpu_mean_ms']} |",
+        "",
+        f"First pass over the commands (the attribute ruler's memo filling up), CPU mean: "
+        f"{b['first_pass_cpu_mean_ms']} ms before, {a['first_pass_cpu_mean_ms']} ms after.",
+        f"Ratio after/before: wall {timing['ratio_after_over_before']}, CPU {timing['cpu_ratio_after_over_before']}; "
+        f"identical output on {timing['identical_output']} of {timing['commands']} commands. Target: under 5 ms.",
     ]
-    (OUT / "heldout.md").write_text("\n".join(md) + "\n")
+    (OUT / f"{name}.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
 

@@ -154,7 +154,19 @@ def main() -> None:
     parser = FrameParser.load()
     t0 = time.perf_counter()
     gold_parses = [parser.parse(t) for t in texts]
-    parse_ms = 1000 * (time.perf_counter() - t0) / len(texts)
+    parse_ms = 1000 * (time.perf_counter() - t0) / len(texts)  # first sight of each sentence
+    # then 9 more times each: median wall and thread-CPU time per sentence (CPU time does not
+    # count waiting for a core, so it is steadier on a shared machine)
+    wall_ms: list[list[float]] = [[] for _ in texts]
+    cpu_ms: list[list[float]] = [[] for _ in texts]
+    for _ in range(9):
+        for k, t in enumerate(texts):
+            c0, t0 = time.thread_time(), time.perf_counter()
+            parser.parse(t)
+            wall_ms[k].append(1000 * (time.perf_counter() - t0))
+            cpu_ms[k].append(1000 * (time.thread_time() - c0))
+    parse_median_ms = statistics.median(statistics.median(x) for x in wall_ms)
+    parse_cpu_median_ms = statistics.median(statistics.median(x) for x in cpu_ms)
     nlu_text = nlu_score(list(zip(commands, gold_parses, strict=True)))
 
     engines: dict[str, Any] = {}
@@ -221,6 +233,8 @@ def main() -> None:
             "acc": round(nlu_text.acc, 4),
             "agc_f1": round(nlu_text.agc_f1, 4),
             "parse_ms_per_sentence": round(parse_ms, 2),
+            "parse_median_ms_per_sentence": round(parse_median_ms, 2),
+            "parse_cpu_median_ms_per_sentence": round(parse_cpu_median_ms, 2),
         },
         "load_s": {k: round(v, 2) for k, v in load_s.items()},
         "rows": rows,
@@ -254,7 +268,8 @@ def main() -> None:
     md += [
         "",
         f"NLU on the gold text: AcC {nlu_text.acc:.3f}, AgC F1 {nlu_text.agc_f1:.3f}, "
-        f"{parse_ms:.2f} ms per sentence.",
+        f"parse {parse_ms:.2f} ms per sentence on first sight, median {parse_median_ms:.2f} ms "
+        f"(thread CPU time {parse_cpu_median_ms:.2f} ms) over 9 more passes.",
         "",
         "End of speech -> frames, streamed in real time (30 ms chunks) through the VAD listener, timed "
         "from the last speech sample of the clip (so the WebRTC VAD's own ~110 ms overhang counts):",

@@ -72,25 +72,44 @@ def train(
             help="Choose the CRF regularisation first, by leave-one-subcorpus-out on the corpus (slow)."
         ),
     ] = False,
+    tune_decoding: Annotated[
+        bool,
+        typer.Option(
+            help="Choose the parse-time options (span cutting, frame/element decoding weights) by "
+            "leave-one-subcorpus-out on the corpus and store them in the model (with --tune: "
+            "together with the regularisation)."
+        ),
+    ] = False,
 ) -> None:
     """Train the frame parser on a corpus, reproducibly, and write the model directory."""
     from dialogue.nlu import train_parser
     from dialogue.nlu.parser import DEFAULT_MODEL_DIR
 
     config = None
-    if tune:
+    decoding = None
+    if tune or tune_decoding:
         from dialogue.nlu import evaluate as ev
         from dialogue.nlu.data import supplement_commands
+        from dialogue.nlu.training import TrainingConfig
 
         extra = supplement_commands() if supplement else []
-        config, table = ev.select_config(ev.load_annotated(corpus), ev.CONFIG_GRID, extra=extra)
+        config, chosen, table = ev.select_config_and_decoding(
+            ev.load_annotated(corpus),
+            ev.CONFIG_GRID if tune else (TrainingConfig(),),
+            decodings=ev.DECODING_GRID if tune_decoding else (),
+            extra=extra,
+        )
         for row in table:
             typer.echo(
-                f"inner CV: c1={row['c1']} c2={row['c2']}: AcC {row['acc']:.3f} AgC F1 {row['agc_f1']:.3f}"
+                f"inner CV: c1={row['c1']} c2={row['c2']} {row.get('decoding', '')}: "
+                f"AcC {row['acc']:.3f} AgC F1 {row['agc_f1']:.3f}"
             )
-        typer.echo(f"chosen: c1={config.c1} c2={config.c2}")
+        typer.echo(f"chosen: c1={config.c1} c2={config.c2} {chosen}")
+        decoding = chosen.to_dict() if tune_decoding else None
     target = out if out is not None else DEFAULT_MODEL_DIR
-    path = train_parser(corpus, target, seed, config=config, supplement=supplement, progress=typer.echo)
+    path = train_parser(
+        corpus, target, seed, config=config, supplement=supplement, progress=typer.echo, decoding=decoding
+    )
     size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     typer.echo(f"model written to {path} ({size / 1024:.0f} KiB)")
 
@@ -129,6 +148,14 @@ def evaluate(
             "leave-one-subcorpus-out on that fold's training part only (slow)."
         ),
     ] = False,
+    tune_decoding: Annotated[
+        bool,
+        typer.Option(
+            help="With --folds/--by-subcorpus: choose the parse-time options per fold by an inner "
+            "leave-one-subcorpus-out on that fold's training part only (with --tune: together "
+            "with the regularisation)."
+        ),
+    ] = False,
     use_map: Annotated[
         bool,
         typer.Option(
@@ -151,7 +178,10 @@ def evaluate(
     if not commands:
         raise typer.BadParameter("no annotated commands found", param_hint="--corpus")
     progress = None if json_output else (lambda msg: typer.echo(msg, err=True))
-    grid = ev.CONFIG_GRID if tune else ()
+    from dialogue.nlu.training import TrainingConfig
+
+    grid = ev.CONFIG_GRID if tune else ((TrainingConfig(),) if tune_decoding else ())
+    decodings = ev.DECODING_GRID if tune_decoding else ()
     if by_subcorpus:
         report = ev.leave_one_group_out(
             commands,
@@ -160,6 +190,7 @@ def evaluate(
             progress=progress,
             use_map=use_map,
             grid=grid,
+            decodings=decodings,
         )
     elif folds:
         report = ev.cross_validate(
@@ -171,6 +202,7 @@ def evaluate(
             progress=progress,
             use_map=use_map,
             grid=grid,
+            decodings=decodings,
         )
     else:
         parser = ev.make_parser(baseline=True) if baseline else _load_parser(model)

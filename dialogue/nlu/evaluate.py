@@ -160,10 +160,12 @@ class Report:
                 )
         for name, sel in self.selection.items():
             inner = ", ".join(
-                f"c1={r['c1']} c2={r['c2']}: {r['acc']:.3f}/{r['agc_f1']:.3f}" for r in sel["inner"]
+                f"c1={r['c1']} c2={r['c2']}{_decoding_text(r.get('decoding'))}: {r['acc']:.3f}/{r['agc_f1']:.3f}"
+                for r in sel["inner"]
             )
             lines.append(
-                f"{name}: chose c1={sel['config']['c1']} c2={sel['config']['c2']} (inner AcC/AgC {inner})"
+                f"{name}: chose c1={sel['config']['c1']} c2={sel['config']['c2']}"
+                f"{_decoding_text(sel.get('decoding'))} (inner AcC/AgC {inner})"
             )
         lines.append("")
         lines.append(f"{'frame':<26}{'gold':>6}{'pred':>6}{'frame F1':>10}{'AgC F1':>8}")
@@ -172,6 +174,12 @@ class Report:
                 f"{name:<26}{int(row['gold']):>6}{int(row['pred']):>6}{row['frame_f1']:>10.3f}{row['agc_f1']:>8.3f}"
             )
         return "\n".join(lines)
+
+
+def _decoding_text(decoding: dict[str, Any] | None) -> str:
+    if not decoding:
+        return ""
+    return " " + " ".join(f"{k}={v}" for k, v in decoding.items())
 
 
 def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: float = 0.0) -> Report:

@@ -211,6 +211,9 @@ class FrameParser:
         }
         #: parse-time options: given, else the model's own, else the defaults
         self.decoding = decoding or DecodingOptions.from_dict(self.meta.get("decoding"))
+        #: analyse with spaCy exactly as it ships, without the speed-ups of
+        #: :mod:`dialogue.nlu.analysis` (the same output, slower; for benchmarks)
+        self.plain_spacy = False
         self._lock = threading.Lock()
 
     @classmethod
@@ -235,7 +238,7 @@ class FrameParser:
         note = f"input cut to its first {len(clean)} characters" if truncated else None
         if reason is not None:
             return ParseResult(text=clean, reason=reason, truncated=truncated)
-        tokens = list(analyse_cached(clean)) if memoised else analyse(clean)
+        tokens = list(analyse_cached(clean)) if memoised else analyse(clean, plain=self.plain_spacy)
         words = tuple(t.text for t in tokens)
         spatial = None
         if entities and self.meta.get("config", {}).get("use_map", False):
