@@ -177,8 +177,14 @@ class RegistrationFeature(Feature):
 
     def register(self, model: str, *, max_range_m: float = 2.5, min_fitness: float = 0.5) -> RegisteredObject:
         """Register `model` into the latest frame's cloud (world frame). Raises RegistrationError
-        (unknown model, no frame) or perception.keypoints.CloudError (unusable cloud)."""
-        from perception.keypoints import RegistrationConfig, register_model
+        (unknown model, no frame) or perception.keypoints.CloudError (unusable cloud).
+
+        A mesh model (a whole object) goes into each object-sized segment of the view in turn,
+        with the camera as the viewpoint (perception.keypoints.register_segmented): LRFs face
+        the camera in the view and outwards on the mesh, and the fitness counts the mesh's
+        visible side. A point-cloud model (e.g. acquired from views) goes into the whole view
+        as it is."""
+        from perception.keypoints import RegistrationConfig, register_model, register_segmented
 
         key = self.resolve(model)
         frame = self.latest_frame
@@ -187,7 +193,12 @@ class RegistrationFeature(Feature):
         obj = self.model(key)
         scene = scene_points_in_world(frame, max_range_m=max_range_m)
         start = time.perf_counter()
-        result = register_model(obj.points_m, scene, RegistrationConfig(min_fitness=min_fitness))
+        if len(obj.faces):
+            x, y, z = (float(v) for v in frame.world_from_camera[:3, 3])
+            config = RegistrationConfig.for_view((x, y, z), min_fitness=min_fitness)
+            result, _ = register_segmented(obj.points_m, scene, config)
+        else:
+            result = register_model(obj.points_m, scene, RegistrationConfig(min_fitness=min_fitness))
         ms = (time.perf_counter() - start) * 1e3
         with self._lock:
             self._version += 1

@@ -75,18 +75,38 @@ def register(
     min_fitness: Annotated[
         float, typer.Option(help="Fitness below which no pose is reported as found.")
     ] = 0.3,
+    viewpoint: Annotated[
+        str | None,
+        typer.Option(
+            help="X,Y,Z of the sensor in the scene's frame when SCENE is one depth view (0,0,0 for a "
+            "cloud in the camera frame): the model is then taken as a whole object, the scene is "
+            "split into object-sized segments (planes removed) and each is tried."
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Find the pose of MODEL in SCENE (SBP keypoints + Hamming matches + RANSAC + ICP).
 
     JSON keys: found, pose (4x4 scene_from_model, metres), fitness, inlier_ratio, inlier_rmse_m,
-    ms (total), timing_ms (per stage), keypoints. Exit code 2 on bad input.
+    ms (total), timing_ms (per stage), keypoints (and segments, with --viewpoint). Exit code 2
+    on bad input.
     """
-    from perception.keypoints import CloudError, RegistrationConfig, register_model
+    from perception.keypoints import CloudError, RegistrationConfig, register_model, register_segmented
 
+    segments: int | None = None
     try:
-        cfg = RegistrationConfig(voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness)
-        result = register_model(load_cloud(model), load_cloud(scene), cfg)
+        if viewpoint is None:
+            cfg = RegistrationConfig(voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness)
+            result = register_model(load_cloud(model), load_cloud(scene), cfg)
+        else:
+            try:
+                x, y, z = (float(v) for v in viewpoint.split(","))
+            except ValueError as exc:
+                raise ValueError(f"--viewpoint must be X,Y,Z in metres, got {viewpoint!r}") from exc
+            cfg = RegistrationConfig.for_view(
+                (x, y, z), voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness
+            )
+            result, segments = register_segmented(load_cloud(model), load_cloud(scene), cfg)
     except (CloudFileError, CloudError, ValueError) as exc:
         raise _fail(str(exc)) from exc
     payload = {
@@ -99,6 +119,8 @@ def register(
         "timing_ms": {k: round(v, 1) for k, v in result.timing_ms.items()},
         "keypoints": {"model": result.n_model_keypoints, "scene": result.n_scene_keypoints},
     }
+    if segments is not None:
+        payload["segments"] = segments
     if as_json:
         typer.echo(json.dumps(payload))
         return

@@ -21,8 +21,10 @@ from .matching import match_hamming as match_hamming
 from .matching import pack_bits as pack_bits
 from .registration import RegistrationConfig as RegistrationConfig
 from .registration import RegistrationResult as RegistrationResult
+from .registration import candidate_segments as candidate_segments
 from .registration import pose_error as pose_error
 from .registration import register_model as register_model
+from .registration import register_segmented as register_segmented
 from .sbp import Keypoints as Keypoints
 from .sbp import SbpConfig as SbpConfig
 from .sbp import compute_patterns as compute_patterns

@@ -5,6 +5,12 @@ about the query point p (not the centroid) with weights (r - d), x is the eigenv
 largest eigenvalue, z of the smallest, each sign chosen so that most neighbours lie on its
 positive side, and y = z x x. All of it runs on flat neighbour-pair arrays with np.bincount
 and a batched np.linalg.eigh: no Python loop per point.
+
+`z_toward` replaces the majority rule for z by a known orientation (z . z_toward >= 0): the
+direction to the sensor for a depth view (visible surfaces face the camera), outwards for a
+closed object model. On partial views the majority rule flips z at about a quarter of the
+points of a small smooth object relative to the same points of its full model (sim mustard
+bottle: 24%); oriented, 2%.
 """
 
 from __future__ import annotations
@@ -46,10 +52,12 @@ def local_frames(
     *,
     min_neighbours: int = 5,
     diff: FloatArray | None = None,
+    z_toward: FloatArray | None = None,
 ) -> LocalFrames:
     """SHOT-style LRF of every query point from its radius neighbours in `support_m`.
 
     `diff` may pass the precomputed (P, 3) offsets support - query of the pairs in `nb`.
+    `z_toward` (N, 3): per query, a direction that z must not point against (module doc).
     """
     n = nb.n_query
     if diff is None:
@@ -74,6 +82,11 @@ def local_frames(
     sx = np.bincount(nb.query, weights=w * np.sign(np.einsum("pk,pk->p", diff, x[nb.query])), minlength=n)
     sz = np.bincount(nb.query, weights=w * np.sign(np.einsum("pk,pk->p", diff, z[nb.query])), minlength=n)
     x = np.where((sx < 0)[:, None], -x, x)
+    if z_toward is not None:
+        toward = np.asarray(z_toward, dtype=np.float64)
+        if toward.shape != (n, 3):
+            raise ValueError(f"z_toward must be ({n}, 3), got {toward.shape}")
+        sz = np.einsum("nk,nk->n", z, toward)
     z = np.where((sz < 0)[:, None], -z, z)
     y = np.cross(z, x)
     rotation = np.stack([x, y, z], axis=2)

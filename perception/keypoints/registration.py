@@ -23,8 +23,8 @@ structured scenes (the real Kinect and fragment tests) register well.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -42,12 +42,20 @@ class RegistrationConfig:
     voxel_m: downsampling voxel (default: 1/60 of the model's bounding-box diagonal, at least
     the model's point spacing). radius_m: SBP support radius (default 8 voxels).
     k_matches: nearest descriptors kept per query keypoint. ransac_iterations: hypotheses.
+    prioritised: RANSAC draws correspondences with small Hamming distances more often.
     model_keypoints: "sbp" detects SBP keypoints on the model too and matches model -> scene;
     "dense" describes the model at a voxel subsample of `dense_spacing` voxels and matches scene
     keypoints -> model, which copes with a whole model against a partial view (keypoints on
     the view's silhouette have no detected twin on the complete model).
     inlier_m: RANSAC inlier distance (default 1.5 voxels). icp_distance_m: ICP correspondence
     distance (default 1.5 voxels). min_fitness: below it the pose is reported as not found.
+    scene_keypoints: "sbp" detects them, "dense" takes a voxel subsample (`dense_spacing`
+    voxels), for small segmented scenes where detection leaves too few.
+    viewpoint_m: the scene's sensor origin in the scene frame, for a scene that is one depth
+    view. Then the scene's LRFs face the sensor and the model's face outwards (away from its
+    centroid), which makes z agree between a partial view and a whole model, and the fitness
+    counts only the posed model points visible from the viewpoint (hidden point removal), so a
+    correct pose of a whole model can reach 1.
     """
 
     voxel_m: float | None = None
@@ -60,8 +68,23 @@ class RegistrationConfig:
     min_fitness: float = 0.3
     rare_fraction: float = 0.6
     model_keypoints: Literal["sbp", "dense"] = "sbp"
+    scene_keypoints: Literal["sbp", "dense"] = "sbp"
     dense_spacing: float = 2.0
+    viewpoint_m: tuple[float, float, float] | None = None
+    prioritised: bool = False
     seed: int = 0
+
+    @classmethod
+    def for_view(cls, viewpoint_m: tuple[float, float, float], **overrides: Any) -> RegistrationConfig:
+        """Settings for a whole object model against one depth view seen from `viewpoint_m`:
+        dense keypoints on both (a segment of a view has too few detected ones), oriented LRFs,
+        RANSAC preferring close matches, with 100k hypotheses (the inlier ratio of a partial view
+        against a whole model is a few percent)."""
+        settings: dict[str, Any] = {
+            "model_keypoints": "dense", "scene_keypoints": "dense", "prioritised": True,
+            "ransac_iterations": 100_000,
+        }  # fmt: skip
+        return cls(**(settings | overrides | {"viewpoint_m": tuple(float(v) for v in viewpoint_m)}))
 
     def __post_init__(self) -> None:
         for name in ("voxel_m", "radius_m", "inlier_m", "icp_distance_m"):
@@ -72,15 +95,23 @@ class RegistrationConfig:
             raise ValueError("k_matches and ransac_iterations must be >= 1, icp_iterations >= 0")
         if not 0.0 <= self.min_fitness <= 1.0:
             raise ValueError("min_fitness must be in [0, 1]")
-        if self.model_keypoints not in ("sbp", "dense") or self.dense_spacing <= 0:
-            raise ValueError("model_keypoints must be 'sbp' or 'dense', dense_spacing > 0")
+        if self.model_keypoints not in ("sbp", "dense") or self.scene_keypoints not in ("sbp", "dense"):
+            raise ValueError("model_keypoints and scene_keypoints must be 'sbp' or 'dense'")
+        if self.dense_spacing <= 0:
+            raise ValueError("dense_spacing must be > 0")
+        if self.viewpoint_m is not None and (
+            len(self.viewpoint_m) != 3 or not np.all(np.isfinite(np.asarray(self.viewpoint_m, dtype=float)))
+        ):
+            raise ValueError(f"viewpoint_m must be three finite coordinates, got {self.viewpoint_m!r}")
 
 
 @dataclass(frozen=True)
 class RegistrationResult:
     """scene_from_model: (4, 4); fitness: fraction of model points with a scene point within the
     ICP distance; inlier_rmse_m: RMSE of those; inlier_ratio: RANSAC inliers / correspondences;
-    found: fitness >= min_fitness; timing_ms: per stage."""
+    found: fitness >= min_fitness; scene_coverage: fraction of the (downsampled) scene points
+    within the ICP distance of the posed model, which tells whether a segment *is* the object
+    (register_segmented); timing_ms: per stage."""
 
     scene_from_model: FloatArray
     fitness: float
@@ -91,6 +122,7 @@ class RegistrationResult:
     n_scene_keypoints: int
     found: bool
     timing_ms: dict[str, float] = field(default_factory=dict)
+    scene_coverage: float = 0.0
 
 
 def kabsch(src: FloatArray, dst: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -116,12 +148,17 @@ def ransac_pose(
     seed: int = 0,
     batch: int = 4000,
     edge_tolerance: float = 0.1,
+    quality: FloatArray | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
     """Rigid transform (4x4) dst ~ T src from putative correspondences src[i] <-> dst[i] (K, 3).
 
     Hypotheses come from random triplets whose three pairwise distances agree within
     `edge_tolerance` (relative); each is scored by its inlier count over all correspondences.
-    Returns the pose refitted on the best inlier set, and that inlier mask.
+    With `quality` (K,), higher is better (e.g. minus the descriptor distance), triplets are
+    drawn preferring good matches, as PROSAC does (Chum & Matas 2005): correspondence of rank
+    k (0 = best) is drawn with probability proportional to (1 - k / K)^3. Scoring still
+    counts every correspondence. Returns the pose refitted on the best inlier set, and that
+    inlier mask.
     """
     n = len(src)
     best_mask = np.zeros(n, dtype=bool)
@@ -129,8 +166,14 @@ def ransac_pose(
     if n < 3:
         return pose, best_mask
     rng = np.random.default_rng(seed)
+    p = None
+    if quality is not None:
+        rank = np.empty(n)
+        rank[np.argsort(-np.asarray(quality, dtype=np.float64), kind="stable")] = np.arange(n)
+        p = (1.0 - rank / n) ** 3
+        p /= p.sum()
     for _ in range(0, iterations, batch):
-        idx = rng.integers(0, n, size=(batch, 3))
+        idx = rng.choice(n, size=(batch, 3), p=p) if p is not None else rng.integers(0, n, size=(batch, 3))
         s, d = src[idx], dst[idx]
         es = np.linalg.norm(s - np.roll(s, 1, axis=1), axis=2)
         ed = np.linalg.norm(d - np.roll(d, 1, axis=1), axis=2)
@@ -189,27 +232,40 @@ def register_model(
         model_kp = voxel_sample(model_ds, cfg.dense_spacing * voxel).centroids_m
     else:
         model_kp = detect_keypoints(model_ds, det).points_m
-    scene_kp = detect_keypoints(scene_ds, det).points_m
-    dm = compute_descriptors(model_ds, model_kp, desc)
-    ds = compute_descriptors(scene_ds, scene_kp, desc)
+    if cfg.scene_keypoints == "dense":
+        scene_kp = voxel_sample(scene_ds, cfg.dense_spacing * voxel).centroids_m
+    else:
+        scene_kp = detect_keypoints(scene_ds, det).points_m
+    viewpoint = None if cfg.viewpoint_m is None else np.asarray(cfg.viewpoint_m, dtype=np.float64)
+    if viewpoint is None:
+        dm = compute_descriptors(model_ds, model_kp, desc)
+        ds = compute_descriptors(scene_ds, scene_kp, desc)
+    else:
+        dm = compute_descriptors(model_ds, model_kp, desc, z_toward=model_kp - model_ds.mean(axis=0))
+        ds = compute_descriptors(scene_ds, scene_kp, desc, z_toward=viewpoint - scene_kp)
     timing["features"] = (time.perf_counter() - t1) * 1e3
 
     t2 = time.perf_counter()
     src = np.zeros((0, 3))
     dst = np.zeros((0, 3))
+    hamming = np.zeros(0)
     if len(model_kp) and len(scene_kp):
         if cfg.model_keypoints == "dense":
-            idx, _ = knn_hamming(ds.packed, dm.packed, cfg.k_matches)
+            idx, dist = knn_hamming(ds.packed, dm.packed, cfg.k_matches)
             src = model_kp[idx.ravel()]
             dst = np.repeat(scene_kp, idx.shape[1], axis=0)
         else:
-            idx, _ = knn_hamming(dm.packed, ds.packed, cfg.k_matches)
+            idx, dist = knn_hamming(dm.packed, ds.packed, cfg.k_matches)
             src = np.repeat(model_kp, idx.shape[1], axis=0)
             dst = scene_kp[idx.ravel()]
+        hamming = dist.ravel().astype(np.float64)
     timing["matching"] = (time.perf_counter() - t2) * 1e3
 
     t3 = time.perf_counter()
-    pose, mask = ransac_pose(src, dst, inlier_m=inlier_m, iterations=cfg.ransac_iterations, seed=cfg.seed)
+    pose, mask = ransac_pose(
+        src, dst, inlier_m=inlier_m, iterations=cfg.ransac_iterations, seed=cfg.seed,
+        quality=-hamming if cfg.prioritised else None,
+    )  # fmt: skip
     timing["ransac"] = (time.perf_counter() - t3) * 1e3
 
     t4 = time.perf_counter()
@@ -235,9 +291,13 @@ def register_model(
         reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations),
     )
     pose = np.asarray(icp.transformation).copy()
+    fitness = float(icp.fitness)
+    if viewpoint is not None:
+        fitness = visible_fitness(model_ds, scene_ds, pose, viewpoint, icp_m)
+    posed = model_ds @ pose[:3, :3].T + pose[:3, 3]
+    coverage = float(np.mean(cKDTree(posed).query(scene_ds, distance_upper_bound=icp_m)[0] <= icp_m))
     timing["icp"] = (time.perf_counter() - t4) * 1e3
     timing["total"] = (time.perf_counter() - t0) * 1e3
-    fitness = float(icp.fitness)
     return RegistrationResult(
         scene_from_model=pose,
         fitness=fitness,
@@ -248,7 +308,109 @@ def register_model(
         n_scene_keypoints=len(scene_kp),
         found=fitness >= cfg.min_fitness and int(mask.sum()) >= 3,
         timing_ms=timing,
+        scene_coverage=coverage,
     )
+
+
+def candidate_segments(
+    scene_m: FloatArray,
+    model_diag_m: float,
+    *,
+    plane_distance_m: float = 0.012,
+    min_plane_fraction: float = 0.05,
+    cluster_voxel_m: float = 0.02,
+    min_points: int = 50,
+) -> list[FloatArray]:
+    """Parts of a scene that could be the object: RANSAC planes of at least `min_plane_fraction`
+    of the scene removed (floor, walls, table and counter tops), the rest split into connected
+    `cluster_voxel_m` voxel components, and those kept whose extent is within 1.5x of the
+    model's, largest first (the segmentation of the semantic map's RGS method)."""
+    from perception.objects.cloud import voxel_components
+    from perception.objects.segmentation import remove_planes
+
+    pts = as_points(scene_m, name="scene", min_points=10)
+    keep = remove_planes(
+        pts.astype(np.float32),
+        distance_m=plane_distance_m,
+        min_fraction=min_plane_fraction,
+        max_planes=8,
+        seed=0,
+    )
+    rest = pts[keep]
+    if len(rest) < min_points:
+        return []
+    labels = voxel_components(rest, cluster_voxel_m)
+    out = []
+    for k in np.unique(labels):
+        part = rest[labels == k]
+        if len(part) < min_points:
+            continue
+        diag = float(np.linalg.norm(np.ptp(part, axis=0)))
+        if model_diag_m / 1.5 <= diag <= 1.5 * model_diag_m:
+            out.append(part)
+    return sorted(out, key=len, reverse=True)
+
+
+def register_segmented(
+    model_points: object,
+    scene_points: object,
+    config: RegistrationConfig | None = None,
+    *,
+    max_segments: int = 8,
+    min_coverage: float = 0.7,
+) -> tuple[RegistrationResult, int]:
+    """Register a model into each candidate segment of the scene (:func:`candidate_segments`)
+    and keep the best fit; returns it and the number of segments tried. With no candidate
+    segment the whole scene is used. Small objects are a few percent of a room view, too few
+    correct correspondences for RANSAC; their segment is mostly the object.
+
+    In a segment, `found` also needs the posed model to explain `min_coverage` of the
+    segment's points: a smaller model that fits onto part of another object (a soup can on
+    the side of the sim's mustard bottle: fitness 0.62 but coverage 0.48) is not found, while
+    the right models cover their segments fully (1.00 for the sim's mustard bottle and cracker
+    box)."""
+    cfg = config or RegistrationConfig()
+    model = as_points(model_points, name="model", min_points=10)
+    scene = as_points(scene_points, name="scene", min_points=10)
+    diag = float(np.linalg.norm(np.ptp(model, axis=0)))
+    segments = candidate_segments(scene, diag)[:max_segments]
+    if not segments:
+        return register_model(model, scene, cfg), 0
+    best: RegistrationResult | None = None
+    for part in segments:
+        result = register_model(model, part, cfg)
+        if result.found and result.scene_coverage < min_coverage:
+            result = replace(result, found=False)
+        if best is None or (result.found, result.fitness) > (best.found, best.fitness):
+            best = result
+    assert best is not None
+    return best, len(segments)
+
+
+def visible_fitness(
+    model_m: FloatArray,
+    scene_m: FloatArray,
+    scene_from_model: FloatArray,
+    viewpoint_m: FloatArray,
+    distance_m: float,
+) -> float:
+    """Fraction of the posed model's points visible from `viewpoint_m` (open3d's hidden point
+    removal) that have a scene point within `distance_m`."""
+    import open3d as o3d
+
+    posed = model_m @ scene_from_model[:3, :3].T + scene_from_model[:3, 3]
+    if len(posed) < 4:
+        return 0.0
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(posed))
+    diameter = float(np.linalg.norm(np.ptp(posed, axis=0)))
+    try:
+        _, visible = cloud.hidden_point_removal(viewpoint_m, 100.0 * max(diameter, 1e-6))
+    except RuntimeError:  # degenerate (flat or collinear) hull: count every point
+        visible = list(range(len(posed)))
+    if not visible:
+        return 0.0
+    d = cKDTree(scene_m).query(posed[np.asarray(visible)], distance_upper_bound=distance_m)[0]
+    return float(np.mean(d <= distance_m))
 
 
 def pose_error(estimate: FloatArray, truth: FloatArray) -> tuple[float, float]:

@@ -216,7 +216,7 @@ def _o3d_cloud(
     return pcd, normals, curvature
 
 
-def _remove_planes(
+def remove_planes(
     points: npt.NDArray[np.float32], *, distance_m: float, min_fraction: float, max_planes: int, seed: int
 ) -> npt.NDArray[np.bool_]:
     """Mask of points left after RANSAC removes up to ``max_planes`` planes of at least
@@ -277,7 +277,7 @@ class RegionGrowing:
 
         cfg = self.config
         keep = np.flatnonzero(
-            _remove_planes(cloud.points_in_world, distance_m=cfg.plane_distance_m, min_fraction=cfg.plane_min_fraction,
+            remove_planes(cloud.points_in_world, distance_m=cfg.plane_distance_m, min_fraction=cfg.plane_min_fraction,
                            max_planes=cfg.max_planes, seed=cfg.seed)
         )  # fmt: skip
         if len(keep) < cfg.min_points:

@@ -127,3 +127,61 @@ def test_mesh_models_load_centred_and_the_scene_is_in_world(sim_frames) -> None:
     near = np.linalg.norm(scene[:, :2] - truth[:2, 3], axis=1) < 0.05
     assert near.sum() > 100
     assert 0.7 < scene[near, 2].min() < truth[2, 3] + 0.02
+
+
+def _add_s(model_m: np.ndarray, estimate: np.ndarray, truth: np.ndarray) -> float:
+    """ADD-S (Hinterstoisser et al. 2012): mean distance from each model point under the
+    estimate to the nearest model point under the truth. It forgives poses that differ by a
+    symmetry of the shape: the sim's mustard bottle is nearly the same turned 180 deg."""
+    from scipy.spatial import cKDTree
+
+    a = model_m @ estimate[:3, :3].T + estimate[:3, 3]
+    b = model_m @ truth[:3, :3].T + truth[:3, 3]
+    return float(np.mean(cKDTree(b).query(a)[0]))
+
+
+@pytest.fixture(scope="module")
+def object_views():
+    """Frames of the dining table (mustard bottle) and the kitchen counter (cracker box, with
+    banana, soup and coffee cans further along), with every object's world_from_object."""
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(realtime=False, people=0)
+    sim.connect()
+    try:
+        frames = {}
+        for name, (x_m, y_m) in {"table": (4.7, 3.75), "counter": (0.3, 4.35)}.items():
+            sim.set_pose(Pose2D(x_m=x_m, y_m=y_m, yaw_rad=math.pi / 2))
+            sim.step(0.05)
+            frames[name] = sim.render_rgbd()
+        return frames, {o.name: _world_from_object(o) for o in sim.objects()}
+    finally:
+        sim.disconnect()
+
+
+@pytest.mark.parametrize(("view", "key", "name"), [("table", "YcbMustardBottle", "mustard bottle"),
+                                                   ("counter", "YcbCrackerBox", "cracker box")])  # fmt: skip
+def test_whole_mesh_model_registers_into_a_partial_view(object_views, view: str, key: str, name: str) -> None:
+    """The YCB mesh (the whole object) into one depth view of a room: segmented, camera-facing
+    LRFs in the view, outward ones on the mesh, fitness on the mesh's visible side."""
+    frames, truth = object_views
+    feature = RegistrationFeature()
+    feature.process(frames[view])
+    result = feature.register(key)
+    assert result.found and result.fitness > 0.8, result
+    model = feature.model(key).points_m
+    assert _add_s(model, result.world_from_model, truth[name]) < 0.005
+    dt, dr = pose_error(result.world_from_model, truth[name])
+    assert dt < 0.01
+    if key == "YcbCrackerBox":  # a box has no near-symmetry that ADD-S would forgive here
+        assert dr < 5.0
+
+
+@pytest.mark.parametrize("key", ["YcbTomatoSoupCan", "YcbBanana"])
+def test_a_model_that_is_not_in_view_is_not_found(object_views, key: str) -> None:
+    """On the dining table there is only the mustard bottle (and the mug): a soup can fits on
+    the bottle's side, but explains only half of its segment, so it is not reported."""
+    frames, _ = object_views
+    feature = RegistrationFeature()
+    feature.process(frames["table"])
+    assert not feature.register(key).found

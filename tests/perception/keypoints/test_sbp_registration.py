@@ -81,3 +81,37 @@ def test_bad_inputs_raise_clear_errors(bunny_res3: np.ndarray) -> None:
     with pytest.raises(CloudError, match="positive"):
         SbpConfig(radius_m=-1.0)
     assert RegistrationConfig().min_fitness > 0
+
+
+def test_oriented_lrf_z_follows_the_given_direction() -> None:
+    """z_toward (lrf.local_frames) overrides the neighbour-majority sign of z."""
+    from scipy.spatial import cKDTree
+
+    from perception.keypoints._cloud import radius_neighbours
+    from perception.keypoints.lrf import local_frames
+
+    rng = np.random.default_rng(0)
+    plane = np.column_stack([rng.uniform(-0.1, 0.1, (2000, 2)), rng.normal(0, 1e-4, 2000)])
+    queries = plane[:20]
+    nb = radius_neighbours(queries, cKDTree(plane), 0.03)
+    for sign in (1.0, -1.0):
+        toward = np.tile([0.0, 0.0, sign], (len(queries), 1))
+        z = local_frames(queries, plane, nb, 0.03, z_toward=toward).rotation[:, :, 2]
+        assert np.all(z[:, 2] * sign > 0.99)
+    with pytest.raises(ValueError, match="z_toward"):
+        local_frames(queries, plane, nb, 0.03, z_toward=np.zeros((3, 3)))
+
+
+def test_candidate_segments_keep_object_sized_parts() -> None:
+    """Floor and a wall are removed as planes; of what is left, a box of the model's size is a
+    candidate and a far larger heap is not."""
+    from perception.keypoints import candidate_segments
+
+    rng = np.random.default_rng(1)
+    floor = np.column_stack([rng.uniform(0, 2, (20000, 2)), np.zeros(20000)])
+    wall = np.column_stack([rng.uniform(0, 2, 8000), np.full(8000, 2.0), rng.uniform(0, 1, 8000)])
+    box = rng.uniform([0.5, 0.5, 0.05], [0.6, 0.6, 0.15], (1500, 3))
+    heap = rng.uniform([1.0, 1.0, 0.05], [1.8, 1.8, 0.6], (3000, 3))
+    segments = candidate_segments(np.vstack([floor, wall, box, heap]), model_diag_m=0.17)
+    assert len(segments) == 1
+    assert len(segments[0]) >= 1400 and np.all(segments[0][:, :2] < 0.61)
