@@ -88,7 +88,7 @@ def run_kinect() -> list[dict[str, Any]]:
     from perception.objects.labels import SemanticTable
     from perception.objects.segmentation import DetectorBoxes
 
-    yolo = YoloV3Tiny(input_size=416, score_threshold=0.25)
+    yolo = YoloV3Tiny(input_size=416, score_threshold=0.25, keep_aspect=True)  # as the map builds it
     seg = DetectorBoxes(yolo, SemanticTable.load())
     rows = []
     for name, frame in kinect_frames():
@@ -116,15 +116,19 @@ def markdown(report: dict[str, Any]) -> str:
         "# Semantic map benchmark",
         "",
         f"{report['machine']}; sim 320x240, one tour (GoTo to every place, 3 headings x 3 frames), seed 0.",
+        f"1-min load average {report['load_start'][0]:.1f} at the start, {report['load_end'][0]:.1f} at the end.",
         f"Baseline: detector method with oracle boxes = {base:.1f} ms/frame (3D clustering + map only).",
+        "Recall (COCO) = over the objects whose class a COCO label maps to "
+        f"({', '.join(report['coco_classes'])}); recall = over all {report['n_objects']} objects.",
         "",
-        "| method | boxes / CNN head | ms/frame | x baseline | precision | recall | median centroid error (m) |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| method | boxes / CNN head | ms/frame | x baseline | precision | recall | recall (COCO) | median centroid error (m) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in report["methods"]:
         model = r.get("detector") or r.get("classifier")
         lines.append(f"| {r['method']} | {model} | {r['ms_per_frame']:.1f} | {r['ms_per_frame'] / base:.1f} | "
-                     f"{_f(r['precision'])} | {_f(r['recall'])} | {_f(r['centroid_error_m'])} |")  # fmt: skip
+                     f"{_f(r['precision'])} | {_f(r['recall'])} | {_f(r['coco_classes']['recall'])} | "
+                     f"{_f(r['centroid_error_m'])} |")  # fmt: skip
     lines += ["", "Per class recall:", "", "| method | " + " | ".join(report["classes"]) + " |",
               "|---|" + "---:|" * len(report["classes"])]  # fmt: skip
     for r in report["methods"]:
@@ -132,7 +136,19 @@ def markdown(report: dict[str, Any]) -> str:
         lines.append(
             f"| {r['method']} ({r.get('detector') or r.get('classifier')}) | " + " | ".join(cells) + " |"
         )
-    lines += ["", "## Detector pipeline (YOLOv3-tiny 416) on the real Kinect scenes", "",
+    lines += ["", "Per class precision / recall / centroid error (m):", "",
+              "| method | " + " | ".join(report["classes"]) + " |", "|---|" + "---|" * len(report["classes"])]  # fmt: skip
+    for r in report["methods"]:
+        cells = []
+        for c in report["classes"]:
+            v = r["per_class"].get(c, {})
+            cells.append(
+                f"{_f(v.get('precision'), 2)} / {_f(v.get('recall'), 2)} / {_f(v.get('centroid_error_m'), 3)}"
+            )
+        lines.append(
+            f"| {r['method']} ({r.get('detector') or r.get('classifier')}) | " + " | ".join(cells) + " |"
+        )
+    lines += ["", "## Detector pipeline (YOLOv3-tiny 416x320, aspect kept) on the real Kinect scenes", "",
               "| scene | ms | 2D detections (score) | 3D objects (class, centroid in camera m) |", "|---|---:|---|---|"]  # fmt: skip
     for k in report["kinect"]:
         d2 = ", ".join(f"{d['label']} {d['score']:.2f}" for d in k["detections"]) or "none"
@@ -149,6 +165,7 @@ def main() -> None:
     import logging
 
     logging.basicConfig(level=logging.WARNING)
+    load_start = os.getloadavg()
     baseline = run_method("detector", detector="ground-truth")
     results = [baseline]
     for m in args.methods.split(","):
@@ -164,12 +181,17 @@ def main() -> None:
         )
     results.append(run_method("rgs", classifier="imagenet"))
     classes = sorted({c for r in results for c in r["per_class"]})
+    kinect = run_kinect() if PCL.is_dir() else []
     report = {
         "machine": f"{platform.machine()} {os.cpu_count()} CPUs (shared), Python {platform.python_version()}",
+        "load_start": load_start,
+        "load_end": os.getloadavg(),
+        "coco_classes": baseline["coco_classes"]["classes"],
+        "n_objects": baseline["tp"] + baseline["fn"],
         "baseline_ms_per_frame": baseline["ms_per_frame"],
         "methods": results,
         "classes": classes,
-        "kinect": run_kinect() if PCL.is_dir() else [],
+        "kinect": kinect,
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "report.json").write_text(json.dumps(report, indent=1, default=float))

@@ -62,6 +62,23 @@ def _pipeline(method: str, opts: Any, db: Path | None = None) -> Any:
     return MapPipeline(seg, SemanticMap(store=store))
 
 
+def _coco_subset(scores: dict[str, Any]) -> dict[str, Any]:
+    """Recall and median centroid error over the ground-truth objects whose class a COCO
+    detector can name (a COCO label maps to it in the semantic table): the others (e.g. the
+    cracker box, the cans) no COCO detector can find."""
+    import statistics
+
+    from perception.objects.labels import SemanticTable
+
+    coco = set(SemanticTable.load().coco.values())
+    rows = {c: v for c, v in scores["per_class"].items() if c in coco and v["ground_truth"]}
+    gt = sum(v["ground_truth"] for v in rows.values())
+    errs = [v["centroid_error_m"] for v in rows.values() if v["centroid_error_m"] is not None]
+    return {"classes": sorted(rows), "ground_truth": gt, "tp": sum(v["tp"] for v in rows.values()),
+            "recall": sum(v["tp"] for v in rows.values()) / gt if gt else None,
+            "centroid_error_m": statistics.median(errs) if errs else None}  # fmt: skip
+
+
 def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str, Any]:
     """One tour of the sim home scored against ground truth (+ the moved-objects scenario)."""
     from perception.semantic_map.sim_eval import TourConfig, move_objects, moved_scores, run_tour, score_map
@@ -72,7 +89,7 @@ def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str,
     tour = run_tour(sim, pipe, TourConfig())
     result: dict[str, Any] = score_map(pipe.map, sim.objects())
     result.update({"method": method, "seed": seed, "ms_per_frame": tour["ms_per_frame"], "tour": tour,
-                   "skipped_frames": pipe.skipped})  # fmt: skip
+                   "skipped_frames": pipe.skipped, "coco_classes": _coco_subset(result)})  # fmt: skip
     if opts.detector and method == "detector":
         result["detector"] = opts.detector
     if method != "detector":
@@ -94,6 +111,10 @@ def _print_scores(r: dict[str, Any]) -> None:
     err = r["centroid_error_m"]
     typer.echo(f"{r['method']}: precision {r['precision']:.3f}  recall {r['recall']:.3f}  median centroid error "
                f"{'n/a' if err is None else f'{err:.3f} m'}  {r['ms_per_frame']:.1f} ms/frame")  # fmt: skip
+    cc = r.get("coco_classes")
+    if cc and cc["recall"] is not None:
+        typer.echo(f"objects of COCO classes ({', '.join(cc['classes'])}): recall {cc['recall']:.3f} "
+                   f"({cc['tp']}/{cc['ground_truth']})")  # fmt: skip
     typer.echo(f"{'class':16} {'precision':>9} {'recall':>7} {'error_m':>8}")
     for c, v in r["per_class"].items():
         f = lambda x: "-" if x is None else f"{x:.3f}"  # noqa: E731

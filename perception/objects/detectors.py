@@ -106,10 +106,10 @@ def nms(dets: list[Detection2D], iou_threshold: float) -> list[Detection2D]:
 
 class YoloV3Tiny:
     """COCO YOLOv3-tiny via ``cv2.dnn``. ``input_size`` a multiple of 32 (416 as trained;
-    320 is faster). ``tiles`` > 1 also runs the network on ``tiles`` x ``tiles`` overlapping
-    tiles of the image (each tile upscaled to the input size, so small objects get more input
-    pixels; ``tiles ** 2 + 1`` forwards a frame) and merges all boxes by NMS. Thread-safe
-    (one forward at a time)."""
+    320 is faster): the network input is ``input_size`` square, or with ``keep_aspect`` that
+    wide and the image's aspect high (rounded to 32: 416x320 for a 4:3 frame), so objects
+    are not stretched (the square input makes a 4:3 frame's objects a third taller than wide
+    as the network was trained on them). Thread-safe (one forward at a time)."""
 
     name = "yolov3-tiny"
 
@@ -123,13 +123,10 @@ class YoloV3Tiny:
         nms_iou: float = 0.45,
         verify: bool = True,
         threads: int = 1,
-        tiles: int = 1,
-        tile_overlap: float = 0.25,
+        keep_aspect: bool = False,
     ) -> None:
         import cv2
 
-        if tiles < 1 or not 0.0 <= tile_overlap < 1.0:
-            raise ValueError(f"need tiles >= 1 and 0 <= tile_overlap < 1, got {tiles}, {tile_overlap}")
         if input_size % 32 or input_size < 64:
             raise ValueError(f"input_size must be a multiple of 32 >= 64, got {input_size}")
         default_cfg, default_weights = (None, None) if cfg and weights else yolo_files()
@@ -151,48 +148,24 @@ class YoloV3Tiny:
         self.score_threshold = score_threshold
         self.nms_iou = nms_iou
         self._threads = threads
-        self.tiles = tiles
-        self.tile_overlap = tile_overlap
+        self.keep_aspect = keep_aspect
         self._lock = threading.Lock()
 
-    def tile_boxes(self, width: int, height: int) -> list[tuple[int, int, int, int]]:
-        """The tiles (x0, y0, x1, y1) after the whole image: ``tiles`` per side, each
-        ``1 + tile_overlap`` times the side over ``tiles``, spread edge to edge."""
-        n = self.tiles
-        if n == 1:
-            return []
-        tw, th = (
-            min(width, round(width / n * (1 + self.tile_overlap))),
-            min(height, round(height / n * (1 + self.tile_overlap))),
-        )
-        out = []
-        for i in range(n):
-            for j in range(n):
-                x0, y0 = round(j * (width - tw) / (n - 1)), round(i * (height - th) / (n - 1))
-                out.append((x0, y0, x0 + tw, y0 + th))
-        return out
+    def input_wh(self, width: int, height: int) -> tuple[int, int]:
+        """The network input (width, height) for an image of that size."""
+        s = self.input_size
+        if not self.keep_aspect:
+            return s, s
+        return s, max(32, round(s * height / width / 32) * 32)
 
     def detect_image(self, rgb: npt.NDArray[np.uint8]) -> list[Detection2D]:
-        """Detections on an RGB uint8 image (H, W, 3), whole and (with ``tiles``) tiled."""
-        if rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise ValueError(f"expected an RGB image (H, W, 3), got shape {rgb.shape}")
-        dets = self._detect_one(rgb)
-        for x0, y0, x1, y1 in self.tile_boxes(rgb.shape[1], rgb.shape[0]):
-            for d in self._detect_one(np.ascontiguousarray(rgb[y0:y1, x0:x1])):
-                # boxes cut by a tile's inner edge are partial views: the whole image or a
-                # neighbouring tile sees that object whole
-                cut = (d.x0 <= 1 and x0 > 0) or (d.y0 <= 1 and y0 > 0) or (
-                    d.x1 >= x1 - x0 - 1 and x1 < rgb.shape[1]) or (d.y1 >= y1 - y0 - 1 and y1 < rgb.shape[0])  # fmt: skip
-                if not cut:
-                    dets.append(Detection2D(d.x0 + x0, d.y0 + y0, d.x1 + x0, d.y1 + y0, d.label, d.score))
-        return nms(dets, self.nms_iou) if self.tiles > 1 else dets
-
-    def _detect_one(self, rgb: npt.NDArray[np.uint8]) -> list[Detection2D]:
+        """Detections on an RGB uint8 image (H, W, 3)."""
         import cv2
 
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"expected an RGB image (H, W, 3), got shape {rgb.shape}")
         h, w = rgb.shape[:2]
-        s = self.input_size
-        blob = cv2.dnn.blobFromImage(rgb, 1 / 255.0, (s, s), swapRB=False, crop=False)
+        blob = cv2.dnn.blobFromImage(rgb, 1 / 255.0, self.input_wh(w, h), swapRB=False, crop=False)
         with self._lock:
             cv2.setNumThreads(self._threads)
             self._net.setInput(blob)

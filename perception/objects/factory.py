@@ -43,7 +43,7 @@ class RecognitionOptions:
     detector_onnx: Path | None = None
     detector_labels: Path | None = None
     yolo_input_px: int = 416
-    yolo_tiles: int = 1
+    yolo_keep_aspect: bool = True
     models_dir: Path | None = None
     threads: int = 1
 
@@ -74,7 +74,7 @@ def build_detector(opts: RecognitionOptions) -> Detector:
         return OnnxDetector(opts.detector_onnx, opts.detector_labels, threads=opts.threads)
     if opts.detector == "ground-truth":
         return GroundTruthBoxes()
-    return YoloV3Tiny(input_size=opts.yolo_input_px, threads=opts.threads, tiles=opts.yolo_tiles)
+    return YoloV3Tiny(input_size=opts.yolo_input_px, threads=opts.threads, keep_aspect=opts.yolo_keep_aspect)
 
 
 def build_segmenter(

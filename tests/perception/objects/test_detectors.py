@@ -125,8 +125,8 @@ def test_plugin_onnx_classifier_maps_labels_through_the_table(tmp_path: Path) ->
 
 
 def test_yolo_finds_the_textured_sim_laptop_and_the_detector_method_places_it() -> None:
-    """One 320x240 sim frame from the coffee table's place: YOLOv3-tiny (the map's default 416
-    input) names the laptop on its own pixels, and the detector method puts it in 3D."""
+    """One 320x240 sim frame from the coffee table's place: YOLOv3-tiny (the map's default
+    416x320 input) names the laptop on its own pixels, and the detector method puts it in 3D."""
     import math
 
     from perception.objects.segmentation import DetectorBoxes
@@ -140,7 +140,11 @@ def test_yolo_finds_the_textured_sim_laptop_and_the_detector_method_places_it() 
     assert frame.ground_truth is not None
     laptop = next(o for o in sim.objects() if o.name == "laptop")
     ys, xs = np.nonzero(frame.ground_truth.instance_ids == laptop.id)
-    yolo = YoloV3Tiny(input_size=416)
+    yolo = YoloV3Tiny(input_size=416, keep_aspect=True)  # as the map's factory builds it
+    assert yolo.input_wh(320, 240) == (416, 320) and YoloV3Tiny(input_size=416).input_wh(320, 240) == (
+        416,
+        416,
+    )
     boxes = [d for d in yolo.detect_image(frame.rgb) if d.label == "laptop"]
     assert any(d.x0 <= xs.mean() <= d.x1 and d.y0 <= ys.mean() <= d.y1 for d in boxes), boxes
     hyps = DetectorBoxes(yolo, SemanticTable.load()).segment(frame)
