@@ -14,9 +14,9 @@ the same output), alternating per command in the same process;
 median over commands of each command's median over the repetitions, in wall time and in the
 thread's CPU time (steadier on a shared machine).
 
-    nice -n 15 .venv/bin/python benchmarks/nlu_heldout.py [--corpus DIR] [--reps N] [--timing-only]
+    nice -n 15 .venv/bin/python benchmarks/nlu_heldout.py [--corpus DIR] [--reps N] [--timing-only] [--folds K]
 
-Writes benchmarks/results/nlu/heldout.json and heldout.md.
+Writes benchmarks/results/nlu/heldout.json and heldout.md (kfold<K>.*, parse_time.*).
 """
 
 from __future__ import annotations
@@ -92,23 +92,37 @@ def parse_timing(commands: list[Any], reps: int) -> dict[str, Any]:
     return out
 
 
-def held_out(commands: list[Any], progress: Any) -> dict[str, Any]:
+def held_out(commands: list[Any], progress: Any, folds: int = 0) -> dict[str, Any]:
+    """Leave one subcorpus out (or, with `folds`, stratified k-fold): per split, the decoding
+    chosen by leave-one-subcorpus-out inside the training part, then the split's model scored."""
     from dialogue.nlu import FrameParser
     from dialogue.nlu.baseline import KeywordParser
     from dialogue.nlu.data import supplement_commands
-    from dialogue.nlu.evaluate import DECODING_GRID, evaluate_parser, score, select_config_and_decoding
+    from dialogue.nlu.evaluate import (
+        DECODING_GRID,
+        evaluate_parser,
+        score,
+        select_config_and_decoding,
+        stratified_folds,
+    )
     from dialogue.nlu.training import TrainingConfig, train_parser_on
 
     extra = supplement_commands()
-    groups = sorted({c.group for c in commands})
+    if folds:
+        splits = {f"fold{k + 1}": set(idx) for k, idx in enumerate(stratified_folds(commands, folds, 0))}
+    else:
+        splits = {
+            g: {i for i, c in enumerate(commands) if c.group == g}
+            for g in sorted({c.group for c in commands})
+        }
     names = ("crf+map nested", "crf+map default decoding", "crf text only nested", "keyword baseline")
     pairs: dict[str, list[Any]] = {k: [] for k in names}
     per_group: dict[str, dict[str, Any]] = {k: {} for k in names}
     chosen = {}
     with tempfile.TemporaryDirectory(prefix="hri-nlu-bench-") as tmp:
-        for g in groups:
-            inner = [c for c in commands if c.group != g]
-            test = [c for c in commands if c.group == g]
+        for g, held in splits.items():
+            inner = [c for i, c in enumerate(commands) if i not in held]
+            test = [c for i, c in enumerate(commands) if i in held]
             config, decoding, table = select_config_and_decoding(
                 inner, (TrainingConfig(),), decodings=DECODING_GRID, extra=extra
             )
@@ -144,17 +158,18 @@ def main() -> None:
     ap.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "data" / "huric" / "en")
     ap.add_argument("--reps", type=int, default=15, help="parse-time repetitions per command")
     ap.add_argument("--timing-only", action="store_true", help="only the parse time (no training)")
+    ap.add_argument("--folds", type=int, default=0, help="stratified k-fold instead of by subcorpus")
     args = ap.parse_args()
     from dialogue.nlu.data import load_annotated
 
     load_start = round(os.getloadavg()[0], 2)
     commands = load_annotated([args.corpus])
     t0 = time.perf_counter()
-    timing = parse_timing(commands, args.reps)
+    timing = parse_timing(commands, args.reps) if not args.folds else None
     print(json.dumps(timing))
     report: dict[str, Any] = {}
     if not args.timing_only:
-        report = held_out(commands, print)
+        report = held_out(commands, print, args.folds)
     report = {
         "machine": {
             "cpus": os.cpu_count(),
@@ -162,18 +177,24 @@ def main() -> None:
             "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
             "python": platform.python_version(),
         },
-        "protocol": "leave one HuRIC subcorpus out (train on 4 + supplement, test on the 5th); "
-        "decoding options chosen by inner leave-one-subcorpus-out on the 4 training subcorpora",
+        "protocol": (
+            f"stratified {args.folds}-fold (seed 0) over all of HuRIC"
+            if args.folds
+            else "leave one HuRIC subcorpus out (train on 4 + supplement, test on the 5th)"
+        )
+        + "; decoding options chosen by leave-one-subcorpus-out inside each training part",
         "seconds": round(time.perf_counter() - t0, 1),
-        "parse_time": timing,
+        **({"parse_time": timing} if timing is not None else {}),
         **report,
     }
     OUT.mkdir(parents=True, exist_ok=True)
-    name = "parse_time" if args.timing_only else "heldout"
+    name = "parse_time" if args.timing_only else (f"kfold{args.folds}" if args.folds else "heldout")
     (OUT / f"{name}.json").write_text(json.dumps(report, indent=1) + "\n")
     m = report["machine"]
     md = [
-        "# NLU on unseen HuRIC subcorpora" if not args.timing_only else "# NLU parse time",
+        "# NLU parse time"
+        if args.timing_only
+        else (f"# NLU, stratified {args.folds}-fold" if args.folds else "# NLU on unseen HuRIC subcorpora"),
         "",
         f"{len(commands)} HuRIC commands. {m['cpus']} CPUs, 1-min load average {m['load_avg_1min_at_start']} "
         f"at the start, {m['load_avg_1min_at_end']} at the end (shared machine, run under nice -n 15).",
@@ -182,8 +203,12 @@ def main() -> None:
     if not args.timing_only:
         parsers = list(report["pooled"])
         md += [
-            "Each subcorpus is tested by a model trained on the other four plus the packaged supplement; "
-            "'nested': its decoding options chosen by leave-one-subcorpus-out inside those four.",
+            (
+                f"{args.folds} stratified folds over all five subcorpora"
+                if args.folds
+                else "Each subcorpus is tested by a model trained on the other four plus the packaged supplement"
+            )
+            + "; 'nested': the decoding options chosen by leave-one-subcorpus-out inside the training part.",
             "",
             "| subcorpus | n | " + " | ".join(f"{k} AcC / AgC F1 / head F1 / exact" for k in parsers) + " |",
             "|---|---|" + "---|" * len(parsers),
@@ -207,13 +232,17 @@ def main() -> None:
             f"CRF+map (nested) over the keyword baseline: AcC x{nested['acc'] / kw['acc']:.3f}, "
             f"AgC F1 x{nested['agc_f1'] / kw['agc_f1']:.3f}. Targets: AcC >= 0.95 and AgC F1 >= 0.90.",
             "",
-            "Decoding chosen per held-out subcorpus: "
+            "Decoding chosen per split: "
             + "; ".join(
                 f"{g}: {', '.join(f'{k}={v}' for k, v in c['decoding'].items())}"
                 for g, c in report["chosen_decoding"].items()
             ),
             "",
         ]
+    if timing is None:
+        (OUT / f"{name}.md").write_text("\n".join(md) + "\n")
+        print("\n".join(md))
+        return
     b, a = timing["before"], timing["after"]
     md += [
         f"Parse time (shipped model, {timing['commands']} commands x {timing['repetitions']} repetitions "

@@ -79,11 +79,12 @@ def test_long_input_is_cut_and_said(parser: FrameParser) -> None:
 def test_parse_is_fast(parser: FrameParser) -> None:
     sentences = [c["text"] for c in CASES] * 3
     parser.parse("warm up the parser")
-    t0 = time.perf_counter()
+    # the thread's CPU time: waiting for a core on a loaded machine does not count
+    t0 = time.thread_time()
     for s in sentences:
         parser.parse(s)
-    ms = (time.perf_counter() - t0) * 1000 / len(sentences)
-    assert ms < 25, f"{ms:.1f} ms per sentence"  # ~4 ms on an idle core; loose for shared CI
+    ms = (time.thread_time() - t0) * 1000 / len(sentences)
+    assert ms < 20, f"{ms:.1f} ms CPU per sentence"  # ~5 ms; loose for slow CI machines
 
 
 def test_thread_safe(parser: FrameParser) -> None:
