@@ -282,18 +282,37 @@ def register_model(
     target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene_ds))
     target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
     reg = o3d.pipelines.registration
-    icp = reg.registration_icp(
-        source,
-        target,
-        icp_m,
-        pose,
+
+    def score(candidate: FloatArray) -> float:
+        """The fitness of a pose: of the visible side with a viewpoint."""
+        if viewpoint is not None:
+            return visible_fitness(model_ds, scene_ds, candidate, viewpoint, icp_m)
+        return float(reg.evaluate_registration(source, target, icp_m, candidate).fitness)
+
+    # Point-to-plane ICP, then point-to-point if that lost fitness, else the RANSAC pose: on
+    # near-cylindrical patches point-to-plane is degenerate (sliding along the axis is free)
+    # and can jump far from a good RANSAC pose (sim soup can: ADD-S 2.8 mm -> 45 mm).
+    ransac_fit = score(pose)
+    chosen, fitness = pose, ransac_fit
+    for estimation in (
         reg.TransformationEstimationPointToPlane(),
-        reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations),
-    )
-    pose = np.asarray(icp.transformation).copy()
-    fitness = float(icp.fitness)
-    if viewpoint is not None:
-        fitness = visible_fitness(model_ds, scene_ds, pose, viewpoint, icp_m)
+        reg.TransformationEstimationPointToPoint(),
+    ):
+        icp = reg.registration_icp(
+            source,
+            target,
+            icp_m,
+            pose,
+            estimation,
+            reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations),
+        )
+        refined = np.asarray(icp.transformation).copy()
+        refined_fit = score(refined)
+        if refined_fit >= ransac_fit - 0.02:
+            chosen, fitness = refined, refined_fit
+            break
+    pose = chosen
+    rmse = float(reg.evaluate_registration(source, target, icp_m, pose).inlier_rmse)
     posed = model_ds @ pose[:3, :3].T + pose[:3, 3]
     coverage = float(np.mean(cKDTree(posed).query(scene_ds, distance_upper_bound=icp_m)[0] <= icp_m))
     timing["icp"] = (time.perf_counter() - t4) * 1e3
@@ -301,7 +320,7 @@ def register_model(
     return RegistrationResult(
         scene_from_model=pose,
         fitness=fitness,
-        inlier_rmse_m=float(icp.inlier_rmse),
+        inlier_rmse_m=rmse,
         inlier_ratio=float(mask.mean()) if len(mask) else 0.0,
         n_correspondences=len(src),
         n_model_keypoints=len(model_kp),
