@@ -8,16 +8,16 @@ both; Hamming nearest neighbours model -> scene (the best `k_matches` per model 
 a vectorised RANSAC over triplets of correspondences (edge-length pre-check, batched Kabsch);
 then point-to-plane ICP (open3d) on the downsampled clouds.
 
-Known limit (measured, not solved): a *whole* mesh model against a *partial* depth view of a
-small smooth object. For the sim's mustard bottle seen from 1 m (320x240), at the scene points
-that lie on the bottle (1.1 mm from the true model surface), the LRF computed on the view and
-on the posed model disagree: z flips sign at 24% of them and the x axis is within 20 degrees at
-only 29% (a TOLDI-style x axis: 28%; both axes are ill-defined on near-quadric patches). The
-descriptor of the true counterpart is then about as far as a random one (median Hamming 58 vs
-73 of 256 bits), so RANSAC sees almost no correct correspondence, with or without dropping the
-table first, and with descriptors pooled from 20-40 rendered views of the model. Models
-acquired from the same kind of views (`hri model-acquire`, the thesis's turntable) and
-structured scenes (the real Kinect and fragment tests) register well.
+Whole mesh models against one partial depth view (the console's case) need more than that:
+on the sim's mustard bottle seen from 1 m, the majority-sign LRFs of the view and of the posed
+mesh disagree (z flips at 24% of the bottle's points, x within 20 deg at only 29%), so the true
+counterpart's descriptor is about as far as a random one (median Hamming 58 vs 73 of 256
+bits); with the LRF of the mesh the view's descriptor finds it first 54% of the time. So for
+a view (`RegistrationConfig.for_view`, `register_segmented`): z is oriented (to the camera,
+outwards on the mesh; 98% agree), keypoints are dense, the scene is cut into object-sized
+segments (planes removed), RANSAC prefers close matches, and fitness counts the mesh's visible
+side. benchmarks/results/registration: 5 of 11 sim views right (ADD-S < 1 cm), none before;
+the x axis stays unreliable on smooth patches and is what fails on the rest.
 """
 
 from __future__ import annotations
