@@ -41,10 +41,9 @@ DEFAULT_OUT = REPO / "benchmarks" / "results" / "scene"
 DEFAULT_DATA = REPO / "artifacts" / "scene_sim"
 TEST_SEQUENCES = ("seq05", "seq06", "seq07")
 #: single descriptors: one mid-size configuration per local feature and source (fixed before the full
-#: study finished; see benchmarks/results/scene/study for the best per size interval), the 3D
-#: baselines and the CNN
-#: (2026-12: with 7x the training frames, the per-keypoint SIFT (350 ms/frame), ORB and 3DSP
-#: rows of the earlier runs no longer fit the shared machine's time; they are in study/)
+#: study finished; see benchmarks/results/scene/study for the whole grid on this same protocol and
+#: the best per size interval), the 3D baseline and the CNN; ORB, BRISK, OpenCV SIFT and 3DSP rows
+#: are in study/
 SINGLES = (
     "rgb-dsift-D200-L1-xy",
     "depth-dsift-D200-L1-xy",

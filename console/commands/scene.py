@@ -224,6 +224,7 @@ def sweep(
         Path | None,
         typer.Option(help="Keep features and results here; a rerun resumes a stopped study."),
     ] = None,
+    max_size: Annotated[int | None, typer.Option(help="Only descriptors of at most this size.")] = None,
     time_limit_min: Annotated[
         float | None,
         typer.Option(help="Start no classifier fit after this many minutes (0: report what --cache holds)."),
@@ -246,6 +247,8 @@ def sweep(
             cfg = dataclasses.replace(cfg, explicit=tuple(descriptor))
         if classifier:
             cfg = dataclasses.replace(cfg, classifiers=tuple(classifier))
+        if max_size is not None:
+            cfg = dataclasses.replace(cfg, max_size=max_size)
         held = test_sequences.split(",") if test_sequences else None
         if train_stride != 1:
             if held is None:

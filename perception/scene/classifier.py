@@ -56,6 +56,12 @@ class ClassifierParams:
     k: int = 7  # neighbours for k-NN
     calibration_folds: int = 3
     seed: int = 0
+    #: liblinear's iteration cap and formulation ("auto": dual when features outnumber frames).
+    #: On standardised pyramids the primal solver takes 20-180 s per fit at ~300-1260 values
+    #: (1260 frames) and the dual one reaches the cap: the study uses (200, True), see
+    #: :meth:`perception.scene.study.StudyConfig.standard`
+    max_iter: int = 2000
+    dual: bool | str = "auto"
 
     def __post_init__(self) -> None:
         if self.kind not in ("svm", "knn"):
@@ -136,7 +142,7 @@ def _fit_raw(
     if params.kind == "svm":
         from sklearn.svm import LinearSVC
 
-        svm = LinearSVC(C=params.c, random_state=params.seed, max_iter=2000, dual="auto")
+        svm = LinearSVC(C=params.c, random_state=params.seed, max_iter=params.max_iter, dual=params.dual)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ConvergenceWarning on separable data is harmless here
             svm.fit(z, y)

@@ -71,6 +71,11 @@ class StudyConfig:
     pairs: tuple[tuple[str, str], ...] = ()
     #: pairs studied besides the candidates' (e.g. the shipped model's)
     extra_pairs: tuple[tuple[str, str], ...] = ()
+    #: only descriptors of at most this size (None: all)
+    max_size: int | None = None
+    #: the linear SVM's liblinear iteration cap and formulation (ClassifierParams)
+    svm_max_iter: int = 2000
+    svm_dual: bool | str = "auto"
     seed: int = 0
     params: ExtractParams = field(default_factory=ExtractParams)
 
@@ -88,11 +93,19 @@ class StudyConfig:
         FPFH, spin images x dense, ISS keypoints x |D| 10-500 x L 0-2 (XYZ; at L 3 the 512 cells
         hold ~100-200 keypoints of a cloud); ESF, VFH; the CNN at 224, 192 and 160 px; SVM and
         k-NN; pairs of the best 3 per source (different features, size <= 10,000) plus the
-        shipped model's pair."""
+        shipped model's pair. The SVM runs 20 dual coordinate-descent epochs (liblinear; the
+        benchmark's default, 2000 with the primal solver below 1260 values, takes 20-180 s per
+        fit on these standardised pyramids, which the grid cannot afford on 2 shared cores): on
+        the benchmark's descriptors CV and test accuracy move by <= 0.02 (study/README.md)."""
         return cls(
             globals_=("cloud-esf", "cloud-vfh", "rgb-cnn", "rgb-cnn192", "rgb-cnn160"),
             extra_pairs=(("rgb-cnn192", "depth-dsift-D200-L1-xy"),),
+            svm_max_iter=20,
+            svm_dual=True,
         )
+
+    def classifier_params(self, kind: str) -> ClassifierParams:
+        return ClassifierParams(kind=kind, seed=self.seed, max_iter=self.svm_max_iter, dual=self.svm_dual)  # type: ignore[arg-type]
 
     def describe(self) -> dict[str, Any]:
         """The grid, JSON-able (for the study's results.json)."""
@@ -135,7 +148,7 @@ class StudyConfig:
                         DescriptorSpec(source=src, feature=f, keypoints=kp, words=d, level=lv, scheme=sc)
                     )
         out += [DescriptorSpec.parse(g) for g in self.globals_ if g.split("-")[0] in self.sources]
-        return out
+        return out if self.max_size is None else [s for s in out if s.size <= self.max_size]
 
 
 @dataclass
@@ -410,14 +423,14 @@ def _scores(
 
 def _fit_eval(
     x_parts: Sequence[npt.NDArray[np.float32]], split: Split, kind: str, combination: str, seed: int,
-    *, stored: Sequence[Probas | None] = (),
+    *, stored: Sequence[Probas | None] = (), params: ClassifierParams | None = None,
 ) -> tuple[dict[str, Any], Probas]:  # fmt: skip
     """Fit on the training frames, score the test frames. DLC: one classifier on the
     concatenation. CLC: the product of the parts' calibrated probabilities (sum of logs), on
     the test frames and on the out-of-fold training frames (the CV estimate); ``stored``
     gives parts' probabilities already computed (``oof``, ``test``) so they are not refitted."""
     ytr = [split.labels[i] for i in split.train]
-    params = ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
+    params = params or ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
     g = split.groups[split.train]
     t0 = time.perf_counter()
     if combination == "dlc":
@@ -510,7 +523,7 @@ def _single_row(spec: DescriptorSpec, kind: str, r: dict[str, Any]) -> dict[str,
 
 def run_grid(
     specs: Sequence[DescriptorSpec], kind: str, bank: FeatureBank, split: Split, store: RowStore, seed: int,
-    *, progress: Progress | None = None, deadline: float | None = None,
+    *, progress: Progress | None = None, deadline: float | None = None, params: ClassifierParams | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
     """Every spec with classifier ``kind`` (rows already in ``store`` are reused), groups of
     smaller descriptors first; after ``deadline`` (``time.monotonic()``) no new fit starts and
@@ -529,7 +542,9 @@ def run_grid(
         for spec in group:
             have = store.get(f"{spec.name}|{kind}")
             if have is None and (deadline is None or time.monotonic() <= deadline):
-                r, probas = _fit_eval([vectors_for(spec, bank, levels)], split, kind, "dlc", seed)
+                r, probas = _fit_eval(
+                    [vectors_for(spec, bank, levels)], split, kind, "dlc", seed, params=params
+                )
                 have = _single_row(spec, kind, r)
                 store.put(have, probas)
             if have is not None:
@@ -567,7 +582,7 @@ def run_study(
     fingerprint = {"frames": _digest([str(s.rgb_path) for s in dataset.samples]), "labels": _digest(split.labels),
                    "train": _digest(split.train.tolist()), "test": _digest(split.test.tolist()),
                    "groups": _digest(split.groups.tolist()), "seed": config.seed, "params": repr(config.params),
-                   "dictionary_frames": config.dictionary_frames, "classifier": repr(ClassifierParams())}  # fmt: skip
+                   "dictionary_frames": config.dictionary_frames, "classifier": [repr(config.classifier_params(k)) for k in config.classifiers]}  # fmt: skip
     store = RowStore(cache / "results" if cache else None, fingerprint)
     t_features = time.perf_counter() - t_start
     rows: list[dict[str, Any]] = []
@@ -579,7 +594,8 @@ def run_study(
     )
     not_done: dict[str, int] = {}
     for n, kind in enumerate(kinds):
-        got = run_grid(specs, kind, bank, split, store, config.seed, progress=progress, deadline=deadline)
+        got = run_grid(specs, kind, bank, split, store, config.seed, progress=progress, deadline=deadline,
+                       params=config.classifier_params(kind))  # fmt: skip
         not_done[kind] = len(specs) - len(got)
         rows += got
         if n == 0:
@@ -695,8 +711,9 @@ def combine_pairs(
                 if comb == "dlc" or any(p is None for p in stored):
                     xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
                 r, probas = _fit_eval(
-                    xs or [], split, kind, comb, config.seed, stored=stored if comb == "clc" else ()
-                )
+                    xs or [], split, kind, comb, config.seed, stored=stored if comb == "clc" else (),
+                    params=config.classifier_params(kind),
+                )  # fmt: skip
                 row = {"id": rid, "descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
                        "pair": "same-source" if a["source"] == b["source"] else "different-source",
                        "size": a["size"] + b["size"], "single_cv": [a["cv_accuracy"], b["cv_accuracy"]],

@@ -235,3 +235,15 @@ def test_benchmark_split_keeps_every_nth_training_frame_and_all_test_frames(tiny
     assert all(sub.samples[i].index % 2 == 0 for i in split.train)
     with pytest.raises(ValueError, match="seq09"):
         study.benchmark_split(ds, ["seq09"])
+
+
+def test_size_cap_and_the_study_solver_settings() -> None:
+    cfg = dataclasses.replace(StudyConfig.standard(), max_size=10_000)
+    specs = cfg.specs()
+    assert specs and max(s.size for s in specs) <= 10_000
+    assert "rgb-dsift-D500-L3-xy" not in {s.name for s in specs} and "rgb-dsift-D500-L1-xy" in {
+        s.name for s in specs
+    }
+    p = StudyConfig.standard().classifier_params("svm")
+    assert (p.kind, p.max_iter, p.dual) == ("svm", 20, True)
+    assert (StudyConfig().classifier_params("knn").max_iter, StudyConfig().svm_dual) == (2000, "auto")
