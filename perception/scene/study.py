@@ -17,6 +17,7 @@ stored as they come, so a stopped study resumes and a larger grid computes only 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -76,6 +77,8 @@ class StudyConfig:
     #: the linear SVM's liblinear iteration cap and formulation (ClassifierParams)
     svm_max_iter: int = 2000
     svm_dual: bool | str = "auto"
+    #: descriptors up to this size get the default (converged) solver whatever the above say
+    svm_exact_up_to: int = 0
     seed: int = 0
     params: ExtractParams = field(default_factory=ExtractParams)
 
@@ -102,9 +105,13 @@ class StudyConfig:
             extra_pairs=(("rgb-cnn192", "depth-dsift-D200-L1-xy"),),
             svm_max_iter=20,
             svm_dual=True,
+            svm_exact_up_to=256,
         )
 
-    def classifier_params(self, kind: str) -> ClassifierParams:
+    def classifier_params(self, kind: str, size: int | None = None) -> ClassifierParams:
+        """The classifier for a descriptor of ``size`` values (None: the study's setting)."""
+        if size is not None and size <= self.svm_exact_up_to:
+            return ClassifierParams(kind=kind, seed=self.seed)  # type: ignore[arg-type]
         return ClassifierParams(kind=kind, seed=self.seed, max_iter=self.svm_max_iter, dual=self.svm_dual)  # type: ignore[arg-type]
 
     def describe(self) -> dict[str, Any]:
@@ -521,19 +528,38 @@ def _single_row(spec: DescriptorSpec, kind: str, r: dict[str, Any]) -> dict[str,
             "size": spec.size, "classifier": kind, **r}  # fmt: skip
 
 
+def _solver_tag(p: ClassifierParams) -> str:
+    if p.kind != "svm":
+        return p.kind
+    return f"svm-{p.dual if isinstance(p.dual, str) else 'dual' if p.dual else 'primal'}-{p.max_iter}"
+
+
+def _fresh(row: dict[str, Any] | None, want: ClassifierParams) -> bool:
+    """A stored row made with the classifier settings wanted now (rows without a tag were
+    made with the study's base setting, 20 dual epochs)."""
+    if row is None:
+        return False
+    return row.get("solver", "svm-dual-20" if want.kind == "svm" else want.kind) == _solver_tag(want)
+
+
 def run_grid(
     specs: Sequence[DescriptorSpec], kind: str, bank: FeatureBank, split: Split, store: RowStore, seed: int,
-    *, progress: Progress | None = None, deadline: float | None = None, params: ClassifierParams | None = None,
+    *, progress: Progress | None = None, deadline: float | None = None,
+    params: Callable[[int], ClassifierParams] | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
     """Every spec with classifier ``kind`` (rows already in ``store`` are reused), groups of
     smaller descriptors first; after ``deadline`` (``time.monotonic()``) no new fit starts and
     the rows not done are left out."""
+
+    def solver(size: int) -> ClassifierParams:
+        return params(size) if params is not None else ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
+
     rows: list[dict[str, Any]] = []
     done = 0
     stage = f"descriptors ({kind})"
     for group in sorted(_groups(specs), key=lambda g: max(s.size for s in g)):
         late = deadline is not None and time.monotonic() > deadline
-        todo = [] if late else [s for s in group if store.get(f"{s.name}|{kind}") is None]
+        todo = [] if late else [s for s in group if not _fresh(store.get(f"{s.name}|{kind}"), solver(s.size))]
         levels = (
             pyramid_levels(group[0], bank, max(s.level for s in todo))
             if todo and not group[0].is_global
@@ -541,11 +567,10 @@ def run_grid(
         )
         for spec in group:
             have = store.get(f"{spec.name}|{kind}")
-            if have is None and (deadline is None or time.monotonic() <= deadline):
-                r, probas = _fit_eval(
-                    [vectors_for(spec, bank, levels)], split, kind, "dlc", seed, params=params
-                )
-                have = _single_row(spec, kind, r)
+            if not _fresh(have, solver(spec.size)) and (deadline is None or time.monotonic() <= deadline):
+                p = solver(spec.size)
+                r, probas = _fit_eval([vectors_for(spec, bank, levels)], split, kind, "dlc", seed, params=p)
+                have = {**_single_row(spec, kind, r), "solver": _solver_tag(p)}
                 store.put(have, probas)
             if have is not None:
                 rows.append(have)
@@ -595,7 +620,7 @@ def run_study(
     not_done: dict[str, int] = {}
     for n, kind in enumerate(kinds):
         got = run_grid(specs, kind, bank, split, store, config.seed, progress=progress, deadline=deadline,
-                       params=config.classifier_params(kind))  # fmt: skip
+                       params=functools.partial(config.classifier_params, kind))  # fmt: skip
         not_done[kind] = len(specs) - len(got)
         rows += got
         if n == 0:
@@ -712,7 +737,7 @@ def combine_pairs(
                     xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
                 r, probas = _fit_eval(
                     xs or [], split, kind, comb, config.seed, stored=stored if comb == "clc" else (),
-                    params=config.classifier_params(kind),
+                    params=config.classifier_params(kind, a["size"] + b["size"]),
                 )  # fmt: skip
                 row = {"id": rid, "descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
                        "pair": "same-source" if a["source"] == b["source"] else "different-source",

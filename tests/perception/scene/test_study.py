@@ -247,3 +247,14 @@ def test_size_cap_and_the_study_solver_settings() -> None:
     p = StudyConfig.standard().classifier_params("svm")
     assert (p.kind, p.max_iter, p.dual) == ("svm", 20, True)
     assert (StudyConfig().classifier_params("knn").max_iter, StudyConfig().svm_dual) == (2000, "auto")
+
+
+def test_small_descriptors_get_the_converged_solver_and_stale_rows_are_refitted() -> None:
+    cfg = StudyConfig.standard()
+    small, large = cfg.classifier_params("svm", 256), cfg.classifier_params("svm", 257)
+    assert (small.max_iter, small.dual) == (2000, "auto") and (large.max_iter, large.dual) == (20, True)
+    assert study._fresh({"solver": "svm-auto-2000"}, small) and not study._fresh(
+        {"solver": "svm-dual-20"}, small
+    )
+    assert study._fresh({}, large)  # untagged rows were made with 20 dual epochs
+    assert not study._fresh(None, large)
