@@ -607,7 +607,7 @@ def run_study(
     fingerprint = {"frames": _digest([str(s.rgb_path) for s in dataset.samples]), "labels": _digest(split.labels),
                    "train": _digest(split.train.tolist()), "test": _digest(split.test.tolist()),
                    "groups": _digest(split.groups.tolist()), "seed": config.seed, "params": repr(config.params),
-                   "dictionary_frames": config.dictionary_frames, "classifier": [repr(config.classifier_params(k)) for k in config.classifiers]}  # fmt: skip
+                   "dictionary_frames": config.dictionary_frames, "classifier": [repr(config.classifier_params(k)) for k in ("svm", "knn")]}  # fmt: skip
     store = RowStore(cache / "results" if cache else None, fingerprint)
     t_features = time.perf_counter() - t_start
     rows: list[dict[str, Any]] = []
