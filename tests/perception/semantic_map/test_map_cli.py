@@ -18,6 +18,10 @@ def test_eval_sim_detector_json_with_moved_objects() -> None:
     assert {"precision", "recall", "centroid_error_m", "per_class", "ms_per_frame"} <= set(r)
     assert r["recall"] >= 0.9 and r["precision"] >= 0.9 and r["centroid_error_m"] <= 0.10
     assert r["tour"]["places_driven"] >= 8  # the robot drove with GoTo
+    # the objects a COCO detector can name, scored apart (the oracle finds them all)
+    cc = r["coco_classes"]
+    assert cc["classes"] == ["banana", "book", "bottle", "laptop", "mug"] and cc["ground_truth"] == 5
+    assert cc["recall"] == 1.0
     m = r["moved_scenario"]
     assert m["moved"] and m["adapted"] == len(m["moved"]), m
     assert m["recall"] >= 0.9
