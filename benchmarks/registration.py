@@ -8,7 +8,8 @@ frame, and scored against the simulator's ground truth:
 - correct: ADD-S < 1 cm (Hinterstoisser et al. 2012: mean distance from the posed model's
   points to the nearest true-posed model point; it forgives symmetries of the shape) and the
   translation error < 2 cm;
-- false alarms: the same frames with models of objects that are *not* in view.
+- false alarms: the same frames with the model of an object that is *not* in view (no pixel
+  of it in the frame's ground-truth instance mask).
 
 Methods, in the same run on the same frames:
 - view (the console's): object-sized segments of the view (planes removed), LRF z oriented
@@ -79,6 +80,7 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
     sim.connect()
     try:
         truth = {o.name: _world_from_object(o) for o in sim.objects()}
+        ids = {o.name: o.id for o in sim.objects()}
         frames = []
         for key, (name, poses) in VIEWS.items():
             for x, y, yaw in poses:
@@ -90,6 +92,7 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
 
     def configs(camera: tuple[float, float, float]) -> dict[str, RegistrationConfig]:
         return {
+            "view+up": RegistrationConfig.for_view(camera, min_fitness=0.5, up_m=(0.0, 0.0, 1.0)),
             "view": RegistrationConfig.for_view(camera, min_fitness=0.5),
             "baseline": RegistrationConfig(model_keypoints="dense", scene_keypoints="dense", min_fitness=0.5),
         }
@@ -98,9 +101,13 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
     for key, name, pose, frame in frames:
         scene = scene_points_in_world(frame, max_range_m=max_range_m)
         x, y, z = (float(v) for v in frame.world_from_camera[:3, 3])
-        # The object in view, and one model that is not (the next key round the list).
+        # The object in view, and one model whose object is not in view at all (the first such
+        # key after this one round the list; the counter's objects often share a view).
         keys = list(VIEWS)
-        absent = keys[(keys.index(key) + 1) % len(keys)]
+        assert frame.ground_truth is not None
+        seen = set(np.unique(frame.ground_truth.instance_ids).tolist())
+        order = keys[keys.index(key) + 1 :] + keys[: keys.index(key)]
+        absent = next(k for k in order if ids[VIEWS[k][0]] not in seen)
         for model_key, present in ((key, True), (absent, False)):
             model = feature.model(model_key).points_m
             for method, cfg in configs((x, y, z)).items():
@@ -129,7 +136,7 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
                     + f" {ms:.0f} ms"
                 )
     summary: dict[str, Any] = {}
-    for method in ("view", "baseline"):
+    for method in ("view+up", "view", "baseline"):
         mine = [r for r in rows if r["method"] == method]
         present = [r for r in mine if r["present"]]
         summary[method] = {
@@ -169,7 +176,7 @@ def _markdown(r: dict[str, Any]) -> str:
         "| method | correct | found but wrong | false alarms | median ms |",
         "|---|---|---|---|---|",
     ]
-    for m in ("view", "baseline"):
+    for m in s:
         v = s[m]
         lines.append(
             f"| {m} | {v['correct']} / {v['views']} | {v['found_but_wrong']} | "
@@ -179,9 +186,9 @@ def _markdown(r: dict[str, Any]) -> str:
     for k in VIEWS:
         n = len(VIEWS[k][1])
         lines.append(f"| {k} | " + " | ".join(f"{s[m]['per_object_correct'][k]} / {n}" for m in s) + " |")
-    lines += ["", "Per view (method view):", "", "| object | robot pose | found | fitness | coverage | ADD-S mm | rot err deg |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines += ["", "Per view (method view+up, the console's):", "", "| object | robot pose | found | fitness | coverage | ADD-S mm | rot err deg |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in r["rows"]:
-        if row["method"] == "view" and row["present"]:
+        if row["method"] == "view+up" and row["present"]:
             lines.append(
                 f"| {row['object']} | {tuple(round(v, 2) for v in row['view'])} | {row['found']} | {row['fitness']:.2f} | "
                 f"{row['coverage']:.2f} | {row['add_s_m'] * 1e3:.1f} | {row['rotation_error_deg']:.0f} |"

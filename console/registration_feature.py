@@ -195,7 +195,8 @@ class RegistrationFeature(Feature):
         start = time.perf_counter()
         if len(obj.faces):
             x, y, z = (float(v) for v in frame.world_from_camera[:3, 3])
-            config = RegistrationConfig.for_view((x, y, z), min_fitness=min_fitness)
+            # World and model frames are both z up, and the objects stand upright on furniture.
+            config = RegistrationConfig.for_view((x, y, z), min_fitness=min_fitness, up_m=(0.0, 0.0, 1.0))
             result, _ = register_segmented(obj.points_m, scene, config)
         else:
             result = register_model(obj.points_m, scene, RegistrationConfig(min_fitness=min_fitness))

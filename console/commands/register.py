@@ -58,6 +58,14 @@ def load_cloud(path: Path, *, mesh_samples: int = 20000, seed: int = 0) -> Any:
     return pts
 
 
+def _xyz(text: str, option: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError as exc:
+        raise ValueError(f"{option} must be X,Y,Z (three numbers), got {text!r}") from exc
+    return x, y, z
+
+
 def _fail(message: str) -> typer.Exit:
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(2)
@@ -83,6 +91,13 @@ def register(
             "split into object-sized segments (planes removed) and each is tried."
         ),
     ] = None,
+    up: Annotated[
+        str | None,
+        typer.Option(
+            help="X,Y,Z up direction, when the object stands upright in SCENE as in MODEL's frame: "
+            "gravity-aligned LRFs (e.g. 0,0,1 for z-up world and model frames)."
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Find the pose of MODEL in SCENE (SBP keypoints + Hamming matches + RANSAC + ICP).
@@ -95,16 +110,14 @@ def register(
 
     segments: int | None = None
     try:
+        up_m = None if up is None else _xyz(up, "--up")
         if viewpoint is None:
-            cfg = RegistrationConfig(voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness)
+            cfg = RegistrationConfig(voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness, up_m=up_m)
             result = register_model(load_cloud(model), load_cloud(scene), cfg)
         else:
-            try:
-                x, y, z = (float(v) for v in viewpoint.split(","))
-            except ValueError as exc:
-                raise ValueError(f"--viewpoint must be X,Y,Z in metres, got {viewpoint!r}") from exc
+            x, y, z = _xyz(viewpoint, "--viewpoint")
             cfg = RegistrationConfig.for_view(
-                (x, y, z), voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness
+                (x, y, z), voxel_m=voxel_m, radius_m=radius_m, min_fitness=min_fitness, up_m=up_m
             )
             result, segments = register_segmented(load_cloud(model), load_cloud(scene), cfg)
     except (CloudFileError, CloudError, ValueError) as exc:

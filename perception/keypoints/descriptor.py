@@ -76,11 +76,12 @@ def compute_descriptors(
     *,
     tree: cKDTree | None = None,
     z_toward: FloatArray | None = None,
+    up: FloatArray | None = None,
 ) -> Descriptors:
     """SBP descriptors at `keypoints_m` (K, 3) from the cloud `points_m` (N, 3), metres.
 
     `z_toward` (K, 3) orients each LRF's z (lrf.local_frames): towards the sensor on a depth
-    view, outwards on an object model."""
+    view, outwards on an object model; `up` (3,) aligns x with gravity (lrf.local_frames)."""
     pts = as_points(points_m, name="points")
     kps = as_points(keypoints_m, name="keypoints", min_points=0)
     r = config.radius_m
@@ -90,7 +91,9 @@ def compute_descriptors(
     tree = tree if tree is not None else cKDTree(pts)
     nb = radius_neighbours(kps, tree, r)
     diff = neighbour_offsets(kps, pts, nb)
-    frames = local_frames(kps, pts, nb, r, min_neighbours=config.min_neighbours, diff=diff, z_toward=z_toward)
+    frames = local_frames(
+        kps, pts, nb, r, min_neighbours=config.min_neighbours, diff=diff, z_toward=z_toward, up=up
+    )
     if not frames.valid.any():
         raise CloudError(f"descriptor radius {r:g} m is too small: no keypoint has enough neighbours")
     local = to_local(diff, nb, frames.rotation)

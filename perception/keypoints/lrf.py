@@ -11,6 +11,13 @@ direction to the sensor for a depth view (visible surfaces face the camera), out
 closed object model. On partial views the majority rule flips z at about a quarter of the
 points of a small smooth object relative to the same points of its full model (sim mustard
 bottle: 24%); oriented, 2%.
+
+`up` (3,) replaces the largest-eigenvector x by the up direction projected onto the tangent
+plane, where the surface is not near horizontal (the projection is at least 0.3 long): a
+gravity-aligned frame, for objects that stand upright in both clouds. On smooth patches the
+eigenvector x is ill-defined (on the sim mustard bottle's view against its mesh it was within
+20 deg at only 29% of the points); with `up` the view's descriptor finds its true counterpart
+on the mesh first 24% of the time instead of 7% (the true LRF gives 54%).
 """
 
 from __future__ import annotations
@@ -53,11 +60,13 @@ def local_frames(
     min_neighbours: int = 5,
     diff: FloatArray | None = None,
     z_toward: FloatArray | None = None,
+    up: FloatArray | None = None,
 ) -> LocalFrames:
     """SHOT-style LRF of every query point from its radius neighbours in `support_m`.
 
     `diff` may pass the precomputed (P, 3) offsets support - query of the pairs in `nb`.
     `z_toward` (N, 3): per query, a direction that z must not point against (module doc).
+    `up` (3,): gravity-aligned x where the surface is not near horizontal (module doc).
     """
     n = nb.n_query
     if diff is None:
@@ -88,6 +97,13 @@ def local_frames(
             raise ValueError(f"z_toward must be ({n}, 3), got {toward.shape}")
         sz = np.einsum("nk,nk->n", z, toward)
     z = np.where((sz < 0)[:, None], -z, z)
+    if up is not None:
+        u = np.asarray(up, dtype=np.float64).reshape(3)
+        u = u / max(float(np.linalg.norm(u)), 1e-12)
+        tangent = u[None] - (z @ u)[:, None] * z
+        length = np.linalg.norm(tangent, axis=1)
+        tilted = length >= 0.3
+        x = np.where(tilted[:, None], tangent / np.maximum(length, 1e-12)[:, None], x)
     y = np.cross(z, x)
     rotation = np.stack([x, y, z], axis=2)
     rotation[~valid] = np.eye(3)

@@ -56,6 +56,9 @@ class RegistrationConfig:
     centroid), which makes z agree between a partial view and a whole model, and the fitness
     counts only the posed model points visible from the viewpoint (hidden point removal), so a
     correct pose of a whole model can reach 1.
+    up_m: the up direction, when the object stands upright in the scene as in the model frame
+    (the sim's and the console's models: z up in both). LRF x axes are then aligned with it
+    (lrf.py), which makes them agree between a view and a whole model.
     """
 
     voxel_m: float | None = None
@@ -71,6 +74,7 @@ class RegistrationConfig:
     scene_keypoints: Literal["sbp", "dense"] = "sbp"
     dense_spacing: float = 2.0
     viewpoint_m: tuple[float, float, float] | None = None
+    up_m: tuple[float, float, float] | None = None
     prioritised: bool = False
     seed: int = 0
 
@@ -99,6 +103,11 @@ class RegistrationConfig:
             raise ValueError("model_keypoints and scene_keypoints must be 'sbp' or 'dense'")
         if self.dense_spacing <= 0:
             raise ValueError("dense_spacing must be > 0")
+        if self.up_m is not None and (
+            len(self.up_m) != 3 or not np.isfinite(np.asarray(self.up_m, dtype=float)).all()
+            or float(np.linalg.norm(np.asarray(self.up_m, dtype=float))) < 1e-9
+        ):  # fmt: skip
+            raise ValueError(f"up_m must be three finite coordinates, not all zero, got {self.up_m!r}")
         if self.viewpoint_m is not None and (
             len(self.viewpoint_m) != 3 or not np.all(np.isfinite(np.asarray(self.viewpoint_m, dtype=float)))
         ):
@@ -237,12 +246,13 @@ def register_model(
     else:
         scene_kp = detect_keypoints(scene_ds, det).points_m
     viewpoint = None if cfg.viewpoint_m is None else np.asarray(cfg.viewpoint_m, dtype=np.float64)
+    up = None if cfg.up_m is None else np.asarray(cfg.up_m, dtype=np.float64)
     if viewpoint is None:
-        dm = compute_descriptors(model_ds, model_kp, desc)
-        ds = compute_descriptors(scene_ds, scene_kp, desc)
+        dm = compute_descriptors(model_ds, model_kp, desc, up=up)
+        ds = compute_descriptors(scene_ds, scene_kp, desc, up=up)
     else:
-        dm = compute_descriptors(model_ds, model_kp, desc, z_toward=model_kp - model_ds.mean(axis=0))
-        ds = compute_descriptors(scene_ds, scene_kp, desc, z_toward=viewpoint - scene_kp)
+        dm = compute_descriptors(model_ds, model_kp, desc, z_toward=model_kp - model_ds.mean(axis=0), up=up)
+        ds = compute_descriptors(scene_ds, scene_kp, desc, z_toward=viewpoint - scene_kp, up=up)
     timing["features"] = (time.perf_counter() - t1) * 1e3
 
     t2 = time.perf_counter()

@@ -95,7 +95,18 @@ def test_register_whole_mesh_into_one_sim_view_with_viewpoint(tmp_path: Path) ->
     o3d.io.write_point_cloud(str(scene), cloud)
     mesh_path = YCB_ASSETS / "YcbMustardBottle" / "model.obj"
     camera = ",".join(f"{v:.4f}" for v in frame.world_from_camera[:3, 3])
-    args = ["register", "--model", str(mesh_path), "--scene", str(scene), "--viewpoint", camera, "--json"]
+    args = [
+        "register",
+        "--model",
+        str(mesh_path),
+        "--scene",
+        str(scene),
+        "--viewpoint",
+        camera,
+        "--up",
+        "0,0,1",
+        "--json",
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output.strip().splitlines()[-1])

@@ -115,3 +115,28 @@ def test_candidate_segments_keep_object_sized_parts() -> None:
     segments = candidate_segments(np.vstack([floor, wall, box, heap]), model_diag_m=0.17)
     assert len(segments) == 1
     assert len(segments[0]) >= 1400 and np.all(segments[0][:, :2] < 0.61)
+
+
+def test_up_aligned_lrf_x_is_the_projected_up_direction() -> None:
+    """With `up`, x is up projected on the tangent plane; on a horizontal patch it stays SHOT's."""
+    from scipy.spatial import cKDTree
+
+    from perception.keypoints._cloud import radius_neighbours
+    from perception.keypoints.lrf import local_frames
+
+    rng = np.random.default_rng(2)
+    uv = rng.uniform(-0.1, 0.1, (3000, 2))
+    wall = np.column_stack([uv[:, 0], np.zeros(3000), uv[:, 1]])  # the x-z plane: normal along y
+    floor = np.column_stack([uv, np.zeros(3000)])
+    up = np.array([0.0, 0.0, 1.0])
+    for cloud, expect_up in ((wall, True), (floor, False)):
+        queries = cloud[:10]
+        nb = radius_neighbours(queries, cKDTree(cloud), 0.03)
+        plain = local_frames(queries, cloud, nb, 0.03).rotation
+        frames = local_frames(queries, cloud, nb, 0.03, up=up).rotation
+        if expect_up:
+            np.testing.assert_allclose(frames[:, :, 0], np.tile(up, (10, 1)), atol=0.02)
+        else:
+            np.testing.assert_allclose(frames[:, :, 0], plain[:, :, 0])
+        # Still a right-handed orthonormal frame.
+        np.testing.assert_allclose(np.linalg.det(frames), 1.0, atol=1e-6)
