@@ -20,9 +20,15 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+#: HTTP timeout of the helpers below. Generous: a console that is still loading its models (ONNX,
+#: spaCy) on a loaded 2-core CI machine answered a teleop in more than 2 s (test_link failed so);
+#: the tests measure latency where it matters, from the robot's side.
+HTTP_TIMEOUT_S = 15.0
+
+
 def api_status(port: int) -> dict:
     """``GET /api/status`` of a console on 127.0.0.1:``port``."""
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=2) as r:
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=HTTP_TIMEOUT_S) as r:
         return json.loads(r.read())
 
 
@@ -33,7 +39,7 @@ def api_post(port: int, path: str, body: dict, token: str) -> dict:
         data=json.dumps(body).encode(),
         headers={"Authorization": f"Bearer {token}", "Content-Type": "application/json"},
     )
-    with urllib.request.urlopen(request, timeout=2) as r:
+    with urllib.request.urlopen(request, timeout=HTTP_TIMEOUT_S) as r:
         return json.loads(r.read())
 
 
