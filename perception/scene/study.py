@@ -21,6 +21,7 @@ import functools
 import hashlib
 import itertools
 import json
+import os
 import re
 import shutil
 import time
@@ -632,6 +633,7 @@ def run_study(
         result["timing_s"] = {"features": round(t_features, 1), "total": round(time.perf_counter() - t_start, 1),
                               "fits": round(sum(r.get("fit_s", 0.0) for r in [*rows, *combos]), 1)}  # fmt: skip
         result["phases_done"] = kinds[: n + 1]
+        result["load_avg"] = [round(v, 2) for v in os.getloadavg()]
         result["not_done"] = dict(not_done)
         if on_phase is not None:
             on_phase(result)
@@ -998,6 +1000,9 @@ def study_markdown(result: dict[str, Any]) -> str:
                      f"error reduction vs the best single: {_f(s.get('error_reduction'))}.")  # fmt: skip
     lines.append("\nFeature extraction, ms per frame (this run's machine, whole dataset; the 3D key that comes first "
                  "also pays for the cloud): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(result["extract_ms_per_frame"].items())))  # fmt: skip
+    if result.get("load_avg"):
+        lines.append(f"\nMachine load average (1, 5, 15 min) when this report was written: "
+                     f"{', '.join(str(v) for v in result['load_avg'])}.")  # fmt: skip
     if result.get("phases_done"):
         lines.append(f"\nClassifier phases done: {', '.join(result['phases_done'])}.")
     return "\n".join(lines) + "\n"
