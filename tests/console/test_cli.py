@@ -29,7 +29,7 @@ def test_headless_run_prints_a_json_summary(tmp_path):
         "run",
         "--headless",
         "--duration-s",
-        "3",
+        "4",
         "--port",
         str(free_port()),
         env={"HRI_DATA_DIR": str(tmp_path)},
@@ -37,7 +37,9 @@ def test_headless_run_prints_a_json_summary(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert set(summary) >= {"observations", "frames", "scans", "mean_fps", "mean_latency_ms"}
-    assert summary["frames"] >= 20  # 15 Hz for ~3 s
+    # 15 Hz for 4 s, less the start-up (the sim draws its object textures on first use): 35-38
+    # frames on a quiet machine; 3 s gave 19-23 and failed once in CI.
+    assert summary["frames"] >= 20
     assert summary["scans"] >= 15
     assert summary["observations"] > summary["frames"] + summary["scans"]  # odometry too
     assert 5 < summary["mean_fps"] < 25
