@@ -347,13 +347,16 @@ def candidate_segments(
     *,
     plane_distance_m: float = 0.012,
     min_plane_fraction: float = 0.05,
-    cluster_voxel_m: float = 0.02,
+    cluster_voxel_m: float = 0.01,
     min_points: int = 50,
 ) -> list[FloatArray]:
     """Parts of a scene that could be the object: RANSAC planes of at least `min_plane_fraction`
     of the scene removed (floor, walls, table and counter tops), the rest split into connected
     `cluster_voxel_m` voxel components, and those kept whose extent is within 1.5x of the
-    model's, largest first (the segmentation of the semantic map's RGS method)."""
+    model's, largest first (the segmentation of the semantic map's RGS method). 1 cm voxels
+    keep objects that stand a few centimetres apart separate (2 cm merged the sim's cracker box
+    with its neighbours) and still connect the points of a 320x240 view out to about 2.9 m,
+    where their spacing reaches 1 cm."""
     from perception.objects.cloud import voxel_components
     from perception.objects.segmentation import remove_planes
 
