@@ -16,8 +16,10 @@ bits); with the LRF of the mesh the view's descriptor finds it first 54% of the 
 a view (`RegistrationConfig.for_view`, `register_segmented`): z is oriented (to the camera,
 outwards on the mesh; 98% agree), keypoints are dense, the scene is cut into object-sized
 segments (planes removed), RANSAC prefers close matches, and fitness counts the mesh's visible
-side. benchmarks/results/registration: 5 of 11 sim views right (ADD-S < 1 cm), none before;
-the x axis stays unreliable on smooth patches and is what fails on the rest.
+side; with `up_m`, x follows gravity on tilted surfaces (24% first-rank instead of 7%).
+benchmarks/results/registration: 7 of 11 sim views right (ADD-S < 1 cm), none before; the
+coffee can and the banana still fail (a merged segment; LRFs of cylinders and thin curved
+shapes).
 """
 
 from __future__ import annotations
