@@ -283,6 +283,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     pr: dict[str, Any] = {}
     match_time: dict[str, Any] = {}
     desc_time = {"SBP": [0.0, 0], "FPFH": [0.0, 0]}
+    model_desc: dict[tuple[str, str, float], np.ndarray] = {}  # (model, method, radius) -> descriptors
     grid_bytes = {_grid_name(g): DescriptorConfig(radius_m=1.0, grid=g).n_bytes for g in cfg.sbp_grids}
     dcfg_bytes = DescriptorConfig(radius_m=1.0).n_bytes
     for scale in cfg.scales_mr:
@@ -312,7 +313,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
                         if d == "SBP" and do_pr:
                             n_pos += _pr_scene(
                                 pts, kp, scene, models, model_kp["SBP"], radius, mr, pr_acc,
-                                match_time, desc_time, cfg.sbp_grids,
+                                match_time, desc_time, cfg.sbp_grids, model_desc,
                             )  # fmt: skip
                     tscale["points"] += len(pts)
                 rep[key] = {
@@ -451,12 +452,14 @@ def _cat(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, desc_time,
-              grids) -> int:  # fmt: skip
+              grids, model_desc) -> int:  # fmt: skip
     """Match each present model's keypoints against the scene's keypoints, SBP and FPFH on the
     same keypoints and the same descriptor radius (2x the support radius); SBP also with the
     other occupancy `grids`. A match is correct when the matched scene keypoint lies within eps
     (2 mr) of the ground-truth-transformed model keypoint; returns the possible correspondences
-    (model keypoints with a scene keypoint within eps), the denominator of recall."""
+    (model keypoints with a scene keypoint within eps), the denominator of recall.
+    `model_desc` caches each model's descriptors, keyed by (model, method, radius): they do
+    not depend on the scene."""
     from perception.keypoints import DescriptorConfig, compute_descriptors
     from perception.keypoints.matching import match_float, match_hamming
 
@@ -481,15 +484,16 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
             continue
         moved = model_kp[n] @ pose[:3, :3].T + pose[:3, 3]
         n_pos += int((kp_tree.query(moved)[0] < eps).sum())
-        dm = compute_descriptors(models[n], model_kp[n], dcfg).packed
-        fm = fpfh(models[n], model_kp[n], d_radius, mr)[0]
+        if (n, "SBP", d_radius) not in model_desc:
+            model_desc[n, "SBP", d_radius] = compute_descriptors(models[n], model_kp[n], dcfg).packed
+            model_desc[n, "FPFH", d_radius] = fpfh(models[n], model_kp[n], d_radius, mr)[0]
+            for k, c in variants.items():
+                model_desc[n, k, d_radius] = compute_descriptors(models[n], model_kp[n], c).packed
+        dm, fm = model_desc[n, "SBP", d_radius], model_desc[n, "FPFH", d_radius]
         runs: list[tuple[str, Any, np.ndarray, np.ndarray]] = [
             ("SBP", match_hamming, dm, ds), ("FPFH", match_float, fm, fs),
         ]  # fmt: skip
-        runs += [
-            (k, match_hamming, compute_descriptors(models[n], model_kp[n], variants[k]).packed, ds_var[k])
-            for k in variants
-        ]
+        runs += [(k, match_hamming, model_desc[n, k, d_radius], ds_var[k]) for k in variants]
         for key, fn, q, t in runs:
             m = fn(q, t, max_ratio=None)
             if key in ("SBP", "FPFH"):

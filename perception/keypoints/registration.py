@@ -105,15 +105,14 @@ class RegistrationConfig:
             raise ValueError("model_keypoints and scene_keypoints must be 'sbp' or 'dense'")
         if self.dense_spacing <= 0:
             raise ValueError("dense_spacing must be > 0")
-        if self.up_m is not None and (
-            len(self.up_m) != 3 or not np.isfinite(np.asarray(self.up_m, dtype=float)).all()
-            or float(np.linalg.norm(np.asarray(self.up_m, dtype=float))) < 1e-9
-        ):  # fmt: skip
-            raise ValueError(f"up_m must be three finite coordinates, not all zero, got {self.up_m!r}")
-        if self.viewpoint_m is not None and (
-            len(self.viewpoint_m) != 3 or not np.all(np.isfinite(np.asarray(self.viewpoint_m, dtype=float)))
-        ):
-            raise ValueError(f"viewpoint_m must be three finite coordinates, got {self.viewpoint_m!r}")
+        for name, direction in (("viewpoint_m", False), ("up_m", True)):
+            v = getattr(self, name)
+            arr = None if v is None else np.asarray(v, dtype=float)
+            if arr is not None and (
+                arr.shape != (3,) or not np.isfinite(arr).all() or (direction and not arr.any())
+            ):
+                what = "three finite coordinates" + (", not all zero" if direction else "")
+                raise ValueError(f"{name} must be {what}, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -206,6 +205,44 @@ def ransac_pose(
     return pose, best_mask
 
 
+@dataclass(frozen=True)
+class _ModelFeatures:
+    """What registration needs of the model alone: computed once per model and settings, and
+    shared by every segment `register_segmented` tries."""
+
+    points: FloatArray
+    diag_m: float
+    voxel_m: float
+    radius_m: float
+    downsampled: FloatArray
+    keypoints: FloatArray
+    descriptors: Any  # descriptor.Descriptors
+    ms: float
+
+
+def _model_features(model: FloatArray, cfg: RegistrationConfig) -> _ModelFeatures:
+    t0 = time.perf_counter()
+    diag = float(np.linalg.norm(np.ptp(model, axis=0)))
+    voxel = cfg.voxel_m or max(diag / 60.0, cloud_resolution(model))
+    radius = cfg.radius_m or 8.0 * voxel
+    model_ds = voxel_sample(model, voxel).centroids_m
+    if cfg.model_keypoints == "dense":
+        model_kp = voxel_sample(model_ds, cfg.dense_spacing * voxel).centroids_m
+    else:
+        model_kp = detect_keypoints(model_ds, _detector(cfg, radius)).points_m
+    up = None if cfg.up_m is None else np.asarray(cfg.up_m, dtype=np.float64)
+    # With a viewpoint, the model's LRFs face outwards (away from its centroid).
+    outward = None if cfg.viewpoint_m is None else model_kp - model_ds.mean(axis=0)
+    dm = compute_descriptors(model_ds, model_kp, DescriptorConfig(radius_m=radius), z_toward=outward, up=up)
+    return _ModelFeatures(
+        model, diag, voxel, radius, model_ds, model_kp, dm, (time.perf_counter() - t0) * 1e3
+    )
+
+
+def _detector(cfg: RegistrationConfig, radius_m: float) -> SbpConfig:
+    return SbpConfig(radius_m=radius_m, rare_fraction=cfg.rare_fraction, nms_radius=0.5)
+
+
 def register_model(
     model_points: object, scene_points: object, config: RegistrationConfig | None = None
 ) -> RegistrationResult:
@@ -215,46 +252,41 @@ def register_model(
     much larger than the scene. A pose is always returned; `found` says whether it is
     confident (fitness >= config.min_fitness).
     """
+    cfg = config or RegistrationConfig()
+    t0 = time.perf_counter()
+    model = _model_features(as_points(model_points, name="model", min_points=10), cfg)
+    return _register(model, as_points(scene_points, name="scene", min_points=10), cfg, t0)
+
+
+def _register(
+    model: _ModelFeatures, scene: FloatArray, cfg: RegistrationConfig, t0: float
+) -> RegistrationResult:
+    """register_model on prepared model features; `t0` is when the work started (timing)."""
     import open3d as o3d
 
-    cfg = config or RegistrationConfig()
-    timing: dict[str, float] = {}
-    t0 = time.perf_counter()
-    model = as_points(model_points, name="model", min_points=10)
-    scene = as_points(scene_points, name="scene", min_points=10)
-    model_diag = float(np.linalg.norm(np.ptp(model, axis=0)))
+    timing: dict[str, float] = {"model_features": model.ms}
+    t_scene = time.perf_counter()
     scene_diag = float(np.linalg.norm(np.ptp(scene, axis=0)))
-    if model_diag > 1.5 * scene_diag:
+    if model.diag_m > 1.5 * scene_diag:
         raise CloudError(
-            f"model ({model_diag:.3f} m across) is larger than the scene ({scene_diag:.3f} m across)"
+            f"model ({model.diag_m:.3f} m across) is larger than the scene ({scene_diag:.3f} m across)"
         )
-    voxel = cfg.voxel_m or max(model_diag / 60.0, cloud_resolution(model))
-    radius = cfg.radius_m or 8.0 * voxel
+    voxel, radius = model.voxel_m, model.radius_m
     inlier_m = cfg.inlier_m or 1.5 * voxel
     icp_m = cfg.icp_distance_m or 1.5 * voxel
-    model_ds = voxel_sample(model, voxel).centroids_m
+    model_ds, model_kp, dm = model.downsampled, model.keypoints, model.descriptors
     scene_ds = voxel_sample(scene, voxel).centroids_m
-    timing["downsample"] = (time.perf_counter() - t0) * 1e3
+    timing["downsample"] = (time.perf_counter() - t_scene) * 1e3
 
     t1 = time.perf_counter()
-    det = SbpConfig(radius_m=radius, rare_fraction=cfg.rare_fraction, nms_radius=0.5)
-    desc = DescriptorConfig(radius_m=radius)
-    if cfg.model_keypoints == "dense":
-        model_kp = voxel_sample(model_ds, cfg.dense_spacing * voxel).centroids_m
-    else:
-        model_kp = detect_keypoints(model_ds, det).points_m
     if cfg.scene_keypoints == "dense":
         scene_kp = voxel_sample(scene_ds, cfg.dense_spacing * voxel).centroids_m
     else:
-        scene_kp = detect_keypoints(scene_ds, det).points_m
+        scene_kp = detect_keypoints(scene_ds, _detector(cfg, radius)).points_m
     viewpoint = None if cfg.viewpoint_m is None else np.asarray(cfg.viewpoint_m, dtype=np.float64)
     up = None if cfg.up_m is None else np.asarray(cfg.up_m, dtype=np.float64)
-    if viewpoint is None:
-        dm = compute_descriptors(model_ds, model_kp, desc, up=up)
-        ds = compute_descriptors(scene_ds, scene_kp, desc, up=up)
-    else:
-        dm = compute_descriptors(model_ds, model_kp, desc, z_toward=model_kp - model_ds.mean(axis=0), up=up)
-        ds = compute_descriptors(scene_ds, scene_kp, desc, z_toward=viewpoint - scene_kp, up=up)
+    facing = None if viewpoint is None else viewpoint - scene_kp
+    ds = compute_descriptors(scene_ds, scene_kp, DescriptorConfig(radius_m=radius), z_toward=facing, up=up)
     timing["features"] = (time.perf_counter() - t1) * 1e3
 
     t2 = time.perf_counter()
@@ -295,10 +327,12 @@ def register_model(
     target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
     reg = o3d.pipelines.registration
 
+    scene_tree = cKDTree(scene_ds)
+
     def score(candidate: FloatArray) -> float:
         """The fitness of a pose: of the visible side with a viewpoint."""
         if viewpoint is not None:
-            return visible_fitness(model_ds, scene_ds, candidate, viewpoint, icp_m)
+            return visible_fitness(model_ds, scene_ds, candidate, viewpoint, icp_m, scene_tree=scene_tree)
         return float(reg.evaluate_registration(source, target, icp_m, candidate).fitness)
 
     # Point-to-plane ICP, then point-to-point if that lost fitness, else the RANSAC pose: on
@@ -404,15 +438,15 @@ def register_segmented(
     the right models cover their segments fully (1.00 for the sim's mustard bottle and cracker
     box)."""
     cfg = config or RegistrationConfig()
-    model = as_points(model_points, name="model", min_points=10)
+    t0 = time.perf_counter()
+    model = _model_features(as_points(model_points, name="model", min_points=10), cfg)
     scene = as_points(scene_points, name="scene", min_points=10)
-    diag = float(np.linalg.norm(np.ptp(model, axis=0)))
-    segments = candidate_segments(scene, diag)[:max_segments]
+    segments = candidate_segments(scene, model.diag_m)[:max_segments]
     if not segments:
-        return register_model(model, scene, cfg), 0
+        return _register(model, scene, cfg, t0), 0
     best: RegistrationResult | None = None
     for part in segments:
-        result = register_model(model, part, cfg)
+        result = _register(model, part, cfg, time.perf_counter())
         if result.found and result.scene_coverage < min_coverage:
             result = replace(result, found=False)
         if best is None or (result.found, result.fitness) > (best.found, best.fitness):
@@ -427,9 +461,12 @@ def visible_fitness(
     scene_from_model: FloatArray,
     viewpoint_m: FloatArray,
     distance_m: float,
+    *,
+    scene_tree: cKDTree | None = None,
 ) -> float:
     """Fraction of the posed model's points visible from `viewpoint_m` (open3d's hidden point
-    removal) that have a scene point within `distance_m`."""
+    removal) that have a scene point within `distance_m` (`scene_tree`: a KD-tree of
+    `scene_m`, to reuse across calls)."""
     import open3d as o3d
 
     posed = model_m @ scene_from_model[:3, :3].T + scene_from_model[:3, 3]
@@ -443,7 +480,8 @@ def visible_fitness(
         visible = list(range(len(posed)))
     if not visible:
         return 0.0
-    d = cKDTree(scene_m).query(posed[np.asarray(visible)], distance_upper_bound=distance_m)[0]
+    tree = scene_tree if scene_tree is not None else cKDTree(scene_m)
+    d = tree.query(posed[np.asarray(visible)], distance_upper_bound=distance_m)[0]
     return float(np.mean(d <= distance_m))
 
 
