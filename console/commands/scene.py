@@ -256,12 +256,17 @@ def sweep(
             ds, split = benchmark_split(ds, held, train_stride=train_stride)
         else:
             split = split_by_sequence(ds, held)
+        written: list[Path] = []
+
+        def write_phase(partial: dict[str, Any]) -> None:  # after each phase; the last is the result
+            written[:] = write_study(partial, out)
+
         with _progress() as progress:
             result = run_study(
-                ds, cfg, split=split, progress=progress, cache=cache, on_phase=lambda r: write_study(r, out),
+                ds, cfg, split=split, progress=progress, cache=cache, on_phase=write_phase,
                 time_limit_s=None if time_limit_min is None else time_limit_min * 60,
             )  # fmt: skip
-        files = write_study(result, out)
+        files = written or write_study(result, out)
     except (SceneDataError, DescriptorError, ValueError, RuntimeError) as exc:
         raise _fail(str(exc)) from exc
     typer.echo("\n".join(str(f) for f in files))

@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bovw import VisualDictionary, fit_dictionary, pyramid_from_levels, pyramid_level_histograms
-from .classifier import ClassifierParams, block_groups, fit_classifier
+from .classifier import ClassifierParams, _softmax, block_groups, fit_classifier
 from .dataset import SceneDataset, load_frame
 from .descriptors import DescriptorSpec, ExtractParams, FrameView, global_descriptor, postprocess
 from .model import scores_report
@@ -441,22 +441,24 @@ def _fit_eval(
     params = params or ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
     g = split.groups[split.train]
     t0 = time.perf_counter()
+
+    def fit_probas(x: Any) -> Probas:
+        """Test probabilities (and out-of-fold ones, when the fit has them) of one classifier."""
+        clf = fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
+        out: Probas = {"test": clf.predict_proba(x[split.test])}
+        if clf.oof_proba is not None:
+            out["oof"] = clf.oof_proba
+        return out
+
     if combination == "dlc":
         x = np.hstack(x_parts) if len(x_parts) > 1 else x_parts[0]
-        clf = fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
-        probas: Probas = {"test": clf.predict_proba(x[split.test])}
-        if clf.oof_proba is not None:
-            probas["oof"] = clf.oof_proba
+        probas = fit_probas(x)
     else:
         parts: list[Probas] = []
         for i in range(max(len(x_parts), len(stored))):
             have = stored[i] if i < len(stored) else None
             if have is None:
-                x = x_parts[i]
-                c = fit_classifier(x[split.train], ytr, groups=g, classes=split.classes, params=params)
-                have = {"test": c.predict_proba(x[split.test])}
-                if c.oof_proba is not None:
-                    have["oof"] = c.oof_proba
+                have = fit_probas(x_parts[i])
             parts.append(have)
         probas = {"test": _softmax_rows(sum(np.log(np.clip(p["test"], 1e-12, 1)) for p in parts))}
         if all("oof" in p for p in parts):
@@ -467,9 +469,7 @@ def _fit_eval(
 
 
 def _softmax_rows(z: Any) -> npt.NDArray[np.float64]:
-    z = np.asarray(z, np.float64)
-    e = np.exp(z - z.max(axis=1, keepdims=True))
-    return np.asarray(e / e.sum(axis=1, keepdims=True))
+    return _softmax(np.asarray(z, np.float64))
 
 
 class RowStore:
