@@ -56,6 +56,8 @@ class _Scene:
         self.smooth_tri = (
             None if mesh.corner_normals is None else np.append(~np.isnan(mesh.corner_normals[:, 0, 0]), False)
         )
+        self.textured = self.texture_ids is not None and bool((self.texture_ids >= 0).any())
+        self.needs_barycentric = self.textured or self.smooth_tri is not None
 
     def cast(
         self, rays: npt.NDArray[np.float32], *, normals: bool = False, barycentric: bool = False
@@ -99,22 +101,15 @@ class _Scene:
             None if uvw is None else uvw.reshape(*shape, 2),
         )
 
-    @property
-    def textured(self) -> bool:
-        return self.texture_ids is not None and bool((self.texture_ids >= 0).any())
-
-    @property
-    def needs_barycentric(self) -> bool:
-        return self.textured or self.smooth_tri is not None
-
     def smooth_normals(
         self, prim: npt.NDArray[np.int64], bary: npt.NDArray[np.float32]
-    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
-        """For hits (``prim``, ``bary`` from :meth:`cast`): which are on smooth-shaded
-        triangles and their interpolated unit normals (K, 3)."""
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]:
+        """For hits (``prim``, ``bary`` from :meth:`cast`): the indices (K,) of those on
+        smooth-shaded triangles and their interpolated unit normals (K, 3). Index arrays, not
+        masks: a few hundred of the image's rays hit such triangles."""
         if self.smooth_tri is None or self.corner_normals is None:
-            return np.zeros(len(prim), bool), np.zeros((0, 3), np.float32)
-        sm = self.smooth_tri[prim]
+            return np.zeros(0, np.int64), np.zeros((0, 3), np.float32)
+        sm = np.flatnonzero(self.smooth_tri[prim])
         b = bary[sm]
         w = np.column_stack([1.0 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]]).astype(np.float32)
         n = np.einsum("kc,kcd->kd", w, self.corner_normals[prim[sm]])
@@ -123,15 +118,15 @@ class _Scene:
 
     def texture_colors(
         self, prim: npt.NDArray[np.int64], bary: npt.NDArray[np.float32]
-    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]:
         """For hits (``prim`` (N,), barycentric weights ``bary`` (N, 2) from :meth:`cast`):
-        which of them are on textured triangles and their texel colours (K, 3) in [0, 1],
-        nearest texel at the hit's texture coordinates (u past 1 wraps round)."""
+        the indices (K,) of those on textured triangles and their texel colours (K, 3) in
+        [0, 1], nearest texel at the hit's texture coordinates (u past 1 wraps round)."""
         if self.texture_ids is None or self.texture_uvs is None:
-            return np.zeros(len(prim), bool), np.zeros((0, 3), np.float32)
+            return np.zeros(0, np.int64), np.zeros((0, 3), np.float32)
         tex = self.texture_ids[prim]
-        textured = tex >= 0
-        if not textured.any():
+        textured = np.flatnonzero(tex >= 0)
+        if len(textured) == 0:
             return textured, np.zeros((0, 3), np.float32)
         p = prim[textured]
         b = bary[textured]
@@ -241,10 +236,10 @@ class Renderer:
             textured, texels = scene.texture_colors(prim, bary)
             colors[textured] = texels
             smooth, sn = scene.smooth_normals(prim, bary)
-            if smooth.any():
+            if len(smooth):
                 nrm[smooth] = sn
                 key[smooth] = np.abs(sn @ self._light)
-                glossy = smooth
+                glossy[smooth] = True
         roi = self._moving_roi(intrinsics, world_from_camera, moving)
         if roi is not None:
             dyn = _Scene(TriMesh.concat(list(moving)), self._light)
@@ -266,7 +261,7 @@ class Renderer:
                 glossy[idx] = False
                 if bary2 is not None:  # a carried object stays round
                     smooth, sn = dyn.smooth_normals(p2, bary2[near])
-                    if smooth.any():
+                    if len(smooth):
                         nrm[idx[smooth]] = sn
                         key[idx[smooth]] = np.abs(sn @ self._light)
                         glossy[idx[smooth]] = True
@@ -278,9 +273,10 @@ class Renderer:
             room = (0.25 + 0.45 * key) * np.float32(self._room_light)
             lit = room[:, None] * self._tint + (0.35 * head)[:, None]
             rgb = (colors * np.minimum(lit, 1.0) * 255.0).astype(np.uint8)
-        if glossy.any():  # a highlight of the headlight on glazed and plastic surfaces
-            spec = (np.float32(_GLOSS) * head[glossy] ** 24 * 255.0)[:, None]
-            rgb[glossy] = np.minimum(rgb[glossy].astype(np.float32) + spec, 255.0).astype(np.uint8)
+        shiny = np.flatnonzero(glossy)
+        if len(shiny):  # a highlight of the headlight on glazed and plastic surfaces
+            spec = (np.float32(_GLOSS) * head[shiny] ** 24 * 255.0)[:, None]
+            rgb[shiny] = np.minimum(rgb[shiny].astype(np.float32) + spec, 255.0).astype(np.uint8)
         h, w = intrinsics.height, intrinsics.width
         # Directions have z = 1 in the optical frame, so t_hit is already depth along z.
         return RenderResult(rgb.reshape(h, w, 3), t.reshape(h, w), ids.reshape(h, w))
