@@ -18,6 +18,7 @@ __all__ = ["Token", "analyse", "analyse_cached", "load_nlp", "semantic_head", "s
 _NLP: Any = None
 _PLAIN_NLP: Any = None
 _RULER: _MemoAttributeRuler | None = None
+_FAST_PIPELINE: list[tuple[str, Any]] | None = None  # _pipeline(), built once
 _LOCK = threading.Lock()
 
 #: Nouns that name a part or a region of something else: "the left of the table" -> table.
@@ -197,18 +198,24 @@ class _MemoAttributeRuler:
 
 
 def _pipeline() -> list[tuple[str, Any]]:
-    """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`)."""
-    global _RULER
-    nlp = load_nlp()
-    with _LOCK:
-        if _RULER is None and "attribute_ruler" in nlp.pipe_names:
-            _RULER = _MemoAttributeRuler(nlp.get_pipe("attribute_ruler"))
-    out = []
-    for name, proc in nlp.pipeline:
-        if name == "attribute_ruler" and _RULER is not None and _RULER.usable:
-            proc = _RULER
-        out.append((name, proc))
-    return out
+    """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`);
+    built once, on the first parse."""
+    global _RULER, _FAST_PIPELINE
+    if _FAST_PIPELINE is None:
+        nlp = load_nlp()
+        with _LOCK:
+            if _FAST_PIPELINE is None:
+                if _RULER is None and "attribute_ruler" in nlp.pipe_names:
+                    _RULER = _MemoAttributeRuler(nlp.get_pipe("attribute_ruler"))
+                ruler = _RULER
+                _FAST_PIPELINE = [
+                    (
+                        name,
+                        ruler if name == "attribute_ruler" and ruler is not None and ruler.usable else proc,
+                    )
+                    for name, proc in nlp.pipeline
+                ]
+    return _FAST_PIPELINE
 
 
 def analyse(text: str, *, plain: bool = False) -> list[Token]:
