@@ -128,12 +128,11 @@ def held_out(commands: list[Any], progress: Any, folds: int = 0) -> dict[str, An
             )
             chosen[g] = {"decoding": decoding.to_dict(), "inner": table}
             model = train_parser_on(inner + extra, Path(tmp) / g, config=config)
+            nested = FrameParser.load(model, decoding=decoding)
             runs = {
-                "crf+map nested": evaluate_parser(FrameParser.load(model, decoding=decoding), test),
+                "crf+map nested": evaluate_parser(nested, test),
                 "crf+map default decoding": evaluate_parser(FrameParser.load(model), test),
-                "crf text only nested": evaluate_parser(
-                    FrameParser.load(model, decoding=decoding), test, use_map=False
-                ),
+                "crf text only nested": evaluate_parser(nested, test, use_map=False),
                 "keyword baseline": evaluate_parser(KeywordParser(), test),
             }
             for k, rep in runs.items():

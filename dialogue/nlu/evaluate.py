@@ -413,8 +413,9 @@ def select_config_and_decoding(
                 train = [c for i, c in enumerate(commands) if i not in held] + list(extra)
                 model = train_parser_on(train, Path(tmp) / f"{k}-{j}", config=config)
                 test = [commands[i] for i in test_idx]
+                parser = FrameParser.load(model)
                 for d, decoding in enumerate(decodings):
-                    parser = FrameParser.load(model, decoding=decoding)
+                    parser.decoding = decoding  # read at parse time: one load serves every option
                     preds = [_parse(parser, c, use_map, memoised=True) for c in test]
                     pairs[d].extend(zip(test, preds, strict=True))
             for d, decoding in enumerate(decodings):
