@@ -248,13 +248,10 @@ def main() -> None:
             else None
         ),
     }
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "speech.json").write_text(json.dumps(report, indent=1) + "\n")
     md = [
         "# Speech benchmark",
         "",
-        f"17 golden commands synthesised with espeak-ng; {os.cpu_count()} CPUs, 1-min load average "
-        f"{report['machine']['load_avg_1min_at_end']} at the end (shared machine: timings are inflated).",
+        f"17 golden commands synthesised with espeak-ng; {os.cpu_count()} CPUs (load averages below).",
         "Domain LM built with the test sentences held out. NLU model trained on all of HuRIC.",
         "",
         "| engine | voice | WER | SER | RTF | NLU AcC | NLU AgC F1 |",
@@ -288,7 +285,6 @@ def main() -> None:
     ratio = latency_ratio(latency)
     if ratio is not None:
         report["latency_early_over_late_decode"] = ratio
-        (OUT / "speech.json").write_text(json.dumps(report, indent=1) + "\n")
         md += ["", f"Median latency, early decode over decode after the hangover (same run): {ratio}."]
     md += [
         "",
@@ -297,6 +293,8 @@ def main() -> None:
     ]
     if report["baseline_ratio"]:
         md.append(f"\nDomain LM vs generic LM (en-us@150): {report['baseline_ratio']}")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "speech.json").write_text(json.dumps(report, indent=1) + "\n")
     (OUT / "speech.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
