@@ -33,6 +33,9 @@ from .types import HistoryEvent, MapObject, MapUpdate
 
 log = logging.getLogger(__name__)
 
+#: the 8 corners of a unit box centred at the origin, as sign patterns (8, 3)
+_BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)
+
 
 @dataclass(frozen=True, kw_only=True)
 class MapConfig:
@@ -283,8 +286,7 @@ class SemanticMap:
         """The fraction of the object's projected box rectangle inside the image."""
         k = frame.intrinsics
         half = 0.5 * np.asarray(o.extent_m, np.float64)
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)
-        cam = transform_points(camera_from_world, np.asarray(o.position_m, np.float64) + signs * half)
+        cam = transform_points(camera_from_world, np.asarray(o.position_m, np.float64) + _BOX_CORNERS * half)
         if not np.all(cam[:, 2] > 1e-3):
             return 0.0
         uv, _ = project_points(cam, k)

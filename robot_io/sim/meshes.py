@@ -175,14 +175,10 @@ def _smooth(mesh: TriMesh, crease_deg: float = 40.0) -> TriMesh:
     return replace(mesh, corner_normals=acc.reshape(n_tri, 3, 3).astype(np.float32))
 
 
+@cache
 def textures() -> tuple[F32, ...]:
     """Every texture ``texture_ids`` can name: the faces (:data:`FACE_FILES`) first, then the
     household objects' procedural textures (:data:`textures.OBJECT_TEXTURES`)."""
-    return _all_textures()
-
-
-@cache
-def _all_textures() -> tuple[F32, ...]:
     from .textures import OBJECT_TEXTURES
 
     return face_textures() + tuple(make() for make in OBJECT_TEXTURES.values())
