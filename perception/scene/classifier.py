@@ -1,7 +1,8 @@
 """Calibrated classifiers (linear SVM, k-NN) stored as plain arrays, and block CV folds.
 
-Scores: a linear SVM's decision values (scikit-learn ``LinearSVC``, one-vs-rest) or k-NN's
-smoothed log vote fractions. Probabilities: a multinomial logistic regression on those scores,
+Scores: a linear SVM's decision values (one-vs-rest, the problem of scikit-learn's default
+``LinearSVC``: squared hinge loss, L2 penalty, the intercept as a regularised constant feature;
+solved exactly, see :func:`linear_svm`) or k-NN's smoothed log vote fractions. Probabilities: a multinomial logistic regression on those scores,
 fitted on out-of-fold scores from block folds (so the calibration never sees the scores of
 frames its SVM was trained on). Everything the prediction needs is numpy arrays, which
 :mod:`perception.scene.model` saves without pickle.
@@ -21,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 ClassifierKind = Literal["svm", "knn"]
+SvmSolver = Literal["exact", "liblinear"]
 
 
 def block_groups(
@@ -56,10 +58,13 @@ class ClassifierParams:
     k: int = 7  # neighbours for k-NN
     calibration_folds: int = 3
     seed: int = 0
-    #: liblinear's iteration cap and formulation ("auto": dual when features outnumber frames).
-    #: On standardised pyramids the primal solver takes 20-180 s per fit at ~300-1260 values
-    #: (1260 frames) and the dual one reaches the cap: the study uses (200, True), see
-    #: :meth:`perception.scene.study.StudyConfig.standard`
+    #: "exact": the SVM problem solved to optimality by Newton steps on the N x N linear kernel
+    #: (:func:`linear_svm`; 0.1-10 s per calibrated fit for 1260 frames at any size up to 42,500
+    #: values). "liblinear": scikit-learn's ``LinearSVC`` on the same problem with the iteration
+    #: cap and formulation below ("auto": dual when features outnumber frames), what models
+    #: before this option used: on standardised pyramids it took 20-330 s per fit above ~300
+    #: values and often stopped at the cap, unconverged
+    solver: SvmSolver = "exact"
     max_iter: int = 2000
     dual: bool | str = "auto"
 
@@ -68,6 +73,8 @@ class ClassifierParams:
             raise ValueError(f"classifier must be 'svm' or 'knn', got {self.kind!r}")
         if not (self.c > 0 and self.k >= 1 and self.calibration_folds >= 2):
             raise ValueError("need c > 0, k >= 1 and calibration_folds >= 2")
+        if self.solver not in ("exact", "liblinear"):
+            raise ValueError(f"SVM solver must be 'exact' or 'liblinear', got {self.solver!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,25 +147,144 @@ def _fit_raw(
     z = (x - mean) / scale
     out = {"mean": mean, "scale": scale}
     if params.kind == "svm":
-        from sklearn.svm import LinearSVC
-
-        svm = LinearSVC(C=params.c, random_state=params.seed, max_iter=params.max_iter, dual=params.dual)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # ConvergenceWarning on separable data is harmless here
-            svm.fit(z, y)
-        coef, icpt = svm.coef_.astype(np.float64), svm.intercept_.astype(np.float64)
-        if len(svm.classes_) != n_classes:  # a training fold lacked a class: it never wins
+        present, coef, icpt = (
+            linear_svm(z, y, c=params.c) if params.solver == "exact" else _liblinear(z, y, params)
+        )
+        if len(present) != n_classes:  # a training fold lacked a class: it never wins
             full_c = np.zeros((n_classes, z.shape[1]))
             full_i = np.full(n_classes, -10.0)
-            rows = svm.classes_ if coef.shape[0] > 1 else svm.classes_[1:]
+            rows = present if coef.shape[0] > 1 else present[1:]
             full_c[rows], full_i[rows] = coef, icpt
             if coef.shape[0] == 1:
-                full_c[svm.classes_[0]], full_i[svm.classes_[0]] = -coef[0], -icpt[0]
+                full_c[present[0]], full_i[present[0]] = -coef[0], -icpt[0]
             coef, icpt = full_c, full_i
         out.update({"coef": coef, "intercept": icpt})
     else:
         out.update({"train_x": z, "train_y": y.astype(np.float64)})
     return out
+
+
+def _liblinear(
+    z: npt.NDArray[np.float64], y: npt.NDArray[np.int64], params: ClassifierParams
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    from sklearn.svm import LinearSVC
+
+    svm = LinearSVC(C=params.c, random_state=params.seed, max_iter=params.max_iter, dual=params.dual)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ConvergenceWarning on separable data is harmless here
+        svm.fit(z, y)
+    return svm.classes_.astype(np.int64), svm.coef_.astype(np.float64), svm.intercept_.astype(np.float64)
+
+
+def linear_svm(
+    z: npt.NDArray[np.float64], y: npt.NDArray[np.int64], *, c: float = 1.0, intercept_scaling: float = 1.0
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """One-vs-rest linear SVMs, exact: per class, the minimiser of
+    ``1/2 |[w, b/s]|^2 + c * sum_i max(0, 1 - y_i (w.z_i + b))^2`` (y_i = +-1, s =
+    ``intercept_scaling``), the problem scikit-learn's default ``LinearSVC`` solves
+    approximately. Returns (classes present, coef (K, d), intercept (K,)), with K = 1 (class
+    ``classes[1]`` positive) for two classes, as ``LinearSVC`` does.
+
+    How: on the set of frames inside the margin the objective is a ridge regression, so a
+    Newton step is one linear solve (Chapelle, "Training a support vector machine in the
+    primal", 2007); with an exact line search the steps end, after a handful, when the margin
+    set no longer changes, which is the optimum. Above N/2 values the solves are on the N x N
+    kernel Z Z^T + s^2 (w = Z^T beta; computed once for all classes), so the dimension d only
+    enters once (N^2 d); below, on the (d+1) x (d+1) normal equations (N d^2 per step)."""
+    classes = np.unique(y)
+    if len(classes) < 2:
+        raise ValueError(f"need at least 2 classes to train, got {len(classes)}")
+    targets = [classes[1]] if len(classes) == 2 else list(classes)
+    signs = [np.where(y == t, 1.0, -1.0) for t in targets]
+    n, d = z.shape
+    if 2 * (d + 1) <= n:
+        design = np.hstack([z, np.full((n, 1), intercept_scaling)])
+        ws = np.stack([_squared_hinge_newton(design, yb, c, kernel=False) for yb in signs])
+        return classes, ws[:, :d], intercept_scaling * ws[:, d]
+    gram = z @ z.T + intercept_scaling**2
+    betas = np.stack([_squared_hinge_newton(gram, yb, c, kernel=True) for yb in signs])
+    return classes, betas @ z, intercept_scaling**2 * betas.sum(axis=1)
+
+
+def _squared_hinge_newton(
+    a: npt.NDArray[np.float64], yb: npt.NDArray[np.float64], c: float, *, kernel: bool, max_steps: int = 200
+) -> npt.NDArray[np.float64]:
+    """Minimise ``1/2 |u|^2 + c sum max(0, 1 - y (A u))^2`` over u (``a`` = A, the design with
+    its constant column) or, ``kernel``, ``1/2 beta.K.beta + c sum max(0, 1 - y (K beta))^2``
+    over beta (``a`` = K); see :func:`linear_svm`. f below is the decision value per frame."""
+    from scipy.linalg import LinAlgError, solve
+
+    n = len(yb)
+    u, f = np.zeros(a.shape[1]), np.zeros(n)
+    active = np.ones(n, bool)
+    ridge = 1.0 / (2.0 * c)
+    last = c * n  # the objective at u = 0
+    for _ in range(max_steps):
+        idx = np.flatnonzero(active)
+        target = np.zeros_like(u)
+        if len(idx):  # the ridge regression on the frames inside the margin
+            if kernel:
+                lhs, rhs = a[np.ix_(idx, idx)], yb[idx]
+            else:
+                lhs, rhs = a[idx].T @ a[idx], a[idx].T @ yb[idx]
+            lhs[np.diag_indices_from(lhs)] += ridge
+            try:
+                sol = solve(lhs, rhs, assume_a="pos", check_finite=False)
+            except LinAlgError:  # numerically semi-definite: a symmetric solve still works
+                sol = solve(lhs, rhs, assume_a="sym", check_finite=False)
+            if kernel:
+                target[idx] = sol
+            else:
+                target = sol
+        du = target - u
+        df = (a[:, idx] @ target[idx] if kernel else a @ target) - f
+        # the regulariser along the step is 1/2 |u + t du|^2 (with f = K beta, beta.K.du = beta.df)
+        r0, r1 = (float(u @ df), float(du @ df)) if kernel else (float(u @ du), float(du @ du))
+        t = _line_search(r0, r1, 1.0 - yb * f, -yb * df, c)
+        u, f = u + t * du, f + t * df
+        now = yb * f < 1.0
+        value = 0.5 * float(u @ f if kernel else u @ u) + c * float(
+            np.sum(np.maximum(0.0, 1.0 - yb * f) ** 2)
+        )
+        if abs(t - 1.0) < 1e-9 and np.array_equal(now, active):
+            return u  # the margin set is the one the step assumed: the optimum
+        if last - value <= 1e-13 * abs(value):
+            return u  # frames on the margin flip by rounding: nothing left to gain
+        active, last = now, value
+    return u
+
+
+def _line_search(
+    r0: float, r1: float, m: npt.NDArray[np.float64], dm: npt.NDArray[np.float64], c: float
+) -> float:
+    """argmin over t >= 0 of ``r0 t + r1 t^2 / 2 + c sum max(0, m + t dm)^2`` (the objective
+    along a step: the regulariser's derivative is r0 + t r1, m + t dm the margin slacks). Its
+    derivative is increasing and piecewise linear in t, with kinks where a frame crosses the
+    margin: walk the pieces from t = 1 (the Newton step) inside a bracket, exactly."""
+
+    def slope(t: float) -> tuple[float, float, float]:
+        on = m + t * dm > 0
+        g0 = r0 + 2 * c * float(m[on] @ dm[on])
+        g1 = r1 + 2 * c * float(dm[on] @ dm[on])
+        return g0 + t * g1, g0, g1
+
+    lo, hi = 0.0, np.inf
+    t = 1.0
+    for _ in range(100):
+        g, g0, g1 = slope(t)
+        if g == 0.0:
+            return t
+        if g < 0:
+            lo = t
+        else:
+            hi = t
+        nxt = -g0 / g1 if g1 > 0 else np.inf  # the root of this piece
+        if not lo < nxt < hi:
+            nxt = 2 * lo + 1 if hi == np.inf else 0.5 * (lo + hi)
+        if abs(nxt - t) <= 1e-12 * max(1.0, t):
+            return nxt
+        t = nxt
+    return t
 
 
 def fit_classifier(

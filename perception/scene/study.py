@@ -17,7 +17,6 @@ stored as they come, so a stopped study resumes and a larger grid computes only 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import itertools
 import json
@@ -34,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bovw import VisualDictionary, fit_dictionary, pyramid_from_levels, pyramid_level_histograms
-from .classifier import ClassifierParams, _softmax, block_groups, fit_classifier
+from .classifier import ClassifierParams, SvmSolver, _softmax, block_groups, fit_classifier
 from .dataset import SceneDataset, load_frame
 from .descriptors import DescriptorSpec, ExtractParams, FrameView, global_descriptor, postprocess
 from .model import scores_report
@@ -75,11 +74,11 @@ class StudyConfig:
     extra_pairs: tuple[tuple[str, str], ...] = ()
     #: only descriptors of at most this size (None: all)
     max_size: int | None = None
-    #: the linear SVM's liblinear iteration cap and formulation (ClassifierParams)
+    #: the linear SVM's solver (ClassifierParams): "exact" (what benchmarks/scene.py and
+    #: ``hri scene train`` use) or "liblinear" with this iteration cap and formulation
+    svm_solver: SvmSolver = "exact"
     svm_max_iter: int = 2000
     svm_dual: bool | str = "auto"
-    #: descriptors up to this size get the default (converged) solver whatever the above say
-    svm_exact_up_to: int = 0
     seed: int = 0
     params: ExtractParams = field(default_factory=ExtractParams)
 
@@ -97,23 +96,16 @@ class StudyConfig:
         FPFH, spin images x dense, ISS keypoints x |D| 10-500 x L 0-2 (XYZ; at L 3 the 512 cells
         hold ~100-200 keypoints of a cloud); ESF, VFH; the CNN at 224, 192 and 160 px; SVM and
         k-NN; pairs of the best 3 per source (different features, size <= 10,000) plus the
-        shipped model's pair. The SVM runs 20 dual coordinate-descent epochs (liblinear; the
-        benchmark's default, 2000 with the primal solver below 1260 values, takes 20-180 s per
-        fit on these standardised pyramids, which the grid cannot afford on 2 shared cores): on
-        the benchmark's descriptors CV and test accuracy move by <= 0.02 (study/README.md)."""
+        shipped model's pair. The SVM is the benchmark's, solved exactly at every size."""
         return cls(
             globals_=("cloud-esf", "cloud-vfh", "rgb-cnn", "rgb-cnn192", "rgb-cnn160"),
             extra_pairs=(("rgb-cnn192", "depth-dsift-D200-L1-xy"),),
-            svm_max_iter=20,
-            svm_dual=True,
-            svm_exact_up_to=256,
         )
 
-    def classifier_params(self, kind: str, size: int | None = None) -> ClassifierParams:
-        """The classifier for a descriptor of ``size`` values (None: the study's setting)."""
-        if size is not None and size <= self.svm_exact_up_to:
-            return ClassifierParams(kind=kind, seed=self.seed)  # type: ignore[arg-type]
-        return ClassifierParams(kind=kind, seed=self.seed, max_iter=self.svm_max_iter, dual=self.svm_dual)  # type: ignore[arg-type]
+    def classifier_params(self, kind: str) -> ClassifierParams:
+        """The classifier of every row of this study with ``kind`` ("svm" or "knn")."""
+        return ClassifierParams(kind=kind, seed=self.seed, solver=self.svm_solver,  # type: ignore[arg-type]
+                                max_iter=self.svm_max_iter, dual=self.svm_dual)  # fmt: skip
 
     def describe(self) -> dict[str, Any]:
         """The grid, JSON-able (for the study's results.json)."""
@@ -530,37 +522,45 @@ def _single_row(spec: DescriptorSpec, kind: str, r: dict[str, Any]) -> dict[str,
 
 
 def _solver_tag(p: ClassifierParams) -> str:
+    """Each row's classifier setting, stored with it: "knn", "svm-exact", or liblinear's
+    "svm-<dual|primal|auto>-<iterations>"."""
     if p.kind != "svm":
         return p.kind
+    if p.solver == "exact":
+        return "svm-exact"
     return f"svm-{p.dual if isinstance(p.dual, str) else 'dual' if p.dual else 'primal'}-{p.max_iter}"
 
 
 def _fresh(row: dict[str, Any] | None, want: ClassifierParams) -> bool:
     """A stored row made with the classifier settings wanted now (rows without a tag were
-    made with the study's base setting, 20 dual epochs)."""
+    made by the first studies' setting, liblinear with 20 dual epochs)."""
     if row is None:
         return False
     return row.get("solver", "svm-dual-20" if want.kind == "svm" else want.kind) == _solver_tag(want)
 
 
+def _shared_classifier_settings(p: ClassifierParams) -> dict[str, Any]:
+    """What every row of a results cache shares (a cache's fingerprint); the SVM's solver is
+    not in it: each row carries its own (``_solver_tag``), and rows of another are refitted."""
+    return {"kind": p.kind, "c": p.c, "standardise": p.standardise, "k": p.k,
+            "calibration_folds": p.calibration_folds, "seed": p.seed}  # fmt: skip
+
+
 def run_grid(
     specs: Sequence[DescriptorSpec], kind: str, bank: FeatureBank, split: Split, store: RowStore, seed: int,
     *, progress: Progress | None = None, deadline: float | None = None,
-    params: Callable[[int], ClassifierParams] | None = None,
+    params: ClassifierParams | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
-    """Every spec with classifier ``kind`` (rows already in ``store`` are reused), groups of
-    smaller descriptors first; after ``deadline`` (``time.monotonic()``) no new fit starts and
-    the rows not done are left out."""
-
-    def solver(size: int) -> ClassifierParams:
-        return params(size) if params is not None else ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
-
+    """Every spec with classifier ``kind`` (rows already in ``store`` made with ``params`` are
+    reused), groups of smaller descriptors first; after ``deadline`` (``time.monotonic()``) no
+    new fit starts and the rows not done are left out."""
+    want = params or ClassifierParams(kind=kind, seed=seed)  # type: ignore[arg-type]
     rows: list[dict[str, Any]] = []
     done = 0
     stage = f"descriptors ({kind})"
     for group in sorted(_groups(specs), key=lambda g: max(s.size for s in g)):
         late = deadline is not None and time.monotonic() > deadline
-        todo = [] if late else [s for s in group if not _fresh(store.get(f"{s.name}|{kind}"), solver(s.size))]
+        todo = [] if late else [s for s in group if not _fresh(store.get(f"{s.name}|{kind}"), want)]
         levels = (
             pyramid_levels(group[0], bank, max(s.level for s in todo))
             if todo and not group[0].is_global
@@ -568,13 +568,14 @@ def run_grid(
         )
         for spec in group:
             have = store.get(f"{spec.name}|{kind}")
-            if not _fresh(have, solver(spec.size)) and (deadline is None or time.monotonic() <= deadline):
-                p = solver(spec.size)
-                r, probas = _fit_eval([vectors_for(spec, bank, levels)], split, kind, "dlc", seed, params=p)
-                have = {**_single_row(spec, kind, r), "solver": _solver_tag(p)}
+            if not _fresh(have, want) and (deadline is None or time.monotonic() <= deadline):
+                r, probas = _fit_eval(
+                    [vectors_for(spec, bank, levels)], split, kind, "dlc", seed, params=want
+                )
+                have = {**_single_row(spec, kind, r), "solver": _solver_tag(want)}
                 store.put(have, probas)
-            if have is not None:
-                rows.append(have)
+            if _fresh(have, want):  # rows of another solver left by the time limit stay out
+                rows.append(have)  # type: ignore[arg-type]
             done += 1
             if progress:
                 progress(stage, done, len(specs))
@@ -608,7 +609,8 @@ def run_study(
     fingerprint = {"frames": _digest([str(s.rgb_path) for s in dataset.samples]), "labels": _digest(split.labels),
                    "train": _digest(split.train.tolist()), "test": _digest(split.test.tolist()),
                    "groups": _digest(split.groups.tolist()), "seed": config.seed, "params": repr(config.params),
-                   "dictionary_frames": config.dictionary_frames, "classifier": [repr(config.classifier_params(k)) for k in ("svm", "knn")]}  # fmt: skip
+                   "dictionary_frames": config.dictionary_frames,
+                   "classifier": [_shared_classifier_settings(config.classifier_params(k)) for k in ("svm", "knn")]}  # fmt: skip
     store = RowStore(cache / "results" if cache else None, fingerprint)
     t_features = time.perf_counter() - t_start
     rows: list[dict[str, Any]] = []
@@ -621,7 +623,7 @@ def run_study(
     not_done: dict[str, int] = {}
     for n, kind in enumerate(kinds):
         got = run_grid(specs, kind, bank, split, store, config.seed, progress=progress, deadline=deadline,
-                       params=functools.partial(config.classifier_params, kind))  # fmt: skip
+                       params=config.classifier_params(kind))  # fmt: skip
         not_done[kind] = len(specs) - len(got)
         rows += got
         if n == 0:
@@ -723,6 +725,7 @@ def combine_pairs(
     ``config.pair_max_size``) plus ``config.extra_pairs``; ``config.pairs`` replaces them."""
     store = store or RowStore(None)
     kind = _pair_kind(rows)
+    want = config.classifier_params(kind)
     pairs = _pairs_for(rows, config)
     out: list[dict[str, Any]] = []
     for n, (a, b) in enumerate(pairs):
@@ -731,17 +734,17 @@ def combine_pairs(
         for comb in ("dlc", "clc"):
             rid = f"{comb}({a['descriptor']} + {b['descriptor']})|{kind}"
             row = store.get(rid)
-            if row is None and deadline is not None and time.monotonic() > deadline:
+            if not _fresh(row, want) and deadline is not None and time.monotonic() > deadline:
                 continue
-            if row is None:
+            if row is None or not _fresh(row, want):
                 stored = [store.probas.get(f"{x['descriptor']}|{kind}") for x in (a, b)]
                 if comb == "dlc" or any(p is None for p in stored):
                     xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
                 r, probas = _fit_eval(
                     xs or [], split, kind, comb, config.seed, stored=stored if comb == "clc" else (),
-                    params=config.classifier_params(kind, a["size"] + b["size"]),
+                    params=want,
                 )  # fmt: skip
-                row = {"id": rid, "descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
+                row = {"id": rid, "solver": _solver_tag(want), "descriptors": [a["descriptor"], b["descriptor"]], "combination": comb,
                        "pair": "same-source" if a["source"] == b["source"] else "different-source",
                        "size": a["size"] + b["size"], "single_cv": [a["cv_accuracy"], b["cv_accuracy"]],
                        "single_test": [a["test_accuracy"], b["test_accuracy"]], **r}  # fmt: skip

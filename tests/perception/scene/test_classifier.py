@@ -51,3 +51,46 @@ def test_missing_class_in_training_and_single_class_error() -> None:
     assert (np.array(clf.predict(x)) != "d").all()
     with pytest.raises(ValueError, match=r"2 classes"):
         fit_classifier(x, ["a"] * 120, groups=np.arange(120) // 30)
+
+
+@pytest.mark.parametrize(("n", "d", "k"), [(160, 6, 3), (60, 200, 3), (80, 10, 2)])
+def test_exact_svm_solves_the_liblinear_problem_to_optimality(n: int, d: int, k: int) -> None:
+    """The same squared-hinge problem as LinearSVC (normal equations for few values, the
+    kernel for many): no worse objective than liblinear run to a tight tolerance, same model."""
+    import warnings
+
+    from sklearn.svm import LinearSVC
+
+    from perception.scene.classifier import linear_svm
+
+    rng = np.random.default_rng(n + d)
+    y = rng.integers(0, k, n)
+    x = rng.normal(size=(n, d)) + y[:, None] * 0.4 * rng.normal(size=d)
+    classes, coef, icpt = linear_svm(x, y, c=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = LinearSVC(C=1.0, tol=1e-10, max_iter=100_000, dual=True).fit(x, y)
+    assert classes.tolist() == ref.classes_.tolist() and coef.shape == ref.coef_.shape == (
+        1 if k == 2 else k,
+        d,
+    )
+
+    def objective(w: np.ndarray, b: np.ndarray) -> np.ndarray:
+        signs = [np.where(y == t, 1.0, -1.0) for t in ([classes[1]] if k == 2 else classes)]
+        return np.array([0.5 * (w[i] @ w[i] + b[i] ** 2) + np.sum(np.maximum(0, 1 - s * (x @ w[i] + b[i])) ** 2)
+                         for i, s in enumerate(signs)])  # fmt: skip
+
+    ours, theirs = objective(coef, icpt), objective(ref.coef_, ref.intercept_)
+    assert np.all(ours <= theirs * (1 + 1e-9))
+    np.testing.assert_allclose(coef, ref.coef_, atol=1e-2)
+    np.testing.assert_allclose(icpt, ref.intercept_, atol=1e-2)
+
+
+def test_liblinear_solver_is_still_available() -> None:
+    x, y = blobs(150, 3)
+    groups = np.arange(150) // 30
+    exact = fit_classifier(x, y, groups=groups)
+    old = fit_classifier(x, y, groups=groups, params=ClassifierParams(solver="liblinear"))
+    assert np.mean(np.array(exact.predict(x)) == np.array(old.predict(x))) > 0.97
+    with pytest.raises(ValueError, match="solver"):
+        ClassifierParams(solver="newton")  # type: ignore[arg-type]

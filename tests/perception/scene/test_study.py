@@ -245,16 +245,43 @@ def test_size_cap_and_the_study_solver_settings() -> None:
         s.name for s in specs
     }
     p = StudyConfig.standard().classifier_params("svm")
-    assert (p.kind, p.max_iter, p.dual) == ("svm", 20, True)
-    assert (StudyConfig().classifier_params("knn").max_iter, StudyConfig().svm_dual) == (2000, "auto")
+    assert (p.kind, p.solver) == ("svm", "exact")  # the benchmark's SVM, at every size
+    assert StudyConfig().classifier_params("knn").kind == "knn"
 
 
-def test_small_descriptors_get_the_converged_solver_and_stale_rows_are_refitted() -> None:
-    cfg = StudyConfig.standard()
-    small, large = cfg.classifier_params("svm", 256), cfg.classifier_params("svm", 257)
-    assert (small.max_iter, small.dual) == (2000, "auto") and (large.max_iter, large.dual) == (20, True)
-    assert study._fresh({"solver": "svm-auto-2000"}, small) and not study._fresh(
-        {"solver": "svm-dual-20"}, small
+def test_rows_of_another_solver_are_refitted() -> None:
+    exact = StudyConfig.standard().classifier_params("svm")
+    old = StudyConfig(svm_solver="liblinear").classifier_params("svm")
+    assert study._fresh({"solver": "svm-exact"}, exact)
+    assert not study._fresh({"solver": "svm-auto-2000"}, exact) and study._fresh(
+        {"solver": "svm-auto-2000"}, old
     )
-    assert study._fresh({}, large)  # untagged rows were made with 20 dual epochs
-    assert not study._fresh(None, large)
+    assert not study._fresh({}, exact)  # untagged rows were made with 20 liblinear dual epochs
+    assert not study._fresh(None, exact)
+
+
+def test_another_svm_solver_refits_the_svm_rows_and_pairs_only(
+    tiny_sim: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    ds = load_dataset(tiny_sim)
+    split = study.split_by_sequence(ds, ["seq02"])
+    cfg = StudyConfig(explicit=(SPECS[0], SPECS[2]), classifiers=("svm", "knn"), dictionary_frames=6)
+    first = study.run_study(ds, cfg, split=split, cache=tmp_path / "c")
+    assert {r["solver"] for r in first["rows"]} == {"svm-exact", "knn"}
+    assert {c["solver"] for c in first["combinations"]} == {"svm-exact"}
+    fits: list[str] = []
+    real_fit = study.fit_classifier
+
+    def counting(*a: Any, **k: Any) -> Any:
+        fits.append(k["params"].kind)
+        return real_fit(*a, **k)
+
+    monkeypatch.setattr(study, "fit_classifier", counting)
+    old = study.run_study(
+        ds, dataclasses.replace(cfg, svm_solver="liblinear"), split=split, cache=tmp_path / "c"
+    )
+    # 2 SVM rows and the DLC pair refitted (the CLC pair reuses the parts' new probabilities),
+    # the k-NN rows reused
+    assert fits == ["svm"] * 3
+    assert {r["solver"] for r in old["rows"]} == {"svm-auto-2000", "knn"}
+    assert {c["solver"] for c in old["combinations"]} == {"svm-auto-2000"}
