@@ -72,9 +72,9 @@ class BenchConfig:
     models_per_scene: int = 3
     eps_mr: float = 2.0
     pr_scale_mr: float = 9.0
-    #: SBP occupancy grids besides the default one whose precision-recall is measured too
-    #: (descriptor size against distinctiveness, thesis Table 5.2)
-    sbp_grids: tuple[tuple[int, int, int], ...] = ((8, 8, 2), (8, 8, 4))
+    #: SBP descriptor layouts besides the default one whose precision-recall is measured too
+    #: (descriptor size against distinctiveness, thesis Table 5.2): (occupancy grid, height bits)
+    sbp_grids: tuple[tuple[tuple[int, int, int], bool], ...] = (((8, 8, 2), True), ((8, 8, 4), True))
     diagonal_m: float = 0.2
     seed: int = 0
 
@@ -282,10 +282,11 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     timing_by_scale: dict[str, dict[str, list[float]]] = {}
     pr: dict[str, Any] = {}
     match_time: dict[str, Any] = {}
-    desc_time = {"SBP": [0.0, 0], "FPFH": [0.0, 0]}
+    desc_time = {k: [0.0, 0] for k in TIMED_DESCRIPTORS}
     model_desc: dict[tuple[str, str, float], np.ndarray] = {}  # (model, method, radius) -> descriptors
-    grid_bytes = {_grid_name(g): DescriptorConfig(radius_m=1.0, grid=g).n_bytes for g in cfg.sbp_grids}
+    grid_bytes = {_grid_name(g): _variant_config(g, 1.0).n_bytes for g in cfg.sbp_grids}
     dcfg_bytes = DescriptorConfig(radius_m=1.0).n_bytes
+    compact_bytes = DescriptorConfig.compact(1.0).n_bytes
     for scale in cfg.scales_mr:
         radius = scale * mr
         model_kp = {d: {n: detect(d, p, radius)[0] for n, p in models.items()} for d in DETECTORS}
@@ -346,7 +347,7 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     us_per_desc = {k: 1e6 * v[0] / max(v[1], 1) for k, v in desc_time.items()}
     report = _summarise(
         cfg, mr, rep, pr, us_per_point, us_by_scale, us_per_corr, us_per_desc,
-        {"SBP": dcfg_bytes, "FPFH": FPFH_BYTES, "SHOT": SHOT_BYTES} | grid_bytes,
+        {"SBP": dcfg_bytes, "SBP-16": compact_bytes, "FPFH": FPFH_BYTES, "SHOT": SHOT_BYTES} | grid_bytes,
     )  # fmt: skip
     report["wall_s"] = time.perf_counter() - t_start
     report["load_average"] = {"start": load_start, "end": os.getloadavg()[0], "cpus": os.cpu_count()}
@@ -358,12 +359,24 @@ def run(cfg: BenchConfig, out_dir: Path, *, log: Any = print) -> dict[str, Any]:
     return report
 
 
-def _grid_name(grid: tuple[int, int, int]) -> str:
-    return "SBP " + "x".join(map(str, grid))
+#: descriptors whose matching is timed (SBP: the default layout, SBP-16: the compact one)
+TIMED_DESCRIPTORS = ("SBP", "SBP-16", "FPFH")
+
+
+def _grid_name(variant: tuple[tuple[int, int, int], bool]) -> str:
+    grid, height_bits = variant
+    return "SBP " + "x".join(map(str, grid)) + ("+h" if height_bits else "")
+
+
+def _variant_config(variant: tuple[tuple[int, int, int], bool], radius_m: float) -> Any:
+    from perception.keypoints import DescriptorConfig
+
+    grid, height_bits = variant
+    return DescriptorConfig(radius_m=radius_m, grid=grid, height_bits=height_bits)
 
 
 def _pr_methods(cfg: BenchConfig) -> list[str]:
-    return ["SBP", "FPFH"] + [_grid_name(g) for g in cfg.sbp_grids]
+    return ["SBP", "SBP-16", "FPFH"] + [_grid_name(g) for g in cfg.sbp_grids]
 
 
 def _numpy_hamming_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> None:
@@ -393,6 +406,7 @@ def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, floa
     1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is kept beside it
     as `<method>_median`, which includes the machine's background load). Methods:
     SBP: exact Hamming in faiss (perception.keypoints.match_hamming);
+    SBP-16: the same on the 16-byte compact layout (DescriptorConfig.compact);
     SBP-numpy: the same distances by numpy popcount, the reference brute force;
     FPFH: scipy's KD-tree, the classic way (PCL/open3d use FLANN KD-trees);
     FPFH-flat: exact brute-force L2 in faiss (BLAS), which beats the KD-tree in 33 dimensions.
@@ -404,12 +418,13 @@ def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, floa
 
     methods = {
         "SBP": ("SBP", match_hamming),
+        "SBP-16": ("SBP-16", match_hamming),
         "SBP-numpy": ("SBP", _numpy_hamming_two),
         "FPFH": ("FPFH", match_float),
         "FPFH-flat": ("FPFH", _faiss_l2_two),
     }
     data: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for kind in ("SBP", "FPFH"):
+    for kind in TIMED_DESCRIPTORS:
         pairs = sets.get(kind + "_sets", [])
         if pairs:
             seen: dict[int, np.ndarray] = {}
@@ -468,14 +483,19 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
     eps = 2.0 * mr
     d_radius = 2.0 * radius
     dcfg = DescriptorConfig(radius_m=d_radius)
+    ccfg = DescriptorConfig.compact(d_radius)
     t0 = time.perf_counter()
     ds = compute_descriptors(pts, kp, dcfg).packed
     desc_time["SBP"][0] += time.perf_counter() - t0
     desc_time["SBP"][1] += len(kp)
+    t0 = time.perf_counter()
+    ds16 = compute_descriptors(pts, kp, ccfg).packed
+    desc_time["SBP-16"][0] += time.perf_counter() - t0
+    desc_time["SBP-16"][1] += len(kp)
     fs, tf = fpfh(pts, kp, d_radius, mr)
     desc_time["FPFH"][0] += tf
     desc_time["FPFH"][1] += len(kp)
-    variants = {_grid_name(g): DescriptorConfig(radius_m=d_radius, grid=g) for g in grids}
+    variants = {_grid_name(g): _variant_config(g, d_radius) for g in grids}
     ds_var = {k: compute_descriptors(pts, kp, c).packed for k, c in variants.items()}
     kp_tree = cKDTree(kp)
     n_pos = 0
@@ -486,17 +506,19 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
         n_pos += int((kp_tree.query(moved)[0] < eps).sum())
         if (n, "SBP", d_radius) not in model_desc:
             model_desc[n, "SBP", d_radius] = compute_descriptors(models[n], model_kp[n], dcfg).packed
+            model_desc[n, "SBP-16", d_radius] = compute_descriptors(models[n], model_kp[n], ccfg).packed
             model_desc[n, "FPFH", d_radius] = fpfh(models[n], model_kp[n], d_radius, mr)[0]
             for k, c in variants.items():
                 model_desc[n, k, d_radius] = compute_descriptors(models[n], model_kp[n], c).packed
         dm, fm = model_desc[n, "SBP", d_radius], model_desc[n, "FPFH", d_radius]
         runs: list[tuple[str, Any, np.ndarray, np.ndarray]] = [
-            ("SBP", match_hamming, dm, ds), ("FPFH", match_float, fm, fs),
+            ("SBP", match_hamming, dm, ds), ("SBP-16", match_hamming, model_desc[n, "SBP-16", d_radius], ds16),
+            ("FPFH", match_float, fm, fs),
         ]  # fmt: skip
         runs += [(k, match_hamming, model_desc[n, k, d_radius], ds_var[k]) for k in variants]
         for key, fn, q, t in runs:
             m = fn(q, t, max_ratio=None)
-            if key in ("SBP", "FPFH"):
+            if key in TIMED_DESCRIPTORS:
                 match_time.setdefault(key + "_sets", []).append((q, t))
             correct = np.linalg.norm(kp[m.train] - moved[m.query], axis=1) < eps
             pr_acc[key].append(np.stack([m.ratio, correct.astype(float)], axis=1))
@@ -508,6 +530,12 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
     # The target compares SBP with the faster of the two exact FPFH matchers.
     fpfh_best = min(us_corr["FPFH"], us_corr.get("FPFH-flat", np.inf))
     matching_ratio = fpfh_best / max(us_corr["SBP"], 1e-12)
+    compact_ratio = fpfh_best / max(us_corr.get("SBP-16", np.nan), 1e-12)
+    mean_auc = (
+        {k: float(np.mean([v[k]["auc"] for v in pr.values()])) for k in ("SBP", "SBP-16", "FPFH")}
+        if pr
+        else {}
+    )
     mean_rel = {d: float(np.mean([rep[k][d]["relative"] for k in low_noise])) for d in DETECTORS}
     return {
         "config": asdict(cfg),
@@ -532,6 +560,8 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
             "fpfh_flat_over_sbp_time_per_correspondence": us_corr.get("FPFH-flat", np.nan)
             / max(us_corr["SBP"], 1e-12),
             "fpfh_best_over_sbp_time_per_correspondence": matching_ratio,
+            "fpfh_best_over_sbp16_time_per_correspondence": compact_ratio,
+            "mean_pr_auc": mean_auc,
             "sbp_numpy_over_sbp_time_per_correspondence": us_corr.get("SBP-numpy", np.nan)
             / max(us_corr["SBP"], 1e-12),
             "fpfh_over_sbp_descriptor_time": us_desc["FPFH"] / max(us_desc["SBP"], 1e-12),
@@ -542,6 +572,8 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
             "detection_5x_faster_than_iss": us_pt["ISS"] / max(us_pt["SBP"], 1e-12) >= 5.0,
             "repeatability_at_least_iss_noise_le_0.3": mean_rel["SBP"] >= mean_rel["ISS"],
             "matching_5x_faster_than_fpfh": matching_ratio >= 5.0,
+            "compact_matching_5x_faster_than_fpfh": compact_ratio >= 5.0,
+            "compact_more_distinctive_than_fpfh": bool(mean_auc) and mean_auc["SBP-16"] > mean_auc["FPFH"],
         },
     }
 
@@ -586,6 +618,7 @@ def _markdown(r: dict[str, Any]) -> str:
     ]
     matchers = (
         ("SBP", "SBP", "faiss binary flat (exact)"),
+        ("SBP-16", "SBP-16", "faiss binary flat (exact)"),
         ("SBP", "SBP-numpy", "numpy popcount (exact)"),
         ("FPFH", "FPFH", "scipy KD-tree (exact)"),
         ("FPFH", "FPFH-flat", "faiss flat L2 (exact)"),
@@ -602,8 +635,9 @@ def _markdown(r: dict[str, Any]) -> str:
         "",
         "## Precision-recall (AUC, max recall)",
         "",
-        f"SBP is the default {r['descriptor_bytes']['SBP']}-byte descriptor; the other SBP columns are "
-        "other occupancy grids (bytes: "
+        f"SBP is the default {r['descriptor_bytes']['SBP']}-byte descriptor, SBP-16 the "
+        f"{r['descriptor_bytes'].get('SBP-16', '?')}-byte compact layout; the other SBP columns are "
+        "other layouts, occupancy grid +h with height bits (bytes: "
         + ", ".join(f"{k} {r['descriptor_bytes'].get(k, '?')}" for k in methods if k.startswith("SBP "))
         + ").",
         "",

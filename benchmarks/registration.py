@@ -12,10 +12,12 @@ frame, and scored against the simulator's ground truth:
   of it in the frame's ground-truth instance mask).
 
 Methods, in the same run on the same frames:
-- view (the console's): object-sized segments of the view (planes removed), LRF z oriented
+- view: object-sized segments of the view (planes removed), LRF z oriented
   towards the camera in the view and outwards on the mesh, dense keypoints, prioritised
   RANSAC, fitness on the mesh's visible side, segment coverage (RegistrationConfig.for_view
   + register_segmented);
+- view+up (the console's): view, with LRF x axes aligned with gravity (`up_m`);
+- view+up-16B: view+up with the 16-byte compact SBP descriptor instead of the 32-byte one;
 - baseline: the same segments and dense keypoints, LRF signs by the neighbour majority,
   uniform RANSAC, fitness over the whole model (what registration did before).
 
@@ -40,6 +42,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "benchmarks" / "results" / "registration"
+
+#: the methods compared, in report order (module doc)
+METHODS = ("view+up", "view+up-16B", "view", "baseline")
 
 #: model key -> (sim object name, robot poses (x, y, yaw) about 1 m from it, facing it)
 VIEWS: dict[str, tuple[str, list[tuple[float, float, float]]]] = {
@@ -93,6 +98,9 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
     def configs(camera: tuple[float, float, float]) -> dict[str, RegistrationConfig]:
         return {
             "view+up": RegistrationConfig.for_view(camera, min_fitness=0.5, up_m=(0.0, 0.0, 1.0)),
+            "view+up-16B": RegistrationConfig.for_view(
+                camera, min_fitness=0.5, up_m=(0.0, 0.0, 1.0), compact_descriptor=True
+            ),
             "view": RegistrationConfig.for_view(camera, min_fitness=0.5),
             "baseline": RegistrationConfig(model_keypoints="dense", scene_keypoints="dense", min_fitness=0.5),
         }
@@ -136,7 +144,7 @@ def run(out_dir: Path, *, max_range_m: float = 2.5, log: Any = print) -> dict[st
                     + f" {ms:.0f} ms"
                 )
     summary: dict[str, Any] = {}
-    for method in ("view+up", "view", "baseline"):
+    for method in METHODS:
         mine = [r for r in rows if r["method"] == method]
         present = [r for r in mine if r["present"]]
         summary[method] = {

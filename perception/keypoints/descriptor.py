@@ -14,6 +14,13 @@ Default 8 x 8 x 3 occupancy + 64 height bits = 256 bits = 32 bytes, against 1408
 (benchmarks/results/keypoints) 8 x 8 x 3 matches about as well as the earlier 8 x 8 x 4 (mean
 precision-recall AUC 0.054 vs 0.055 on seed 0, 0.098 vs 0.123 on seed 1), and both better than
 FPFH on the same keypoints (0.029, 0.055).
+
+`DescriptorConfig.compact` is the 16-byte layout: 8 x 8 x 1 column occupancy + 64 height bits,
+a 3-level height map (empty, below, above the patch's mean). faiss's 16-byte kernel matches it
+about 1.7x faster than 32 bytes; its precision-recall AUC is 80-89% of the 32-byte default's and
+1.6x FPFH's on the benchmark. It is for matching against large descriptor sets, where
+matching time dominates; registration keeps the default, which gave no false alarm on the sim
+views where the compact one gave one (benchmarks/results/registration).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from .matching import U8, pack_bits
 
 SHOT_BYTES = 352 * 4
 FPFH_BYTES = 33 * 4
+COMPACT_GRID = (8, 8, 1)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,6 +56,11 @@ class DescriptorConfig:
             raise ValueError(f"grid must be three positive bin counts, got {self.grid}")
         if not 0.0 < self.z_extent <= 1.0:
             raise ValueError("z_extent must be in (0, 1]")
+
+    @classmethod
+    def compact(cls, radius_m: float) -> DescriptorConfig:
+        """The 16-byte layout (module doc): column occupancy and height bits on an 8 x 8 grid."""
+        return cls(radius_m=radius_m, grid=COMPACT_GRID, height_bits=True)
 
     @property
     def n_bits(self) -> int:

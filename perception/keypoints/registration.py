@@ -61,6 +61,8 @@ class RegistrationConfig:
     up_m: the up direction, when the object stands upright in the scene as in the model frame
     (the sim's and the console's models: z up in both). LRF x axes are then aligned with it
     (lrf.py), which makes them agree between a view and a whole model.
+    compact_descriptor: the 16-byte SBP layout (DescriptorConfig.compact) instead of the
+    32-byte default: faster matching, a little less distinctive.
     """
 
     voxel_m: float | None = None
@@ -78,7 +80,14 @@ class RegistrationConfig:
     viewpoint_m: tuple[float, float, float] | None = None
     up_m: tuple[float, float, float] | None = None
     prioritised: bool = False
+    compact_descriptor: bool = False
     seed: int = 0
+
+    def descriptor(self, radius_m: float) -> DescriptorConfig:
+        """The SBP descriptor settings at support radius `radius_m`."""
+        if self.compact_descriptor:
+            return DescriptorConfig.compact(radius_m)
+        return DescriptorConfig(radius_m=radius_m)
 
     @classmethod
     def for_view(cls, viewpoint_m: tuple[float, float, float], **overrides: Any) -> RegistrationConfig:
@@ -233,7 +242,7 @@ def _model_features(model: FloatArray, cfg: RegistrationConfig) -> _ModelFeature
     up = None if cfg.up_m is None else np.asarray(cfg.up_m, dtype=np.float64)
     # With a viewpoint, the model's LRFs face outwards (away from its centroid).
     outward = None if cfg.viewpoint_m is None else model_kp - model_ds.mean(axis=0)
-    dm = compute_descriptors(model_ds, model_kp, DescriptorConfig(radius_m=radius), z_toward=outward, up=up)
+    dm = compute_descriptors(model_ds, model_kp, cfg.descriptor(radius), z_toward=outward, up=up)
     return _ModelFeatures(
         model, diag, voxel, radius, model_ds, model_kp, dm, (time.perf_counter() - t0) * 1e3
     )
@@ -286,7 +295,7 @@ def _register(
     viewpoint = None if cfg.viewpoint_m is None else np.asarray(cfg.viewpoint_m, dtype=np.float64)
     up = None if cfg.up_m is None else np.asarray(cfg.up_m, dtype=np.float64)
     facing = None if viewpoint is None else viewpoint - scene_kp
-    ds = compute_descriptors(scene_ds, scene_kp, DescriptorConfig(radius_m=radius), z_toward=facing, up=up)
+    ds = compute_descriptors(scene_ds, scene_kp, cfg.descriptor(radius), z_toward=facing, up=up)
     timing["features"] = (time.perf_counter() - t1) * 1e3
 
     t2 = time.perf_counter()

@@ -18,17 +18,20 @@ def test_benchmark_tiny_run(tmp_path: Path, shared_data: Path) -> None:
     spec.loader.exec_module(bench)
     cfg = bench.BenchConfig(
         models=("bunny", "teapot"), model_points=800, scales_mr=(8.0,), noise_mr=(0.3,),
-        n_scenes=1, n_views=1, models_per_scene=2, pr_scale_mr=8.0, sbp_grids=((8, 8, 2),),
+        n_scenes=1, n_views=1, models_per_scene=2, pr_scale_mr=8.0, sbp_grids=(((8, 8, 2), True),),
     )  # fmt: skip
     report = bench.run(cfg, tmp_path, log=lambda *_: None)
     saved = json.loads((tmp_path / "report.json").read_text())
     assert set(saved["detector_us_per_point"]) == {"SBP", "SBP-noLRF", "ISS"}
     assert "iss_over_sbp_time_per_point" in report["ratios"]
     corr = saved["matching_us_per_correspondence"]
-    assert {"SBP", "SBP-numpy", "FPFH", "FPFH-flat"} <= set(corr)
-    assert all(corr[k] > 0 for k in ("SBP", "SBP-numpy", "FPFH", "FPFH-flat"))
+    assert {"SBP", "SBP-16", "SBP-numpy", "FPFH", "FPFH-flat"} <= set(corr)
+    assert all(corr[k] > 0 for k in ("SBP", "SBP-16", "SBP-numpy", "FPFH", "FPFH-flat"))
     pr = next(iter(saved["precision_recall"].values()))
-    assert set(pr) == {"SBP", "FPFH", "SBP 8x8x2"}
-    assert saved["descriptor_bytes"]["SBP 8x8x2"] == 24 and saved["descriptor_bytes"]["SBP"] == 32
+    assert set(pr) == {"SBP", "SBP-16", "FPFH", "SBP 8x8x2+h"}
+    sizes = saved["descriptor_bytes"]
+    assert (sizes["SBP 8x8x2+h"], sizes["SBP"], sizes["SBP-16"]) == (24, 32, 16)
+    assert set(saved["ratios"]["mean_pr_auc"]) == {"SBP", "SBP-16", "FPFH"}
+    assert "compact_matching_5x_faster_than_fpfh" in saved["targets"]
     for name in ("report.md", "repeatability.png", "precision_recall.png", "time_per_point.png"):
         assert (tmp_path / name).stat().st_size > 0

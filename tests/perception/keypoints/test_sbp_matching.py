@@ -100,3 +100,23 @@ def test_descriptor_size_and_self_match(bunny_res3: np.ndarray) -> None:
     assert d.packed.shape == (len(kps), 32)
     m = match_hamming(d.packed, d.packed, max_ratio=None)
     np.testing.assert_array_equal(m.distance, 0)
+
+
+def test_compact_descriptor_is_16_bytes_and_still_finds_its_twin(bunny_res3: np.ndarray) -> None:
+    """The 16-byte layout on a rotated, noisy copy: most keypoints' nearest descriptor is their
+    own counterpart (chance would be 1 in 95), close to the 32-byte default's rate."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    rot = Rotation.random(random_state=1).as_matrix()
+    moved = bunny_res3 @ rot.T + rng.normal(0.0, 2e-4, bunny_res3.shape)
+    kps = bunny_res3[::20]
+    hit_rate = {}
+    for cfg in (DescriptorConfig(radius_m=0.015), DescriptorConfig.compact(0.015)):
+        a = compute_descriptors(bunny_res3, kps, cfg).packed
+        b = compute_descriptors(moved, kps @ rot.T, cfg).packed
+        assert a.shape == (len(kps), cfg.n_bytes)
+        m = match_hamming(a, b, max_ratio=None)
+        hit_rate[cfg.n_bytes] = float(np.mean(m.train == m.query))
+    assert set(hit_rate) == {16, 32}
+    assert hit_rate[16] >= 0.3 and hit_rate[16] >= 0.7 * hit_rate[32]
