@@ -248,12 +248,19 @@ class SentenceView:
     ancestor chains, frame-independent token features. Build it once per sentence when
     labelling elements for several predicates or candidate frames."""
 
-    __slots__ = ("chains", "classes", "kids", "static")
+    __slots__ = ("chains", "classes", "kids", "left", "right", "static")
 
     def __init__(self, tokens: Sequence[Token]) -> None:
         n = len(tokens)
         self.kids = _children(tokens)
         self.chains = [_ancestors(tokens, i) for i in range(n)]
+        # each token's subtree edges (the span the token heads), for the subtree features
+        self.left = list(range(n))
+        self.right = list(range(n))
+        for i in range(n):
+            for a in self.chains[i]:
+                self.left[a] = min(self.left[a], i)
+                self.right[a] = max(self.right[a], i)
         self.classes = [_word_class(tok) for tok in tokens]
         self.static: FeatureSeq = []
         for tok in tokens:
@@ -282,10 +289,12 @@ def argument_features(
     other_predicates: Sequence[int] = (),
     spatial: Sequence[str] | None = None,
     view: SentenceView | None = None,
+    subtree: bool = False,
 ) -> FeatureSeq:
     """Stage-2 features of every token relative to one predicate (its head token index);
     `spatial`: see :func:`spatial_relations`; `view`: this sentence's :class:`SentenceView`
-    (built here when not given)."""
+    (built here when not given); `subtree`: also the span-boundary features of
+    :func:`_subtree_features` (where the token lies in its phrase's dependency subtree)."""
     v = view if view is not None else SentenceView(tokens)
     kids, chains = v.kids, v.chains
     n = len(tokens)
@@ -357,5 +366,52 @@ def argument_features(
             f.append("anchorEnd")
         nearest = min([predicate, *others], key=lambda q: (abs(q - i), q != predicate))
         f.append("nearest" if nearest == predicate else "notNearest")
+        if subtree:
+            f += _subtree_features(tokens, v, i, predicate, anchors[i], frame)
         out.append(f)
     return out
+
+
+#: Dependency relations that open a phrase a span may or may not take in ("the cup | that is on
+#: the table", "to the kitchen | and then", "me | slowly").
+_CLAUSE_DEPS = frozenset(["relcl", "acl", "advcl", "conj", "cc", "advmod", "npadvmod", "prep", "appos"])
+
+
+def _subtree_features(
+    tokens: Sequence[Token], v: SentenceView, i: int, predicate: int, anchor: int | None, frame: str
+) -> list[str]:
+    """Span-boundary features: is the token the first / last of its anchor's subtree (the phrase
+    under the predicate's child) and of its own head's subtree, the clause-like relation
+    (relcl, conj, prep, advmod, ...) nearest the anchor between the token and the anchor (the
+    kind of attachment a span would have to take in), and where the token lies relative to the
+    phrase's head word."""
+    f: list[str] = []
+    if anchor is None:
+        return f
+    if i == v.left[anchor]:
+        f.append("aL")
+    if i == v.right[anchor]:
+        f += ["aR", f"FaR={frame}|{tokens[anchor].dep}"]
+    head = tokens[i].head
+    if head != i and head != predicate:
+        if i == v.left[head]:
+            f.append("hL")
+        if v.right[i] == v.right[head]:
+            f.append("hR")
+    rel = "-"
+    cur = i
+    for a in v.chains[i]:
+        if cur == anchor:
+            break
+        if tokens[cur].dep in _CLAUSE_DEPS:
+            rel = tokens[cur].dep
+        cur = a
+    f += [f"sub={rel}", f"Fsub={frame}|{tokens[anchor].dep}|{rel}"]
+    phrase_head = anchor
+    if tokens[anchor].pos == "ADP":
+        phrase_head = next((c for c in v.kids[anchor] if tokens[c].dep == "pobj"), anchor)
+    if i == phrase_head:
+        f.append("phraseHead")
+    elif i > phrase_head:
+        f.append(f"afterHead={rel}")
+    return f

@@ -214,6 +214,7 @@ class FrameParser:
         #: analyse with spaCy exactly as it ships, without the speed-ups of
         #: :mod:`dialogue.nlu.analysis` (the same output, slower; for benchmarks)
         self.plain_spacy = False
+        self._subtree = bool(self.meta.get("config", {}).get("subtree_features", False))
         self._lock = threading.Lock()
 
     @classmethod
@@ -349,6 +350,7 @@ class FrameParser:
             other_predicates=heads,
             spatial=spatial,
             view=view,
+            subtree=self._subtree,
         )
         elements: list[ParsedElement] = []
         seen = set()

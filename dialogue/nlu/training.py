@@ -41,6 +41,9 @@ class TrainingConfig:
     use_map: bool = True
     #: with `use_map`, train on each command with a map a second time without it
     also_without_map: bool = True
+    #: stage 2 also sees where each token lies in its phrase's dependency subtree
+    #: (features._subtree_features); kept in the model so the parser computes the same
+    subtree_features: bool = False
 
 
 def _token_range(tokens: Sequence[Token], start: int, end: int) -> list[int]:
@@ -152,6 +155,7 @@ def train_parser_on(
                 other_predicates=heads,
                 spatial=inst.spatial,
                 view=view,
+                subtree=config.subtree_features,
             )
             stage2.append((feats, labels))
     t1 = time.perf_counter()
@@ -193,6 +197,7 @@ def train_parser_on(
             "min_feature_freq": config.min_feature_freq,
             "use_map": config.use_map,
             "also_without_map": config.also_without_map,
+            "subtree_features": config.subtree_features,
         },
     }
     if decoding is not None:

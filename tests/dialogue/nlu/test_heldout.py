@@ -63,3 +63,16 @@ def test_folds_are_seeded_and_stratified(huric_en: Path) -> None:
     assert folds == stratified_folds(commands, 5, seed=1) != stratified_folds(commands, 5, seed=2)
     assert sorted(i for f in folds for i in f) == list(range(len(commands)))
     assert max(map(len, folds)) - min(map(len, folds)) <= 1
+
+
+def test_subtree_features_are_kept_in_the_model(huric_en: Path, tmp_path: Path) -> None:
+    """A model trained with the span-boundary features says so, and its parser computes them."""
+    from dialogue.nlu.training import TrainingConfig
+
+    commands = load_annotated([huric_en / "Simpleset"])
+    plain = FrameParser.load(train_parser_on(commands, tmp_path / "plain"))
+    model = train_parser_on(commands, tmp_path / "subtree", config=TrainingConfig(subtree_features=True))
+    parser = FrameParser.load(model)
+    assert parser.meta["config"]["subtree_features"] is True and parser._subtree
+    assert not plain._subtree
+    assert parser.parse("bring the mug on the table to the kitchen").frames[0].frame == "Bringing"
