@@ -52,14 +52,14 @@ def _recognition(method: str, detector: str, classifier: str, detector_onnx: Pat
 def _pipeline(method: str, opts: Any, db: Path | None = None) -> Any:
     from perception.objects.efficientnet import ModelError
     from perception.objects.factory import build_segmenter
-    from perception.semantic_map import MapPipeline, MapStore, SemanticMap
+    from perception.semantic_map import MapPipeline, MapStore, SemanticMap, map_config_for
 
     try:
         seg = build_segmenter(method, opts)  # type: ignore[arg-type]
     except ModelError as exc:
         _fail(str(exc))
     store = MapStore(db) if db is not None else None
-    return MapPipeline(seg, SemanticMap(store=store))
+    return MapPipeline(seg, SemanticMap(map_config_for(seg), store=store))
 
 
 def _coco_subset(scores: dict[str, Any]) -> dict[str, Any]:
@@ -86,8 +86,14 @@ def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str,
 
     sim = SimBackend(realtime=False, seed=seed)
     pipe = _pipeline(method, opts)
-    tour = run_tour(sim, pipe, TourConfig())
+    # The detector method's tour adds the inspection views (every support surface from
+    # 0.55 and 0.9 m): a 2D detector needs objects larger in the image than the places give.
+    # The CNN methods keep the tour of the places: their sim head was trained on views near
+    # them, and the close views cost rgs precision (0.90 -> 0.56, seed 0) at equal recall.
+    tour_cfg = TourConfig(inspect=method == "detector")
+    tour = run_tour(sim, pipe, tour_cfg)
     result: dict[str, Any] = score_map(pipe.map, sim.objects())
+    tour["inspection_views"] = tour_cfg.inspect
     result.update({"method": method, "seed": seed, "ms_per_frame": tour["ms_per_frame"], "tour": tour,
                    "skipped_frames": pipe.skipped, "coco_classes": _coco_subset(result)})  # fmt: skip
     if opts.detector and method == "detector":
@@ -98,7 +104,7 @@ def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str,
         before = {o.name: o.box.center_m for o in sim.objects()}
         names = move_objects(sim, [("coffee mug", "coffee table"), ("water bottle", "dining table"),
                                    ("book", "kitchen counter")])  # fmt: skip
-        tour2 = run_tour(sim, pipe, TourConfig())
+        tour2 = run_tour(sim, pipe, tour_cfg)
         result["moved_scenario"] = {
             **score_map(pipe.map, sim.objects()),
             **moved_scores(pipe.map, sim.objects(), names, before),

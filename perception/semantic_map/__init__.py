@@ -7,6 +7,7 @@ from .lifelong import SemanticMap as SemanticMap
 from .lifelong import ShortTermValidator as ShortTermValidator
 from .pipeline import FrameResult as FrameResult
 from .pipeline import MapPipeline as MapPipeline
+from .pipeline import map_config_for as map_config_for
 from .search import Location as Location
 from .search import Viewpoint as Viewpoint
 from .search import plan_active_search as plan_active_search

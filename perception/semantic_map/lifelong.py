@@ -7,7 +7,11 @@
   detection matching a candidate (same class, within ``merge_m``) raises it
   (``p += hit_gain * (1 - p)``) and pulls its position; a candidate whose spot the camera
   sees (inside the image, in range, and the depth image reaches it: not occluded) without
-  detecting it is lowered (``p *= miss_factor``). Below ``forget_below`` it is forgotten.
+  detecting it is lowered (``p *= miss_factor``, or its odds with ``miss_on_odds``), at most
+  once per ``miss_interval_s`` (frames a moment apart from one pose are not independent
+  evidence) and only when its box projects to at least ``min_miss_size_fraction`` of the
+  image height (a detector cannot be blamed for missing what is a few pixels across). Below
+  ``forget_below`` it is forgotten.
   So a moved object fades at its old spot and is validated anew at the new one.
 
 Every update is written to the optional :class:`MapStore` in one transaction, and the map is
@@ -54,6 +58,11 @@ class MapConfig:
     visible_margin_px: int = 6
     min_in_view_fraction: float = 0.6  # of the object's projected box, for negative evidence
     occlusion_margin_m: float = 0.12
+    miss_interval_s: float = 0.5  # an object is lowered at most once per interval
+    min_miss_size_fraction: float = 0.1  # projected box's larger side / image height, for a miss
+    miss_on_odds: bool = False
+    """Lower the odds p / (1 - p) by ``miss_factor`` instead of p: for a detector that often
+    misses what it sees (a miss is weak evidence), so one miss does not undo many hits."""
 
     def __post_init__(self) -> None:
         if self.confirm_count < 1 or self.confirm_window_s <= 0:
@@ -61,9 +70,11 @@ class MapConfig:
         if not (self.gate_m > 0 and self.merge_m > 0):
             raise ValueError("gate_m and merge_m must be positive")
         for name in ("initial_probability", "hit_gain", "miss_factor", "forget_below", "position_alpha",
-                     "min_in_view_fraction"):  # fmt: skip
+                     "min_in_view_fraction", "min_miss_size_fraction"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not self.miss_interval_s >= 0:
+            raise ValueError(f"miss_interval_s must be >= 0, got {self.miss_interval_s}")
         lo, hi = self.visible_range_m
         if not 0 <= lo < hi:
             raise ValueError(
@@ -138,6 +149,7 @@ class SemanticMap:
         self._validator = ShortTermValidator(self.config)
         self._next_id = 1
         self._history: dict[int, list[HistoryEvent]] = {}
+        self._last_miss_s: dict[int, float] = {}
         if store is not None:
             for o in store.load():
                 self._objects[o.id] = o
@@ -228,8 +240,13 @@ class SemanticMap:
             self._validator.expire(now)
             missed, forgotten = [], []
             for oid in self.visible_ids(frame, [o for o in objs.values() if o.id not in seen]):
+                if now - self._last_miss_s.get(oid, -math.inf) < cfg.miss_interval_s:
+                    continue
+                self._last_miss_s[oid] = now
                 o = objs[oid]
                 p = o.probability * cfg.miss_factor
+                if cfg.miss_on_odds:  # 0.99 -> 0.98 rather than 0.59 with miss_factor 0.6
+                    p = p / (p + 1.0 - o.probability)
                 if p < cfg.forget_below:
                     del objs[oid]
                     forgotten.append(oid)
@@ -272,7 +289,8 @@ class SemanticMap:
             ui, vi = round(u), round(v)
             if not (m <= ui < k.width - m and m <= vi < k.height - m):
                 continue
-            if self._box_in_view(o, camera_from_world, frame) < cfg.min_in_view_fraction:
+            in_view, size_px = self._box_in_view(o, camera_from_world, frame)
+            if in_view < cfg.min_in_view_fraction or size_px < cfg.min_miss_size_fraction * k.height:
                 continue
             patch = depth[vi - 2 : vi + 3, ui - 2 : ui + 3]
             valid = patch[patch > 0]
@@ -282,18 +300,23 @@ class SemanticMap:
                 out.append(o.id)
         return out
 
-    def _box_in_view(self, o: MapObject, camera_from_world: np.ndarray, frame: RgbdFrame) -> float:
-        """The fraction of the object's projected box rectangle inside the image."""
+    def _box_in_view(
+        self, o: MapObject, camera_from_world: np.ndarray, frame: RgbdFrame
+    ) -> tuple[float, float]:
+        """The fraction of the object's projected box rectangle inside the image, and the
+        rectangle's larger side in pixels."""
         k = frame.intrinsics
         half = 0.5 * np.asarray(o.extent_m, np.float64)
         cam = transform_points(camera_from_world, np.asarray(o.position_m, np.float64) + _BOX_CORNERS * half)
         if not np.all(cam[:, 2] > 1e-3):
-            return 0.0
+            return 0.0, 0.0
         uv, _ = project_points(cam, k)
         (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
         inside_w = np.clip(min(u1, k.width) - max(u0, 0.0), 0.0, None)
         inside_h = np.clip(min(v1, k.height) - max(v0, 0.0), 0.0, None)
-        return float(inside_w * inside_h / (max(u1 - u0, 1e-6) * max(v1 - v0, 1e-6)))
+        return float(inside_w * inside_h / (max(u1 - u0, 1e-6) * max(v1 - v0, 1e-6))), float(
+            max(u1 - u0, v1 - v0)
+        )
 
     def clear(self) -> None:
         """Forget everything (not persisted objects' history)."""

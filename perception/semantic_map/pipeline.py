@@ -13,7 +13,7 @@ from perception.objects.segmentation import Segmenter
 from perception.objects.types import ObjectHypothesis
 from robot_io.messages import RgbdFrame
 
-from .lifelong import SemanticMap
+from .lifelong import MapConfig, SemanticMap
 from .types import MapUpdate
 
 log = logging.getLogger(__name__)
@@ -25,6 +25,16 @@ class FrameResult:
     update: MapUpdate
     segment_ms: float
     total_ms: float
+
+
+def map_config_for(segmenter: Segmenter) -> MapConfig:
+    """The map's tuning for a segmentation method: a learned 2D detector (the detector method
+    without the simulator's oracle) misses much of what it sees, so its misses lower the odds
+    (``miss_on_odds``), not the probability; the other methods keep the default."""
+    detector = getattr(segmenter, "detector", None)
+    if detector is not None and getattr(detector, "name", "") != "ground-truth":
+        return MapConfig(miss_on_odds=True)
+    return MapConfig()
 
 
 class MapPipeline:

@@ -44,10 +44,66 @@ def tour_places(backend: Any, *, skip: Sequence[str] = ("door",)) -> list[tuple[
         seen.add(key)
         places.append((p.name, p.x_m, p.y_m, p.yaw_rad))
     pose = backend.pose
-    pos, out = (pose.x_m, pose.y_m), []
-    while places:
-        nxt = min(places, key=lambda q: math.dist(pos, (q[1], q[2])))
-        places.remove(nxt)
+    return nearest_first(places, (pose.x_m, pose.y_m))
+
+
+SURFACE_CLASSES = ("table", "counter", "bookshelf", "couch")
+"""Furniture classes whose surfaces an inspection tour looks at."""
+
+
+def inspection_views(floor_plan: Any, *, distance_m: float = 0.9, spacing_m: float = 0.9, clearance_m: float = 0.3,
+                     classes: Sequence[str] = SURFACE_CLASSES) -> list[tuple[str, float, float, float]]:  # fmt: skip
+    """Viewpoints (name, x_m, y_m, yaw_rad) that look at every side of every support
+    surface in ``floor_plan`` from ``distance_m`` off its edge, facing it, one per
+    ``spacing_m`` along the side, as a robot's inspection round would: derived from the
+    furniture of the floor plan only (not from where any object is). A viewpoint whose
+    base (``clearance_m`` radius) would leave the walls' bounds or touch furniture is dropped."""
+    x_lo, y_lo, x_hi, y_hi = floor_plan.bounds_m()
+    boxes = list(floor_plan.furniture)
+
+    def free(x: float, y: float) -> bool:
+        if not (
+            x_lo + clearance_m <= x <= x_hi - clearance_m and y_lo + clearance_m <= y <= y_hi - clearance_m
+        ):
+            return False
+        for b in boxes:
+            c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
+            dx, dy = x - b.center_m[0], y - b.center_m[1]
+            u, v = c * dx + s * dy, -s * dx + c * dy  # in the box frame
+            ex = max(abs(u) - b.size_m[0] / 2, 0.0)
+            ey = max(abs(v) - b.size_m[1] / 2, 0.0)
+            if math.hypot(ex, ey) < clearance_m:
+                return False
+        return True
+
+    out: list[tuple[str, float, float, float]] = []
+    for b in boxes:
+        if b.semantic_class not in classes:
+            continue
+        c, s = math.cos(b.yaw_rad), math.sin(b.yaw_rad)
+        hx, hy = b.size_m[0] / 2, b.size_m[1] / 2
+        # the four sides: (outward normal, half-length along the side) in the box frame
+        for (nu, nv), half in (((1, 0), hy), ((-1, 0), hy), ((0, 1), hx), ((0, -1), hx)):
+            n_views = max(1, math.ceil(2 * half / spacing_m))
+            for k in range(n_views):
+                t = (k + 0.5) / n_views * 2 * half - half  # along the side
+                off = (hx if nu else hy) + distance_m
+                u, v = nu * off + (0 if nu else t), nv * off + (t if nu else 0)
+                x = b.center_m[0] + c * u - s * v
+                y = b.center_m[1] + s * u + c * v
+                if free(x, y):
+                    yaw = math.atan2(-(s * nu + c * nv), -(c * nu - s * nv))  # facing the side
+                    out.append((f"{b.name} side {len(out)}", x, y, yaw))
+    return out
+
+
+def nearest_first(views: Sequence[tuple[str, float, float, float]],
+                  start_xy: tuple[float, float]) -> list[tuple[str, float, float, float]]:  # fmt: skip
+    """``views`` in greedy nearest-next order from ``start_xy``."""
+    left, pos, out = list(views), start_xy, []
+    while left:
+        nxt = min(left, key=lambda q: math.dist(pos, (q[1], q[2])))
+        left.remove(nxt)
         out.append(nxt)
         pos = (nxt[1], nxt[2])
     return out
@@ -89,6 +145,12 @@ class TourConfig:
     yaw_offsets_rad: tuple[float, ...] = (-0.45, 0.0, 0.45)
     frames_per_view: int = 3
     drive: bool = True
+    inspect: bool = False
+    """Also visit :func:`inspection_views` (every support surface from ``inspect_distance_m``)."""
+    inspect_distances_m: tuple[float, ...] = (0.55, 0.9)
+    """From the surface's edge: close for small objects, farther for tall ones (the camera
+    looks 15 degrees down from 1 m, so a 24 cm bottle on the counter needs ~0.9 m)."""
+    inspect_yaw_offsets_rad: tuple[float, ...] = (-0.35, 0.0, 0.35)
 
     def __post_init__(self) -> None:
         if self.frames_per_view < 1 or not self.yaw_offsets_rad:
@@ -100,13 +162,21 @@ def run_tour(backend: Any, pipeline: MapPipeline, config: TourConfig | None = No
     """Visit every place, look around, feed each frame to ``pipeline``. Returns timings."""
     cfg = config or TourConfig()
     seg_ms, total_ms, driven, placed = [], [], 0, 0
-    for _name, x, y, yaw in tour_places(backend):
+    views = [(*v, cfg.yaw_offsets_rad) for v in tour_places(backend)]
+    if cfg.inspect:
+        for d in cfg.inspect_distances_m:
+            views += [
+                (*v, cfg.inspect_yaw_offsets_rad) for v in inspection_views(backend.floor_plan, distance_m=d)
+            ]
+    pose = backend.pose
+    by_key = {(v[1], v[2], v[3]): v[4] for v in views}
+    for _name, x, y, yaw in nearest_first([v[:4] for v in views], (pose.x_m, pose.y_m)):
         if cfg.drive and drive_to(backend, x, y, yaw):
             driven += 1
         else:
             backend.set_pose(Pose2D(x_m=x, y_m=y, yaw_rad=yaw))
             placed += 1
-        for frame in look_around(backend, cfg.yaw_offsets_rad, cfg.frames_per_view):
+        for frame in look_around(backend, by_key[(x, y, yaw)], cfg.frames_per_view):
             r = pipeline.process(frame)
             if on_frame is not None:
                 on_frame(frame)

@@ -273,21 +273,31 @@ def mug() -> TriMesh:
     )
 
 
-def water_bottle() -> TriMesh:
-    """A 0.5 l water bottle: 7 cm wide, 24 cm tall, a wrap-around label, blue cap."""
+def _lathe(
+    profile: list[tuple[float, float]], color_rgb: tuple[int, int, int], sections: int = 32
+) -> TriMesh:
+    """A surface of revolution about z of a (radius, z) profile, bottom centre to top centre."""
     import trimesh
 
-    body = trimesh.creation.cylinder(radius=0.035, height=0.19, sections=24)
-    body.apply_translation((0, 0, 0.095))
-    neck = trimesh.creation.cone(radius=0.035, height=0.04, sections=24)
-    neck.apply_translation((0, 0, 0.19))
-    cap = trimesh.creation.cylinder(radius=0.015, height=0.025, sections=12)
-    cap.apply_translation((0, 0, 0.2275))
-    side = _from_trimesh(body, (150, 200, 230))
-    side = _with_texture(side, np.abs(side.face_normals()[:, 2]) < 0.5, _around(0.0, 0.19), "bottle_label")
-    return _smooth(
-        TriMesh.concat([side, _from_trimesh(neck, (150, 200, 230)), _from_trimesh(cap, (20, 60, 200))])
+    return _from_trimesh(
+        trimesh.creation.revolve(np.asarray(profile, np.float64), sections=sections), color_rgb
     )
+
+
+def water_bottle() -> TriMesh:
+    """A 0.5 l PET water bottle: 6.8 cm wide, 24 cm tall, a round shoulder into a narrow neck,
+    clear blue-tinted plastic with a wrap-around label on the body, a blue cap."""
+    import trimesh
+
+    profile = [(0.0, 0.0), (0.033, 0.0), (0.034, 0.004), (0.034, 0.15), (0.032, 0.17), (0.025, 0.19),
+               (0.017, 0.205), (0.015, 0.212), (0.015, 0.22), (0.0, 0.22)]  # fmt: skip
+    body = _lathe(profile, (210, 225, 235))
+    centres = body.vertices[body.triangles].mean(axis=1)
+    side = (np.abs(body.face_normals()[:, 2]) < 0.5) & (centres[:, 2] < 0.15)
+    body = _with_texture(body, side, _around(0.0, 0.15), "bottle_label")
+    cap = trimesh.creation.cylinder(radius=0.017, height=0.02, sections=16)
+    cap.apply_translation((0, 0, 0.23))
+    return _smooth(TriMesh.concat([body, _from_trimesh(cap, (30, 80, 200))]))
 
 
 def laptop() -> TriMesh:
@@ -326,7 +336,6 @@ def book() -> TriMesh:
 YCB_COLORS: dict[str, list[tuple[float, tuple[int, int, int]]]] = {
     # (z from the bottom in m, colour) bands: the texture maps are not shipped, these are
     # the objects' dominant colours.
-    "YcbBanana": [(0.0, (235, 205, 60)), (0.03, (210, 180, 40))],
     "YcbCrackerBox": [(0.0, (205, 35, 30)), (0.17, (240, 200, 40))],
     "YcbMustardBottle": [(0.0, (240, 205, 20)), (0.16, (225, 60, 30))],
     "YcbTomatoSoupCan": [(0.0, (200, 30, 30)), (0.035, (235, 235, 230)), (0.075, (200, 30, 30))],
@@ -346,7 +355,21 @@ def ycb(name: str) -> TriMesh:
     lo, hi = v.min(axis=0), v.max(axis=0)
     v = v - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]], np.float32)
     out = TriMesh.of(v, mesh.faces, (200, 200, 200))
+    if name == "YcbBanana":
+        return _smooth(_banana_colours(out))
     return _smooth(_shade_by_height(out, YCB_COLORS.get(name, [(0.0, (200, 200, 200))])))
+
+
+def _banana_colours(mesh: TriMesh) -> TriMesh:
+    """A ripe banana: bright yellow peel, the stem and the flower end (6 % of its length at
+    each end, along its long axis) brown."""
+    xy = mesh.vertices[:, :2] - mesh.vertices[:, :2].mean(axis=0)
+    axis = np.linalg.eigh(xy.T @ xy)[1][:, -1]
+    t = mesh.vertices[mesh.triangles].mean(axis=1)[:, :2] @ axis
+    f = (t - t.min()) / max(float(np.ptp(t)), 1e-9)
+    colors = np.tile(np.asarray((250, 220, 60), np.float32) / 255.0, (len(f), 1))
+    colors[(f < 0.06) | (f > 0.94)] = np.asarray((110, 80, 30), np.float32) / 255.0
+    return replace(mesh, colors=colors)
 
 
 # --- people -------------------------------------------------------------------------------------

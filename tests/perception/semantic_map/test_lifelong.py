@@ -56,6 +56,11 @@ def test_confirmation_needs_the_position_gate() -> None:
     assert o.semantic_class == "mug" and abs(o.position_m[0] - 2.0) < 0.02
 
 
+# every frame's miss counts, however small the object looks (the 64x48 test camera sees a
+# 4 cm mug at 2 m as 1 px): the tests of the two gates below turn them on
+EVERY_MISS = MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.0)
+
+
 def confirmed(m: SemanticMap, cls: str = "mug", x: float = 2.0) -> int:
     for t in range(m.config.confirm_count):
         m.update(frame(t * 0.1, depth_m=None), [hyp(cls, x)])
@@ -65,7 +70,7 @@ def confirmed(m: SemanticMap, cls: str = "mug", x: float = 2.0) -> int:
 
 
 def test_probability_rises_when_seen_and_falls_when_visible_but_absent() -> None:
-    m = SemanticMap()
+    m = SemanticMap(EVERY_MISS)
     oid = confirmed(m)
     p0 = m.get(oid).probability  # type: ignore[union-attr]
     m.update(frame(1.0, depth_m=None), [hyp("mug", 2.02)])
@@ -85,7 +90,7 @@ def test_probability_rises_when_seen_and_falls_when_visible_but_absent() -> None
 
 
 def test_moved_object_fades_at_the_old_spot_and_appears_at_the_new() -> None:
-    m = SemanticMap()
+    m = SemanticMap(EVERY_MISS)
     old = confirmed(m, x=2.0)
     t = 1.0
     while m.get(old) is not None:
@@ -95,6 +100,32 @@ def test_moved_object_fades_at_the_old_spot_and_appears_at_the_new() -> None:
         assert t < 5, "the old candidate never faded"
     (new,) = m.where_is("mug")
     assert abs(new.position_m[1] - 0.5) < 0.05 and new.id != old
+
+
+def test_a_miss_lowers_the_odds_and_counts_once_per_interval() -> None:
+    m = SemanticMap(
+        MapConfig(miss_interval_s=0.5, min_miss_size_fraction=0.0, miss_factor=0.5, miss_on_odds=True)
+    )
+    oid = confirmed(m)
+    p0 = m.get(oid).probability  # type: ignore[union-attr]
+    assert m.update(frame(1.0, depth_m=3.0), []).missed == (oid,)
+    p1 = m.get(oid).probability  # type: ignore[union-attr]
+    assert p1 / (1 - p1) == pytest.approx(0.5 * p0 / (1 - p0))  # the odds halve
+    # more frames a moment later from the same pose: the same evidence, not counted again
+    for t in (1.1, 1.2, 1.4):
+        assert m.update(frame(t, depth_m=3.0), []).missed == ()
+    assert m.get(oid).probability == p1  # type: ignore[union-attr]
+    assert m.update(frame(1.5, depth_m=3.0), []).missed == (oid,)
+
+
+def test_an_object_too_small_in_the_image_is_not_missed() -> None:
+    # the 4 cm test mug at 2 m spans about 1 px of the 48 px high test image
+    small = SemanticMap(MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.1))
+    oid = confirmed(small)
+    assert small.update(frame(1.0, depth_m=3.0), []).missed == ()
+    big = SemanticMap(MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.01))
+    oid = confirmed(big)
+    assert big.update(frame(1.0, depth_m=3.0), []).missed == (oid,)
 
 
 def test_persisted_per_update_and_restored(tmp_path: Path) -> None:
@@ -155,3 +186,7 @@ def test_config_validation() -> None:
         MapConfig(confirm_count=0)
     with pytest.raises(ValueError):
         MapConfig(miss_factor=1.5)
+    with pytest.raises(ValueError):
+        MapConfig(miss_interval_s=-1.0)
+    with pytest.raises(ValueError):
+        MapConfig(min_miss_size_fraction=2.0)
