@@ -160,3 +160,14 @@ def test_depth_options_reach_the_features_and_the_model_file(
     legacy = SceneModel.load(tmp_path / "legacy.npz")
     assert (legacy.params.depth_encoding, legacy.params.depth_size_px) == ("linear", model.params.size_px)
     assert legacy.params.sift_scale == 1.0 and model.params.sift_scale == pytest.approx(1 / 6)
+
+
+def test_the_shipped_liblinear_model_still_loads_and_scores() -> None:
+    """sim_home.npz was fitted by liblinear before the exact solver: same file format, same use."""
+    from perception.scene.shipped import default_model_path
+
+    model = SceneModel.load(default_model_path())
+    (clf,) = model.classifiers
+    assert clf.kind == "svm" and clf.arrays["coef"].shape == (len(model.classes), 2280)
+    p = clf.predict_proba(np.zeros((2, 2280)))
+    assert p.shape == (2, 3) and np.allclose(p.sum(axis=1), 1.0)
