@@ -85,10 +85,11 @@ def kinect_frames() -> list[tuple[str, Any]]:
 
 def run_kinect() -> list[dict[str, Any]]:
     from perception.objects.detectors import YoloV3Tiny
+    from perception.objects.factory import RecognitionOptions
     from perception.objects.labels import SemanticTable
     from perception.objects.segmentation import DetectorBoxes
 
-    yolo = YoloV3Tiny(input_size=416, score_threshold=0.25, keep_aspect=True)  # as the map builds it
+    yolo = YoloV3Tiny(input_size=RecognitionOptions().yolo_input_px, score_threshold=0.25, keep_aspect=True)
     seg = DetectorBoxes(yolo, SemanticTable.load())
     rows = []
     for name, frame in kinect_frames():
@@ -106,6 +107,14 @@ def run_kinect() -> list[dict[str, Any]]:
     return rows
 
 
+def _yolo_input_wh() -> tuple[int, int]:
+    """The map's YOLOv3-tiny network input for a 320x240 frame."""
+    from perception.objects.factory import RecognitionOptions
+
+    s = RecognitionOptions().yolo_input_px
+    return s, max(32, round(s * 240 / 320 / 32) * 32)
+
+
 def _f(x: Any, nd: int = 3) -> str:
     return "–" if x is None else f"{x:.{nd}f}"
 
@@ -115,18 +124,20 @@ def markdown(report: dict[str, Any]) -> str:
     lines = [
         "# Semantic map benchmark",
         "",
-        f"{report['machine']}; sim 320x240, one tour (GoTo to every place, 3 headings x 3 frames), seed 0.",
+        f"{report['machine']}; sim 320x240, one tour (GoTo to every place, 3 headings x 3 frames), seed 0; "
+        "the detector rows' tour adds the inspection views (every support surface from 0.55 and 0.9 m, "
+        f"3 headings x 3 frames). YOLOv3-tiny input {report['yolo_input']}.",
         f"1-min load average {report['load_start'][0]:.1f} at the start, {report['load_end'][0]:.1f} at the end.",
         f"Baseline: detector method with oracle boxes = {base:.1f} ms/frame (3D clustering + map only).",
         "Recall (COCO) = over the objects whose class a COCO label maps to "
         f"({', '.join(report['coco_classes'])}); recall = over all {report['n_objects']} objects.",
         "",
-        "| method | boxes / CNN head | ms/frame | x baseline | precision | recall | recall (COCO) | median centroid error (m) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        "| method | boxes / CNN head | frames | ms/frame | x baseline | precision | recall | recall (COCO) | median centroid error (m) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in report["methods"]:
         model = r.get("detector") or r.get("classifier")
-        lines.append(f"| {r['method']} | {model} | {r['ms_per_frame']:.1f} | {r['ms_per_frame'] / base:.1f} | "
+        lines.append(f"| {r['method']} | {model} | {r['tour']['frames']} | {r['ms_per_frame']:.1f} | {r['ms_per_frame'] / base:.1f} | "
                      f"{_f(r['precision'])} | {_f(r['recall'])} | {_f(r['coco_classes']['recall'])} | "
                      f"{_f(r['centroid_error_m'])} |")  # fmt: skip
     lines += ["", "Per class recall:", "", "| method | " + " | ".join(report["classes"]) + " |",
@@ -148,7 +159,7 @@ def markdown(report: dict[str, Any]) -> str:
         lines.append(
             f"| {r['method']} ({r.get('detector') or r.get('classifier')}) | " + " | ".join(cells) + " |"
         )
-    lines += ["", "## Detector pipeline (YOLOv3-tiny 416x320, aspect kept) on the real Kinect scenes", "",
+    lines += ["", f"## Detector pipeline (YOLOv3-tiny {report['yolo_input']} for 640x480, aspect kept) on the real Kinect scenes", "",
               "| scene | ms | 2D detections (score) | 3D objects (class, centroid in camera m) |", "|---|---:|---|---|"]  # fmt: skip
     for k in report["kinect"]:
         d2 = ", ".join(f"{d['label']} {d['score']:.2f}" for d in k["detections"]) or "none"
@@ -188,6 +199,7 @@ def main() -> None:
         "load_end": os.getloadavg(),
         "coco_classes": baseline["coco_classes"]["classes"],
         "n_objects": baseline["tp"] + baseline["fn"],
+        "yolo_input": "x".join(str(v) for v in _yolo_input_wh()),
         "baseline_ms_per_frame": baseline["ms_per_frame"],
         "methods": results,
         "classes": classes,

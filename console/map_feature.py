@@ -238,7 +238,7 @@ def map_features(runtime: Any, options: Any) -> list[Feature]:
         return []
     from perception.objects.efficientnet import ModelError
     from perception.objects.factory import RecognitionOptions, build_segmenter
-    from perception.semantic_map import MapPipeline, MapStore, MapStoreError, SemanticMap
+    from perception.semantic_map import MapPipeline, MapStore, MapStoreError, SemanticMap, map_config_for
 
     from .auth import default_data_dir
 
@@ -250,4 +250,4 @@ def map_features(runtime: Any, options: Any) -> list[Feature]:
     except (ModelError, MapStoreError, ValueError) as exc:
         log.warning("semantic map off: %s", exc)
         return []
-    return [MapFeature(MapPipeline(seg, SemanticMap(store=store)), method=method)]
+    return [MapFeature(MapPipeline(seg, SemanticMap(map_config_for(seg), store=store)), method=method)]
