@@ -67,8 +67,8 @@ class BenchConfig:
     model_points: int = 6000
     scales_mr: tuple[float, ...] = (6.0, 9.0, 12.0, 15.0)
     noise_mr: tuple[float, ...] = (0.1, 0.3, 0.5)
-    n_scenes: int = 4
-    n_views: int = 4
+    n_scenes: int = 8
+    n_views: int = 8
     models_per_scene: int = 3
     eps_mr: float = 2.0
     pr_scale_mr: float = 9.0

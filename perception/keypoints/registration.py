@@ -249,7 +249,16 @@ def _model_features(model: FloatArray, cfg: RegistrationConfig) -> _ModelFeature
 
 
 def _detector(cfg: RegistrationConfig, radius_m: float) -> SbpConfig:
-    return SbpConfig(radius_m=radius_m, rare_fraction=cfg.rare_fraction, nms_radius=0.5)
+    # Registration clouds are voxel-downsampled already, and its NMS is dense (0.5 r), where
+    # mean-shift refinement would draw neighbouring keypoints onto one mode: one plain step.
+    return SbpConfig(
+        radius_m=radius_m,
+        rare_fraction=cfg.rare_fraction,
+        nms_radius=0.5,
+        max_voxel_points=None,
+        refine_iterations=1,
+        refine_radius=1.5,
+    )
 
 
 def register_model(

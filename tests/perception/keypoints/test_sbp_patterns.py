@@ -9,7 +9,13 @@ from scipy.spatial.transform import Rotation
 
 from perception.keypoints import SbpConfig, compute_patterns, detect_keypoints
 from perception.keypoints.lrf import symmetric_eig3
-from perception.keypoints.sbp import LAYER_TYPE_LUT, invariant_type, non_max_suppression
+from perception.keypoints.sbp import (
+    LAYER_TYPE_LUT,
+    invariant_type,
+    non_max_suppression,
+    refine_positions,
+    support_voxels,
+)
 
 
 def test_closed_form_eigen_matches_numpy() -> None:
@@ -78,3 +84,38 @@ def test_nms_keeps_local_maxima_only() -> None:
     for i in keep:
         nbrs = tree.query_ball_point(pts[i], 0.2)
         assert scores[i] >= scores[nbrs].max()
+
+
+def test_lattice_is_capped_at_large_radius() -> None:
+    """A dense sheet (1 mm spacing) at r = 20 mm: the 0.5 r voxel would hold ~100 points; the
+    cap shrinks it to about max_voxel_points per voxel. Without the cap it stays 0.5 r."""
+    g = np.arange(0.0, 0.2, 0.001)
+    sheet = np.stack([*np.meshgrid(g, g, indexing="ij"), np.zeros((len(g), len(g)))], -1).reshape(-1, 3)
+    sheet = sheet @ Rotation.from_euler("xyz", [0.3, 0.2, 0.1]).as_matrix().T
+    capped = SbpConfig(radius_m=0.02)
+    vs, side = support_voxels(sheet, capped)
+    assert side < 0.5 * capped.radius_m
+    assert 0.6 * capped.max_voxel_points < len(sheet) / len(vs.counts) < 1.6 * capped.max_voxel_points
+    _, side_free = support_voxels(sheet, SbpConfig(radius_m=0.02, max_voxel_points=None))
+    assert side_free == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="max_voxel_points"):
+        SbpConfig(radius_m=0.02, max_voxel_points=0.5)
+
+
+def test_mean_shift_climbs_to_the_saliency_mode_from_any_start() -> None:
+    g = np.arange(-0.05, 0.05, 0.004)
+    support = np.stack([*np.meshgrid(g, g, indexing="ij"), np.zeros((len(g), len(g)))], -1).reshape(-1, 3)
+    mode = np.array([0.0031, -0.0017, 0.0])
+    saliency = np.exp(-np.sum((support - mode) ** 2, axis=1) / (2 * 0.01**2))
+    starts = mode + np.array([[0.008, 0.0, 0.0], [-0.006, 0.006, 0.0], [0.0, -0.009, 0.0]])
+    one = refine_positions(support, saliency, starts, 0.012, iterations=1)
+    many = refine_positions(support, saliency, starts, 0.012, iterations=20)
+    err_one = np.linalg.norm(one - mode, axis=1)
+    err_many = np.linalg.norm(many - mode, axis=1)
+    assert (err_many < 0.0008).all() and (err_many < err_one).all()
+
+
+def test_refined_keypoints_are_distinct(bunny_res3: np.ndarray) -> None:
+    kp = detect_keypoints(bunny_res3, SbpConfig(radius_m=0.01))
+    d, _ = cKDTree(kp.points_m).query(kp.points_m, k=2)
+    assert len(kp) >= 5 and d[:, 1].min() > 0.0
