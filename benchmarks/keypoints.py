@@ -398,13 +398,17 @@ def _faiss_l2_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> 
     _ = np.sqrt(dist[:, 0]) <= max_ratio * np.sqrt(dist[:, 1])
 
 
-def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, float]:
+def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, dict[str, float]]:
     """Microseconds per correspondence (nearest and second nearest neighbour for the ratio
-    test), on the same keypoints for every method: all model keypoint descriptors of the run
-    (queries) against all scene keypoint descriptors of the run, pooled (train). Any index is
-    built inside the timed call. Everything runs on one thread (faiss/OpenMP and BLAS pinned to
-    1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is kept beside it
-    as `<method>_median`, which includes the machine's background load). Methods:
+    test), on the same keypoints for every method, by two protocols:
+    - "pairs": the benchmark's own matching calls, each model instance's keypoint descriptors
+      (queries) against its scene's (train), a few hundred each, as registration matches one
+      model into one scene; the time of all calls over all their queries;
+    - "pooled": all model descriptors of the run against all scene descriptors of the run in
+      one call (thousands each): a stress test where brute force pays for the larger train set.
+    Any index is built inside the timed call. Everything runs on one thread (faiss/OpenMP and
+    BLAS pinned to 1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is
+    kept beside it as `<method>_median`, which includes the machine's background load). Methods:
     SBP: exact Hamming in faiss (perception.keypoints.match_hamming);
     SBP-16: the same on the 16-byte compact layout (DescriptorConfig.compact);
     SBP-numpy: the same distances by numpy popcount, the reference brute force;
@@ -423,39 +427,46 @@ def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, floa
         "FPFH": ("FPFH", match_float),
         "FPFH-flat": ("FPFH", _faiss_l2_two),
     }
-    data: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    calls: dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]] = {"pairs": {}, "pooled": {}}
     for kind in TIMED_DESCRIPTORS:
-        pairs = sets.get(kind + "_sets", [])
+        pairs = [p for p in sets.get(kind + "_sets", []) if len(p[0]) and len(p[1])]
         if pairs:
             seen: dict[int, np.ndarray] = {}
             for p in pairs:
                 seen.setdefault(id(p[1]), p[1])
-            data[kind] = np.concatenate([p[0] for p in pairs]), np.concatenate(list(seen.values()))
-    times: dict[str, list[float]] = {name: [] for name, (kind, _) in methods.items() if kind in data}
+            calls["pairs"][kind] = pairs
+            calls["pooled"][kind] = [
+                (np.concatenate([p[0] for p in pairs]), np.concatenate(list(seen.values())))
+            ]
+    out: dict[str, dict[str, float]] = {}
     threads = faiss.omp_get_max_threads()
     faiss.omp_set_num_threads(1)
     try:
         with threadpool_limits(1):
-            # Interleaved repeats: every method sees the same background load.
-            for _ in range(repeats):
-                for name in times:
-                    kind, fn = methods[name]
-                    q, t = data[kind]
-                    t0 = time.perf_counter()
-                    fn(q, t, max_ratio=0.8)
-                    times[name].append(time.perf_counter() - t0)
+            for protocol, by_kind in calls.items():
+                times: dict[str, list[float]] = {n: [] for n, (kind, _) in methods.items() if kind in by_kind}
+                # Interleaved repeats: every method sees the same background load.
+                for _ in range(repeats):
+                    for name in times:
+                        kind, fn = methods[name]
+                        t0 = time.perf_counter()
+                        for q, t in by_kind[kind]:
+                            fn(q, t, max_ratio=0.8)
+                        times[name].append(time.perf_counter() - t0)
+                res: dict[str, float] = {}
+                for name, (kind, _) in methods.items():
+                    if name not in times:
+                        res[name] = float("nan")
+                        continue
+                    n_q = sum(len(q) for q, _ in by_kind[kind])
+                    res[name] = 1e6 * min(times[name]) / n_q
+                    res[name + "_median"] = 1e6 * float(np.median(times[name])) / n_q
+                    res[name + "_queries"] = float(n_q)
+                    res[name + "_train"] = float(np.mean([len(t) for _, t in by_kind[kind]]))
+                    res[name + "_calls"] = float(len(by_kind[kind]))
+                out[protocol] = res
     finally:
         faiss.omp_set_num_threads(threads)
-    out: dict[str, float] = {}
-    for name, (kind, _) in methods.items():
-        if name not in times:
-            out[name] = float("nan")
-            continue
-        q, t = data[kind]
-        out[name] = 1e6 * min(times[name]) / len(q)
-        out[name + "_median"] = 1e6 * float(np.median(times[name])) / len(q)
-        out[name + "_queries"] = float(len(q))
-        out[name + "_train"] = float(len(t))
     return out
 
 
@@ -527,10 +538,15 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
 
 def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> dict[str, Any]:  # fmt: skip
     low_noise = [k for k in rep if float(k.split("|")[2]) <= 0.3]
-    # The target compares SBP with the faster of the two exact FPFH matchers.
-    fpfh_best = min(us_corr["FPFH"], us_corr.get("FPFH-flat", np.inf))
-    matching_ratio = fpfh_best / max(us_corr["SBP"], 1e-12)
-    compact_ratio = fpfh_best / max(us_corr.get("SBP-16", np.nan), 1e-12)
+
+    # The target compares SBP with the faster of the two exact FPFH matchers, on the
+    # benchmark's own model-into-scene calls ("pairs"); "pooled" is reported beside it.
+    def over_fpfh(protocol: str, sbp: str) -> float:
+        t = us_corr[protocol]
+        return min(t["FPFH"], t.get("FPFH-flat", np.inf)) / max(t.get(sbp, np.nan), 1e-12)
+
+    matching_ratio = over_fpfh("pairs", "SBP")
+    compact_ratio = over_fpfh("pairs", "SBP-16")
     mean_auc = (
         {k: float(np.mean([v[k]["auc"] for v in pr.values()])) for k in ("SBP", "SBP-16", "FPFH")}
         if pr
@@ -556,14 +572,17 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
             },
             "mean_relative_repeatability_noise_le_0.3": mean_rel,
             "sbp_minus_iss_relative_repeatability": mean_rel["SBP"] - mean_rel["ISS"],
-            "fpfh_kdtree_over_sbp_time_per_correspondence": us_corr["FPFH"] / max(us_corr["SBP"], 1e-12),
-            "fpfh_flat_over_sbp_time_per_correspondence": us_corr.get("FPFH-flat", np.nan)
-            / max(us_corr["SBP"], 1e-12),
+            "fpfh_kdtree_over_sbp_time_per_correspondence": us_corr["pairs"]["FPFH"]
+            / max(us_corr["pairs"]["SBP"], 1e-12),
+            "fpfh_flat_over_sbp_time_per_correspondence": us_corr["pairs"].get("FPFH-flat", np.nan)
+            / max(us_corr["pairs"]["SBP"], 1e-12),
             "fpfh_best_over_sbp_time_per_correspondence": matching_ratio,
             "fpfh_best_over_sbp16_time_per_correspondence": compact_ratio,
+            "fpfh_best_over_sbp_time_per_correspondence_pooled": over_fpfh("pooled", "SBP"),
+            "fpfh_best_over_sbp16_time_per_correspondence_pooled": over_fpfh("pooled", "SBP-16"),
             "mean_pr_auc": mean_auc,
-            "sbp_numpy_over_sbp_time_per_correspondence": us_corr.get("SBP-numpy", np.nan)
-            / max(us_corr["SBP"], 1e-12),
+            "sbp_numpy_over_sbp_time_per_correspondence": us_corr["pairs"].get("SBP-numpy", np.nan)
+            / max(us_corr["pairs"]["SBP"], 1e-12),
             "fpfh_over_sbp_descriptor_time": us_desc["FPFH"] / max(us_desc["SBP"], 1e-12),
             "fpfh_over_sbp_bytes": sizes["FPFH"] / sizes["SBP"],
             "shot_over_sbp_bytes": sizes["SHOT"] / sizes["SBP"],
@@ -607,14 +626,18 @@ def _markdown(r: dict[str, Any]) -> str:
             + f" | {v['ISS'] / max(v['SBP'], 1e-12):.1f}x |"
         )
     corr = r["matching_us_per_correspondence"]
+    pairs, pooled = corr["pairs"], corr["pooled"]
     lines += [
         "",
-        f"Matching: {corr.get('SBP_queries', 0):.0f} queries against {corr.get('SBP_train', 0):.0f} "
-        "train descriptors, one thread, index build included; best of 15 interleaved repeats "
-        "(the median, with the machine's background load, is in report.json).",
+        f"Matching, one thread, index build included, best of 15 interleaved repeats (the median, "
+        "with the machine's background load, is in report.json). Pairs: the benchmark's "
+        f"{pairs.get('SBP_calls', 0):.0f} model-into-scene calls, {pairs.get('SBP_queries', 0):.0f} "
+        f"queries in all, {pairs.get('SBP_train', 0):.0f} train descriptors per call on average. "
+        f"Pooled: all {pooled.get('SBP_queries', 0):.0f} model descriptors against all "
+        f"{pooled.get('SBP_train', 0):.0f} scene descriptors in one call.",
         "",
-        "| descriptor | bytes | us / keypoint | matcher | us / correspondence |",
-        "|---|---|---|---|---|",
+        "| descriptor | bytes | us / keypoint | matcher | us / correspondence, pairs | pooled |",
+        "|---|---|---|---|---|---|",
     ]
     matchers = (
         ("SBP", "SBP", "faiss binary flat (exact)"),
@@ -624,12 +647,12 @@ def _markdown(r: dict[str, Any]) -> str:
         ("FPFH", "FPFH-flat", "faiss flat L2 (exact)"),
     )
     for d, k, how in matchers:
-        if k in corr:
+        if k in pairs:
             lines.append(
                 f"| {d} | {r['descriptor_bytes'][d]} | {r['descriptor_us_per_keypoint'][d]:.1f} | {how} | "
-                f"{corr[k]:.2f} |"
+                f"{pairs[k]:.2f} | {pooled[k]:.2f} |"
             )
-    lines.append(f"| SHOT (size only) | {r['descriptor_bytes']['SHOT']} | | | |")
+    lines.append(f"| SHOT (size only) | {r['descriptor_bytes']['SHOT']} | | | | |")
     methods = [k for k in next(iter(r["precision_recall"].values()), {})] if r["precision_recall"] else []
     lines += [
         "",

@@ -24,9 +24,12 @@ def test_benchmark_tiny_run(tmp_path: Path, shared_data: Path) -> None:
     saved = json.loads((tmp_path / "report.json").read_text())
     assert set(saved["detector_us_per_point"]) == {"SBP", "SBP-noLRF", "ISS"}
     assert "iss_over_sbp_time_per_point" in report["ratios"]
-    corr = saved["matching_us_per_correspondence"]
-    assert {"SBP", "SBP-16", "SBP-numpy", "FPFH", "FPFH-flat"} <= set(corr)
-    assert all(corr[k] > 0 for k in ("SBP", "SBP-16", "SBP-numpy", "FPFH", "FPFH-flat"))
+    for protocol in ("pairs", "pooled"):
+        corr = saved["matching_us_per_correspondence"][protocol]
+        assert all(corr[k] > 0 for k in ("SBP", "SBP-16", "SBP-numpy", "FPFH", "FPFH-flat"))
+    pairs, pooled = (saved["matching_us_per_correspondence"][k] for k in ("pairs", "pooled"))
+    # Pooled is one call over everything the pairs' calls cover.
+    assert pooled["SBP_queries"] == pairs["SBP_queries"] and pooled["SBP_calls"] == 1 < pairs["SBP_calls"]
     pr = next(iter(saved["precision_recall"].values()))
     assert set(pr) == {"SBP", "SBP-16", "FPFH", "SBP 8x8x2+h"}
     sizes = saved["descriptor_bytes"]
