@@ -29,8 +29,9 @@ class FrameResult:
 
 def map_config_for(segmenter: Segmenter) -> MapConfig:
     """The map's tuning for a segmentation method: a learned 2D detector (the detector method
-    without the simulator's oracle) misses much of what it sees, so its misses lower the odds
-    (``miss_on_odds``), not the probability; the other methods keep the default."""
+    without the simulator's oracle) misses much of what it sees, so a miss is weak evidence
+    and lowers the odds (``miss_on_odds``), not the probability; the other methods keep the
+    default."""
     detector = getattr(segmenter, "detector", None)
     if detector is not None and getattr(detector, "name", "") != "ground-truth":
         return MapConfig(miss_on_odds=True)

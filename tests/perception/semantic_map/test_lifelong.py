@@ -61,6 +61,24 @@ def test_confirmation_needs_the_position_gate() -> None:
 EVERY_MISS = MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.0)
 
 
+def test_a_learned_detector_gets_the_weak_evidence_preset() -> None:
+    from perception.objects.detectors import GroundTruthBoxes
+    from perception.objects.labels import SemanticTable
+    from perception.objects.segmentation import DetectorBoxes
+    from perception.semantic_map import map_config_for
+
+    class Learned:
+        name = "yolov3-tiny"
+
+        def detect(self, frame: RgbdFrame) -> list:  # type: ignore[type-arg]
+            return []
+
+    table = SemanticTable.load()
+    assert map_config_for(DetectorBoxes(GroundTruthBoxes(), table)) == MapConfig()
+    weak = map_config_for(DetectorBoxes(Learned(), table))
+    assert weak.miss_on_odds and not MapConfig().miss_on_odds
+
+
 def confirmed(m: SemanticMap, cls: str = "mug", x: float = 2.0) -> int:
     for t in range(m.config.confirm_count):
         m.update(frame(t * 0.1, depth_m=None), [hyp(cls, x)])
