@@ -403,6 +403,7 @@ def candidate_segments(
     min_plane_fraction: float = 0.05,
     cluster_voxel_m: float = 0.01,
     min_points: int = 50,
+    local_plane_fraction: float = 0.25,
 ) -> list[FloatArray]:
     """Parts of a scene that could be the object: RANSAC planes of at least `min_plane_fraction`
     of the scene removed (floor, walls, table and counter tops), the rest split into connected
@@ -410,8 +411,9 @@ def candidate_segments(
     model's, largest first (the segmentation of the semantic map's RGS method). 1 cm voxels
     keep objects that stand a few centimetres apart separate (2 cm merged the sim's cracker box
     with its neighbours) and still connect the points of a 320x240 view out to about 2.9 m,
-    where their spacing reaches 1 cm."""
-    from perception.objects.cloud import voxel_components
+    where their spacing reaches 1 cm. A component up to 4x the model's extent (an object
+    touching a surface that was too small a part of the scene to be removed as a plane) loses
+    its own planes of at least `local_plane_fraction` of its points and is split again."""
     from perception.objects.segmentation import remove_planes
 
     pts = as_points(scene_m, name="scene", min_points=10)
@@ -425,16 +427,48 @@ def candidate_segments(
     rest = pts[keep]
     if len(rest) < min_points:
         return []
-    labels = voxel_components(rest, cluster_voxel_m)
+    out = []
+    for part, oversized in _components(rest, model_diag_m, cluster_voxel_m, min_points):
+        if not oversized:
+            out.append(part)
+            continue
+        # An object against a wall or a cupboard side too small to be one of the scene's
+        # planes: remove the part's own dominant planes and split what is left again.
+        local = remove_planes(
+            part.astype(np.float32),
+            distance_m=plane_distance_m,
+            min_fraction=local_plane_fraction,
+            max_planes=2,
+            seed=0,
+        )
+        out += [
+            p for p, big in _components(part[local], model_diag_m, cluster_voxel_m, min_points) if not big
+        ]
+    return sorted(out, key=len, reverse=True)
+
+
+def _components(
+    points: FloatArray, model_diag_m: float, voxel_m: float, min_points: int
+) -> list[tuple[FloatArray, bool]]:
+    """Connected voxel components of at least `min_points` whose extent could hold the model:
+    (points, oversized), oversized meaning up to 4x the model's diagonal (so possibly the
+    object merged with a surface), the others within 1.5x of it."""
+    from perception.objects.cloud import voxel_components
+
+    if len(points) < min_points:
+        return []
+    labels = voxel_components(points, voxel_m)
     out = []
     for k in np.unique(labels):
-        part = rest[labels == k]
+        part = points[labels == k]
         if len(part) < min_points:
             continue
         diag = float(np.linalg.norm(np.ptp(part, axis=0)))
         if model_diag_m / 1.5 <= diag <= 1.5 * model_diag_m:
-            out.append(part)
-    return sorted(out, key=len, reverse=True)
+            out.append((part, False))
+        elif 1.5 * model_diag_m < diag <= 4.0 * model_diag_m:
+            out.append((part, True))
+    return out
 
 
 def register_segmented(

@@ -117,6 +117,23 @@ def test_candidate_segments_keep_object_sized_parts() -> None:
     assert len(segments[0]) >= 1400 and np.all(segments[0][:, :2] < 0.61)
 
 
+def test_candidate_segments_split_an_object_from_a_small_wall_it_touches() -> None:
+    """A can standing against a wall patch that is too small a part of the scene to be removed
+    as one of its planes: the merged component loses its own plane, and the can is a candidate."""
+    from perception.keypoints import candidate_segments
+
+    rng = np.random.default_rng(2)
+    floor = np.column_stack([rng.uniform(0, 3, (30000, 2)), np.zeros(30000)])
+    patch = np.column_stack([rng.uniform(1.0, 1.35, 900), np.full(900, 1.0), rng.uniform(0.0, 0.3, 900)])
+    angle, height = rng.uniform(0, 2 * np.pi, 1200), rng.uniform(0.0, 0.14, 1200)
+    can = np.column_stack([1.15 + 0.05 * np.cos(angle), 0.95 + 0.05 * np.sin(angle), height])
+    segments = candidate_segments(np.vstack([floor, patch, can]), model_diag_m=0.17)
+    assert len(segments) == 1
+    seg = segments[0]
+    # (the points within the plane distance of the floor and the wall go with them)
+    assert len(seg) >= 0.6 * len(can) and np.ptp(seg[:, 0]) < 0.12 and seg[:, 1].max() < 1.0 - 0.005
+
+
 def test_up_aligned_lrf_x_is_the_projected_up_direction() -> None:
     """With `up`, x is up projected on the tangent plane; on a horizontal patch it stays SHOT's."""
     from scipy.spatial import cKDTree
