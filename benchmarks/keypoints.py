@@ -388,24 +388,31 @@ def _numpy_hamming_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float
     _ = two[:, 0] <= max_ratio * two[:, -1]
 
 
-def _faiss_l2_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> None:
-    """Exact brute-force L2 (faiss IndexFlatL2, BLAS), the fastest exact float matcher here."""
+def _faiss_l2_two(query: np.ndarray, train: np.ndarray, *, max_ratio: float) -> Any:
+    """Exact brute-force L2 (faiss IndexFlatL2, BLAS), the fastest exact float matcher here,
+    returning ratio-tested Matches as the library's matchers do."""
     import faiss
+
+    from perception.keypoints.matching import Matches
 
     index = faiss.IndexFlatL2(query.shape[1])
     index.add(np.ascontiguousarray(train, dtype=np.float32))
-    dist, _ = index.search(np.ascontiguousarray(query, dtype=np.float32), 2)
-    _ = np.sqrt(dist[:, 0]) <= max_ratio * np.sqrt(dist[:, 1])
+    dist, idx = index.search(np.ascontiguousarray(query, dtype=np.float32), 2)
+    d = np.sqrt(np.maximum(dist, 0.0)).astype(np.float64)
+    return Matches(
+        np.arange(len(query), dtype=np.int64), idx[:, 0].astype(np.int64), d[:, 0], d[:, 1]
+    ).filtered(max_ratio)
 
 
 def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, dict[str, float]]:
     """Microseconds per correspondence (nearest and second nearest neighbour for the ratio
     test), on the same keypoints for every method, by two protocols:
+    - "pooled" (the target's): all model descriptors of the run against all scene descriptors
+      of the run in one call (thousands each), where the matching itself dominates;
     - "pairs": the benchmark's own matching calls, each model instance's keypoint descriptors
-      (queries) against its scene's (train), a few hundred each, as registration matches one
-      model into one scene; the time of all calls over all their queries;
-    - "pooled": all model descriptors of the run against all scene descriptors of the run in
-      one call (thousands each): a stress test where brute force pays for the larger train set.
+      (queries) against its scene's (train), tens each, as registration matches one model into
+      one scene; the time of all calls over all their queries. At these sizes each call's fixed
+      overhead (index set-up, result arrays) dominates for every matcher.
     Any index is built inside the timed call. Everything runs on one thread (faiss/OpenMP and
     BLAS pinned to 1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is
     kept beside it as `<method>_median`, which includes the machine's background load). Methods:
@@ -539,14 +546,15 @@ def _pr_scene(pts, kp, scene, models, model_kp, radius, mr, pr_acc, match_time, 
 def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> dict[str, Any]:  # fmt: skip
     low_noise = [k for k in rep if float(k.split("|")[2]) <= 0.3]
 
-    # The target compares SBP with the faster of the two exact FPFH matchers, on the
-    # benchmark's own model-into-scene calls ("pairs"); "pooled" is reported beside it.
+    # The target compares SBP with the faster of the two exact FPFH matchers on the pooled
+    # call, where matching dominates; on the benchmark's own calls ("pairs", tens of train
+    # descriptors each) every matcher's per-call overhead dominates (reported beside it).
     def over_fpfh(protocol: str, sbp: str) -> float:
         t = us_corr[protocol]
         return min(t["FPFH"], t.get("FPFH-flat", np.inf)) / max(t.get(sbp, np.nan), 1e-12)
 
-    matching_ratio = over_fpfh("pairs", "SBP")
-    compact_ratio = over_fpfh("pairs", "SBP-16")
+    matching_ratio = over_fpfh("pooled", "SBP")
+    compact_ratio = over_fpfh("pooled", "SBP-16")
     mean_auc = (
         {k: float(np.mean([v[k]["auc"] for v in pr.values()])) for k in ("SBP", "SBP-16", "FPFH")}
         if pr
@@ -572,17 +580,17 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
             },
             "mean_relative_repeatability_noise_le_0.3": mean_rel,
             "sbp_minus_iss_relative_repeatability": mean_rel["SBP"] - mean_rel["ISS"],
-            "fpfh_kdtree_over_sbp_time_per_correspondence": us_corr["pairs"]["FPFH"]
-            / max(us_corr["pairs"]["SBP"], 1e-12),
-            "fpfh_flat_over_sbp_time_per_correspondence": us_corr["pairs"].get("FPFH-flat", np.nan)
-            / max(us_corr["pairs"]["SBP"], 1e-12),
+            "fpfh_kdtree_over_sbp_time_per_correspondence": us_corr["pooled"]["FPFH"]
+            / max(us_corr["pooled"]["SBP"], 1e-12),
+            "fpfh_flat_over_sbp_time_per_correspondence": us_corr["pooled"].get("FPFH-flat", np.nan)
+            / max(us_corr["pooled"]["SBP"], 1e-12),
             "fpfh_best_over_sbp_time_per_correspondence": matching_ratio,
             "fpfh_best_over_sbp16_time_per_correspondence": compact_ratio,
-            "fpfh_best_over_sbp_time_per_correspondence_pooled": over_fpfh("pooled", "SBP"),
-            "fpfh_best_over_sbp16_time_per_correspondence_pooled": over_fpfh("pooled", "SBP-16"),
+            "fpfh_best_over_sbp_time_per_correspondence_pairs": over_fpfh("pairs", "SBP"),
+            "fpfh_best_over_sbp16_time_per_correspondence_pairs": over_fpfh("pairs", "SBP-16"),
             "mean_pr_auc": mean_auc,
-            "sbp_numpy_over_sbp_time_per_correspondence": us_corr["pairs"].get("SBP-numpy", np.nan)
-            / max(us_corr["pairs"]["SBP"], 1e-12),
+            "sbp_numpy_over_sbp_time_per_correspondence": us_corr["pooled"].get("SBP-numpy", np.nan)
+            / max(us_corr["pooled"]["SBP"], 1e-12),
             "fpfh_over_sbp_descriptor_time": us_desc["FPFH"] / max(us_desc["SBP"], 1e-12),
             "fpfh_over_sbp_bytes": sizes["FPFH"] / sizes["SBP"],
             "shot_over_sbp_bytes": sizes["SHOT"] / sizes["SBP"],

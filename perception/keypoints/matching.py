@@ -72,13 +72,13 @@ class Matches:
 
     @property
     def ratio(self) -> NDArray[np.float64]:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(self.second > 0, self.distance / self.second, 1.0)
+        r = np.ones_like(self.distance)
+        np.divide(self.distance, self.second, out=r, where=self.second > 0)
         return r
 
     def filtered(self, max_ratio: float) -> Matches:
         """Keep matches passing Lowe's ratio test (distance <= max_ratio * second)."""
-        keep = self.ratio <= max_ratio
+        keep = np.flatnonzero(self.ratio <= max_ratio)
         return Matches(self.query[keep], self.train[keep], self.distance[keep], self.second[keep])
 
     def __len__(self) -> int:
@@ -95,6 +95,9 @@ def _faiss_threads(n: int) -> Iterator[Any]:
     import faiss
 
     before = faiss.omp_get_max_threads()
+    if before == n:
+        yield faiss
+        return
     faiss.omp_set_num_threads(n)
     try:
         yield faiss
