@@ -42,7 +42,7 @@ class RecognitionOptions:
     detector: DetectorKind = "yolo"
     detector_onnx: Path | None = None
     detector_labels: Path | None = None
-    yolo_input_px: int = 608  # 608x448 for 4:3 frames: a 320x240 frame upscaled, small objects found
+    yolo_input_px: int = 416  # 416x320 for 4:3; 608x448: same sim recall, 1.5x the time
     yolo_keep_aspect: bool = True
     models_dir: Path | None = None
     threads: int = 1
