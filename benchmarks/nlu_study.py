@@ -43,6 +43,7 @@ def recipes() -> dict[str, Any]:
         "subtree": TrainingConfig(subtree_features=True),
         "shipped c1=0.02 c2=0.08": TrainingConfig(c1=0.02, c2=0.08),
         "subtree c1=0.02 c2=0.08": TrainingConfig(subtree_features=True, c1=0.02, c2=0.08),
+        "normalised": TrainingConfig(normalise=True),
     }
 
 
@@ -207,6 +208,7 @@ def main() -> None:
         "held-out subcorpus by the pooled inner leave-one-subcorpus-out on the other four; decoding as shipped",
         "seconds": round(time.perf_counter() - t_start, 1),
         "trainings": trainings,
+        "reused_from_earlier_run": sorted(old.get("loso", {})),
         "recipes": {n: {k: v for k, v in vars(all_recipes[n]).items()} for n in names},
         "per_recipe": per_recipe,
         "chosen": chosen,
@@ -255,6 +257,14 @@ def write_markdown(
         "",
         f"527 HuRIC commands, {report['trainings']} trainings, {report['seconds']:.0f} s. {m['cpus']} CPUs, 1-min load "
         f"average {m['load_avg_1min_at_start']} at the start, {m['load_avg_1min_at_end']} at the end (shared machine, nice -n 15).",
+        *(
+            [
+                f"Predictions of {', '.join(report['reused_from_earlier_run'])} reused from an earlier run of this "
+                "script (--reuse: same data, their training code unchanged; trained then at load 7.3 -> 3.3), not retrained.",
+            ]
+            if report.get("reused_from_earlier_run")
+            else []
+        ),
         "",
         report["protocol"] + ".",
         "",

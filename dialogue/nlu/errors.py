@@ -38,9 +38,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from .analysis import Token, analyse_cached, semantic_head
-from .data import AnnotatedCommand, AnnotatedElement
+from .data import AnnotatedCommand, AnnotatedElement, AnnotatedFrame
 
-__all__ = ["CATEGORIES", "analyse_errors", "format_errors"]
+__all__ = ["CATEGORIES", "analyse_errors", "format_errors", "normalise_commands"]
 
 CATEGORIES = ("frame set", "span boundary", "element type", "missing element", "spurious element")
 CONVENTIONS = ("majority", "minority", "absent")
@@ -71,13 +71,13 @@ def _marker(tokens: Sequence[Token], span: Sequence[int], lu: Sequence[int]) -> 
     where = _attach(tokens, (roots or list(span))[0], lu)
     first = tokens[span[0]]
     if first.pos in ("ADP", "ADV", "PART", "PRON"):
-        return first.lower + where
-    head = tokens[semantic_head(list(tokens), span[0], span[-1] + 1)]
-    return (head.lemma if head.pos in ("NOUN", "PROPN") else head.lower) + where
+        return _word(first) + where
+    return _word(tokens[semantic_head(list(tokens), span[0], span[-1] + 1)]) + where
 
 
 def _word(tok: Token) -> str:
-    return tok.lemma if tok.pos in ("NOUN", "PROPN") else tok.lower
+    """A noun's lemma, another word as written ("can" the noun is not "can" the verb)."""
+    return tok.lemma if tok.pos in ("NOUN", "PROPN") else f"{tok.lower}/{tok.pos}"
 
 
 def _lu_lemma(tokens: Sequence[Token], lu: Sequence[int]) -> str:
@@ -176,6 +176,33 @@ class _TrainingStats:
                         self.dep_out[(f.name, e.type, d)] += 1
                 for word in {_word(t) + _attach(tokens, t.i, f.lu) for t in tokens if t.i not in covered}:
                     self.marker_out[(f.name, word)] += 1
+
+
+def normalise_commands(commands: Sequence[AnnotatedCommand]) -> list[AnnotatedCommand]:
+    """Training-data normalisation to the majority convention of these commands themselves:
+    an element is dropped where its word, hanging the same way in the same frame (the
+    `marker`, e.g. "you@other" for Taking in "could you go there and take it"), is more often
+    left unannotated than annotated in these commands' frames. Scores stay against the official
+    annotation; this only changes what the model learns from."""
+    st = _TrainingStats(commands)
+    annotated: Counter[tuple[str, str]] = Counter()
+    for (frame, marker, _type), c in st.marker_type.items():
+        annotated[(frame, marker)] += c
+    out = []
+    for cmd in commands:
+        tokens = analyse_cached(cmd.text)
+        frames = []
+        for fr, gf in zip(cmd.frames, _gold_frames(cmd, tokens), strict=True):
+            keep = tuple(
+                e
+                for e, span in zip(fr.elements, gf.elements, strict=True)
+                if st.marker_out[(fr.name, span.marker)] <= annotated[(fr.name, span.marker)]
+            )
+            frames.append(
+                AnnotatedFrame(fr.name, keep, fr.lexical_unit) if len(keep) != len(fr.elements) else fr
+            )
+        out.append(AnnotatedCommand(cmd.text, tuple(frames), cmd.source, cmd.group, cmd.entities))
+    return out
 
 
 def _relations(tokens: Sequence[Token], inside: set[int]) -> tuple[set[str], set[str]]:

@@ -44,6 +44,9 @@ class TrainingConfig:
     #: stage 2 also sees where each token lies in its phrase's dependency subtree
     #: (features._subtree_features); kept in the model so the parser computes the same
     subtree_features: bool = False
+    #: train on dialogue.nlu.errors.normalise_commands of the commands (elements the training
+    #: data mostly leaves unannotated are dropped where annotated)
+    normalise: bool = False
 
 
 def _token_range(tokens: Sequence[Token], start: int, end: int) -> list[int]:
@@ -132,6 +135,10 @@ def train_parser_on(
     out = Path(out_path)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if config.normalise:
+        from .errors import normalise_commands
+
+        commands = normalise_commands(commands)
     instances = [inst for cmd in commands if (inst := _instance(cmd, use_map=config.use_map)) is not None]
     say(f"analysed {len(instances)} commands with spaCy in {time.perf_counter() - t0:.1f} s")
     if config.use_map and config.also_without_map:
@@ -198,6 +205,7 @@ def train_parser_on(
             "use_map": config.use_map,
             "also_without_map": config.also_without_map,
             "subtree_features": config.subtree_features,
+            "normalise": config.normalise,
         },
     }
     if decoding is not None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dialogue.nlu.data import AnnotatedCommand, AnnotatedElement, AnnotatedFrame
-from dialogue.nlu.errors import analyse_errors, format_errors
+from dialogue.nlu.errors import analyse_errors, format_errors, normalise_commands
 from dialogue.nlu.parser import ParsedElement, ParsedFrame, ParseResult
 
 
@@ -62,3 +62,33 @@ def test_kinds_and_conventions() -> None:
     e = analyse_errors([(gold, right)], {"B": takes_in})
     assert e["agc_f1"] == 1.0 and not e["events"]
     assert "| span boundary | 0 |" in format_errors({"run": e})
+
+
+def _two(text: str, taking_agent: bool) -> AnnotatedCommand:
+    def el(etype: str, span: str) -> AnnotatedElement:
+        a = text.index(span)
+        return AnnotatedElement(etype, span, a, a + len(span))
+
+    go, take = text.index("go"), text.index("take")
+    theme = text[text.index("the", take) :]
+    motion = AnnotatedFrame(
+        "Motion", (el("Agent", "you"), el("Goal", text[go + 3 : take - 5])), ((go, go + 2),)
+    )
+    taking_els = (el("Theme", theme), *((el("Agent", "you"),) if taking_agent else ()))
+    return AnnotatedCommand(
+        text, (motion, AnnotatedFrame("Taking", taking_els, ((take, take + 4),))), group="A"
+    )
+
+
+def test_normalise_drops_what_training_mostly_leaves_out() -> None:
+    commands = [
+        _two("could you go to the kitchen and take the cup", True),
+        _two("could you go to the bedroom and take the book", False),
+        _two("could you go to the garden and take the ball", False),
+    ]
+    out = normalise_commands(commands)
+    taking = [f for c in out for f in c.frames if f.name == "Taking"]
+    assert [len(f.elements) for f in taking] == [1, 1, 1]  # "you" of the second verb: mostly not
+    motion = [f for c in out for f in c.frames if f.name == "Motion"]
+    assert all(len(f.elements) == 2 for f in motion)  # the subject of "go" itself stays
+    assert out[1] == commands[1]
