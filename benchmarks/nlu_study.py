@@ -288,6 +288,16 @@ def write_markdown(
         f"AgC F1 x{ne['agc_f1'] / report['per_recipe'][names[0]]['loso_pooled']['agc_f1']:.3f}. Targets: AcC >= 0.95, AgC F1 >= 0.90.",
         "",
     ]
+    base = errors[names[0]]
+    conv = {c: sum(row[c] for row in base["counts"].values()) for c in ("majority", "minority", "absent")}
+    seen = base["ceiling_if_seen_fixed"]
+    md += [
+        f"Errors of '{names[0]}' (errors.md): {sum(conv.values())} events, {conv['absent']} whose held-out "
+        f"convention no training subcorpus has, {conv['minority']} where it is the training minority, "
+        f"{conv['majority']} where it is the majority (learnable). Even if every convention seen in training "
+        f"were learnt, LOSO would reach AcC {seen['acc']:.3f}, AgC F1 {seen['agc_f1']:.3f}.",
+        "",
+    ]
     (OUT / "study.md").write_text("\n".join(md) + "\n")
     (OUT / "errors.md").write_text(format_errors(errors) + "\n")
     print("\n".join(md))
