@@ -598,6 +598,8 @@ def _summarise(cfg, mr, rep, pr, us_pt, us_scale, us_corr, us_desc, sizes) -> di
         "targets": {
             "detection_5x_faster_than_iss": us_pt["ISS"] / max(us_pt["SBP"], 1e-12) >= 5.0,
             "repeatability_at_least_iss_noise_le_0.3": mean_rel["SBP"] >= mean_rel["ISS"],
+            "nolrf_detection_5x_faster_than_iss": us_pt["ISS"] / max(us_pt["SBP-noLRF"], 1e-12) >= 5.0,
+            "nolrf_repeatability_at_least_iss_noise_le_0.3": mean_rel["SBP-noLRF"] >= mean_rel["ISS"],
             "matching_5x_faster_than_fpfh": matching_ratio >= 5.0,
             "compact_matching_5x_faster_than_fpfh": compact_ratio >= 5.0,
             "compact_more_distinctive_than_fpfh": bool(mean_auc) and mean_auc["SBP-16"] > mean_auc["FPFH"],

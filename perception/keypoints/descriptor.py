@@ -11,16 +11,16 @@ occupancy grid sees as equally occupied, at 1/nz of the occupancy bits' cost.
 Default 8 x 8 x 3 occupancy + 64 height bits = 256 bits = 32 bytes, against 1408 B for SHOT
 (352 float32) and 132 B for FPFH (33 float32). 32 bytes is faiss's specialised Hamming kernel
 (matching.py), about 2x faster per pair than 40 bytes. On the keypoint benchmark
-(benchmarks/results/keypoints) 8 x 8 x 3 matches about as well as the earlier 8 x 8 x 4 (mean
-precision-recall AUC 0.054 vs 0.055 on seed 0, 0.098 vs 0.123 on seed 1), and both better than
-FPFH on the same keypoints (0.029, 0.055).
+(benchmarks/results/keypoints, seed 0, SBP keypoints at 9 mesh resolutions) the mean
+precision-recall AUC is 0.103 for the default, 0.108 for 8 x 8 x 4 (40 B), 0.085 for
+8 x 8 x 2 (24 B) and 0.068 for FPFH on the same keypoints.
 
 `DescriptorConfig.compact` is the 16-byte layout: 8 x 8 x 1 column occupancy + 64 height bits,
 a 3-level height map (empty, below, above the patch's mean). faiss's 16-byte kernel matches it
-about 1.7x faster than 32 bytes; its precision-recall AUC is 80-89% of the 32-byte default's and
-1.6x FPFH's on the benchmark. It is for matching against large descriptor sets, where
-matching time dominates; registration keeps the default, which gave no false alarm on the sim
-views where the compact one gave one (benchmarks/results/registration).
+about 1.7x faster than 32 bytes, but it is clearly less distinctive: AUC 0.053 on the same run,
+below FPFH's. It is for matching against large descriptor sets where time dominates;
+registration keeps the default (on the sim views the compact one gave a false alarm where the
+default gave none: benchmarks/results/registration).
 """
 
 from __future__ import annotations

@@ -21,10 +21,23 @@ as rotation-invariant LBPs take the smallest code over circular shifts.
 Speed: patterns are evaluated on a voxel-grid subsample of side `support_spacing * r`
 (centroids), against that same subsample as support, so the cost per input point falls as
 the radius grows instead of rising like a full radius search (ISS) does. At large radii the
-voxel is capped at about 3.75 point spacings (`max_voxel_points`), because a keypoint can be
+voxel is capped at about 4 point spacings (`max_voxel_points`), because a keypoint can be
 located no better than its lattice allows and repeatability counts a keypoint only within 2
 spacings of its twin; keypoints then climb to the mode of the saliency by mean shift over the
 lattice (refine_positions), which takes out the lattice's dependence on the cloud's pose.
+
+The cap trades speed for repeatability at 12-15 mesh resolutions. On the keypoint benchmark
+(8 scenes and 8 views per set, noise 0.1-0.3, all scales), mean relative repeatability of SBP
+against ISS and ISS's time per point over SBP's:
+
+| max_voxel_points | seed 0 | seed 1 |
+|---|---|---|
+| 5.5 | 0.273 vs 0.232, 4.8x (before a faster mean shift) | - |
+| 6.5 (default) | 0.263 vs 0.232, 6.2x | 0.261 vs 0.269, 5.9x |
+| 8.0 | 0.247 vs 0.232, 7.0x | 0.255 vs 0.269, 7.6x |
+
+Without the LRF (use_lrf=False), 6.5 gives 0.276 vs 0.232 at 9.5x (seed 0) and 0.277 vs 0.269
+at 9.2x (seed 1).
 """
 
 from __future__ import annotations
@@ -129,7 +142,7 @@ class SbpConfig:
     (True) or in the cloud's axes (False). support_spacing: voxel side of the subsample the
     patterns are computed on, as a fraction of r; None evaluates every input point against the
     full cloud (exact, slow). max_voxel_points: at large radii, shrink that voxel until its
-    voxels hold about this many input points on average (about 3.75 point spacings; None: no
+    voxels hold about this many input points on average (about 4 point spacings; None: no
     limit), so that keypoint positions stay finer than the repeatability tolerance. rare_fraction: keep the points of the rarest types that together
     make up at most this fraction of the cloud. nms_radius: non-maximum suppression radius as
     a fraction of r. saliency_weight: weight of the continuous tie-breaker (surface variation,
@@ -146,7 +159,7 @@ class SbpConfig:
     rarity_weight: float = 0.0
     refine_radius: float = 2.0
     refine_iterations: int = 10
-    max_voxel_points: float | None = 5.5
+    max_voxel_points: float | None = 6.5
     min_neighbours: int = 5
     batch: int = 20000
 
@@ -327,22 +340,26 @@ def refine_positions(
     Voxel centroids sit on a lattice that moves with the cloud's pose. One step averages the
     saliency peak over its neighbours, as sub-pixel refinement does in 2D; repeating it climbs
     to the mode of the saliency-weighted density, which no longer depends on the lattice point
-    the keypoint started from. On the keypoint benchmark (seed 1, 8 scenes and views) ten
+    the keypoint started from. On the keypoint benchmark's scenes (seed 1, 8 scenes and views) ten
     steps over 2 voxel sides raised SBP's relative repeatability from 0.19 to 0.30 at 9 mesh
     resolutions, where one step over 1.5 voxel sides gave 0.19.
     """
     if len(keypoints_m) == 0 or iterations <= 0:
         return keypoints_m
-    tree = cKDTree(support_m)
+    # One neighbour search: the support points within 2 radii of each start serve every step
+    # (a keypoint that drifts more than a radius sees a window cut at that bound).
+    nb = radius_neighbours(keypoints_m, cKDTree(support_m), 2.0 * radius_m)
+    cand = support_m[nb.support]
+    sal2 = saliency[nb.support] ** 2
     out = keypoints_m.copy()
     for _ in range(iterations):
-        nb = radius_neighbours(out, tree, radius_m)
-        w = saliency[nb.support] ** 2 * np.maximum(radius_m - nb.dist_m, 0.0)
+        dist = np.linalg.norm(cand - out[nb.query], axis=1)
+        w = sal2 * np.maximum(radius_m - dist, 0.0)
         wsum = np.bincount(nb.query, weights=w, minlength=len(out))
         ok = wsum > 0
         nxt = out.copy()
         for k in range(3):
-            s = np.bincount(nb.query, weights=w * support_m[nb.support, k], minlength=len(out))
+            s = np.bincount(nb.query, weights=w * cand[:, k], minlength=len(out))
             nxt[ok, k] = s[ok] / wsum[ok]
         out = nxt
     return out
