@@ -31,13 +31,18 @@ PCL = Path(os.environ.get("HRI_SHARED_DATA", ROOT.parent / "shared" / "data")) /
 
 
 def run_method(
-    method: str, *, detector: str = "yolo", classifier: str = "sim-head", seed: int = 0
+    method: str,
+    *,
+    detector: str = "yolo",
+    classifier: str = "sim-head",
+    seed: int = 0,
+    verify_boxes: bool = False,
 ) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT))
     from console.commands.map import evaluate_sim
     from perception.objects.factory import RecognitionOptions
 
-    opts = RecognitionOptions(detector=detector, classifier=classifier)  # type: ignore[arg-type]
+    opts = RecognitionOptions(detector=detector, classifier=classifier, verify_boxes=verify_boxes)  # type: ignore[arg-type]
     t = time.perf_counter()
     r = evaluate_sim(method=method, seed=seed, opts=opts, moved=False)
     r["wall_s"] = time.perf_counter() - t
@@ -182,6 +187,8 @@ def main() -> None:
     for m in args.methods.split(","):
         if m == "detector":
             results.append(run_method("detector", detector="yolo"))
+            # YOLO's boxes, each checked by the sim head (a COCO "cup" that is a soup can is dropped)
+            results.append(run_method("detector", detector="yolo", verify_boxes=True))
         else:
             results.append(run_method(m, classifier="sim-head"))
         print(

@@ -32,7 +32,7 @@ def _fail(msg: str, code: int = 2) -> None:
 
 
 def _recognition(method: str, detector: str, classifier: str, detector_onnx: Path | None,
-                 detector_labels: Path | None) -> Any:  # fmt: skip
+                 detector_labels: Path | None, verify_boxes: bool = False) -> Any:  # fmt: skip
     from perception.objects.factory import RecognitionOptions
     from perception.objects.segmentation import METHODS
 
@@ -44,7 +44,7 @@ def _recognition(method: str, detector: str, classifier: str, detector_onnx: Pat
         _fail(f"unknown classifier {classifier!r}; choose sim-head or imagenet")
     try:
         return RecognitionOptions(detector=detector, classifier=classifier, detector_onnx=detector_onnx,  # type: ignore[arg-type]
-                                  detector_labels=detector_labels)  # fmt: skip
+                                  detector_labels=detector_labels, verify_boxes=verify_boxes)  # fmt: skip
     except ValueError as exc:
         _fail(str(exc))
 
@@ -97,7 +97,8 @@ def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str,
     result.update({"method": method, "seed": seed, "ms_per_frame": tour["ms_per_frame"], "tour": tour,
                    "skipped_frames": pipe.skipped, "coco_classes": _coco_subset(result)})  # fmt: skip
     if opts.detector and method == "detector":
-        result["detector"] = opts.detector
+        result["detector"] = opts.detector + (f" + {opts.classifier} check" if opts.verify_boxes else "")
+        result["verified_boxes"] = bool(opts.verify_boxes)
     if method != "detector":
         result["classifier"] = opts.classifier
     if moved:
@@ -145,6 +146,14 @@ def eval_cmd(
     ] = None,
     detector_labels: Annotated[Path | None, typer.Option(help="Its labels, one per line.")] = None,
     moved: Annotated[bool, typer.Option(help="Then move three objects and tour again.")] = False,
+    verify_boxes: Annotated[
+        bool,
+        typer.Option(
+            "--verify-boxes",
+            help="Detector method: classify each box's crop with --classifier and drop boxes it "
+            "confidently gives another class (a COCO 'cup' that is a soup can).",
+        ),
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Drive the robot through every place of the simulated home (GoTo, look around), build the
@@ -152,7 +161,7 @@ def eval_cmd(
     if not sim:
         _fail("only --sim is supported: pass --sim")
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
-    opts = _recognition(method, detector, classifier, detector_onnx, detector_labels)
+    opts = _recognition(method, detector, classifier, detector_onnx, detector_labels, verify_boxes)
     r = evaluate_sim(method=method, seed=seed, opts=opts, moved=moved)
     if as_json:
         typer.echo(json.dumps(r, indent=1, default=float))

@@ -32,6 +32,8 @@ class RecognitionOptions:
     renders); ``classifier_onnx`` + ``classifier_labels`` plug in another ONNX classifier.
     ``detector``: "yolo" (YOLOv3-tiny COCO) or "ground-truth" (simulator oracle boxes);
     ``detector_onnx`` + ``detector_labels`` plug in a YOLOv8-layout ONNX detector.
+    ``verify_boxes``: the detector method also classifies each box's crop with ``classifier``
+    and drops boxes it confidently gives another class (segmentation.DetectorBoxes).
     """
 
     classifier: ClassifierKind = "sim-head"
@@ -46,6 +48,7 @@ class RecognitionOptions:
     yolo_keep_aspect: bool = True
     models_dir: Path | None = None
     threads: int = 1
+    verify_boxes: bool = False
 
     def __post_init__(self) -> None:
         if (self.classifier_onnx is None) != (self.classifier_labels is None):
@@ -84,7 +87,8 @@ def build_segmenter(
     opts = opts or RecognitionOptions()
     table = table or SemanticTable.load()
     if method == "detector":
-        return DetectorBoxes(build_detector(opts), table)
+        verifier = build_classifier(opts, table) if opts.verify_boxes else None
+        return DetectorBoxes(build_detector(opts), table, verifier=verifier)
     classifier = build_classifier(opts, table)
     if method == "sliding":
         return SlidingWindow(classifier)

@@ -77,26 +77,43 @@ def _hypotheses_from_segments(
 
 @dataclass(frozen=True, kw_only=True)
 class DetectorBoxesConfig:
+    """min_score: detector score to keep a box. veto_probability: with a verifier, a box is
+    dropped when the verifier gives its crop another map class with at least this probability."""
+
     min_score: float = 0.3
     voxel_m: float = 0.025
     min_points: int = 15
+    veto_probability: float = 0.5
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_score <= 1 or self.voxel_m <= 0 or self.min_points < 1:
             raise ValueError(f"bad DetectorBoxesConfig {self}")
+        if not 0 < self.veto_probability <= 1:
+            raise ValueError(f"veto_probability must be in (0, 1], got {self.veto_probability}")
 
 
 class DetectorBoxes:
     """2D detector + dominant depth cluster per box; labels mapped by the semantic table
-    (labels that already are map classes pass through, as the oracle's do)."""
+    (labels that already are map classes pass through, as the oracle's do).
+
+    With a `verifier` (a region classifier that knows the map's classes, e.g. the sim head),
+    each kept box's crop is classified too, and a box whose crop the verifier confidently gives
+    another class is dropped: a COCO detector has no class for a soup can and calls it a cup;
+    a classifier trained on the map's classes tells them apart."""
 
     name = "detector"
 
     def __init__(
-        self, detector: Detector, table: SemanticTable, config: DetectorBoxesConfig | None = None
+        self,
+        detector: Detector,
+        table: SemanticTable,
+        config: DetectorBoxesConfig | None = None,
+        *,
+        verifier: RegionClassifier | None = None,
     ) -> None:
-        self.detector, self.table = detector, table
+        self.detector, self.table, self.verifier = detector, table, verifier
         self.config = config or DetectorBoxesConfig()
+        self.vetoed = 0  # boxes the verifier dropped, since start
 
     def _class_of(self, label: str) -> str | None:
         if label in self.table.coco:
@@ -107,7 +124,7 @@ class DetectorBoxes:
 
     def segment(self, frame: RgbdFrame) -> list[ObjectHypothesis]:
         cloud = FrameCloud.of(frame)
-        out = []
+        out, boxes = [], []
         for det in self.detector.detect(frame):
             cls = self._class_of(det.label)
             if cls is None or det.score < self.config.min_score:
@@ -128,7 +145,18 @@ class DetectorBoxes:
                     method=self.name,
                 )
             )
-        return out
+            boxes.append(det)
+        if self.verifier is None or not out:
+            return out
+        labels = self.verifier.classify([crop(frame.rgb, box) for box in boxes])
+        kept = []
+        for hyp, lab in zip(out, labels, strict=True):
+            other = lab.semantic_class is not None and lab.semantic_class != hyp.semantic_class
+            if other and lab.probability >= self.config.veto_probability:
+                self.vetoed += 1
+                continue
+            kept.append(hyp)
+        return kept
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,6 +1,7 @@
 """The four segmentation methods on frames of the simulated home, and bad frames."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,27 @@ def test_detector_boxes_to_dominant_cluster(dining: tuple) -> None:
         assert max(h.extent_m) < 0.25 and h.points_in_world.dtype == np.float32
 
 
+class _EverythingIsACup:
+    """The oracle's boxes with the label a COCO detector gives objects it has no class for."""
+
+    name = "cups"
+
+    def detect(self, frame: RgbdFrame) -> list:
+        return [replace(b, label="cup") for b in GroundTruthBoxes().detect(frame)]
+
+
+def test_verifier_drops_boxes_it_gives_another_class(
+    dining: tuple, head_classifier: FeatureHeadClassifier
+) -> None:
+    frame, truth = dining
+    plain = DetectorBoxes(_EverythingIsACup(), SemanticTable.load()).segment(frame)
+    assert sorted(h.semantic_class for h in plain) == ["mug", "mug"]  # the mustard bottle too
+    verified = DetectorBoxes(_EverythingIsACup(), SemanticTable.load(), verifier=head_classifier)
+    hyps = verified.segment(frame)
+    assert [h.semantic_class for h in hyps] == ["mug"] and verified.vetoed == 1
+    assert math.dist(hyps[0].centroid_m, truth["mug"]) < 0.05
+
+
 @pytest.mark.parametrize("method", [RegionGrowing, SupervoxelConvexity, SlidingWindow])
 def test_cnn_methods_find_the_mug(
     dining: tuple, head_classifier: FeatureHeadClassifier, method: type
@@ -75,3 +97,15 @@ def test_voxel_components() -> None:
     b = rng.uniform(0, 0.1, (200, 3)) + np.array([1.0, 0.0, 0.0])
     lab = voxel_components(np.vstack([a, b]), 0.03)
     assert len(set(lab[:200])) == 1 and len(set(lab[200:])) == 1 and lab[0] != lab[200]
+
+
+def test_factory_gives_the_detector_method_a_verifier_when_asked(efficientnet_onnx: Path) -> None:
+    from perception.objects.factory import RecognitionOptions, build_segmenter
+
+    models = efficientnet_onnx.parent
+    plain = build_segmenter("detector", RecognitionOptions(detector="ground-truth", models_dir=models))
+    checked = build_segmenter(
+        "detector", RecognitionOptions(detector="ground-truth", models_dir=models, verify_boxes=True)
+    )
+    assert isinstance(plain, DetectorBoxes) and plain.verifier is None
+    assert isinstance(checked, DetectorBoxes) and isinstance(checked.verifier, FeatureHeadClassifier)
