@@ -126,6 +126,20 @@ def _check_port_free(host: str, port: int) -> None:
             raise RuntimeError(f"cannot listen on {host}:{port}: {exc.strerror} (use --port)") from None
 
 
+def _prepare_models() -> None:
+    """Convert the features' models before the robot can move (see ensure_efficientnet_lite0):
+    a conversion on a feature thread holds the GIL long enough to delay the teleop watchdog.
+    A missing model is not fatal here; the feature that needs it reports it."""
+    from perception.objects.efficientnet import ModelError, default_models_dir, ensure_efficientnet_lite0
+
+    if not (default_models_dir() / "efficientnet_lite0.onnx").is_file():
+        log.info("preparing EfficientNet-Lite0 (first start only: converting the wheel's weights to ONNX)")
+    try:
+        ensure_efficientnet_lite0()
+    except (ModelError, ImportError, OSError) as exc:
+        log.warning("EfficientNet-Lite0 not prepared: %s", exc)
+
+
 def run_console(options: ConsoleOptions) -> int:
     """Run until Ctrl-C / SIGTERM or ``duration_s``; returns the process exit code."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -159,6 +173,7 @@ def run_console(options: ConsoleOptions) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    _prepare_models()
     started = time.monotonic()
     try:
         runtime.start()

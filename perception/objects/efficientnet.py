@@ -294,6 +294,19 @@ class EfficientNetLite0:
 _LOCK = threading.Lock()
 
 
+def ensure_efficientnet_lite0(onnx_path: str | Path | None = None) -> Path:
+    """The converted ONNX file, converting the wheel's weights first if it is missing.
+
+    The console calls this before the robot can move: the conversion imports the `onnx`
+    package, whose native initialisation holds Python's GIL for about a second, which on a
+    feature thread starved the teleop watchdog (it fired after 1.2 s instead of 0.3 s)."""
+    path = Path(onnx_path) if onnx_path is not None else default_models_dir() / ONNX_NAME
+    with _LOCK:
+        if not path.is_file():
+            convert_efficientnet_lite0(path)
+    return path
+
+
 def load_efficientnet_lite0(
     onnx_path: str | Path | None = None,
     *,

@@ -89,7 +89,9 @@ def test_bridged_ros2_robot_is_watched_and_driven(tmp_path):
         assert wait_until(lambda: twists[-1][1:] == (0.0, 0.0), 3)
         stop_at = next(t for t, x, z in twists if t > sent_at and (x, z) == (0.0, 0.0))
         # The watchdog fires after 0.3 s of quiet; the rest is slack for a loaded CI machine
-        # (0.6 s failed once there). Without the watchdog nothing would stop it at all.
+        # (0.6 s failed once there). Without the watchdog nothing would stop it at all. It took
+        # 1.2 s in 3 of 5 runs on an idle machine while a feature thread converted EfficientNet
+        # (`import onnx` holds the GIL for ~1.2 s); the console now does that before it starts.
         assert stop_at - sent_at < 1.0
     finally:
         console.terminate()
