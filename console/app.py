@@ -130,10 +130,8 @@ def _prepare_models() -> None:
     """Convert the features' models before the robot can move (see ensure_efficientnet_lite0):
     a conversion on a feature thread holds the GIL long enough to delay the teleop watchdog.
     A missing model is not fatal here; the feature that needs it reports it."""
-    from perception.objects.efficientnet import ModelError, default_models_dir, ensure_efficientnet_lite0
+    from perception.objects.efficientnet import ModelError, ensure_efficientnet_lite0
 
-    if not (default_models_dir() / "efficientnet_lite0.onnx").is_file():
-        log.info("preparing EfficientNet-Lite0 (first start only: converting the wheel's weights to ONNX)")
     try:
         ensure_efficientnet_lite0()
     except (ModelError, ImportError, OSError) as exc:

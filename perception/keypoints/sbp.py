@@ -143,11 +143,13 @@ class SbpConfig:
     patterns are computed on, as a fraction of r; None evaluates every input point against the
     full cloud (exact, slow). max_voxel_points: at large radii, shrink that voxel until its
     voxels hold about this many input points on average (about 4 point spacings; None: no
-    limit), so that keypoint positions stay finer than the repeatability tolerance. rare_fraction: keep the points of the rarest types that together
-    make up at most this fraction of the cloud. nms_radius: non-maximum suppression radius as
-    a fraction of r. saliency_weight: weight of the continuous tie-breaker (surface variation,
-    or centroid shift without LRF) added to the rarity -log p(type). refine_radius, refine_iterations: mean-shift refinement of keypoint
-    positions over the subsample, radius in voxel sides (see refine_positions).
+    limit), so that keypoint positions stay finer than the repeatability tolerance.
+    rare_fraction: keep the points of the rarest types that together make up at most this
+    fraction of the cloud. nms_radius: non-maximum suppression radius as a fraction of r.
+    saliency_weight: weight of the continuous tie-breaker (surface variation, or centroid
+    shift without LRF) added to the rarity -log p(type). refine_radius, refine_iterations:
+    mean-shift refinement of keypoint positions over the subsample, radius in voxel sides
+    (see refine_positions).
     """
 
     radius_m: float
@@ -340,9 +342,9 @@ def refine_positions(
     Voxel centroids sit on a lattice that moves with the cloud's pose. One step averages the
     saliency peak over its neighbours, as sub-pixel refinement does in 2D; repeating it climbs
     to the mode of the saliency-weighted density, which no longer depends on the lattice point
-    the keypoint started from. On the keypoint benchmark's scenes (seed 1, 8 scenes and views) ten
-    steps over 2 voxel sides raised SBP's relative repeatability from 0.19 to 0.30 at 9 mesh
-    resolutions, where one step over 1.5 voxel sides gave 0.19.
+    the keypoint started from. On the keypoint benchmark's scenes (seed 1, 8 scenes and
+    views) ten steps over 2 voxel sides raised SBP's relative repeatability from 0.19 to 0.30
+    at 9 mesh resolutions, where one step over 1.5 voxel sides gave 0.19.
     """
     if len(keypoints_m) == 0 or iterations <= 0:
         return keypoints_m

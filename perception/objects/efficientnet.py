@@ -319,10 +319,10 @@ def load_efficientnet_lite0(
     ``onnx_path`` defaults to <models dir>/efficientnet_lite0.onnx. With ``convert=False`` a
     missing file is a :class:`ModelError` instead of a conversion.
     """
-    path = Path(onnx_path) if onnx_path is not None else default_models_dir() / ONNX_NAME
-    with _LOCK:
+    if convert:
+        path = ensure_efficientnet_lite0(onnx_path)
+    else:
+        path = Path(onnx_path) if onnx_path is not None else default_models_dir() / ONNX_NAME
         if not path.is_file():
-            if not convert:
-                raise ModelError(f"{path} not found; run `hri models convert-efficientnet`")
-            convert_efficientnet_lite0(path)
+            raise ModelError(f"{path} not found; run `hri models convert-efficientnet`")
     return EfficientNetLite0(path, threads=threads, input_size=input_size)
