@@ -62,7 +62,7 @@ class RegistrationConfig:
     (the sim's and the console's models: z up in both). LRF x axes are then aligned with it
     (lrf.py), which makes them agree between a view and a whole model.
     compact_descriptor: the 16-byte SBP layout (DescriptorConfig.compact) instead of the
-    32-byte default: faster matching, a little less distinctive.
+    32-byte default: matching about 1.7x faster, clearly less distinctive (descriptor.py).
     """
 
     voxel_m: float | None = None
