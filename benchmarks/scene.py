@@ -202,7 +202,7 @@ def accuracy(
     return {
         "data": str(data), "held_out_sequences": list(TEST_SEQUENCES), "n_train": study["n_train"], "n_test": study["n_test"],
         "classes": study["classes"], "baseline": baseline["descriptor"], "configs": configs, "best_combined": best_combo["name"],
-        "svm_solver": cfg.classifier_params("svm").solver, "accuracy_load_avg_at_end": os.getloadavg(),
+        "svm_solver": cfg.svm_solver, "accuracy_load_avg_at_end": os.getloadavg(),
         "cpu_count_visible": len(os.sched_getaffinity(0)),
     }  # fmt: skip
 

@@ -226,7 +226,8 @@ def _squared_hinge_newton(
             if kernel:
                 lhs, rhs = a[np.ix_(idx, idx)], yb[idx]
             else:
-                lhs, rhs = a[idx].T @ a[idx], a[idx].T @ yb[idx]
+                ai = a[idx]
+                lhs, rhs = ai.T @ ai, ai.T @ yb[idx]
             lhs[np.diag_indices_from(lhs)] += ridge
             try:
                 sol = solve(lhs, rhs, assume_a="pos", check_finite=False)

@@ -452,16 +452,17 @@ def _fit_eval(
             if have is None:
                 have = fit_probas(x_parts[i])
             parts.append(have)
-        probas = {"test": _softmax_rows(sum(np.log(np.clip(p["test"], 1e-12, 1)) for p in parts))}
+        probas = {"test": _product_of_probas([p["test"] for p in parts])}
         if all("oof" in p for p in parts):
-            probas["oof"] = _softmax_rows(sum(np.log(np.clip(p["oof"], 1e-12, 1)) for p in parts))
+            probas["oof"] = _product_of_probas([p["oof"] for p in parts])
     r = _scores(split, probas["test"], probas.get("oof"))
     r["fit_s"] = round(time.perf_counter() - t0, 2)
     return r, probas
 
 
-def _softmax_rows(z: Any) -> npt.NDArray[np.float64]:
-    return _softmax(np.asarray(z, np.float64))
+def _product_of_probas(parts: Sequence[npt.NDArray[np.float64]]) -> npt.NDArray[np.float64]:
+    """CLC: the normalised product of the parts' probabilities (a softmax of their summed logs)."""
+    return _softmax(np.asarray(sum(np.log(np.clip(p, 1e-12, 1)) for p in parts), np.float64))
 
 
 class RowStore:
@@ -542,8 +543,7 @@ def _fresh(row: dict[str, Any] | None, want: ClassifierParams) -> bool:
 def _shared_classifier_settings(p: ClassifierParams) -> dict[str, Any]:
     """What every row of a results cache shares (a cache's fingerprint); the SVM's solver is
     not in it: each row carries its own (``_solver_tag``), and rows of another are refitted."""
-    return {"kind": p.kind, "c": p.c, "standardise": p.standardise, "k": p.k,
-            "calibration_folds": p.calibration_folds, "seed": p.seed}  # fmt: skip
+    return {k: v for k, v in dataclasses.asdict(p).items() if k not in ("solver", "max_iter", "dual")}
 
 
 def run_grid(
@@ -736,7 +736,7 @@ def combine_pairs(
             row = store.get(rid)
             if not _fresh(row, want) and deadline is not None and time.monotonic() > deadline:
                 continue
-            if row is None or not _fresh(row, want):
+            if not _fresh(row, want):
                 stored = [store.probas.get(f"{x['descriptor']}|{kind}") for x in (a, b)]
                 if comb == "dlc" or any(p is None for p in stored):
                     xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
