@@ -736,7 +736,7 @@ def combine_pairs(
             row = store.get(rid)
             if not _fresh(row, want) and deadline is not None and time.monotonic() > deadline:
                 continue
-            if not _fresh(row, want):
+            if row is None or not _fresh(row, want):  # (None is not fresh; the check narrows the type)
                 stored = [store.probas.get(f"{x['descriptor']}|{kind}") for x in (a, b)]
                 if comb == "dlc" or any(p is None for p in stored):
                     xs = xs or [vectors_for(sa, bank), vectors_for(sb, bank)]
