@@ -114,10 +114,11 @@ def run_kinect() -> list[dict[str, Any]]:
 
 def _yolo_input_wh() -> tuple[int, int]:
     """The map's YOLOv3-tiny network input for a 320x240 frame."""
+    from perception.objects.detectors import network_input_wh
     from perception.objects.factory import RecognitionOptions
 
-    s = RecognitionOptions().yolo_input_px
-    return s, max(32, round(s * 240 / 320 / 32) * 32)
+    opts = RecognitionOptions()
+    return network_input_wh(opts.yolo_input_px, 320, 240, keep_aspect=opts.yolo_keep_aspect)
 
 
 def _f(x: Any, nd: int = 3) -> str:

@@ -104,6 +104,14 @@ def nms(dets: list[Detection2D], iou_threshold: float) -> list[Detection2D]:
     return out
 
 
+def network_input_wh(size: int, width: int, height: int, *, keep_aspect: bool = True) -> tuple[int, int]:
+    """A YOLO network input (width, height) of width `size` for an image of that size: square,
+    or keeping the image's aspect with the height rounded to a multiple of 32."""
+    if not keep_aspect:
+        return size, size
+    return size, max(32, round(size * height / width / 32) * 32)
+
+
 class YoloV3Tiny:
     """COCO YOLOv3-tiny via ``cv2.dnn``. ``input_size`` a multiple of 32 (416 as trained;
     320 is faster): the network input is ``input_size`` square, or with ``keep_aspect`` that
@@ -153,10 +161,7 @@ class YoloV3Tiny:
 
     def input_wh(self, width: int, height: int) -> tuple[int, int]:
         """The network input (width, height) for an image of that size."""
-        s = self.input_size
-        if not self.keep_aspect:
-            return s, s
-        return s, max(32, round(s * height / width / 32) * 32)
+        return network_input_wh(self.input_size, width, height, keep_aspect=self.keep_aspect)
 
     def detect_image(self, rgb: npt.NDArray[np.uint8]) -> list[Detection2D]:
         """Detections on an RGB uint8 image (H, W, 3)."""

@@ -239,10 +239,13 @@ class SemanticMap:
                     events.append(HistoryEvent(oid, now, "created", p0, pos3))  # type: ignore[arg-type]
             self._validator.expire(now)
             missed, forgotten = [], []
-            for oid in self.visible_ids(frame, [o for o in objs.values() if o.id not in seen]):
-                if now - self._last_miss_s.get(oid, -math.inf) < cfg.miss_interval_s:
-                    continue
-                self._last_miss_s[oid] = now
+            # Only objects whose last miss is old enough can miss again: test just those.
+            due = [
+                o
+                for o in objs.values()
+                if o.id not in seen and now - self._last_miss_s.get(o.id, -math.inf) >= cfg.miss_interval_s
+            ]
+            for oid in self.visible_ids(frame, due):
                 o = objs[oid]
                 p = o.probability * cfg.miss_factor
                 if cfg.miss_on_odds:  # 0.99 -> 0.98 rather than 0.59 with miss_factor 0.6
@@ -258,6 +261,7 @@ class SemanticMap:
             changed = [objs[i] for i in (*created, *seen, *missed) if i in objs]
             if self.store is not None and (changed or forgotten):
                 self.store.write(changed, events, forgotten)  # raises before the map changes
+            self._last_miss_s.update((oid, now) for oid in (*missed, *forgotten))
             self._objects = objs
             if self.store is None:
                 for e in events:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.objects.cloud import FrameSkipped
+from perception.objects.detectors import GroundTruthBoxes
 from perception.objects.segmentation import Segmenter
 from perception.objects.types import ObjectHypothesis
 from robot_io.messages import RgbdFrame
@@ -33,7 +34,7 @@ def map_config_for(segmenter: Segmenter) -> MapConfig:
     and lowers the odds (``miss_on_odds``), not the probability; the other methods keep the
     default."""
     detector = getattr(segmenter, "detector", None)
-    if detector is not None and getattr(detector, "name", "") != "ground-truth":
+    if detector is not None and getattr(detector, "name", "") != GroundTruthBoxes.name:
         return MapConfig(miss_on_odds=True)
     return MapConfig()
 
