@@ -36,13 +36,9 @@ OUT = ROOT / "benchmarks" / "results" / "nlu"
 
 
 def _row(rep: Any) -> dict[str, Any]:
-    return {
-        "n": rep.n,
-        "acc": round(rep.acc, 4),
-        "agc_f1": round(rep.agc_f1, 4),
-        "agc_head_f1": round(rep.agc_head_f1, 4),
-        "exact": round(rep.exact, 4),
-    }
+    """The benchmark's scores of an evaluation Report (rounded as Report.to_dict rounds them)."""
+    d = rep.to_dict()
+    return {k: d[k] for k in ("n", "acc", "agc_f1", "agc_head_f1", "exact")}
 
 
 def parse_timing(commands: list[Any], reps: int) -> dict[str, Any]:

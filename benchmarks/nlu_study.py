@@ -77,12 +77,9 @@ def _from_dict(text: str, frames: list[dict[str, Any]]) -> Any:
 
 
 def _row(rep: Any) -> dict[str, Any]:
-    return {
-        "n": rep.n,
-        "acc": round(rep.acc, 4),
-        "agc_f1": round(rep.agc_f1, 4),
-        "exact": round(rep.exact, 4),
-    }
+    """The study's scores of an evaluation Report (rounded as Report.to_dict rounds them)."""
+    d = rep.to_dict()
+    return {k: d[k] for k in ("n", "acc", "agc_f1", "exact")}
 
 
 def main() -> None:
