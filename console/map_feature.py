@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 
 MAP_ENV = "HRI_MAP"
 DETECTOR_ENV = "HRI_MAP_DETECTOR"
+BOXES_ENV = "HRI_MAP_BOXES"  # detector method: "verify" (--verify-boxes) or "relabel" (--relabel-boxes)
 DB_NAME = "semantic_map.sqlite"
 
 
@@ -243,9 +244,17 @@ def map_features(runtime: Any, options: Any) -> list[Feature]:
     from .auth import default_data_dir
 
     detector = os.environ.get(DETECTOR_ENV, "yolo")
+    boxes = os.environ.get(BOXES_ENV, "")
     data_dir = Path(getattr(options, "data_dir", None) or default_data_dir())
     try:
-        seg = build_segmenter(method, RecognitionOptions(detector=detector))  # type: ignore[arg-type]
+        if boxes not in ("", "verify", "relabel"):
+            raise ValueError(f"{BOXES_ENV}={boxes!r}: choose verify or relabel (or leave it unset)")
+        opts = RecognitionOptions(
+            detector=detector,  # type: ignore[arg-type]
+            verify_boxes=boxes == "verify",
+            relabel_boxes=boxes == "relabel",
+        )
+        seg = build_segmenter(method, opts)  # type: ignore[arg-type]
         store = MapStore(data_dir / DB_NAME)
     except (ModelError, MapStoreError, ValueError) as exc:
         log.warning("semantic map off: %s", exc)

@@ -32,7 +32,8 @@ def _fail(msg: str, code: int = 2) -> None:
 
 
 def _recognition(method: str, detector: str, classifier: str, detector_onnx: Path | None,
-                 detector_labels: Path | None, verify_boxes: bool = False) -> Any:  # fmt: skip
+                 detector_labels: Path | None, verify_boxes: bool = False,
+                 relabel_boxes: bool = False) -> Any:  # fmt: skip
     from perception.objects.factory import RecognitionOptions
     from perception.objects.segmentation import METHODS
 
@@ -44,7 +45,8 @@ def _recognition(method: str, detector: str, classifier: str, detector_onnx: Pat
         _fail(f"unknown classifier {classifier!r}; choose sim-head or imagenet")
     try:
         return RecognitionOptions(detector=detector, classifier=classifier, detector_onnx=detector_onnx,  # type: ignore[arg-type]
-                                  detector_labels=detector_labels, verify_boxes=verify_boxes)  # fmt: skip
+                                  detector_labels=detector_labels, verify_boxes=verify_boxes,
+                                  relabel_boxes=relabel_boxes)  # fmt: skip
     except ValueError as exc:
         _fail(str(exc))
 
@@ -79,6 +81,16 @@ def _coco_subset(scores: dict[str, Any]) -> dict[str, Any]:
             "centroid_error_m": statistics.median(errs) if errs else None}  # fmt: skip
 
 
+RELABEL_KEYS = (
+    "proposal_objectness",
+    "max_proposals",
+    "max_box_fraction",
+    "name_probability",
+    "unsure",
+    "min_score",
+)
+
+
 def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str, Any]:
     """One tour of the sim home scored against ground truth (+ the moved-objects scenario)."""
     from perception.semantic_map.sim_eval import TourConfig, move_objects, moved_scores, run_tour, score_map
@@ -97,8 +109,17 @@ def evaluate_sim(*, method: str, seed: int, opts: Any, moved: bool) -> dict[str,
     result.update({"method": method, "seed": seed, "ms_per_frame": tour["ms_per_frame"], "tour": tour,
                    "skipped_frames": pipe.skipped, "coco_classes": _coco_subset(result)})  # fmt: skip
     if opts.detector and method == "detector":
-        result["detector"] = opts.detector + (f" + {opts.classifier} check" if opts.verify_boxes else "")
+        extra = f" + {opts.classifier} check" if opts.verify_boxes else ""
+        extra += f" proposals named by {opts.classifier}" if opts.relabel_boxes else ""
+        result["detector"] = opts.detector + extra
         result["verified_boxes"] = bool(opts.verify_boxes)
+        result["relabelled_boxes"] = bool(opts.relabel_boxes)
+        if opts.relabel_boxes:
+            import dataclasses
+
+            seg = pipe.segmenter
+            result["relabel"] = {"config": {k: getattr(seg.config, k) for k in RELABEL_KEYS},
+                                 "counts": dataclasses.asdict(seg.relabel_counts)}  # fmt: skip
     if method != "detector":
         result["classifier"] = opts.classifier
     if moved:
@@ -154,6 +175,16 @@ def eval_cmd(
             "confidently gives another class (a COCO 'cup' that is a soup can).",
         ),
     ] = False,
+    relabel_boxes: Annotated[
+        bool,
+        typer.Option(
+            "--relabel-boxes",
+            help="Detector method: the detector only proposes where (class-agnostic boxes, YOLO "
+            "objectness >= 0.05, at most 16 a frame) and --classifier says what each crop is "
+            "(p >= 0.9; boxes it is less sure of are dropped). Finds objects COCO has no class "
+            "for (the cans, the cracker box, the mustard bottle). Excludes --verify-boxes.",
+        ),
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Drive the robot through every place of the simulated home (GoTo, look around), build the
@@ -161,7 +192,9 @@ def eval_cmd(
     if not sim:
         _fail("only --sim is supported: pass --sim")
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
-    opts = _recognition(method, detector, classifier, detector_onnx, detector_labels, verify_boxes)
+    opts = _recognition(
+        method, detector, classifier, detector_onnx, detector_labels, verify_boxes, relabel_boxes
+    )
     r = evaluate_sim(method=method, seed=seed, opts=opts, moved=moved)
     if as_json:
         typer.echo(json.dumps(r, indent=1, default=float))

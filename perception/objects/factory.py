@@ -34,6 +34,9 @@ class RecognitionOptions:
     ``detector_onnx`` + ``detector_labels`` plug in a YOLOv8-layout ONNX detector.
     ``verify_boxes``: the detector method also classifies each box's crop with ``classifier``
     and drops boxes it confidently gives another class (segmentation.DetectorBoxes).
+    ``relabel_boxes``: the detector method's boxes become class-agnostic proposals (YOLO
+    objectness >= ``DetectorBoxesConfig.proposal_objectness``) that ``classifier`` names
+    (``DetectorBoxesConfig.name_probability``, ``unsure``). Excludes ``verify_boxes``.
     """
 
     classifier: ClassifierKind = "sim-head"
@@ -49,8 +52,13 @@ class RecognitionOptions:
     models_dir: Path | None = None
     threads: int = 1
     verify_boxes: bool = False
+    relabel_boxes: bool = False
 
     def __post_init__(self) -> None:
+        if self.verify_boxes and self.relabel_boxes:
+            raise ValueError(
+                "verify_boxes and relabel_boxes exclude each other (relabelling names every box)"
+            )
         if (self.classifier_onnx is None) != (self.classifier_labels is None):
             raise ValueError("classifier_onnx and classifier_labels go together")
         if (self.detector_onnx is None) != (self.detector_labels is None):
@@ -88,7 +96,8 @@ def build_segmenter(
     table = table or SemanticTable.load()
     if method == "detector":
         verifier = build_classifier(opts, table) if opts.verify_boxes else None
-        return DetectorBoxes(build_detector(opts), table, verifier=verifier)
+        namer = build_classifier(opts, table) if opts.relabel_boxes else None
+        return DetectorBoxes(build_detector(opts), table, verifier=verifier, namer=namer)
     classifier = build_classifier(opts, table)
     if method == "sliding":
         return SlidingWindow(classifier)

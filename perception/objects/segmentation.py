@@ -78,18 +78,51 @@ def _hypotheses_from_segments(
 @dataclass(frozen=True, kw_only=True)
 class DetectorBoxesConfig:
     """min_score: detector score to keep a box. veto_probability: with a verifier, a box is
-    dropped when the verifier gives its crop another map class with at least this probability."""
+    dropped when the verifier gives its crop another map class with at least this probability.
+
+    With a namer (relabelling): ``proposal_objectness`` is the detector's class-agnostic
+    objectness a box needs to be a proposal (lower than ``min_score``: the classifier decides
+    what it is); at most ``max_proposals`` per frame (highest objectness first), none wider
+    than ``max_box_fraction`` of the image area; the namer's top class names the box when its
+    probability is at least ``name_probability`` (a confident "background" drops it); below
+    that the head is unsure and ``unsure`` decides: "drop", or "detector": keep the box
+    under the detector's own label when it maps to a map class and scores ``min_score``."""
 
     min_score: float = 0.3
     voxel_m: float = 0.025
     min_points: int = 15
     veto_probability: float = 0.5
+    proposal_objectness: float = 0.05
+    max_proposals: int = 16
+    max_box_fraction: float = 0.5
+    name_probability: float = 0.9
+    unsure: Literal["drop", "detector"] = "drop"
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_score <= 1 or self.voxel_m <= 0 or self.min_points < 1:
             raise ValueError(f"bad DetectorBoxesConfig {self}")
         if not 0 < self.veto_probability <= 1:
             raise ValueError(f"veto_probability must be in (0, 1], got {self.veto_probability}")
+        if (
+            not 0 <= self.proposal_objectness <= 1
+            or self.max_proposals < 1
+            or not 0 < self.max_box_fraction <= 1
+        ):
+            raise ValueError(f"bad proposal settings in {self}")
+        if not 0 < self.name_probability <= 1 or self.unsure not in ("drop", "detector"):
+            raise ValueError(f"bad naming settings in {self}")
+
+
+@dataclass
+class RelabelCounts:
+    """What happened to the proposals, since start (relabelling mode)."""
+
+    proposals: int = 0
+    named: int = 0  # the namer's class, with p >= name_probability
+    agreed: int = 0  # of those, the detector's own label maps to the same class
+    background: int = 0  # the namer confidently said background: dropped
+    unsure_kept: int = 0  # the namer unsure, kept under the detector's label
+    unsure_dropped: int = 0
 
 
 class DetectorBoxes:
@@ -99,7 +132,15 @@ class DetectorBoxes:
     With a `verifier` (a region classifier that knows the map's classes, e.g. the sim head),
     each kept box's crop is classified too, and a box whose crop the verifier confidently gives
     another class is dropped: a COCO detector has no class for a soup can and calls it a cup;
-    a classifier trained on the map's classes tells them apart."""
+    a classifier trained on the map's classes tells them apart.
+
+    With a `namer` instead (relabelling), the detector only proposes where: its boxes are
+    class-agnostic proposals gated by objectness (``propose`` when the detector has it, else
+    its labelled detections), and the namer says what each box shows. The hypothesis's
+    probability is the namer's; when the detector's own label maps to the same class, the two
+    are combined as independent evidence, ``1 - (1 - p_namer)(1 - score)``. The detector's
+    objectness is only a gate, not a factor: YOLO learnt objectness on COCO's 80 classes, so
+    it is low exactly on the objects COCO lacks, the ones relabelling is for."""
 
     name = "detector"
 
@@ -110,10 +151,14 @@ class DetectorBoxes:
         config: DetectorBoxesConfig | None = None,
         *,
         verifier: RegionClassifier | None = None,
+        namer: RegionClassifier | None = None,
     ) -> None:
-        self.detector, self.table, self.verifier = detector, table, verifier
+        if verifier is not None and namer is not None:
+            raise ValueError("a verifier or a namer, not both (the namer already decides every box's class)")
+        self.detector, self.table, self.verifier, self.namer = detector, table, verifier, namer
         self.config = config or DetectorBoxesConfig()
         self.vetoed = 0  # boxes the verifier dropped, since start
+        self.relabel_counts = RelabelCounts()
 
     def _class_of(self, label: str) -> str | None:
         if label in self.table.coco:
@@ -122,29 +167,82 @@ class DetectorBoxes:
             return self.table.imagenet[label]
         return label if label in self.table.classes else None
 
+    def _hypothesis(self, cloud: FrameCloud, det: Detection2D, cls: str, probability: float,
+                    label: str) -> ObjectHypothesis | None:  # fmt: skip
+        seg = dominant_cluster(
+            cloud, cloud.in_box(det), det, voxel_m=self.config.voxel_m, min_points=self.config.min_points
+        )
+        if seg is None:
+            return None
+        return ObjectHypothesis.from_points(
+            cloud.points_in_world[seg],
+            semantic_class=cls,
+            probability=probability,
+            label=label,
+            box=det,
+            stamp_s=cloud.frame.stamp_s,
+            method=self.name,
+        )
+
+    def proposals(self, frame: RgbdFrame) -> list[Detection2D]:
+        """The boxes the namer classifies: class-agnostic proposals by objectness (or the
+        detector's labelled boxes when it has no ``propose``), capped in number and size."""
+        cfg = self.config
+        propose = getattr(self.detector, "propose", None)
+        boxes = (
+            propose(frame, cfg.proposal_objectness) if propose is not None else self.detector.detect(frame)
+        )
+        h, w = frame.rgb.shape[:2]
+        boxes = [b for b in boxes if b.area_px <= cfg.max_box_fraction * w * h]
+        boxes.sort(key=lambda b: -(b.objectness if b.objectness is not None else b.score))
+        return boxes[: cfg.max_proposals]
+
+    def _relabel(self, frame: RgbdFrame, cloud: FrameCloud) -> list[ObjectHypothesis]:
+        assert self.namer is not None
+        cfg, n = self.config, self.relabel_counts
+        boxes = self.proposals(frame)
+        n.proposals += len(boxes)
+        if not boxes:
+            return []
+        labels = self.namer.classify([crop(frame.rgb, b) for b in boxes])
+        out = []
+        for det, lab in zip(boxes, labels, strict=True):
+            own = self._class_of(det.label) if det.score >= cfg.min_score else None
+            # the namer's top class even where its own threshold said None (e.g. a head at p 0.45)
+            named = lab.semantic_class or self._class_of(lab.label)
+            if lab.probability >= cfg.name_probability and named is not None:
+                n.named += 1
+                cls, p, label = named, lab.probability, lab.label
+                if own == cls:
+                    n.agreed += 1
+                    p = 1.0 - (1.0 - p) * (1.0 - det.score)
+            elif lab.probability >= cfg.name_probability:  # confidently nothing the map knows
+                n.background += 1
+                continue
+            elif cfg.unsure == "detector" and own is not None:
+                n.unsure_kept += 1
+                cls, p, label = own, det.score, det.label
+            else:
+                n.unsure_dropped += 1
+                continue
+            hyp = self._hypothesis(cloud, det, cls, p, label)
+            if hyp is not None:
+                out.append(hyp)
+        return out
+
     def segment(self, frame: RgbdFrame) -> list[ObjectHypothesis]:
         cloud = FrameCloud.of(frame)
+        if self.namer is not None:
+            return self._relabel(frame, cloud)
         out, boxes = [], []
         for det in self.detector.detect(frame):
             cls = self._class_of(det.label)
             if cls is None or det.score < self.config.min_score:
                 continue
-            seg = dominant_cluster(
-                cloud, cloud.in_box(det), det, voxel_m=self.config.voxel_m, min_points=self.config.min_points
-            )
-            if seg is None:
+            hyp = self._hypothesis(cloud, det, cls, det.score, det.label)
+            if hyp is None:
                 continue
-            out.append(
-                ObjectHypothesis.from_points(
-                    cloud.points_in_world[seg],
-                    semantic_class=cls,
-                    probability=det.score,
-                    label=det.label,
-                    box=det,
-                    stamp_s=frame.stamp_s,
-                    method=self.name,
-                )
-            )
+            out.append(hyp)
             boxes.append(det)
         if self.verifier is None or not out:
             return out

@@ -12,7 +12,8 @@ import numpy.typing as npt
 class Detection2D:
     """A box in pixel coordinates of the image it came from (x0, y0 inclusive, x1, y1
     exclusive), the model's ``label`` (COCO name, ImageNet synset, ...) and its ``score`` in
-    [0, 1]."""
+    [0, 1]. ``objectness``: a class-agnostic proposal's "some object is here" score (YOLO's
+    objectness; None for labelled detections)."""
 
     x0: float
     y0: float
@@ -20,12 +21,15 @@ class Detection2D:
     y1: float
     label: str
     score: float
+    objectness: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.x1 > self.x0 and self.y1 > self.y0):
             raise ValueError(f"empty box ({self.x0}, {self.y0}, {self.x1}, {self.y1})")
         if not 0.0 <= self.score <= 1.0:
             raise ValueError(f"score must be in [0, 1], got {self.score}")
+        if self.objectness is not None and not 0.0 <= self.objectness <= 1.0:
+            raise ValueError(f"objectness must be in [0, 1], got {self.objectness}")
 
     @property
     def area_px(self) -> float:

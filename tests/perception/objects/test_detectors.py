@@ -151,3 +151,28 @@ def test_yolo_finds_the_textured_sim_laptop_and_the_detector_method_places_it() 
     assert any(
         h.semantic_class == "laptop" and math.dist(h.centroid_m, laptop.box.center_m) < 0.2 for h in hyps
     )
+
+
+def test_class_agnostic_nms_keeps_the_most_object_like_box() -> None:
+    from perception.objects.detectors import nms
+    from perception.objects.types import Detection2D
+
+    a = Detection2D(0, 0, 10, 10, "cup", 0.2, objectness=0.3)
+    b = Detection2D(1, 1, 11, 11, "bottle", 0.4, objectness=0.2)  # same object, other label
+    c = Detection2D(50, 50, 60, 60, "cup", 0.0, objectness=0.1)
+    assert nms([a, b, c], 0.45) == [b, a, c]  # per label, by class score: both overlapping kept
+    assert nms([a, b, c], 0.45, agnostic=True) == [a, c]  # across labels, by objectness
+    with pytest.raises(ValueError, match="objectness"):
+        Detection2D(0, 0, 1, 1, "cup", 0.5, objectness=1.5)
+
+
+def test_yolo_proposals_are_gated_by_objectness(yolo: YoloV3Tiny) -> None:
+    data = pytest.importorskip("skimage.data")
+    image = np.ascontiguousarray(data.coffee()[..., :3])  # a cup on a saucer
+    props = yolo.propose_image(image, 0.005)
+    assert len(props) > 1 and all(p.objectness is not None and p.objectness >= 0.005 for p in props)
+    assert len(yolo.propose_image(image, 0.5)) == 1  # the cup alone is surely an object
+    # the labelled cup is among the proposals, and no two proposals overlap beyond the NMS IoU
+    cup = max((d for d in yolo.detect_image(image) if d.label == "cup"), key=lambda d: d.score)
+    assert max(p.iou(cup) for p in props) > 0.7
+    assert all(p.iou(q) < yolo.nms_iou for i, p in enumerate(props) for q in props[i + 1 :])

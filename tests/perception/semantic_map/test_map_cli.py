@@ -34,6 +34,13 @@ def test_eval_needs_sim_and_a_known_method() -> None:
         [HRI, "map", "eval", "--sim", "--method", "magic"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 2 and "unknown method" in r.stderr
+    r = subprocess.run(
+        [HRI, "map", "eval", "--sim", "--verify-boxes", "--relabel-boxes"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "exclude each other" in r.stderr
 
 
 def test_where_on_a_stored_map(tmp_path: Path) -> None:
