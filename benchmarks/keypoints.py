@@ -74,7 +74,12 @@ class BenchConfig:
     pr_scale_mr: float = 9.0
     #: SBP descriptor layouts besides the default one whose precision-recall is measured too
     #: (descriptor size against distinctiveness, thesis Table 5.2): (occupancy grid, height bits)
-    sbp_grids: tuple[tuple[tuple[int, int, int], bool], ...] = (((8, 8, 2), True), ((8, 8, 4), True))
+    #: (8, 8, 1) + height bits is the earlier hand-made 16-byte layout, beside the learned one
+    sbp_grids: tuple[tuple[tuple[int, int, int], bool], ...] = (
+        ((8, 8, 1), True),
+        ((8, 8, 2), True),
+        ((8, 8, 4), True),
+    )
     diagonal_m: float = 0.2
     seed: int = 0
 
@@ -99,13 +104,15 @@ class Scene:
     instances: list[tuple[str, np.ndarray]] = field(default_factory=list)
 
 
-def load_meshes(cfg: BenchConfig, data: Path) -> dict[str, Any]:
-    """Meshes scaled to `diagonal_m` and centred at the origin."""
+def load_meshes(cfg: BenchConfig, data: Path, files: dict[str, str] | None = None) -> dict[str, Any]:
+    """Meshes `cfg.models` (paths under data/meshes in `files`, default MODEL_FILES) scaled to
+    `diagonal_m` and centred at the origin."""
     import trimesh
 
+    files = MODEL_FILES if files is None else files
     meshes = {}
     for name in cfg.models:
-        mesh = trimesh.load(data / "meshes" / MODEL_FILES[name], force="mesh")
+        mesh = trimesh.load(data / "meshes" / files[name], force="mesh")
         mesh.apply_translation(-mesh.bounds.mean(axis=0))
         mesh.apply_scale(cfg.diagonal_m / float(np.linalg.norm(mesh.extents)))
         meshes[name] = mesh
@@ -417,7 +424,7 @@ def _time_matching(sets: dict[str, Any], *, repeats: int = 15) -> dict[str, dict
     BLAS pinned to 1). Best of `repeats` interleaved repeats (the intrinsic cost; the median is
     kept beside it as `<method>_median`, which includes the machine's background load). Methods:
     SBP: exact Hamming in faiss (perception.keypoints.match_hamming);
-    SBP-16: the same on the 16-byte compact layout (DescriptorConfig.compact);
+    SBP-16: the same on the 16-byte compact layout (DescriptorConfig.compact, learned bits);
     SBP-numpy: the same distances by numpy popcount, the reference brute force;
     FPFH: scipy's KD-tree, the classic way (PCL/open3d use FLANN KD-trees);
     FPFH-flat: exact brute-force L2 in faiss (BLAS), which beats the KD-tree in 33 dimensions.
@@ -669,8 +676,9 @@ def _markdown(r: dict[str, Any]) -> str:
         "## Precision-recall (AUC, max recall)",
         "",
         f"SBP is the default {r['descriptor_bytes']['SBP']}-byte descriptor, SBP-16 the "
-        f"{r['descriptor_bytes'].get('SBP-16', '?')}-byte compact layout; the other SBP columns are "
-        "other layouts, occupancy grid +h with height bits (bytes: "
+        f"{r['descriptor_bytes'].get('SBP-16', '?')}-byte compact layout (bits selected from a candidate "
+        "pool, learned on other meshes: benchmarks/sbp_descriptor_study.py); the other SBP columns are "
+        "grid layouts, occupancy grid +h with height bits (8x8x1+h is the earlier 16-byte layout; bytes: "
         + ", ".join(f"{k} {r['descriptor_bytes'].get(k, '?')}" for k in methods if k.startswith("SBP "))
         + ").",
         "",

@@ -15,40 +15,93 @@ Default 8 x 8 x 3 occupancy + 64 height bits = 256 bits = 32 bytes, against 1408
 precision-recall AUC is 0.103 for the default, 0.108 for 8 x 8 x 4 (40 B), 0.085 for
 8 x 8 x 2 (24 B) and 0.068 for FPFH on the same keypoints.
 
-`DescriptorConfig.compact` is the 16-byte layout: 8 x 8 x 1 column occupancy + 64 height bits,
-a 3-level height map (empty, below, above the patch's mean). faiss's 16-byte kernel matches it
-about 1.7x faster than 32 bytes, but it is clearly less distinctive: AUC 0.053 on the same run,
-below FPFH's. It is for matching against large descriptor sets where time dominates;
-registration keeps the default (on the sim views the compact one gave a false alarm where the
-default gave none: benchmarks/results/registration).
+`DescriptorConfig.compact` is the 16-byte layout: 128 bits *selected* from a pool of 1088
+candidate bits (POOL_FAMILIES: occupancy grids of 2-4 layers, column occupancy, and column
+heights against several thresholds on 8 x 8 and 4 x 4 grids), ORB-style: greedily the bits
+that differ most more often between non-corresponding than between corresponding keypoints,
+skipping any bit correlated above a cap with one already chosen (bit_selection.py). The
+selection ships as sbp16_bits.json and was learned on seven YCB meshes that the keypoint
+benchmark does not use (benchmarks/sbp_descriptor_study.py rebuilds it). faiss's 16-byte
+kernel matches it about 1.7x faster than 32 bytes, at nearly the 32-byte layout's
+distinctiveness (benchmarks/results/keypoints/descriptor_study.md); the earlier hand-made
+16-byte layout, 8 x 8 x 1 occupancy + height bits, is `DescriptorConfig(grid=(8, 8, 1))` and
+reached about half of it.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._cloud import CloudError, FloatArray, as_points, check_radius, radius_neighbours
+from ._cloud import CloudError, FloatArray, IntArray, as_points, check_radius, radius_neighbours
 from .lrf import local_frames, neighbour_offsets, to_local
 from .matching import U8, pack_bits
 
 SHOT_BYTES = 352 * 4
 FPFH_BYTES = 33 * 4
-COMPACT_GRID = (8, 8, 1)
+COMPACT_BITS_FILE = Path(__file__).with_name("sbp16_bits.json")
+
+
+@dataclass(frozen=True)
+class BitFamily:
+    """One family of candidate bits over an nx x ny grid of columns in the LRF (x, y in [-r, r]).
+
+    kind "occupancy": bin (ix, iy, iz) of an nx x ny x nz grid holds a neighbour (z over
+    [-h, h], h = z_extent * r, outer layers take what lies beyond); "column": column (ix, iy)
+    holds a neighbour; "height": column (ix, iy) holds neighbours whose mean height z, relative
+    to the patch's mean height, exceeds threshold * r."""
+
+    kind: str
+    nx: int
+    ny: int
+    nz: int = 1
+    threshold: float = 0.0
+
+    @property
+    def n_bits(self) -> int:
+        return self.nx * self.ny * (self.nz if self.kind == "occupancy" else 1)
+
+
+#: The candidate pool the 16-byte layout is selected from, in bit order (1088 bits).
+POOL_FAMILIES: tuple[BitFamily, ...] = (
+    BitFamily("occupancy", 8, 8, 2),
+    BitFamily("occupancy", 8, 8, 3),
+    BitFamily("occupancy", 8, 8, 4),
+    BitFamily("column", 8, 8),
+    *(BitFamily("height", 8, 8, threshold=t) for t in (-0.15, -0.06, 0.0, 0.06, 0.15)),
+    *(BitFamily("height", 4, 4, threshold=t) for t in (-0.1, -0.03, 0.03, 0.1)),
+    BitFamily("occupancy", 4, 4, 4),
+)
+POOL_BITS = sum(f.n_bits for f in POOL_FAMILIES)
+
+
+@cache
+def compact_bits() -> tuple[int, ...]:
+    """The shipped 128-bit selection from the pool (sbp16_bits.json)."""
+    data = json.loads(COMPACT_BITS_FILE.read_text())
+    bits = tuple(int(b) for b in data["bits"])
+    if data.get("pool_bits") != POOL_BITS or not bits or max(bits) >= POOL_BITS or min(bits) < 0:
+        raise ValueError(f"{COMPACT_BITS_FILE} does not match the descriptor's bit pool ({POOL_BITS} bits)")
+    return bits
 
 
 @dataclass(frozen=True, kw_only=True)
 class DescriptorConfig:
     """SBP descriptor settings: radius_m (metres), grid (nx, ny, nz), z_extent (fraction of r),
-    height_bits (add one mean-height bit per column)."""
+    height_bits (add one mean-height bit per column); `bits`, when given, replaces the grid
+    layout by these bits of the candidate pool (POOL_FAMILIES), in this order."""
 
     radius_m: float
     grid: tuple[int, int, int] = (8, 8, 3)
     z_extent: float = 0.5
     height_bits: bool = True
     min_neighbours: int = 5
+    bits: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         check_radius(self.radius_m)
@@ -56,14 +109,18 @@ class DescriptorConfig:
             raise ValueError(f"grid must be three positive bin counts, got {self.grid}")
         if not 0.0 < self.z_extent <= 1.0:
             raise ValueError("z_extent must be in (0, 1]")
+        if self.bits is not None and (not self.bits or min(self.bits) < 0 or max(self.bits) >= POOL_BITS):
+            raise ValueError(f"bits must be indices into the {POOL_BITS}-bit pool")
 
     @classmethod
     def compact(cls, radius_m: float) -> DescriptorConfig:
-        """The 16-byte layout (module doc): column occupancy and height bits on an 8 x 8 grid."""
-        return cls(radius_m=radius_m, grid=COMPACT_GRID, height_bits=True)
+        """The 16-byte layout (module doc): 128 bits selected from the candidate pool."""
+        return cls(radius_m=radius_m, bits=compact_bits())
 
     @property
     def n_bits(self) -> int:
+        if self.bits is not None:
+            return len(self.bits)
         nx, ny, nz = self.grid
         return nx * ny * nz + (nx * ny if self.height_bits else 0)
 
@@ -98,7 +155,6 @@ def compute_descriptors(
     pts = as_points(points_m, name="points")
     kps = as_points(keypoints_m, name="keypoints", min_points=0)
     r = config.radius_m
-    nx, ny, nz = config.grid
     if len(kps) == 0:
         return Descriptors(np.zeros((0, config.n_bytes), np.uint8), np.zeros((0, 3, 3)), np.zeros(0, bool))
     tree = tree if tree is not None else cKDTree(pts)
@@ -110,22 +166,87 @@ def compute_descriptors(
     if not frames.valid.any():
         raise CloudError(f"descriptor radius {r:g} m is too small: no keypoint has enough neighbours")
     local = to_local(diff, nb, frames.rotation)
-    h = config.z_extent * r
-    ix = np.clip(np.floor((local[:, 0] + r) * (nx / (2 * r))), 0, nx - 1).astype(np.int64)
-    iy = np.clip(np.floor((local[:, 1] + r) * (ny / (2 * r))), 0, ny - 1).astype(np.int64)
-    iz = np.clip(np.floor((local[:, 2] + h) * (nz / (2 * h))), 0, nz - 1).astype(np.int64)
-    k = len(kps)
-    n_occ = nx * ny * nz
-    bits = np.zeros((k, config.n_bits), dtype=bool)
-    bits[nb.query, (iz * ny + iy) * nx + ix] = True
-    if config.height_bits:
-        col = nb.query * (nx * ny) + iy * nx + ix
-        col_count = np.bincount(col, minlength=k * nx * ny).reshape(k, nx * ny)
-        col_height = np.bincount(col, weights=local[:, 2], minlength=k * nx * ny).reshape(k, nx * ny)
-        counts = np.maximum(frames.counts, 1)
-        mean_height = np.bincount(nb.query, weights=local[:, 2], minlength=k) / counts
-        occupied = col_count > 0
-        above = col_height > mean_height[:, None] * col_count
-        bits[:, n_occ:] = occupied & above
+    if config.bits is not None:
+        bits = pool_bits(local / r, nb.query, len(kps), config.z_extent, config.bits)
+    else:
+        bits = _grid_bits(local / r, nb.query, len(kps), config)
     bits[~frames.valid] = False
     return Descriptors(pack_bits(bits), frames.rotation, frames.valid)
+
+
+def _columns(local: FloatArray, nx: int, ny: int) -> tuple[IntArray, IntArray]:
+    """Column indices (ix, iy) of neighbours in local coordinates scaled by 1/r."""
+    ix = np.clip(np.floor((local[:, 0] + 1.0) * (nx / 2.0)), 0, nx - 1).astype(np.int64)
+    iy = np.clip(np.floor((local[:, 1] + 1.0) * (ny / 2.0)), 0, ny - 1).astype(np.int64)
+    return ix, iy
+
+
+def _layers(local: FloatArray, nz: int, z_extent: float) -> IntArray:
+    return np.clip(np.floor((local[:, 2] + z_extent) * (nz / (2.0 * z_extent))), 0, nz - 1).astype(np.int64)
+
+
+def _grid_bits(local: FloatArray, query: IntArray, k: int, config: DescriptorConfig) -> np.ndarray:
+    """The grid layout: nx x ny x nz occupancy, then one mean-height bit per column."""
+    nx, ny, nz = config.grid
+    ix, iy = _columns(local, nx, ny)
+    iz = _layers(local, nz, config.z_extent)
+    n_occ = nx * ny * nz
+    bits = np.zeros((k, config.n_bits), dtype=bool)
+    bits[query, (iz * ny + iy) * nx + ix] = True
+    if config.height_bits:
+        count, height = _column_heights(local, query, k, ix, iy, nx, ny)
+        bits[:, n_occ:] = (count > 0) & (height > 0.0)
+    return bits
+
+
+def _column_heights(
+    local: FloatArray, query: IntArray, k: int, ix: IntArray, iy: IntArray, nx: int, ny: int
+) -> tuple[IntArray, FloatArray]:
+    """Per keypoint and column (k, nx * ny): neighbour count, and mean height relative to the
+    patch's mean height (0 where the column is empty)."""
+    col = query * (nx * ny) + iy * nx + ix
+    count = np.bincount(col, minlength=k * nx * ny).reshape(k, nx * ny)
+    total = np.bincount(col, weights=local[:, 2], minlength=k * nx * ny).reshape(k, nx * ny)
+    patch_mean = np.bincount(query, weights=local[:, 2], minlength=k) / np.maximum(
+        np.bincount(query, minlength=k), 1
+    )
+    height = np.divide(total, count, out=np.zeros_like(total), where=count > 0) - patch_mean[:, None]
+    return count, np.where(count > 0, height, 0.0)
+
+
+def pool_bits(
+    local: FloatArray, query: IntArray, k: int, z_extent: float, select: tuple[int, ...] | None = None
+) -> np.ndarray:
+    """Candidate bits (POOL_FAMILIES) of k patches, or only the `select`ed ones in that order.
+
+    local: (P, 3) neighbour offsets in their keypoint's LRF divided by the radius; query: (P,)
+    their keypoint. Families none of whose bits are selected are not computed."""
+    wanted = None if select is None else np.asarray(select, dtype=np.int64)
+    parts: list[np.ndarray] = []
+    start = 0
+    columns: dict[tuple[int, int], tuple[IntArray, IntArray]] = {}
+    heights: dict[tuple[int, int], tuple[IntArray, FloatArray]] = {}
+    for fam in POOL_FAMILIES:
+        stop = start + fam.n_bits
+        needed = wanted is None or bool(((wanted >= start) & (wanted < stop)).any())
+        if not needed:
+            parts.append(np.zeros((k, fam.n_bits), dtype=bool))
+            start = stop
+            continue
+        key = (fam.nx, fam.ny)
+        if key not in columns:
+            columns[key] = _columns(local, fam.nx, fam.ny)
+        ix, iy = columns[key]
+        if fam.kind == "occupancy":
+            iz = _layers(local, fam.nz, z_extent)
+            block = np.zeros((k, fam.n_bits), dtype=bool)
+            block[query, (iz * fam.ny + iy) * fam.nx + ix] = True
+        else:
+            if key not in heights:
+                heights[key] = _column_heights(local, query, k, ix, iy, fam.nx, fam.ny)
+            count, height = heights[key]
+            block = count > 0 if fam.kind == "column" else (count > 0) & (height > fam.threshold)
+        parts.append(block)
+        start = stop
+    bits = np.concatenate(parts, axis=1)
+    return bits if wanted is None else bits[:, wanted]

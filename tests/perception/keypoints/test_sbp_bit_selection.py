@@ -1,0 +1,119 @@
+"""The learned 16-byte layout: its candidate pool, the shipped selection, and the selector
+(descriptor.py, bit_selection.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from perception.keypoints import DescriptorConfig, compute_descriptors
+from perception.keypoints import descriptor as desc
+from perception.keypoints._cloud import radius_neighbours
+from perception.keypoints.bit_selection import select_bits
+from perception.keypoints.lrf import local_frames, neighbour_offsets, to_local
+from perception.keypoints.matching import unpack_bits
+
+
+def _local_patches(
+    points: np.ndarray, kps: np.ndarray, r: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    nb = radius_neighbours(kps, cKDTree(points), r)
+    diff = neighbour_offsets(kps, points, nb)
+    frames = local_frames(kps, points, nb, r, min_neighbours=5, diff=diff)
+    return to_local(diff, nb, frames.rotation) / r, nb.query, frames.valid
+
+
+def _family_slice(kind: str, nx: int, nz: int = 1, threshold: float = 0.0) -> np.ndarray:
+    start = 0
+    for fam in desc.POOL_FAMILIES:
+        if (fam.kind, fam.nx, fam.nz if kind == "occupancy" else 1, fam.threshold) == (
+            kind,
+            nx,
+            nz,
+            threshold,
+        ):
+            return np.arange(start, start + fam.n_bits)
+        start += fam.n_bits
+    raise AssertionError(f"no {kind} family {nx} {nz} {threshold}")
+
+
+def test_pool_contains_the_grid_layouts_bit_for_bit(bunny_res3: np.ndarray) -> None:
+    """The pool's 8x8x3 occupancy and height>0 families are exactly the 32-byte layout, and its
+    column and height>0 families exactly the old 16-byte one: the pool is the same geometry."""
+    r = 0.015
+    kps = bunny_res3[::40]
+    local, query, valid = _local_patches(bunny_res3, kps, r)
+    pool = desc.pool_bits(local, query, len(kps), 0.5)
+    assert pool.shape == (len(kps), desc.POOL_BITS) == (len(kps), 1088)
+    pool[~valid] = False
+    h0 = _family_slice("height", 8)
+    for cfg, layout in (
+        (DescriptorConfig(radius_m=r), np.concatenate([_family_slice("occupancy", 8, 3), h0])),
+        (DescriptorConfig(radius_m=r, grid=(8, 8, 1)), np.concatenate([_family_slice("column", 8), h0])),
+    ):
+        got = unpack_bits(compute_descriptors(bunny_res3, kps, cfg).packed, cfg.n_bits)
+        np.testing.assert_array_equal(got, pool[:, layout])
+
+
+def test_selected_bits_equal_the_pool_columns_and_skip_unused_families(bunny_res3: np.ndarray) -> None:
+    kps = bunny_res3[::40]
+    local, query, _ = _local_patches(bunny_res3, kps, 0.015)
+    full = desc.pool_bits(local, query, len(kps), 0.5)
+    pick = (5, 700, 3, 1087)
+    np.testing.assert_array_equal(desc.pool_bits(local, query, len(kps), 0.5, pick), full[:, list(pick)])
+
+
+def test_compact_layout_is_the_shipped_selection() -> None:
+    data = json.loads(desc.COMPACT_BITS_FILE.read_text())
+    cfg = DescriptorConfig.compact(0.01)
+    assert cfg.bits == tuple(data["bits"]) and cfg.n_bits == 128 and cfg.n_bytes == 16
+    assert len(set(cfg.bits)) == 128 and data["pool_bits"] == desc.POOL_BITS
+    # learned on meshes the keypoint benchmark does not use
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
+    import keypoints as bench
+
+    assert not set(data["train_models"]) & set(bench.MODEL_FILES)
+
+
+def test_a_selection_file_for_another_pool_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    bad = tmp_path / "bits.json"
+    bad.write_text(json.dumps({"pool_bits": 999, "bits": [1, 2, 3]}))
+    monkeypatch.setattr(desc, "COMPACT_BITS_FILE", bad)
+    desc.compact_bits.cache_clear()
+    try:
+        with pytest.raises(ValueError, match="bit pool"):
+            DescriptorConfig.compact(0.01)
+    finally:
+        desc.compact_bits.cache_clear()
+    with pytest.raises(ValueError, match="indices"):
+        DescriptorConfig(radius_m=0.01, bits=(desc.POOL_BITS,))
+
+
+def test_select_bits_prefers_informative_independent_bits() -> None:
+    """Bits 0-3 separate pairs (they differ far more often on negatives), bit 4 is a copy of bit
+    0, bits 5-7 differ more often on corresponding pairs than on others (negative gain): the
+    selector takes 0-3, skips the copy as correlated, and never takes a bit without gain."""
+    rng = np.random.default_rng(0)
+    n = 4000
+    samples = rng.uniform(size=(n, 8)) < 0.5
+    samples[:, 4] = samples[:, 0]
+    pos = rng.uniform(size=(n, 8)) < np.array([0.05, 0.1, 0.15, 0.2, 0.05, 0.6, 0.6, 0.6])
+    neg = rng.uniform(size=(n, 8)) < np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.4, 0.4, 0.4])
+    pos[:, 4] = pos[:, 0]
+    neg[:, 4] = neg[:, 0]
+    sel = select_bits(pos, neg, samples, 8, max_corr=0.5)
+    assert sorted(sel.bits.tolist()) == [0, 1, 2, 3] or sorted(sel.bits.tolist()) == [1, 2, 3, 4]
+    assert sel.bits[0] in (0, 4) and np.all(np.diff(sel.gain) <= 1e-12) and np.all(sel.gain > 0)
+    assert len(select_bits(pos, neg, samples, 2, max_corr=0.5).bits) == 2
+    with pytest.raises(ValueError, match="max_corr"):
+        select_bits(pos, neg, samples, 2, max_corr=0.0)
+    with pytest.raises(ValueError, match="one B"):
+        select_bits(pos[:, :3], neg, samples, 2, max_corr=0.5)
