@@ -17,7 +17,9 @@ Methods, in the same run on the same frames:
   RANSAC, fitness on the mesh's visible side, segment coverage (RegistrationConfig.for_view
   + register_segmented);
 - view+up (the console's): view, with LRF x axes aligned with gravity (`up_m`);
-- view+up-16B: view+up with the 16-byte compact SBP descriptor instead of the 32-byte one;
+- view+up-16B: view+up with the 16-byte compact SBP descriptor instead of the 32-byte one
+  (its bits were learned on YCB meshes that include three of these objects, the banana and
+  the two cans, though not on these views: benchmarks/sbp_descriptor_study.py);
 - baseline: the same segments and dense keypoints, LRF signs by the neighbour majority,
   uniform RANSAC, fitness over the whole model (what registration did before).
 

@@ -61,8 +61,10 @@ class RegistrationConfig:
     up_m: the up direction, when the object stands upright in the scene as in the model frame
     (the sim's and the console's models: z up in both). LRF x axes are then aligned with it
     (lrf.py), which makes them agree between a view and a whole model.
-    compact_descriptor: the 16-byte SBP layout (DescriptorConfig.compact) instead of the
-    32-byte default: matching about 1.7x faster, clearly less distinctive (descriptor.py).
+    compact_descriptor: the 16-byte SBP layout (DescriptorConfig.compact, learned bits) instead
+    of the 32-byte default: matching about 1.7x faster at about 0.9x its precision-recall AUC
+    (descriptor.py); on the sim views it registers as many objects as the default but once
+    returned a wrong pose (benchmarks/results/registration), so the default stays 32 bytes.
     """
 
     voxel_m: float | None = None
