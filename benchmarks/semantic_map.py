@@ -37,12 +37,14 @@ def run_method(
     classifier: str = "sim-head",
     seed: int = 0,
     verify_boxes: bool = False,
+    relabel_boxes: bool = False,
 ) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT))
     from console.commands.map import evaluate_sim
     from perception.objects.factory import RecognitionOptions
 
-    opts = RecognitionOptions(detector=detector, classifier=classifier, verify_boxes=verify_boxes)  # type: ignore[arg-type]
+    opts = RecognitionOptions(detector=detector, classifier=classifier, verify_boxes=verify_boxes,  # type: ignore[arg-type]
+                              relabel_boxes=relabel_boxes)  # fmt: skip
     t = time.perf_counter()
     r = evaluate_sim(method=method, seed=seed, opts=opts, moved=False)
     r["wall_s"] = time.perf_counter() - t
@@ -190,6 +192,8 @@ def main() -> None:
             results.append(run_method("detector", detector="yolo"))
             # YOLO's boxes, each checked by the sim head (a COCO "cup" that is a soup can is dropped)
             results.append(run_method("detector", detector="yolo", verify_boxes=True))
+            # YOLO only proposes where (objectness >= 0.05, class-agnostic); the sim head says what
+            results.append(run_method("detector", detector="yolo", relabel_boxes=True))
         else:
             results.append(run_method(m, classifier="sim-head"))
         print(

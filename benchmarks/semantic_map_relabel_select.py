@@ -49,7 +49,9 @@ def selection_views(backend: Any) -> list[tuple[float, float, float]]:
     return views
 
 
-def collect(frames_per_view: int = 3) -> tuple[list[Any], list[list[tuple[Any, Any, Any]]], Any]:
+def collect(
+    frames_per_view: int = 3, head: Path | None = None
+) -> tuple[list[Any], list[list[tuple[Any, Any, Any]]], Any]:
     """Frames (``frames_per_view`` per view, as the eval tour takes) and per frame every
     proposal at the lowest objectness: (proposal, namer label, hypothesis with placeholder class)."""
     from perception.objects.factory import RecognitionOptions, build_segmenter
@@ -59,7 +61,7 @@ def collect(frames_per_view: int = 3) -> tuple[list[Any], list[list[tuple[Any, A
     from robot_io.sim import SimBackend
 
     sim = SimBackend(realtime=False, seed=0)
-    seg = build_segmenter("detector", RecognitionOptions(relabel_boxes=True))
+    seg = build_segmenter("detector", RecognitionOptions(relabel_boxes=True, head_path=head))
     seg.config = DetectorBoxesConfig(proposal_objectness=min(OBJECTNESS), max_proposals=32)  # type: ignore[attr-defined]
     frames, rows = [], []
     from perception.objects.cloud import FrameCloud, crop
@@ -122,10 +124,11 @@ def score(frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], sim: Any, *
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--head", type=Path, default=None, help="sim head file (default: the shipped one)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
-    frames, rows, sim = collect()
+    frames, rows, sim = collect(head=args.head)
     t_collect = time.perf_counter() - t0
     results = [score(frames, rows, sim, objectness=o, name_p=p, unsure=u)
                for o in OBJECTNESS for p in NAME_P for u in UNSURE]  # fmt: skip
@@ -133,12 +136,12 @@ def main() -> None:
     best = max(
         results, key=lambda r: (round(r["recall"], 3), round(r["precision"], 3), -r["proposals_per_frame"])
     )
-    doc = {"frames": len(frames), "collect_s": t_collect, "load_1min": [load0, os.getloadavg()[0]],
+    doc = {"head": str(args.head or "shipped sim_head.json.gz"), "frames": len(frames), "collect_s": t_collect, "load_1min": [load0, os.getloadavg()[0]],
            "results": results, "chosen": best}  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "relabel_selection.json").write_text(json.dumps(doc, indent=1))
     lines = ["# Relabelling settings, chosen on the selection tour (not the eval tour)", "",
-             f"{len(frames)} frames; 1-min load {load0:.1f} -> {os.getloadavg()[0]:.1f}. "
+             f"{len(frames)} frames, head {doc['head']}; 1-min load {load0:.1f} -> {os.getloadavg()[0]:.1f}. "
              "Choice: highest recall, then precision, then fewest proposals.", "",
              "| objectness >= | name p >= | unsure | precision | recall | median error (m) | proposals/frame |",
              "|---:|---:|---|---:|---:|---:|---:|"]  # fmt: skip

@@ -210,6 +210,13 @@ def train_head(
     out: Annotated[
         Path | None, typer.Option(help="Head file (default: the shipped sim_head.json.gz).")
     ] = None,
+    detector_proposals: Annotated[
+        bool,
+        typer.Option(
+            "--detector-proposals",
+            help="Also train on YOLO's class-agnostic proposals (what --relabel-boxes names).",
+        ),
+    ] = False,
 ) -> None:
     """Train the linear head on EfficientNet-Lite0 features of sim crops: each object's box,
     and the RGS / CPC / sliding-window proposals labelled by ground truth (or background)."""
@@ -229,12 +236,25 @@ def train_head(
     except ModelError as exc:
         _fail(str(exc))
     backend = SimBackend(realtime=False, seed=seed)
-    data = collect_training_set(backend, [RegionGrowing(None), SupervoxelConvexity(None), SlidingWindow(None)],  # type: ignore[arg-type]
-                                n_poses=poses, seed=seed)  # fmt: skip
+    segmenters: list[Any] = [RegionGrowing(None), SupervoxelConvexity(None), SlidingWindow(None)]  # type: ignore[arg-type]
+    if detector_proposals:
+        from perception.objects.detectors import YoloV3Tiny
+        from perception.objects.factory import RecognitionOptions
+        from perception.objects.labels import SemanticTable
+        from perception.objects.segmentation import DetectorBoxes
+
+        o = RecognitionOptions()
+        yolo = YoloV3Tiny(input_size=o.yolo_input_px, keep_aspect=o.yolo_keep_aspect)
+        segmenters.append(DetectorBoxes(yolo, SemanticTable.load()))
+    data = collect_training_set(backend, segmenters, n_poses=poses, seed=seed)
     feats = np.concatenate([net.features([c for c, _ in data[i : i + 32]]) for i in range(0, len(data), 32)])
     head = fit_linear_head(feats, [lab for _, lab in data], seed=seed)
     head.meta.update(
-        {"source": f"hri map train-head --sim --poses {poses} --seed {seed}", "cnn_input_px": 128}
+        {
+            "source": f"hri map train-head --sim --poses {poses} --seed {seed}"
+            + (" --detector-proposals" if detector_proposals else ""),
+            "cnn_input_px": 128,
+        }
     )
     path = head.save(out or SIM_HEAD)
     typer.echo(json.dumps({"path": str(path), **head.meta}, indent=1))

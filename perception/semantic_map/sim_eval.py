@@ -342,11 +342,14 @@ def training_crops(frame: RgbdFrame, proposals: Sequence[Detection2D], rng: np.r
 
 
 def proposals_for(frame: RgbdFrame, segmenters: Sequence[Any]) -> list[Detection2D]:
-    """Unclassified proposals of the methods: RGS regions, CPC segments, sliding windows."""
+    """Unclassified proposals of the methods: RGS regions, CPC segments, sliding windows, and
+    a detector method's class-agnostic boxes (``DetectorBoxes.proposals``, for relabelling)."""
     out: list[Detection2D] = []
     for s in segmenters:
         if hasattr(s, "windows"):
             out.extend(s.windows(frame))
+        elif hasattr(s, "proposals"):
+            out.extend(s.proposals(frame))
         elif hasattr(s, "regions") or hasattr(s, "segments"):
             cloud = FrameCloud.of(frame, step=s.config.step_px)
             segs = s.regions(cloud) if hasattr(s, "regions") else s.segments(cloud)

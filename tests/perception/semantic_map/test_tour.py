@@ -36,3 +36,27 @@ def test_inspection_views_face_every_support_surface_from_free_floor() -> None:
 def test_nearest_first_orders_a_greedy_route() -> None:
     views = [("far", 5.0, 0.0, 0.0), ("near", 1.0, 0.0, 0.0), ("mid", 3.0, 0.0, 0.0)]
     assert [v[0] for v in nearest_first(views, (0.0, 0.0))] == ["near", "mid", "far"]
+
+
+def test_training_crops_include_a_detector_methods_proposals() -> None:
+    """`hri map train-head --detector-proposals`: the boxes that relabelling names are also
+    training crops, each labelled by the object covering it (or background)."""
+    import math
+
+    import numpy as np
+
+    from perception.objects.detectors import GroundTruthBoxes
+    from perception.objects.labels import SemanticTable
+    from perception.objects.segmentation import DetectorBoxes
+    from perception.semantic_map.sim_eval import proposals_for, training_crops
+    from robot_io.messages import Pose2D
+    from robot_io.sim import SimBackend
+
+    sim = SimBackend(realtime=False)
+    sim.set_pose(Pose2D(x_m=4.3, y_m=3.4, yaw_rad=math.pi / 2))  # the dining table: mug, mustard bottle
+    frame = sim.render_rgbd()
+    props = proposals_for(frame, [DetectorBoxes(GroundTruthBoxes(), SemanticTable.load())])
+    assert len(props) == 2 and all(p.objectness == 1.0 for p in props)
+    crops = training_crops(frame, props, np.random.default_rng(0))
+    # 3 crops per visible object (its box and two jittered), then the 2 proposals, labelled
+    assert sorted(lab for _, lab in crops[-2:]) == ["mug", "mustard bottle"]
