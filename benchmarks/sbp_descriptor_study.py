@@ -89,9 +89,11 @@ def patches(points_m: np.ndarray, radius_m: float) -> Patches:
     return Patches(kp, bits)
 
 
-def build_sets(models: tuple[str, ...], files: dict[str, str], seed: int) -> dict[str, Any]:
+def build_sets(
+    models: tuple[str, ...], files: dict[str, str], seed: int, *, n_scenes: int = 8, n_views: int = 8
+) -> dict[str, Any]:
     """Model patches and, per dataset and noise level, the scenes' patches and instances."""
-    cfg = bench.BenchConfig(models=models, seed=seed)
+    cfg = bench.BenchConfig(models=models, seed=seed, n_scenes=n_scenes, n_views=n_views)
     rng = np.random.default_rng(seed)
     meshes = bench.load_meshes(cfg, bench.shared_data_dir(), files)
     clouds = {

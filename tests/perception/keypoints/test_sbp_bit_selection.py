@@ -117,3 +117,24 @@ def test_select_bits_prefers_informative_independent_bits() -> None:
         select_bits(pos, neg, samples, 2, max_corr=0.0)
     with pytest.raises(ValueError, match="one B"):
         select_bits(pos[:, :3], neg, samples, 2, max_corr=0.5)
+
+
+def test_the_study_learns_a_selection_from_a_tiny_training_set(shared_data: Path) -> None:
+    """benchmarks/sbp_descriptor_study.py end to end on one scene and one view of two training
+    meshes: corresponding pairs exist, the learned bits index the pool, and its AUC is scored."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
+    import sbp_descriptor_study as study
+
+    data = study.build_sets(("banana", "brick"), study.TRAIN_MODEL_FILES, 3, n_scenes=1, n_views=1)
+    pos, neg = study.pair_bits(data, np.random.default_rng(0))
+    assert len(pos) > 10 and len(neg) > len(pos) and pos.shape[1] == desc.POOL_BITS
+    bits = study.learn([data], 0.65)
+    assert (
+        0 < len(bits) <= study.N_BITS and len(set(bits.tolist())) == len(bits) and bits.max() < desc.POOL_BITS
+    )
+    auc = study.mean_auc(data, bits)
+    assert set(auc) == {"Retrieval|0.1", "Retrieval|0.3", "Retrieval|0.5", "RandomViews|0.1", "RandomViews|0.3",
+                        "RandomViews|0.5", "mean"}  # fmt: skip
+    assert all(0.0 <= v <= 1.0 for v in auc.values())
