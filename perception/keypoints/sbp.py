@@ -25,24 +25,27 @@ voxel is capped at about 4 point spacings (`max_voxel_points`), because a keypoi
 located no better than its lattice allows and repeatability counts a keypoint only within 2
 spacings of its twin; keypoints then climb to the mode of the saliency by mean shift over the
 lattice (refine_positions), which takes out the lattice's dependence on the cloud's pose.
+Under the cap, the queries take their neighbours from a coarser lattice of side
+`neighbour_spacing * r` (0.3 r, still finer than the 2r/3 bins), which cuts the neighbour
+pairs, the bulk of the cost, by about 3x at 15 mesh resolutions (mr) and leaves frames and
+saliency nearly unchanged; that pays for a finer cap (6 points per voxel instead of 6.5).
 
-The cap trades speed for repeatability at 12-15 mesh resolutions. On the keypoint benchmark
-(8 scenes and 8 views per set, noise 0.1-0.3, all scales), mean relative repeatability of SBP
-against ISS and ISS's time per point over SBP's:
+Two options make the LRF variant more repeatable (benchmarks/sbp_detector_study.py, tuned on
+seeds 2 and 3 of the keypoint benchmark): `symmetric_type`, a type invariant to the sign of
+the normal (the majority rule flips z at some points between a view and its model), and
+`saliency="centred"`, surface variation of the covariance about the neighbourhood's centroid
+instead of about the point, which peaks at corners where the point-centred one is a ridge
+along every edge (centred_variation). They are off by default only because registration
+(registration.py's `_detector`) is tuned on the point-centred saliency; its milk and fragment
+tests fail with them.
 
-| max_voxel_points | seed 0 | seed 1 |
-|---|---|---|
-| 5.5 | 0.273 vs 0.232, 4.8x (before a faster mean shift) | - |
-| 6.5 (default) | 0.263 vs 0.232, 6.2x | 0.261 vs 0.269, 5.9x |
-| 8.0 | 0.247 vs 0.232, 7.0x | 0.255 vs 0.269, 7.6x |
-
-Without the LRF (use_lrf=False), 6.5 gives 0.276 vs 0.232 at 9.5x (seed 0) and 0.277 vs 0.269
-at 9.2x (seed 1).
+Measured on the keypoint benchmark's detection half: benchmarks/results/keypoints/detector_study.md.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -58,7 +61,7 @@ from ._cloud import (
     radius_neighbours,
     voxel_sample,
 )
-from .lrf import local_frames, neighbour_offsets, to_local
+from .lrf import LocalFrames, local_frames, neighbour_offsets, symmetric_eig3
 
 N_BINS = 27
 CENTRE_BIN = 13
@@ -82,10 +85,14 @@ LAYER_TYPE_LUT = _layer_type_lut()
 N_TYPES = N_LAYER_TYPES**3
 
 
-def pattern_type(codes: IntArray) -> IntArray:
-    """Uniform type (0..7999) of 27-bit patterns (z-layers bottom, middle, top)."""
+def pattern_type(codes: IntArray, *, symmetric: bool = False) -> IntArray:
+    """Uniform type (0..7999) of 27-bit patterns (z-layers bottom, middle, top); `symmetric`:
+    the smaller of it and the type with the layers swapped (invariant to the sign of z)."""
     t = [LAYER_TYPE_LUT[(codes >> (9 * k)) & 511] for k in range(3)]
-    return (t[0] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[2]
+    up = (t[0] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[2]
+    if not symmetric:
+        return up
+    return np.minimum(up, (t[2] * N_LAYER_TYPES + t[1]) * N_LAYER_TYPES + t[0])
 
 
 def is_uniform(codes: IntArray) -> np.ndarray:
@@ -97,10 +104,12 @@ def is_uniform(codes: IntArray) -> np.ndarray:
 def occupancy_codes(local_m: FloatArray, nb: Neighbours, radius_m: float) -> IntArray:
     """27-bit occupancy pattern per query from neighbour offsets in its grid's frame (metres)."""
     cell = np.clip(np.floor((local_m + radius_m) * (1.5 / radius_m)), 0, 2).astype(np.int64)
-    occ = np.zeros((nb.n_query, N_BINS), dtype=bool)
-    occ[nb.query, cell[:, 0] + 3 * cell[:, 1] + 9 * cell[:, 2]] = True
-    occ[:, CENTRE_BIN] = True
-    return occ.astype(np.int64) @ (np.int64(1) << np.arange(N_BINS, dtype=np.int64))
+    occ = np.bincount(
+        nb.query * N_BINS + cell[:, 0] + 3 * cell[:, 1] + 9 * cell[:, 2], minlength=nb.n_query * N_BINS
+    )
+    occ = (occ.reshape(nb.n_query, N_BINS) > 0).astype(np.int64)
+    occ[:, CENTRE_BIN] = 1
+    return occ @ (np.int64(1) << np.arange(N_BINS, dtype=np.int64))
 
 
 # For the axis-aligned variant: bit permutations that make the x, y or z axis the "up" axis.
@@ -144,6 +153,11 @@ class SbpConfig:
     full cloud (exact, slow). max_voxel_points: at large radii, shrink that voxel until its
     voxels hold about this many input points on average (about 4 point spacings; None: no
     limit), so that keypoint positions stay finer than the repeatability tolerance.
+    neighbour_spacing: when the cap makes the query lattice finer than this fraction of r,
+    the neighbours (support) come from a lattice of this side instead (None: the queries'
+    own lattice). symmetric_type: LRF types invariant to the sign of the normal.
+    saliency: "variation", surface variation of the LRF's covariance about the point, or
+    "centred", about the neighbourhood's centroid (centred_variation; LRF variant only).
     rare_fraction: keep the points of the rarest types that together make up at most this
     fraction of the cloud. nms_radius: non-maximum suppression radius as a fraction of r.
     saliency_weight: weight of the continuous tie-breaker (surface variation, or centroid
@@ -161,7 +175,10 @@ class SbpConfig:
     rarity_weight: float = 0.0
     refine_radius: float = 2.0
     refine_iterations: int = 10
-    max_voxel_points: float | None = 6.5
+    max_voxel_points: float | None = 6.0
+    neighbour_spacing: float | None = 0.3
+    symmetric_type: bool = False
+    saliency: Literal["variation", "centred"] = "variation"
     min_neighbours: int = 5
     batch: int = 20000
 
@@ -177,6 +194,10 @@ class SbpConfig:
             raise ValueError("refine_iterations must be >= 0")
         if self.max_voxel_points is not None and not self.max_voxel_points >= 1.0:
             raise ValueError("max_voxel_points must be >= 1 or None")
+        if self.neighbour_spacing is not None and not 0.0 < self.neighbour_spacing <= 1.0:
+            raise ValueError("neighbour_spacing must be in (0, 1] (a fraction of the radius) or None")
+        if self.saliency not in ("variation", "centred"):
+            raise ValueError(f"saliency must be 'variation' or 'centred', got {self.saliency!r}")
 
 
 @dataclass(frozen=True)
@@ -208,12 +229,19 @@ def support_voxels(points_m: FloatArray, config: SbpConfig) -> tuple[VoxelSample
     support_spacing * r, shrunk so that occupied voxels hold about `max_voxel_points` input
     points on average (SbpConfig)."""
     side = (config.support_spacing or 1.0) * config.radius_m
-    vs = voxel_sample(points_m, side)
-    mean = len(points_m) / max(len(vs.counts), 1)
-    if config.max_voxel_points is not None and mean > config.max_voxel_points:
-        side *= (config.max_voxel_points / mean) ** (1.0 / VOXEL_POINTS_EXPONENT)
-        vs = voxel_sample(points_m, side)
-    return vs, side
+    if config.max_voxel_points is not None:
+        mean = len(points_m) / max(voxel_count(points_m, side), 1)
+        if mean > config.max_voxel_points:
+            side *= (config.max_voxel_points / mean) ** (1.0 / VOXEL_POINTS_EXPONENT)
+    return voxel_sample(points_m, side), side
+
+
+def voxel_count(points_m: FloatArray, side_m: float) -> int:
+    """Number of occupied voxels of side `side_m` (the grid of voxel_sample), without the
+    centroids: the cheap half of voxel_sample, for measuring the lattice's density."""
+    cell = np.floor((points_m - points_m.min(axis=0)) / side_m).astype(np.int64)
+    dims = cell.max(axis=0) + 1
+    return len(np.unique((cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]))
 
 
 def compute_patterns(points_m: object, config: SbpConfig) -> Patterns:
@@ -228,17 +256,30 @@ def compute_patterns(points_m: object, config: SbpConfig) -> Patterns:
         vs, spacing = support_voxels(pts, config)
         queries = vs.centroids_m
         source = vs.representative
-    tree = cKDTree(queries)
+    support = queries
+    if (
+        spacing is not None
+        and config.neighbour_spacing is not None
+        and config.neighbour_spacing * r > 1.01 * spacing
+    ):
+        # A capped (fine) query lattice takes its neighbours from a coarser one (SbpConfig).
+        support = voxel_sample(pts, config.neighbour_spacing * r).centroids_m
+    tree = cKDTree(support)
     nb = radius_neighbours(queries, tree, r, batch=config.batch)
     counts = np.bincount(nb.query, minlength=len(queries))
-    diff = neighbour_offsets(queries, queries, nb)
+    diff = neighbour_offsets(queries, support, nb)
     if config.use_lrf:
-        frames = local_frames(queries, queries, nb, r, min_neighbours=config.min_neighbours, diff=diff)
+        frames = local_frames(queries, support, nb, r, min_neighbours=config.min_neighbours, diff=diff)
         rotation: FloatArray | None = frames.rotation
         valid = frames.valid
-        saliency = np.clip(3.0 * frames.surface_variation, 0.0, 1.0)
-        codes = occupancy_codes(to_local(diff, nb, frames.rotation), nb, r)
-        types = pattern_type(codes)
+        if config.saliency == "centred":
+            saliency = centred_variation(frames, nb, diff, r)
+        else:
+            saliency = np.clip(3.0 * frames.surface_variation, 0.0, 1.0)
+        # Offsets in each query's frame: one gather of the frames and one einsum (about half
+        # the time of lrf.to_local's three column gathers).
+        codes = occupancy_codes(np.einsum("pj,pjk->pk", diff, frames.rotation[nb.query]), nb, r)
+        types = pattern_type(codes, symmetric=config.symmetric_type)
     else:
         rotation = None
         valid = counts >= config.min_neighbours
@@ -249,6 +290,27 @@ def compute_patterns(points_m: object, config: SbpConfig) -> Patterns:
         codes = occupancy_codes(diff, nb, r)
         types = invariant_type(codes)
     return Patterns(queries, source, codes, types, saliency, valid, rotation, spacing)
+
+
+def centred_variation(frames: LocalFrames, nb: Neighbours, diff: FloatArray, radius_m: float) -> FloatArray:
+    """3 lambda_min / sum(lambda) in [0, 1] of the (r - d)-weighted covariance about the
+    neighbourhood's centroid (ISS's and PCA's covariance), from the LRF's covariance about the
+    query point (lrf.py): C_centroid = C_p - m m^T with m the weighted mean offset.
+
+    About p, a point on an edge is as salient as a corner (the offset of the centroid adds
+    to lambda_min), so the saliency is a ridge along every edge and NMS maxima slide along it;
+    about the centroid the corner stands out. On a sphere it is about 2.7x lower.
+    """
+    n = nb.n_query
+    w = np.maximum(radius_m - nb.dist_m, 0.0)
+    wsum = np.maximum(np.bincount(nb.query, weights=w, minlength=n), 1e-300)
+    sums = [np.bincount(nb.query, weights=w * diff[:, k], minlength=n) for k in range(3)]
+    mean: FloatArray = np.stack(sums, 1) / wsum[:, None]
+    ev, rot = frames.eigenvalues, frames.rotation  # ascending; columns x (largest), y, z (smallest)
+    cov = sum(ev[:, 2 - i, None, None] * rot[:, :, i, None] * rot[:, None, :, i] for i in range(3))
+    cov = (cov - mean[:, :, None] * mean[:, None, :]) / radius_m**2
+    vals = np.maximum(symmetric_eig3(cov)[0], 0.0)
+    return np.clip(3.0 * vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-300), 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -351,17 +413,22 @@ def refine_positions(
     # One neighbour search: the support points within 2 radii of each start serve every step
     # (a keypoint that drifts more than a radius sees a window cut at that bound).
     nb = radius_neighbours(keypoints_m, cKDTree(support_m), 2.0 * radius_m)
-    cand = support_m[nb.support]
     sal2 = saliency[nb.support] ** 2
+    keep = sal2 > 0  # zero-saliency points never pull
+    query, sal2 = nb.query[keep], sal2[keep]
+    cand = support_m[nb.support[keep]]
     out = keypoints_m.copy()
     for _ in range(iterations):
-        dist = np.linalg.norm(cand - out[nb.query], axis=1)
-        w = sal2 * np.maximum(radius_m - dist, 0.0)
-        wsum = np.bincount(nb.query, weights=w, minlength=len(out))
+        delta = cand - out[query]
+        w = sal2 * np.maximum(radius_m - np.sqrt(np.einsum("pk,pk->p", delta, delta)), 0.0)
+        wsum = np.bincount(query, weights=w, minlength=len(out))
         ok = wsum > 0
         nxt = out.copy()
         for k in range(3):
-            s = np.bincount(nb.query, weights=w * cand[:, k], minlength=len(out))
+            s = np.bincount(query, weights=w * cand[:, k], minlength=len(out))
             nxt[ok, k] = s[ok] / wsum[ok]
+        step = float(np.abs(nxt - out).max(initial=0.0))
         out = nxt
+        if step < 1e-4 * radius_m:  # converged: further steps move nothing measurable
+            break
     return out
