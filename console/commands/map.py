@@ -81,6 +81,14 @@ def _coco_subset(scores: dict[str, Any]) -> dict[str, Any]:
             "centroid_error_m": statistics.median(errs) if errs else None}  # fmt: skip
 
 
+TRAIN_PROPOSAL_OBJECTNESS = 0.01
+"""train-head --detector-proposals: YOLO proposals from this objectness on are training crops,
+below the 0.05 that relabelling names: more hard negatives. On the selection tour
+(benchmarks/semantic_map_relabel_select.py, setting 0.05 / 0.9) relabelling precision was
+0.69 with the shipped head; trained with proposals >= 0.05: 0.75, >= 0.01: 0.82 and 0.75 in
+two runs of the same command, >= 0.005: 0.82; recall 1.00 throughout. The gain (about one
+false positive in 12) is within the retrain-to-retrain spread, so the shipped head is
+trained without them; the option stays for a stronger test."""
 RELABEL_KEYS = (
     "proposal_objectness",
     "max_proposals",
@@ -214,7 +222,8 @@ def train_head(
         bool,
         typer.Option(
             "--detector-proposals",
-            help="Also train on YOLO's class-agnostic proposals (what --relabel-boxes names).",
+            help="Also train on YOLO's class-agnostic proposals (objectness >= 0.01), the boxes "
+            "--relabel-boxes names (hard negatives; not how the shipped head was trained).",
         ),
     ] = False,
 ) -> None:
@@ -241,11 +250,13 @@ def train_head(
         from perception.objects.detectors import YoloV3Tiny
         from perception.objects.factory import RecognitionOptions
         from perception.objects.labels import SemanticTable
-        from perception.objects.segmentation import DetectorBoxes
+        from perception.objects.segmentation import DetectorBoxes, DetectorBoxesConfig
 
         o = RecognitionOptions()
         yolo = YoloV3Tiny(input_size=o.yolo_input_px, keep_aspect=o.yolo_keep_aspect)
-        segmenters.append(DetectorBoxes(yolo, SemanticTable.load()))
+        # proposals down to a lower objectness than relabelling names: more hard negatives
+        cfg = DetectorBoxesConfig(proposal_objectness=TRAIN_PROPOSAL_OBJECTNESS)
+        segmenters.append(DetectorBoxes(yolo, SemanticTable.load(), cfg))
     data = collect_training_set(backend, segmenters, n_poses=poses, seed=seed)
     feats = np.concatenate([net.features([c for c, _ in data[i : i + 32]]) for i in range(0, len(data), 32)])
     head = fit_linear_head(feats, [lab for _, lab in data], seed=seed)
