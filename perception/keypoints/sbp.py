@@ -61,7 +61,7 @@ from ._cloud import (
     radius_neighbours,
     voxel_sample,
 )
-from .lrf import LocalFrames, local_frames, neighbour_offsets, symmetric_eig3
+from .lrf import LocalFrames, local_frames, neighbour_offsets
 
 N_BINS = 27
 CENTRE_BIN = 13
@@ -309,8 +309,21 @@ def centred_variation(frames: LocalFrames, nb: Neighbours, diff: FloatArray, rad
     ev, rot = frames.eigenvalues, frames.rotation  # ascending; columns x (largest), y, z (smallest)
     cov = sum(ev[:, 2 - i, None, None] * rot[:, :, i, None] * rot[:, None, :, i] for i in range(3))
     cov = (cov - mean[:, :, None] * mean[:, None, :]) / radius_m**2
-    vals = np.maximum(symmetric_eig3(cov)[0], 0.0)
-    return np.clip(3.0 * vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-300), 0.0, 1.0)
+    smallest, total = smallest_eigenvalue3(cov)
+    return np.clip(3.0 * np.maximum(smallest, 0.0) / np.maximum(total, 1e-300), 0.0, 1.0)
+
+
+def smallest_eigenvalue3(a: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Smallest eigenvalue and trace of symmetric (N, 3, 3) matrices, by the trigonometric
+    solution of lrf.symmetric_eig3 without its eigenvectors (which cost most of its time)."""
+    q = np.trace(a, axis1=1, axis2=2) / 3.0
+    a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
+    b00, b11, b22 = a[:, 0, 0] - q, a[:, 1, 1] - q, a[:, 2, 2] - q
+    p = np.sqrt((b00**2 + b11**2 + b22**2 + 2.0 * (a01**2 + a02**2 + a12**2)) / 6.0)
+    det = b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+    half_det = np.clip(det / (2.0 * np.where(p > 0, p, 1.0) ** 3), -1.0, 1.0)
+    smallest = q + 2.0 * p * np.cos(np.arccos(half_det) / 3.0 + 2.0 * np.pi / 3.0)
+    return smallest, 3.0 * q
 
 
 @dataclass(frozen=True)
@@ -429,6 +442,6 @@ def refine_positions(
             nxt[ok, k] = s[ok] / wsum[ok]
         step = float(np.abs(nxt - out).max(initial=0.0))
         out = nxt
-        if step < 1e-4 * radius_m:  # converged: further steps move nothing measurable
+        if step < 1e-3 * radius_m:  # converged: further steps move nothing measurable
             break
     return out

@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from perception.keypoints import SbpConfig, compute_patterns, detect_keypoints
 from perception.keypoints._cloud import voxel_sample
-from perception.keypoints.sbp import pattern_type, support_voxels, voxel_count
+from perception.keypoints.sbp import pattern_type, smallest_eigenvalue3, support_voxels, voxel_count
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +50,17 @@ def test_centred_saliency_peaks_at_corners_not_along_edges() -> None:
     ).saliency
     assert np.median(about_p[corner]) < 1.1 * np.median(about_p[edge])
     assert np.median(centred[corner]) > 1.5 * np.median(centred[edge])
+
+
+def test_smallest_eigenvalue_matches_numpy() -> None:
+    x = np.random.default_rng(2).normal(size=(500, 3, 3))
+    a = x @ x.transpose(0, 2, 1)
+    a[:3] = np.eye(3)  # isotropic: p = 0
+    a[3] = np.diag([2.0, 1.0, 0.0])
+    smallest, total = smallest_eigenvalue3(a)
+    w = np.linalg.eigvalsh(a)
+    np.testing.assert_allclose(smallest, w[:, 0], atol=1e-9)
+    np.testing.assert_allclose(total, w.sum(axis=1), atol=1e-9)
 
 
 def test_voxel_count_matches_the_voxel_sample(bunny_full: np.ndarray) -> None:
