@@ -34,7 +34,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import keypoints as kb
 
 DEFAULT_OUT = kb.DEFAULT_OUT
-DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {"SBP": {"use_lrf": True}, "SBP-noLRF": {"use_lrf": False}}
+#: The shipped defaults (the benchmark's SBP and SBP-noLRF), the two LRF options chosen on
+#: seeds 2 and 3 (symmetric types, centred saliency; off by default, see sbp.py), and the
+#: previous defaults (lattice cap 6.5 points per voxel, no coarser neighbour lattice).
+DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
+    "SBP": {"use_lrf": True},
+    "SBP-noLRF": {"use_lrf": False},
+    "SBP+sym+centred": {"use_lrf": True, "symmetric_type": True, "saliency": "centred"},
+    "SBP-before": {"use_lrf": True, "max_voxel_points": 6.5, "neighbour_spacing": None},
+    "SBP-noLRF-before": {"use_lrf": False, "max_voxel_points": 6.5, "neighbour_spacing": None},
+}
 
 
 def noisy_clouds(
@@ -221,7 +230,7 @@ def markdown(result: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[2, 3])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[2, 3, 0, 1])
     parser.add_argument("--variants", type=Path, default=None, help="JSON {name: SbpConfig overrides}")
     parser.add_argument("--max-noise", type=float, default=0.3)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)

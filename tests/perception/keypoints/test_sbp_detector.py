@@ -44,7 +44,9 @@ def test_centred_saliency_peaks_at_corners_not_along_edges() -> None:
     cube = np.unique(np.round(faces, 6), axis=0)
     corner = np.linalg.norm(cube, axis=1) < 0.0015
     edge = (np.abs(cube[:, 0] - 0.03) < 0.001) & (cube[:, 1] < 0.001) & (cube[:, 2] < 0.001)
-    about_p = compute_patterns(cube, SbpConfig(radius_m=0.008, support_spacing=None)).saliency
+    about_p = compute_patterns(
+        cube, SbpConfig(radius_m=0.008, support_spacing=None, saliency="variation")
+    ).saliency
     centred = compute_patterns(
         cube, SbpConfig(radius_m=0.008, support_spacing=None, saliency="centred")
     ).saliency
