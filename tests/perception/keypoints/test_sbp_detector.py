@@ -10,7 +10,13 @@ from scipy.spatial import cKDTree
 
 from perception.keypoints import SbpConfig, compute_patterns, detect_keypoints
 from perception.keypoints._cloud import voxel_sample
-from perception.keypoints.sbp import pattern_type, smallest_eigenvalue3, support_voxels, voxel_count
+from perception.keypoints.sbp import (
+    pattern_type,
+    smallest_eigenvalue3,
+    support_voxels,
+    voxel_centroids,
+    voxel_count,
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +71,11 @@ def test_smallest_eigenvalue_matches_numpy() -> None:
     np.testing.assert_allclose(total, w.sum(axis=1), atol=1e-9)
 
 
-def test_voxel_count_matches_the_voxel_sample(bunny_full: np.ndarray) -> None:
+def test_voxel_count_and_centroids_match_the_voxel_sample(bunny_full: np.ndarray) -> None:
     for side in (0.001, 0.004, 0.013):
-        assert voxel_count(bunny_full, side) == len(voxel_sample(bunny_full, side).counts)
+        vs = voxel_sample(bunny_full, side)
+        assert voxel_count(bunny_full, side) == len(vs.counts)
+        np.testing.assert_allclose(voxel_centroids(bunny_full, side), vs.centroids_m, rtol=0, atol=1e-15)
 
 
 def test_coarser_neighbour_lattice_keeps_the_patterns(bunny_full: np.ndarray) -> None:
