@@ -39,7 +39,20 @@ along every edge (centred_variation). They are off by default only because regis
 (registration.py's `_detector`) is tuned on the point-centred saliency; its milk and fragment
 tests fail with them.
 
-Measured on the keypoint benchmark's detection half: benchmarks/results/keypoints/detector_study.md.
+Measured by benchmarks/sbp_detector_study.py (the keypoint benchmark's detection half, its
+scenes and noise draws; results/keypoints/detector_study.md): mean relative repeatability
+over noise 0.1-0.3 mr, all scales, both sets, against ISS in the same run. Settings were
+chosen on seeds 2 and 3; seeds 0 and 1 confirm. The cost column is SBP's time per point over
+the previous defaults' (same run; ISS / SBP was 6.5x for those on seed 0 at load 2-3).
+
+| settings | seed 2 | seed 3 | seed 0 | seed 1 | cost |
+|---|---|---|---|---|---|
+| ISS | 0.247 | 0.234 | 0.232 | 0.269 | |
+| previous defaults (cap 6.5, no neighbour lattice) | 0.251 | 0.257 | 0.263 | 0.261 | 1 |
+| defaults (cap 6, neighbour lattice 0.3 r) | 0.261 | 0.268 | 0.275 | 0.278 | 1.05-1.07 |
+| + symmetric_type, saliency="centred" | 0.291 | 0.304 | 0.305 | 0.330 | 1.10-1.12 |
+| without LRF, previous defaults | 0.253 | 0.247 | 0.276 | 0.277 | |
+| without LRF, defaults | 0.265 | 0.255 | 0.272 | 0.274 | |
 """
 
 from __future__ import annotations
