@@ -260,6 +260,9 @@ def _detector(cfg: RegistrationConfig, radius_m: float) -> SbpConfig:
         max_voxel_points=None,
         refine_iterations=1,
         refine_radius=1.5,
+        # Registration is tuned on the point-centred saliency and the signed types.
+        symmetric_type=False,
+        saliency="variation",
     )
 
 

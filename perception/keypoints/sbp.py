@@ -35,9 +35,9 @@ seeds 2 and 3 of the keypoint benchmark): `symmetric_type`, a type invariant to 
 the normal (the majority rule flips z at some points between a view and its model), and
 `saliency="centred"`, surface variation of the covariance about the neighbourhood's centroid
 instead of about the point, which peaks at corners where the point-centred one is a ridge
-along every edge (centred_variation). They are off by default only because registration
-(registration.py's `_detector`) is tuned on the point-centred saliency; its milk and fragment
-tests fail with them.
+along every edge (centred_variation). They are on by default; registration.py's `_detector`
+turns them off: registration is tuned on the point-centred saliency (its milk and fragment
+tests fail with them).
 
 Measured by benchmarks/sbp_detector_study.py (the keypoint benchmark's detection half, its
 scenes and noise draws; results/keypoints/detector_study.md): mean relative repeatability
@@ -49,10 +49,13 @@ the previous defaults' (same run; ISS / SBP was 6.5x for those on seed 0 at load
 |---|---|---|---|---|---|
 | ISS | 0.247 | 0.234 | 0.232 | 0.269 | |
 | previous defaults (cap 6.5, no neighbour lattice) | 0.251 | 0.257 | 0.263 | 0.261 | 1 |
-| defaults (cap 6, neighbour lattice 0.3 r) | 0.261 | 0.268 | 0.275 | 0.278 | 1.05-1.07 |
-| + symmetric_type, saliency="centred" | 0.291 | 0.304 | 0.305 | 0.330 | 1.10-1.12 |
+| cap 6, neighbour lattice 0.3 r | 0.261 | 0.268 | 0.275 | 0.278 | 1.05-1.07 |
+| + symmetric_type, saliency="centred" (the defaults) | 0.291 | 0.304 | 0.305 | 0.330 | 1.10-1.12 |
 | without LRF, previous defaults | 0.253 | 0.247 | 0.276 | 0.277 | |
 | without LRF, defaults | 0.265 | 0.255 | 0.272 | 0.274 | |
+
+On an idle machine (load 0.2-1.6, seeds 0 and 1) ISS takes 5.9x SBP's time per point with the
+defaults on both seeds, 6.3-6.4x without the two options, 9.2-9.4x without LRF.
 """
 
 from __future__ import annotations
@@ -190,8 +193,8 @@ class SbpConfig:
     refine_iterations: int = 10
     max_voxel_points: float | None = 6.0
     neighbour_spacing: float | None = 0.3
-    symmetric_type: bool = False
-    saliency: Literal["variation", "centred"] = "variation"
+    symmetric_type: bool = True
+    saliency: Literal["variation", "centred"] = "centred"
     min_neighbours: int = 5
     batch: int = 20000
 
