@@ -62,9 +62,11 @@ class RegistrationConfig:
     (the sim's and the console's models: z up in both). LRF x axes are then aligned with it
     (lrf.py), which makes them agree between a view and a whole model.
     compact_descriptor: the 16-byte SBP layout (DescriptorConfig.compact, learned bits) instead
-    of the 32-byte default: matching about 1.7x faster at about 0.9x its precision-recall AUC
-    (descriptor.py); on the sim views it registers as many objects as the default but once
-    returned a wrong pose (benchmarks/results/registration), so the default stays 32 bytes.
+    of the 32-byte default: matching about 1.7x faster, as distinctive on the keypoint
+    benchmark (descriptor.py). On the sim views it registered 8 of 11 objects against the
+    default's 7, with no wrong pose or false alarm (benchmarks/results/registration); its bits
+    were learned on meshes that include three of those five objects, so that comparison is not
+    clean, and the default stays 32 bytes until a cleaner one says otherwise.
     """
 
     voxel_m: float | None = None
