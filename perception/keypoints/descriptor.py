@@ -12,8 +12,8 @@ Default 8 x 8 x 3 occupancy + 64 height bits = 256 bits = 32 bytes, against 1408
 (352 float32) and 132 B for FPFH (33 float32). 32 bytes is faiss's specialised Hamming kernel
 (matching.py), about 2x faster per pair than 40 bytes. On the keypoint benchmark
 (benchmarks/results/keypoints, seed 0, SBP keypoints at 9 mesh resolutions) the mean
-precision-recall AUC is 0.103 for the default, 0.108 for 8 x 8 x 4 (40 B), 0.085 for
-8 x 8 x 2 (24 B) and 0.068 for FPFH on the same keypoints.
+precision-recall AUC is 0.144 for the default, 0.156 for 8 x 8 x 4 (40 B), 0.115 for
+8 x 8 x 2 (24 B) and 0.087 for FPFH on the same keypoints.
 
 `DescriptorConfig.compact` is the 16-byte layout: 128 bits *selected* from a pool of 1088
 candidate bits (POOL_FAMILIES: occupancy grids of 2-4 layers, column occupancy, and column
@@ -22,10 +22,10 @@ that differ most more often between non-corresponding than between corresponding
 skipping any bit correlated above a cap with one already chosen (bit_selection.py). The
 selection ships as sbp16_bits.json and was learned on seven YCB meshes that the keypoint
 benchmark does not use (benchmarks/sbp_descriptor_study.py rebuilds it). faiss's 16-byte
-kernel matches it about 1.7x faster than 32 bytes, at nearly the 32-byte layout's
-distinctiveness (benchmarks/results/keypoints/descriptor_study.md); the earlier hand-made
-16-byte layout, 8 x 8 x 1 occupancy + height bits, is `DescriptorConfig(grid=(8, 8, 1))` and
-reached about half of it.
+kernel matches it about 1.7x faster than 32 bytes (5.7x faster than FPFH), and it is as
+distinctive as the 32-byte layout: mean AUC 0.156 vs 0.144 on the benchmark's seed 0, 0.199
+vs 0.204 on seed 1 (FPFH 0.087, 0.095). The earlier hand-made 16-byte layout, 8 x 8 x 1
+occupancy + height bits, is `DescriptorConfig(grid=(8, 8, 1))`: 0.092 on seed 0.
 """
 
 from __future__ import annotations
