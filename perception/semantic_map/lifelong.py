@@ -60,6 +60,10 @@ class MapConfig:
     occlusion_margin_m: float = 0.12
     miss_interval_s: float = 0.5  # an object is lowered at most once per interval
     min_miss_size_fraction: float = 0.1  # projected box's larger side / image height, for a miss
+    max_probability: float = 0.99
+    """Hits raise p towards this, never to 1: at p = 1 (odds infinite) no miss could lower it
+    again, and an object that moved would stay at its old spot forever. (A p above it, from a
+    map stored before the cap, is pulled down to it by the next hits.)"""
     miss_on_odds: bool = False
     """Lower the odds p / (1 - p) by ``miss_factor`` instead of p: for a detector that often
     misses what it sees (a miss is weak evidence), so one miss does not undo many hits."""
@@ -75,6 +79,10 @@ class MapConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.miss_interval_s >= 0:
             raise ValueError(f"miss_interval_s must be >= 0, got {self.miss_interval_s}")
+        if not (self.initial_probability <= self.max_probability < 1.0):
+            raise ValueError(
+                f"max_probability must be in [initial_probability, 1), got {self.max_probability}"
+            )
         lo, hi = self.visible_range_m
         if not 0 <= lo < hi:
             raise ValueError(
@@ -220,7 +228,9 @@ class SemanticMap:
                     new_ext = tuple(
                         float(v) for v in (1 - a) * np.asarray(best.extent_m) + a * np.asarray(h.extent_m)
                     )
-                    p = best.probability + cfg.hit_gain * h.probability * (1 - best.probability)
+                    p = best.probability + cfg.hit_gain * h.probability * (
+                        cfg.max_probability - best.probability
+                    )
                     objs[best.id] = dataclasses.replace(best, position_m=new_pos, extent_m=new_ext, probability=p,  # type: ignore[arg-type]
                                                         last_seen_s=now, n_seen=best.n_seen + 1)  # fmt: skip
                     seen.add(best.id)

@@ -136,6 +136,24 @@ def test_a_miss_lowers_the_odds_and_counts_once_per_interval() -> None:
     assert m.update(frame(1.5, depth_m=3.0), []).missed == (oid,)
 
 
+def test_many_sightings_never_make_an_object_certain_so_it_can_still_move() -> None:
+    """Hundreds of hits leave p at max_probability, not 1 (where odds are infinite and no miss
+    could lower it): with the weak-evidence preset the old spot still fades once it is empty."""
+    cfg = MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.0, miss_on_odds=True)
+    m = SemanticMap(cfg)
+    oid = confirmed(m)
+    for i in range(300):
+        m.update(frame(1.0 + i * 0.01, depth_m=None), [hyp("mug", 2.0, p=1.0)])
+    assert m.get(oid).probability == pytest.approx(cfg.max_probability)  # type: ignore[union-attr]
+    t = 10.0
+    while m.get(oid) is not None:
+        m.update(frame(t, depth_m=3.0), [])
+        t += 0.1
+        assert t < 13, "a much-seen object never faded from its empty spot"
+    with pytest.raises(ValueError, match="max_probability"):
+        MapConfig(max_probability=1.0)
+
+
 def test_an_object_too_small_in_the_image_is_not_missed() -> None:
     # the 4 cm test mug at 2 m spans about 1 px of the 48 px high test image
     small = SemanticMap(MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.1))
