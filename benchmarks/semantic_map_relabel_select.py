@@ -50,17 +50,18 @@ def selection_views(backend: Any) -> list[tuple[float, float, float]]:
 
 
 def collect(
-    frames_per_view: int = 3, head: Path | None = None
+    frames_per_view: int = 3, head: Path | None = None, sim: Any | None = None
 ) -> tuple[list[Any], list[list[tuple[Any, Any, Any]]], Any]:
     """Frames (``frames_per_view`` per view, as the eval tour takes) and per frame every
-    proposal at the lowest objectness: (proposal, namer label, hypothesis with placeholder class)."""
+    proposal at the lowest objectness: (proposal, namer label, hypothesis with placeholder class).
+    ``sim``: tour this simulator (e.g. after moving objects) instead of a fresh one."""
     from perception.objects.factory import RecognitionOptions, build_segmenter
     from perception.objects.segmentation import DetectorBoxesConfig
     from perception.semantic_map.sim_eval import CAMERA_DT_S
     from robot_io.messages import Pose2D
     from robot_io.sim import SimBackend
 
-    sim = SimBackend(realtime=False, seed=0)
+    sim = SimBackend(realtime=False, seed=0) if sim is None else sim
     seg = build_segmenter("detector", RecognitionOptions(relabel_boxes=True, head_path=head))
     seg.config = DetectorBoxesConfig(proposal_objectness=min(OBJECTNESS), max_proposals=32)  # type: ignore[attr-defined]
     frames, rows = [], []
@@ -85,17 +86,14 @@ def collect(
     return frames, rows, sim
 
 
-def score(frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], sim: Any, *, objectness: float,
-          name_p: float, unsure: str, max_proposals: int = 16, min_score: float = 0.3) -> dict[str, Any]:  # fmt: skip
-    """Rebuild the map from the cached proposals under one setting and score it."""
+def replay(smap: Any, frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], *, objectness: float,
+           name_p: float, unsure: str, max_proposals: int = 16, min_score: float = 0.3) -> int:  # fmt: skip
+    """Feed the cached frames to ``smap`` with the hypotheses one setting makes of their
+    proposals (DetectorBoxes._relabel's rules); returns the proposals kept."""
     from perception.objects.labels import SemanticTable
     from perception.objects.segmentation import DetectorBoxes
-    from perception.semantic_map import MapConfig, SemanticMap
-    from perception.semantic_map.sim_eval import score_map
 
-    table = SemanticTable.load()
-    cls_of = DetectorBoxes(None, table)._class_of  # type: ignore[arg-type]
-    smap = SemanticMap(MapConfig(miss_on_odds=True))
+    cls_of = DetectorBoxes(None, SemanticTable.load())._class_of  # type: ignore[arg-type]
     n_props = 0
     for f, props in zip(frames, rows, strict=True):
         hyps = []
@@ -114,6 +112,18 @@ def score(frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], sim: Any, *
                     dataclasses.replace(hyp, semantic_class=own, probability=det.score, stamp_s=f.stamp_s)
                 )
         smap.update(f, hyps)
+    return n_props
+
+
+def score(frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], sim: Any, *, objectness: float,
+          name_p: float, unsure: str, max_proposals: int = 16, min_score: float = 0.3) -> dict[str, Any]:  # fmt: skip
+    """Rebuild the map from the cached proposals under one setting and score it."""
+    from perception.semantic_map import MapConfig, SemanticMap
+    from perception.semantic_map.sim_eval import score_map
+
+    smap = SemanticMap(MapConfig(miss_on_odds=True))
+    n_props = replay(smap, frames, rows, objectness=objectness, name_p=name_p, unsure=unsure,
+                     max_proposals=max_proposals, min_score=min_score)  # fmt: skip
     r = score_map(smap, sim.objects())
     return {"proposal_objectness": objectness, "name_probability": name_p, "unsure": unsure,
             "precision": r["precision"], "recall": r["recall"], "centroid_error_m": r["centroid_error_m"],

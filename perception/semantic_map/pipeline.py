@@ -28,13 +28,24 @@ class FrameResult:
     total_ms: float
 
 
+#: The map under relabelling (a detector's proposals named by a classifier): it finds objects
+#: down to about 15 px, so a miss counts from 3% of the image height, and a miss is stronger
+#: evidence than a plain detector's (odds x 0.4). Chosen on the selection tour with other
+#: objects moved than the eval's (benchmarks/results/semantic_map/miss_selection.md).
+RELABEL_MAP_CONFIG = MapConfig(miss_on_odds=True, miss_factor=0.4, min_miss_size_fraction=0.03)
+
+
 def map_config_for(segmenter: Segmenter) -> MapConfig:
     """The map's tuning for a segmentation method: a learned 2D detector (the detector method
     without the simulator's oracle) misses much of what it sees, so a miss is weak evidence
-    and lowers the odds (``miss_on_odds``), not the probability; the other methods keep the
+    and lowers the odds (``miss_on_odds``), not the probability, and only for objects at least
+    a tenth of the image tall; with relabelling (its boxes named by a classifier) misses count
+    from smaller sizes and weigh more (RELABEL_MAP_CONFIG); the other methods keep the
     default."""
     detector = getattr(segmenter, "detector", None)
     if detector is not None and getattr(detector, "name", "") != GroundTruthBoxes.name:
+        if getattr(segmenter, "namer", None) is not None:
+            return RELABEL_MAP_CONFIG
         return MapConfig(miss_on_odds=True)
     return MapConfig()
 

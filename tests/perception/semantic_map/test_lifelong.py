@@ -78,6 +78,14 @@ def test_a_learned_detector_gets_the_weak_evidence_preset() -> None:
     weak = map_config_for(DetectorBoxes(Learned(), table))
     assert weak.miss_on_odds and not MapConfig().miss_on_odds
 
+    class Namer:
+        def classify(self, crops: list) -> list:  # type: ignore[type-arg]
+            return []
+
+    relabel = map_config_for(DetectorBoxes(Learned(), table, namer=Namer()))  # type: ignore[arg-type]
+    assert relabel.miss_on_odds and relabel.miss_factor < weak.miss_factor
+    assert relabel.min_miss_size_fraction < weak.min_miss_size_fraction
+
 
 def confirmed(m: SemanticMap, cls: str = "mug", x: float = 2.0) -> int:
     for t in range(m.config.confirm_count):
