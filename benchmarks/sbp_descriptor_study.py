@@ -146,10 +146,9 @@ def pair_bits(
 def mean_auc(data: dict[str, Any], select: np.ndarray | None) -> dict[str, float]:
     """Precision-recall AUC per set (benchmarks/keypoints.py's protocol) of the layout made of
     the `select`ed pool bits, or of the default 32-byte layout when None; and their mean."""
-    from perception.keypoints.descriptor import POOL_FAMILIES
     from perception.keypoints.matching import match_hamming, pack_bits
 
-    layout = _default_layout(POOL_FAMILIES) if select is None else select
+    layout = _default_layout() if select is None else select
     eps = 2.0 * MR_M
     rows: dict[str, list[np.ndarray]] = {}
     positives: dict[str, int] = {}
@@ -168,31 +167,19 @@ def mean_auc(data: dict[str, Any], select: np.ndarray | None) -> dict[str, float
     return out
 
 
-def _default_layout(families: Any) -> np.ndarray:
+def _default_layout() -> np.ndarray:
     """Pool indices that make up the 32-byte grid layout: 8x8x3 occupancy then the height bits
     (height > 0 on the 8 x 8 columns), the same bits as DescriptorConfig's default."""
-    start, occ3, h0 = 0, None, None
-    for fam in families:
-        if fam.kind == "occupancy" and (fam.nx, fam.ny, fam.nz) == (8, 8, 3):
-            occ3 = np.arange(start, start + fam.n_bits)
-        if fam.kind == "height" and (fam.nx, fam.ny) == (8, 8) and fam.threshold == 0.0:
-            h0 = np.arange(start, start + fam.n_bits)
-        start += fam.n_bits
-    assert occ3 is not None and h0 is not None
-    return np.concatenate([occ3, h0])
+    from perception.keypoints.descriptor import pool_indices
+
+    return np.concatenate([pool_indices("occupancy", 8, 8, 3), pool_indices("height", 8, 8)])
 
 
-def _old_compact_layout(families: Any) -> np.ndarray:
+def _old_compact_layout() -> np.ndarray:
     """Pool indices of the earlier hand-made 16-byte layout: 8x8 column occupancy + height bits."""
-    start, col, h0 = 0, None, None
-    for fam in families:
-        if fam.kind == "column" and (fam.nx, fam.ny) == (8, 8):
-            col = np.arange(start, start + fam.n_bits)
-        if fam.kind == "height" and (fam.nx, fam.ny) == (8, 8) and fam.threshold == 0.0:
-            h0 = np.arange(start, start + fam.n_bits)
-        start += fam.n_bits
-    assert col is not None and h0 is not None
-    return np.concatenate([col, h0])
+    from perception.keypoints.descriptor import pool_indices
+
+    return np.concatenate([pool_indices("column", 8, 8), pool_indices("height", 8, 8)])
 
 
 def learn(train: list[dict[str, Any]], max_corr: float, seed: int = 0) -> np.ndarray:
@@ -212,7 +199,7 @@ def learn(train: list[dict[str, Any]], max_corr: float, seed: int = 0) -> np.nda
 
 
 def run(out_dir: Path, *, write: bool, log: Any = print) -> dict[str, Any]:
-    from perception.keypoints.descriptor import COMPACT_BITS_FILE, POOL_BITS, POOL_FAMILIES
+    from perception.keypoints.descriptor import COMPACT_BITS_FILE, POOL_BITS
 
     t0 = time.perf_counter()
     load_start = os.getloadavg()[0]
@@ -232,9 +219,7 @@ def run(out_dir: Path, *, write: bool, log: Any = print) -> dict[str, Any]:
     bits = learn(train, best)
     train_auc = {
         "SBP 32 B": float(np.mean([mean_auc(d, None)["mean"] for d in train])),
-        "SBP-16 old": float(
-            np.mean([mean_auc(d, _old_compact_layout(POOL_FAMILIES))["mean"] for d in train])
-        ),
+        "SBP-16 old": float(np.mean([mean_auc(d, _old_compact_layout())["mean"] for d in train])),
     }
     test: dict[str, dict[str, dict[str, float]]] = {}
     for s in TEST_SEEDS:
@@ -242,7 +227,7 @@ def run(out_dir: Path, *, write: bool, log: Any = print) -> dict[str, Any]:
         test[str(s)] = {
             "SBP 32 B": mean_auc(data, None),
             "SBP-16 learned": mean_auc(data, bits),
-            "SBP-16 old": mean_auc(data, _old_compact_layout(POOL_FAMILIES)),
+            "SBP-16 old": mean_auc(data, _old_compact_layout()),
         }
         log(f"seed {s}: " + "  ".join(f"{k} {v['mean']:.4f}" for k, v in test[str(s)].items()))
     report = {

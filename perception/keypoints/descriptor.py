@@ -80,6 +80,16 @@ POOL_FAMILIES: tuple[BitFamily, ...] = (
 POOL_BITS = sum(f.n_bits for f in POOL_FAMILIES)
 
 
+def pool_indices(kind: str, nx: int, ny: int, nz: int = 1, threshold: float = 0.0) -> np.ndarray:
+    """Pool bit indices of the family (kind, nx, ny, nz, threshold) in POOL_FAMILIES."""
+    start = 0
+    for fam in POOL_FAMILIES:
+        if fam == BitFamily(kind, nx, ny, nz, threshold):
+            return np.arange(start, start + fam.n_bits)
+        start += fam.n_bits
+    raise ValueError(f"no {kind} family {nx}x{ny}x{nz} at threshold {threshold} in the pool")
+
+
 @cache
 def compact_bits() -> tuple[int, ...]:
     """The shipped 128-bit selection from the pool (sbp16_bits.json)."""

@@ -27,20 +27,6 @@ def _local_patches(
     return to_local(diff, nb, frames.rotation) / r, nb.query, frames.valid
 
 
-def _family_slice(kind: str, nx: int, nz: int = 1, threshold: float = 0.0) -> np.ndarray:
-    start = 0
-    for fam in desc.POOL_FAMILIES:
-        if (fam.kind, fam.nx, fam.nz if kind == "occupancy" else 1, fam.threshold) == (
-            kind,
-            nx,
-            nz,
-            threshold,
-        ):
-            return np.arange(start, start + fam.n_bits)
-        start += fam.n_bits
-    raise AssertionError(f"no {kind} family {nx} {nz} {threshold}")
-
-
 def test_pool_contains_the_grid_layouts_bit_for_bit(bunny_res3: np.ndarray) -> None:
     """The pool's 8x8x3 occupancy and height>0 families are exactly the 32-byte layout, and its
     column and height>0 families exactly the old 16-byte one: the pool is the same geometry."""
@@ -50,10 +36,13 @@ def test_pool_contains_the_grid_layouts_bit_for_bit(bunny_res3: np.ndarray) -> N
     pool = desc.pool_bits(local, query, len(kps), 0.5)
     assert pool.shape == (len(kps), desc.POOL_BITS) == (len(kps), 1088)
     pool[~valid] = False
-    h0 = _family_slice("height", 8)
+    h0 = desc.pool_indices("height", 8, 8)
     for cfg, layout in (
-        (DescriptorConfig(radius_m=r), np.concatenate([_family_slice("occupancy", 8, 3), h0])),
-        (DescriptorConfig(radius_m=r, grid=(8, 8, 1)), np.concatenate([_family_slice("column", 8), h0])),
+        (DescriptorConfig(radius_m=r), np.concatenate([desc.pool_indices("occupancy", 8, 8, 3), h0])),
+        (
+            DescriptorConfig(radius_m=r, grid=(8, 8, 1)),
+            np.concatenate([desc.pool_indices("column", 8, 8), h0]),
+        ),
     ):
         got = unpack_bits(compute_descriptors(bunny_res3, kps, cfg).packed, cfg.n_bits)
         np.testing.assert_array_equal(got, pool[:, layout])
