@@ -67,10 +67,12 @@ SCALE_MR = 9.0
 
 @dataclass
 class Patches:
-    """SBP keypoints of a cloud and their candidate bits (K, POOL_BITS)."""
+    """SBP keypoints of a cloud, their candidate bits (K, POOL_BITS), and which keypoints had
+    enough neighbours for a frame (the others' bits are all 0)."""
 
     keypoints_m: np.ndarray
     bits: np.ndarray
+    valid: np.ndarray
 
 
 def patches(points_m: np.ndarray, radius_m: float) -> Patches:
@@ -86,7 +88,7 @@ def patches(points_m: np.ndarray, radius_m: float) -> Patches:
     frames = local_frames(kp, points_m, nb, d_radius, min_neighbours=5, diff=diff)
     bits = pool_bits(to_local(diff, nb, frames.rotation) / d_radius, nb.query, len(kp), 0.5)
     bits[~frames.valid] = False
-    return Patches(kp, bits)
+    return Patches(kp, bits, frames.valid)
 
 
 def build_sets(
@@ -187,7 +189,7 @@ def learn(train: list[dict[str, Any]], max_corr: float, seed: int = 0) -> np.nda
 
     rng = np.random.default_rng(seed)
     pn = [pair_bits(d, rng) for d in train]
-    samples = np.concatenate([p.bits for d in train for p in d["models"].values()])
+    samples = np.concatenate([p.bits[p.valid] for d in train for p in d["models"].values()])
     sel = select_bits(
         np.concatenate([p for p, _ in pn]),
         np.concatenate([n for _, n in pn]),
@@ -199,7 +201,7 @@ def learn(train: list[dict[str, Any]], max_corr: float, seed: int = 0) -> np.nda
 
 
 def run(out_dir: Path, *, write: bool, log: Any = print) -> dict[str, Any]:
-    from perception.keypoints.descriptor import COMPACT_BITS_FILE, POOL_BITS
+    from perception.keypoints.descriptor import COMPACT_BITS_FILE, POOL_BITS, pool_fingerprint
 
     t0 = time.perf_counter()
     load_start = os.getloadavg()[0]
@@ -252,6 +254,7 @@ def run(out_dir: Path, *, write: bool, log: Any = print) -> dict[str, Any]:
         shipped = {
             k: report[k] for k in ("pool_bits", "n_bits", "max_corr", "train_models", "train_seeds", "bits")
         }
+        shipped["pool"] = pool_fingerprint()
         shipped["made_by"] = "benchmarks/sbp_descriptor_study.py --write"
         COMPACT_BITS_FILE.write_text(json.dumps(shipped) + "\n")
         log(f"wrote {COMPACT_BITS_FILE}")

@@ -249,6 +249,9 @@ def map_features(runtime: Any, options: Any) -> list[Feature]:
     try:
         if boxes not in ("", "verify", "relabel"):
             raise ValueError(f"{BOXES_ENV}={boxes!r}: choose verify or relabel (or leave it unset)")
+        if boxes and method != "detector":
+            log.warning("%s=%s applies to the detector method only; ignored for %s", BOXES_ENV, boxes, method)
+            boxes = ""
         opts = RecognitionOptions(
             detector=detector,  # type: ignore[arg-type]
             verify_boxes=boxes == "verify",

@@ -43,6 +43,8 @@ def _recognition(method: str, detector: str, classifier: str, detector_onnx: Pat
         _fail(f"unknown detector {detector!r}; choose yolo or ground-truth")
     if classifier not in ("sim-head", "imagenet"):
         _fail(f"unknown classifier {classifier!r}; choose sim-head or imagenet")
+    if (verify_boxes or relabel_boxes) and method != "detector":
+        _fail(f"--verify-boxes / --relabel-boxes apply to --method detector, not {method}")
     try:
         return RecognitionOptions(detector=detector, classifier=classifier, detector_onnx=detector_onnx,  # type: ignore[arg-type]
                                   detector_labels=detector_labels, verify_boxes=verify_boxes,

@@ -43,6 +43,8 @@ def select_bits(
         raise ValueError("need corresponding pairs, non-corresponding pairs and at least two samples")
     if not 0.0 < max_corr <= 1.0:
         raise ValueError("max_corr must be in (0, 1]")
+    if n_bits < 1:
+        raise ValueError(f"n_bits must be >= 1, got {n_bits}")
     gain = neg.mean(axis=0) - pos.mean(axis=0)
     z = (x - x.mean(axis=0)) / (x.std(axis=0) + 1e-9)
     chosen: list[int] = []

@@ -95,9 +95,27 @@ def compact_bits() -> tuple[int, ...]:
     """The shipped 128-bit selection from the pool (sbp16_bits.json)."""
     data = json.loads(COMPACT_BITS_FILE.read_text())
     bits = tuple(int(b) for b in data["bits"])
-    if data.get("pool_bits") != POOL_BITS or not bits or max(bits) >= POOL_BITS or min(bits) < 0:
-        raise ValueError(f"{COMPACT_BITS_FILE} does not match the descriptor's bit pool ({POOL_BITS} bits)")
+    if data.get("pool") != pool_fingerprint() or data.get("pool_bits") != POOL_BITS:
+        raise ValueError(
+            f"{COMPACT_BITS_FILE} was learned on another bit pool than the descriptor's ({POOL_BITS} bits); "
+            "rebuild it with benchmarks/sbp_descriptor_study.py --write"
+        )
+    if (
+        not bits
+        or len(set(bits)) != len(bits)
+        or len(bits) != data.get("n_bits")
+        or not 0 <= min(bits) <= max(bits) < POOL_BITS
+    ):
+        raise ValueError(
+            f"{COMPACT_BITS_FILE}: bits must be {data.get('n_bits')} distinct indices into the pool"
+        )
     return bits
+
+
+def pool_fingerprint() -> list[str]:
+    """The pool's families in order, as stored beside a selection: indices are only meaningful
+    for the pool they were chosen from."""
+    return [repr(f) for f in POOL_FAMILIES]
 
 
 @dataclass(frozen=True, kw_only=True)

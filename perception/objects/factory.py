@@ -98,6 +98,8 @@ def build_segmenter(
         verifier = build_classifier(opts, table) if opts.verify_boxes else None
         namer = build_classifier(opts, table) if opts.relabel_boxes else None
         return DetectorBoxes(build_detector(opts), table, verifier=verifier, namer=namer)
+    if opts.verify_boxes or opts.relabel_boxes:
+        raise ValueError(f"verify_boxes / relabel_boxes apply to the detector method, not {method!r}")
     classifier = build_classifier(opts, table)
     if method == "sliding":
         return SlidingWindow(classifier)

@@ -104,7 +104,7 @@ class DetectorBoxesConfig:
         if not 0 < self.veto_probability <= 1:
             raise ValueError(f"veto_probability must be in (0, 1], got {self.veto_probability}")
         if (
-            not 0 <= self.proposal_objectness <= 1
+            not 0 < self.proposal_objectness <= 1
             or self.max_proposals < 1
             or not 0 < self.max_box_fraction <= 1
         ):

@@ -63,7 +63,7 @@ class MapConfig:
     max_probability: float = 0.99
     """Hits raise p towards this, never to 1: at p = 1 (odds infinite) no miss could lower it
     again, and an object that moved would stay at its old spot forever. (A p above it, from a
-    map stored before the cap, is pulled down to it by the next hits.)"""
+    map stored before the cap, is lowered to it when the map is restored.)"""
     miss_on_odds: bool = False
     """Lower the odds p / (1 - p) by ``miss_factor`` instead of p: for a detector that often
     misses what it sees (a miss is weak evidence), so one miss does not undo many hits."""
@@ -159,8 +159,10 @@ class SemanticMap:
         self._history: dict[int, list[HistoryEvent]] = {}
         self._last_miss_s: dict[int, float] = {}
         if store is not None:
+            cap = self.config.max_probability
             for o in store.load():
-                self._objects[o.id] = o
+                # a map stored before the cap may hold p = 1, which no miss could lower
+                self._objects[o.id] = o if o.probability <= cap else dataclasses.replace(o, probability=cap)
             self._next_id = store.max_id() + 1
             log.info("semantic map: restored %d objects from %s", len(self._objects), store.path)
 
@@ -257,9 +259,10 @@ class SemanticMap:
             ]
             for oid in self.visible_ids(frame, due):
                 o = objs[oid]
-                p = o.probability * cfg.miss_factor
+                q = min(o.probability, cfg.max_probability)  # below 1: finite odds
+                p = q * cfg.miss_factor
                 if cfg.miss_on_odds:  # 0.99 -> 0.98 rather than 0.59 with miss_factor 0.6
-                    p = p / (p + 1.0 - o.probability)
+                    p = p / (p + 1.0 - q)
                 if p < cfg.forget_below:
                     del objs[oid]
                     forgotten.append(oid)

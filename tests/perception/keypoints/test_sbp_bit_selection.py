@@ -61,27 +61,37 @@ def test_compact_layout_is_the_shipped_selection() -> None:
     cfg = DescriptorConfig.compact(0.01)
     assert cfg.bits == tuple(data["bits"]) and cfg.n_bits == 128 and cfg.n_bytes == 16
     assert len(set(cfg.bits)) == 128 and data["pool_bits"] == desc.POOL_BITS
-    # learned on meshes the keypoint benchmark does not use
+    # learned on meshes the keypoint benchmark does not use (the files, not only the names)
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
     import keypoints as bench
+    import sbp_descriptor_study as study
 
-    assert not set(data["train_models"]) & set(bench.MODEL_FILES)
+    assert set(data["train_models"]) == set(study.TRAIN_MODEL_FILES)
+    assert not set(study.TRAIN_MODEL_FILES.values()) & set(bench.MODEL_FILES.values())
 
 
 def test_a_selection_file_for_another_pool_is_refused(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     bad = tmp_path / "bits.json"
-    bad.write_text(json.dumps({"pool_bits": 999, "bits": [1, 2, 3]}))
     monkeypatch.setattr(desc, "COMPACT_BITS_FILE", bad)
-    desc.compact_bits.cache_clear()
-    try:
-        with pytest.raises(ValueError, match="bit pool"):
-            DescriptorConfig.compact(0.01)
-    finally:
+    good = json.loads((Path(desc.__file__).with_name("sbp16_bits.json")).read_text())
+    # same size, another family order: the indices would point at other bits
+    reordered = good | {"pool": good["pool"][::-1]}
+    for data, match in (
+        (good | {"pool_bits": 999}, "another bit pool"),
+        (reordered, "another bit pool"),
+        (good | {"bits": good["bits"][:-1] + good["bits"][:1]}, "distinct"),
+    ):
+        bad.write_text(json.dumps(data))
         desc.compact_bits.cache_clear()
+        try:
+            with pytest.raises(ValueError, match=match):
+                DescriptorConfig.compact(0.01)
+        finally:
+            desc.compact_bits.cache_clear()
     with pytest.raises(ValueError, match="indices"):
         DescriptorConfig(radius_m=0.01, bits=(desc.POOL_BITS,))
 
@@ -106,6 +116,8 @@ def test_select_bits_prefers_informative_independent_bits() -> None:
         select_bits(pos, neg, samples, 2, max_corr=0.0)
     with pytest.raises(ValueError, match="one B"):
         select_bits(pos[:, :3], neg, samples, 2, max_corr=0.5)
+    with pytest.raises(ValueError, match="n_bits"):
+        select_bits(pos, neg, samples, -1, max_corr=0.5)
 
 
 def test_the_study_learns_a_selection_from_a_tiny_training_set(shared_data: Path) -> None:
@@ -127,3 +139,14 @@ def test_the_study_learns_a_selection_from_a_tiny_training_set(shared_data: Path
     assert set(auc) == {"Retrieval|0.1", "Retrieval|0.3", "Retrieval|0.5", "RandomViews|0.1", "RandomViews|0.3",
                         "RandomViews|0.5", "mean"}  # fmt: skip
     assert all(0.0 <= v <= 1.0 for v in auc.values())
+    # the study's bits are the package's: its patches, cut to the shipped layout, are the
+    # compact descriptor of the same keypoints
+    from perception.keypoints.matching import unpack_bits
+
+    model = study.bench.sample_surface(study.bench.load_meshes(
+        study.bench.BenchConfig(models=("banana",)), study.bench.shared_data_dir(), study.TRAIN_MODEL_FILES
+    )["banana"], 3000, 1)  # fmt: skip
+    p = study.patches(model, study.SCALE_MR * study.MR_M)
+    cfg = DescriptorConfig.compact(2 * study.SCALE_MR * study.MR_M)
+    got = unpack_bits(compute_descriptors(model, p.keypoints_m, cfg).packed, cfg.n_bits)
+    np.testing.assert_array_equal(got, p.bits[:, list(cfg.bits or ())])

@@ -107,12 +107,17 @@ def test_exact_mode_ignores_the_neighbour_lattice(bunny_res3: np.ndarray) -> Non
     np.testing.assert_array_equal(base.codes, with_ns.codes)
 
 
-@pytest.mark.parametrize("options", [{}, {"symmetric_type": True, "saliency": "centred"}, {"use_lrf": False}])
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"symmetric_type": False, "saliency": "variation"}, {"use_lrf": False}],
+    ids=["defaults", "signed-types-point-saliency", "no-lrf"],
+)
 def test_detector_is_repeatable_under_a_rigid_motion(
     bunny_full: np.ndarray, options: dict[str, object]
 ) -> None:
     """Same surface, new pose and a fresh resampling: most keypoints come back within 2 point
-    spacings (the benchmark's tolerance), for the shipped settings and the options."""
+    spacings (the benchmark's tolerance), for the shipped settings, the signed types and
+    point-centred saliency that registration's detector pins, and the variant without LRF."""
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(3)

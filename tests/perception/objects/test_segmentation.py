@@ -236,3 +236,7 @@ def test_factory_relabels_when_asked(efficientnet_onnx: Path) -> None:
         RecognitionOptions(verify_boxes=True, relabel_boxes=True)
     with pytest.raises(ValueError, match="not both"):
         DetectorBoxes(GroundTruthBoxes(), SemanticTable.load(), verifier=seg.namer, namer=seg.namer)
+    with pytest.raises(ValueError, match="detector method"):
+        build_segmenter("rgs", RecognitionOptions(models_dir=models, relabel_boxes=True))
+    with pytest.raises(ValueError, match="proposal"):
+        DetectorBoxesConfig(proposal_objectness=0.0)

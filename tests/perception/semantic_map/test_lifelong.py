@@ -162,6 +162,24 @@ def test_many_sightings_never_make_an_object_certain_so_it_can_still_move() -> N
         MapConfig(max_probability=1.0)
 
 
+def test_a_certain_object_from_a_map_stored_before_the_cap_can_still_fade(tmp_path: Path) -> None:
+    """A stored p of exactly 1 (maps written before max_probability existed) is lowered to the
+    cap on restore, so misses can lower it again."""
+    import dataclasses
+
+    cfg = MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.0, miss_on_odds=True)
+    store = MapStore(tmp_path / "map.db")
+    m = SemanticMap(cfg, store=store)
+    oid = confirmed(m)
+    certain = dataclasses.replace(m.get(oid), probability=1.0)  # type: ignore[type-var]
+    store.write([certain], [], [])
+    store.close()
+    restored = SemanticMap(cfg, store=MapStore(tmp_path / "map.db"))
+    assert restored.get(oid).probability == cfg.max_probability  # type: ignore[union-attr]
+    restored.update(frame(10.0, depth_m=3.0), [])
+    assert restored.get(oid).probability < cfg.max_probability  # type: ignore[union-attr]
+
+
 def test_an_object_too_small_in_the_image_is_not_missed() -> None:
     # the 4 cm test mug at 2 m spans about 1 px of the 48 px high test image
     small = SemanticMap(MapConfig(miss_interval_s=0.0, min_miss_size_fraction=0.1))

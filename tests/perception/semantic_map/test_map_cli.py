@@ -41,6 +41,13 @@ def test_eval_needs_sim_and_a_known_method() -> None:
         timeout=60,
     )
     assert r.returncode == 2 and "exclude each other" in r.stderr
+    r = subprocess.run(
+        [HRI, "map", "eval", "--sim", "--method", "rgs", "--relabel-boxes"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "apply to --method detector" in r.stderr
 
 
 def test_where_on_a_stored_map(tmp_path: Path) -> None:
