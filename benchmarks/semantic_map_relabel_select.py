@@ -118,10 +118,13 @@ def replay(smap: Any, frames: list[Any], rows: list[list[tuple[Any, Any, Any]]],
 def score(frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], sim: Any, *, objectness: float,
           name_p: float, unsure: str, max_proposals: int = 16, min_score: float = 0.3) -> dict[str, Any]:  # fmt: skip
     """Rebuild the map from the cached proposals under one setting and score it."""
-    from perception.semantic_map import MapConfig, SemanticMap
+    from perception.semantic_map import SemanticMap
+    from perception.semantic_map.pipeline import RELABEL_MAP_CONFIG
     from perception.semantic_map.sim_eval import score_map
 
-    smap = SemanticMap(MapConfig(miss_on_odds=True))
+    # the map relabelling runs with (map_config_for); miss_selection.md chose it at this
+    # script's setting, and this script's choice is rerun under it
+    smap = SemanticMap(RELABEL_MAP_CONFIG)
     n_props = replay(smap, frames, rows, objectness=objectness, name_p=name_p, unsure=unsure,
                      max_proposals=max_proposals, min_score=min_score)  # fmt: skip
     r = score_map(smap, sim.objects())
