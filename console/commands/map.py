@@ -86,8 +86,8 @@ def _coco_subset(scores: dict[str, Any]) -> dict[str, Any]:
 TRAIN_PROPOSAL_OBJECTNESS = 0.01
 """train-head --detector-proposals: YOLO proposals from this objectness on are training crops,
 below the 0.05 that relabelling names: more hard negatives. On the selection tour
-(benchmarks/semantic_map_relabel_select.py, setting 0.05 / 0.9) relabelling precision was
-0.69 with the shipped head; trained with proposals >= 0.05: 0.75, >= 0.01: 0.82 and 0.75 in
+(benchmarks/semantic_map_relabel_select.py, setting 0.05 / 0.9, with the map settings before
+the probability cap and RELABEL_MAP_CONFIG) relabelling precision was 0.69 with the shipped head; trained with proposals >= 0.05: 0.75, >= 0.01: 0.82 and 0.75 in
 two runs of the same command, >= 0.005: 0.82; recall 1.00 throughout. The gain (about one
 false positive in 12) is within the retrain-to-retrain spread, so the shipped head is
 trained without them; the option stays for a stronger test."""
