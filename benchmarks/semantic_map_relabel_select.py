@@ -89,27 +89,28 @@ def collect(
 def replay(smap: Any, frames: list[Any], rows: list[list[tuple[Any, Any, Any]]], *, objectness: float,
            name_p: float, unsure: str, max_proposals: int = 16, min_score: float = 0.3) -> int:  # fmt: skip
     """Feed the cached frames to ``smap`` with the hypotheses one setting makes of their
-    proposals (DetectorBoxes._relabel's rules); returns the proposals kept."""
+    proposals (segmentation.name_proposal, the rule DetectorBoxes applies); returns the
+    proposals kept."""
     from perception.objects.labels import SemanticTable
-    from perception.objects.segmentation import DetectorBoxes
+    from perception.objects.segmentation import DetectorBoxes, DetectorBoxesConfig, name_proposal
 
     cls_of = DetectorBoxes(None, SemanticTable.load())._class_of  # type: ignore[arg-type]
+    cfg = DetectorBoxesConfig(name_probability=name_p, unsure=unsure, min_score=min_score)  # type: ignore[arg-type]
     n_props = 0
     for f, props in zip(frames, rows, strict=True):
         hyps = []
         kept = [r for r in props if (r[0].objectness or 0.0) >= objectness][:max_proposals]
         n_props += len(kept)
         for det, lab, hyp in kept:
-            if hyp is None:
-                continue
-            own = cls_of(det.label) if det.score >= min_score else None
-            named = lab.semantic_class or cls_of(lab.label)
-            if lab.probability >= name_p and named is not None:
-                p = lab.probability if own != named else 1 - (1 - lab.probability) * (1 - det.score)
-                hyps.append(dataclasses.replace(hyp, semantic_class=named, probability=p, stamp_s=f.stamp_s))
-            elif lab.probability < name_p and unsure == "detector" and own is not None:
+            naming = name_proposal(det, lab, cfg, cls_of)
+            if hyp is not None and naming.semantic_class is not None:
                 hyps.append(
-                    dataclasses.replace(hyp, semantic_class=own, probability=det.score, stamp_s=f.stamp_s)
+                    dataclasses.replace(
+                        hyp,
+                        semantic_class=naming.semantic_class,
+                        probability=naming.probability,
+                        stamp_s=f.stamp_s,
+                    )
                 )
         smap.update(f, hyps)
     return n_props

@@ -78,14 +78,19 @@ class VoxelSample:
     representative: IntArray
 
 
+def voxel_keys(points: FloatArray, side_m: float) -> IntArray:
+    """One integer per point naming its cubic voxel of side `side_m` (grid anchored at the
+    cloud's minimum corner): equal keys, same voxel."""
+    cell = np.floor((points - points.min(axis=0)) / side_m).astype(np.int64)
+    dims = cell.max(axis=0) + 1
+    return (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+
+
 def voxel_sample(points: FloatArray, spacing_m: float) -> VoxelSample:
     """Voxel-grid subsample of `points` with cubic voxels of side `spacing_m` (metres). O(N log N)."""
-    spacing = check_radius(spacing_m)
-    origin = points.min(axis=0)
-    cell = np.floor((points - origin) / spacing).astype(np.int64)
-    dims = cell.max(axis=0) + 1
-    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    _, inverse, counts = np.unique(
+        voxel_keys(points, check_radius(spacing_m)), return_inverse=True, return_counts=True
+    )
     inverse = inverse.ravel().astype(np.int64)
     m = len(counts)
     centroids = np.empty((m, 3))

@@ -213,18 +213,31 @@ def _layers(local: FloatArray, nz: int, z_extent: float) -> IntArray:
     return np.clip(np.floor((local[:, 2] + z_extent) * (nz / (2.0 * z_extent))), 0, nz - 1).astype(np.int64)
 
 
+def _occupancy(
+    local: FloatArray,
+    query: IntArray,
+    k: int,
+    ix: IntArray,
+    iy: IntArray,
+    grid: tuple[int, int, int],
+    z_extent: float,
+) -> np.ndarray:
+    """(k, nx * ny * nz) bins of an nx x ny x nz grid that hold a neighbour."""
+    nx, ny, nz = grid
+    bits = np.zeros((k, nx * ny * nz), dtype=bool)
+    bits[query, (_layers(local, nz, z_extent) * ny + iy) * nx + ix] = True
+    return bits
+
+
 def _grid_bits(local: FloatArray, query: IntArray, k: int, config: DescriptorConfig) -> np.ndarray:
     """The grid layout: nx x ny x nz occupancy, then one mean-height bit per column."""
-    nx, ny, nz = config.grid
+    nx, ny, _ = config.grid
     ix, iy = _columns(local, nx, ny)
-    iz = _layers(local, nz, config.z_extent)
-    n_occ = nx * ny * nz
-    bits = np.zeros((k, config.n_bits), dtype=bool)
-    bits[query, (iz * ny + iy) * nx + ix] = True
-    if config.height_bits:
-        count, height = _column_heights(local, query, k, ix, iy, nx, ny)
-        bits[:, n_occ:] = (count > 0) & (height > 0.0)
-    return bits
+    occupancy = _occupancy(local, query, k, ix, iy, config.grid, config.z_extent)
+    if not config.height_bits:
+        return occupancy
+    count, height = _column_heights(local, query, k, ix, iy, nx, ny)
+    return np.concatenate([occupancy, (count > 0) & (height > 0.0)], axis=1)
 
 
 def _column_heights(
@@ -266,9 +279,7 @@ def pool_bits(
             columns[key] = _columns(local, fam.nx, fam.ny)
         ix, iy = columns[key]
         if fam.kind == "occupancy":
-            iz = _layers(local, fam.nz, z_extent)
-            block = np.zeros((k, fam.n_bits), dtype=bool)
-            block[query, (iz * fam.ny + iy) * fam.nx + ix] = True
+            block = _occupancy(local, query, k, ix, iy, (fam.nx, fam.ny, fam.nz), z_extent)
         else:
             if key not in heights:
                 heights[key] = _column_heights(local, query, k, ix, iy, fam.nx, fam.ny)

@@ -75,6 +75,7 @@ from ._cloud import (
     as_points,
     check_radius,
     radius_neighbours,
+    voxel_keys,
     voxel_sample,
 )
 from .lrf import LocalFrames, local_frames, neighbour_offsets
@@ -252,21 +253,15 @@ def support_voxels(points_m: FloatArray, config: SbpConfig) -> tuple[VoxelSample
     return voxel_sample(points_m, side), side
 
 
-def _voxel_keys(points_m: FloatArray, side_m: float) -> IntArray:
-    cell = np.floor((points_m - points_m.min(axis=0)) / side_m).astype(np.int64)
-    dims = cell.max(axis=0) + 1
-    return (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-
-
 def voxel_count(points_m: FloatArray, side_m: float) -> int:
     """Number of occupied voxels of side `side_m` (the grid of voxel_sample), without the
     centroids: the cheap part of voxel_sample, for measuring the lattice's density."""
-    return len(np.unique(_voxel_keys(points_m, side_m)))
+    return len(np.unique(voxel_keys(points_m, side_m)))
 
 
 def voxel_centroids(points_m: FloatArray, side_m: float) -> FloatArray:
     """voxel_sample's centroids alone (no representative input points, about half its time)."""
-    _, inverse = np.unique(_voxel_keys(points_m, side_m), return_inverse=True)
+    _, inverse = np.unique(voxel_keys(points_m, side_m), return_inverse=True)
     inverse = inverse.ravel()
     counts = np.bincount(inverse).astype(np.float64)
     return np.stack([np.bincount(inverse, weights=points_m[:, k]) for k in range(3)], 1) / counts[:, None]

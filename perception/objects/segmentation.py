@@ -17,6 +17,7 @@ usable depth raises :class:`~perception.objects.cloud.FrameSkipped`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -25,7 +26,7 @@ import numpy.typing as npt
 
 from robot_io.messages import RgbdFrame
 
-from .classify import RegionClassifier
+from .classify import RegionClassifier, RegionLabel
 from .cloud import FrameCloud, FrameSkipped, IntArray, crop, dominant_cluster, voxel_components
 from .detectors import Detector, nms
 from .labels import SemanticTable
@@ -125,6 +126,36 @@ class RelabelCounts:
     unsure_dropped: int = 0
 
 
+@dataclass(frozen=True)
+class Naming:
+    """What relabelling makes of one proposal: ``outcome`` and, unless it is dropped
+    ("background", "unsure_dropped"), the map class, probability and label it is kept under."""
+
+    outcome: Literal["named", "agreed", "background", "unsure_kept", "unsure_dropped"]
+    semantic_class: str | None = None
+    probability: float = 0.0
+    label: str = ""
+
+
+def name_proposal(
+    det: Detection2D, lab: RegionLabel, config: DetectorBoxesConfig, class_of: Callable[[str], str | None]
+) -> Naming:
+    """The relabelling rule (DetectorBoxes' class docstring) for proposal ``det`` whose crop the
+    namer labelled ``lab``; ``class_of`` maps a model label to a map class."""
+    own = class_of(det.label) if det.score >= config.min_score else None
+    # the namer's top class even where its own threshold said None (e.g. a head at p 0.45)
+    named = lab.semantic_class or class_of(lab.label)
+    if lab.probability >= config.name_probability:
+        if named is None:  # confidently nothing the map knows
+            return Naming("background")
+        if own == named:
+            return Naming("agreed", named, 1.0 - (1.0 - lab.probability) * (1.0 - det.score), lab.label)
+        return Naming("named", named, lab.probability, lab.label)
+    if config.unsure == "detector" and own is not None:
+        return Naming("unsure_kept", own, det.score, det.label)
+    return Naming("unsure_dropped")
+
+
 class DetectorBoxes:
     """2D detector + dominant depth cluster per box; labels mapped by the semantic table
     (labels that already are map classes pass through, as the oracle's do).
@@ -207,25 +238,15 @@ class DetectorBoxes:
         labels = self.namer.classify([crop(frame.rgb, b) for b in boxes])
         out = []
         for det, lab in zip(boxes, labels, strict=True):
-            own = self._class_of(det.label) if det.score >= cfg.min_score else None
-            # the namer's top class even where its own threshold said None (e.g. a head at p 0.45)
-            named = lab.semantic_class or self._class_of(lab.label)
-            if lab.probability >= cfg.name_probability and named is not None:
-                n.named += 1
-                cls, p, label = named, lab.probability, lab.label
-                if own == cls:
-                    n.agreed += 1
-                    p = 1.0 - (1.0 - p) * (1.0 - det.score)
-            elif lab.probability >= cfg.name_probability:  # confidently nothing the map knows
-                n.background += 1
+            naming = name_proposal(det, lab, cfg, self._class_of)
+            n.named += naming.outcome in ("named", "agreed")
+            n.agreed += naming.outcome == "agreed"
+            n.background += naming.outcome == "background"
+            n.unsure_kept += naming.outcome == "unsure_kept"
+            n.unsure_dropped += naming.outcome == "unsure_dropped"
+            if naming.semantic_class is None:
                 continue
-            elif cfg.unsure == "detector" and own is not None:
-                n.unsure_kept += 1
-                cls, p, label = own, det.score, det.label
-            else:
-                n.unsure_dropped += 1
-                continue
-            hyp = self._hypothesis(cloud, det, cls, p, label)
+            hyp = self._hypothesis(cloud, det, naming.semantic_class, naming.probability, naming.label)
             if hyp is not None:
                 out.append(hyp)
         return out

@@ -259,10 +259,9 @@ class SemanticMap:
             ]
             for oid in self.visible_ids(frame, due):
                 o = objs[oid]
-                q = min(o.probability, cfg.max_probability)  # below 1: finite odds
-                p = q * cfg.miss_factor
+                p = o.probability * cfg.miss_factor
                 if cfg.miss_on_odds:  # 0.99 -> 0.98 rather than 0.59 with miss_factor 0.6
-                    p = p / (p + 1.0 - q)
+                    p = p / (p + 1.0 - o.probability)  # p <= max_probability < 1: finite odds
                 if p < cfg.forget_below:
                     del objs[oid]
                     forgotten.append(oid)

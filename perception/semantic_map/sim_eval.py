@@ -15,7 +15,7 @@ import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -97,9 +97,11 @@ def inspection_views(floor_plan: Any, *, distance_m: float = 0.9, spacing_m: flo
     return out
 
 
-def nearest_first(views: Sequence[tuple[str, float, float, float]],
-                  start_xy: tuple[float, float]) -> list[tuple[str, float, float, float]]:  # fmt: skip
-    """``views`` in greedy nearest-next order from ``start_xy``."""
+ViewT = TypeVar("ViewT", bound=tuple[Any, ...])
+
+
+def nearest_first(views: Sequence[ViewT], start_xy: tuple[float, float]) -> list[ViewT]:
+    """``views`` ((name, x_m, y_m, ...) tuples) in greedy nearest-next order from ``start_xy``."""
     left, pos, out = list(views), start_xy, []
     while left:
         nxt = min(left, key=lambda q: math.dist(pos, (q[1], q[2])))
@@ -169,14 +171,13 @@ def run_tour(backend: Any, pipeline: MapPipeline, config: TourConfig | None = No
                 (*v, cfg.inspect_yaw_offsets_rad) for v in inspection_views(backend.floor_plan, distance_m=d)
             ]
     pose = backend.pose
-    by_key = {(v[1], v[2], v[3]): v[4] for v in views}
-    for _name, x, y, yaw in nearest_first([v[:4] for v in views], (pose.x_m, pose.y_m)):
+    for _name, x, y, yaw, yaw_offsets in nearest_first(views, (pose.x_m, pose.y_m)):
         if cfg.drive and drive_to(backend, x, y, yaw):
             driven += 1
         else:
             backend.set_pose(Pose2D(x_m=x, y_m=y, yaw_rad=yaw))
             placed += 1
-        for frame in look_around(backend, by_key[(x, y, yaw)], cfg.frames_per_view):
+        for frame in look_around(backend, yaw_offsets, cfg.frames_per_view):
             r = pipeline.process(frame)
             if on_frame is not None:
                 on_frame(frame)
