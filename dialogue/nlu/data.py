@@ -9,6 +9,7 @@ search, which is enough to train and to score.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from ..grounding import Entity, entities_from_huric
 from ..huric import HuricExample, iter_hrc_files, read_hrc
 
 __all__ = [
+    "FRAMENET_EXEMPLARS_PATH",
     "SUPPLEMENT_PATH",
     "AnnotatedCommand",
     "AnnotatedElement",
@@ -107,13 +109,14 @@ def _runs(ids: tuple[int, ...]) -> list[tuple[int, ...]]:
 
 
 def _locate(text: str, span: str, after: int = 0) -> tuple[int | None, int | None]:
+    """Where `span` occurs in `text` as whole words (so "is" is not found inside "this"), at or
+    after character `after` if it occurs there, else anywhere; (None, None) if nowhere."""
     low, target = text.lower(), span.lower().strip()
     if not target:
         return None, None
-    pos = low.find(target, after)
-    if pos < 0:
-        pos = low.find(target)
-    return (pos, pos + len(target)) if pos >= 0 else (None, None)
+    pattern = re.compile(r"(?<!\w)" + re.escape(target) + r"(?!\w)")
+    found = pattern.search(low, after) or pattern.search(low)
+    return (found.start(), found.end()) if found else (None, None)
 
 
 def _from_json(obj: object, where: str) -> AnnotatedCommand:
@@ -171,11 +174,19 @@ def read_json_list(path: str | Path) -> list[AnnotatedCommand]:
 #: Perception_active, Attaching, Giving, Releasing, ...) and for questions ("where is ...").
 #: Written for this project following HuRIC's span conventions; none is a HuRIC sentence.
 SUPPLEMENT_PATH = Path(__file__).parent / "supplement" / "supplement_en.json"
+#: Hand-written exemplars of frame elements that FrameNet defines for the 18 frames but that most
+#: HuRIC subcorpora seldom or never annotate: the addressee "you" as the frame's agent-like
+#: element (Agent, Theme of a motion, Perceiver, Donor, Inspector), Manner and Speed adverbs,
+#: Path, Direction and Source of motions, Closure's Container_portal and Degree, noun phrases
+#: that keep their own prepositional phrase ("the woman with the green umbrella"). FrameNet's
+#: conventions, in this project's vocabulary; none is a HuRIC sentence.
+FRAMENET_EXEMPLARS_PATH = Path(__file__).parent / "supplement" / "framenet_en.json"
 
 
 def supplement_commands() -> list[AnnotatedCommand]:
-    """The packaged supplementary training commands (added to training, never to test sets)."""
-    return read_json_list(SUPPLEMENT_PATH)
+    """The packaged supplementary training commands (added to training, never to test sets):
+    those of SUPPLEMENT_PATH, then the frame-element exemplars of FRAMENET_EXEMPLARS_PATH."""
+    return read_json_list(SUPPLEMENT_PATH) + read_json_list(FRAMENET_EXEMPLARS_PATH)
 
 
 def load_annotated(paths: Iterable[str | Path]) -> list[AnnotatedCommand]:

@@ -29,12 +29,51 @@ def test_unseen_subcorpus_accuracy(huric_en: Path, tmp_path: Path) -> None:
     crf = evaluate_parser(parser, test)  # each command with its semantic map, as HuRIC gives it
     text_only = evaluate_parser(parser, test, use_map=False)
     keyword = evaluate_parser(KeywordParser(), test)
-    # measured: AcC 0.90, AgC F1 0.85 (0.89 / 0.83 before the map, noun chunks and joint
-    # frame/element decoding); keyword baseline: AcC 0.87, AgC F1 0.47
-    assert crf.acc >= 0.87 and crf.agc_f1 >= 0.82 and crf.agc_head_f1 >= 0.84
+    # measured: AcC 0.91, AgC F1 0.87 (0.90 / 0.85 before the frame-element exemplars; 0.89 /
+    # 0.83 before the map, noun chunks and joint frame/element decoding); keyword baseline:
+    # AcC 0.87, AgC F1 0.47
+    assert crf.acc >= 0.87 and crf.agc_f1 >= 0.84 and crf.agc_head_f1 >= 0.85
+    # Closure with an Agent occurs in Rockin2 only: "can you open the cabinet" gets its Agent
+    # from the supplement's exemplars (measured 6 of 7; none without them)
+    hit, total = _found(test, crf.predictions, "Closure", "Agent")
+    assert total == 7 and hit >= 5
     assert text_only.acc >= 0.82 and text_only.agc_f1 >= 0.75
     assert crf.acc > keyword.acc and crf.agc_f1 > keyword.agc_f1 + 0.1
     assert set(crf.per_frame) >= {"Bringing", "Motion", "Change_operational_state"}
+
+
+def _found(test, predictions, frame: str, element: str) -> tuple[int, int]:
+    """(gold elements of this frame and type found exactly, gold elements of it) over `test`."""
+
+    def norm(text: str) -> str:
+        return " ".join(text.lower().split())
+
+    hit = total = 0
+    for gold, pred in zip(test, predictions, strict=True):
+        got = {(f.frame, t, norm(v)) for f in pred.frames for t, v in f.items}
+        for f in gold.frames:
+            for e in f.elements:
+                if f.name == frame and e.type == element:
+                    total += 1
+                    hit += (frame, element, norm(e.text)) in got
+    return hit, total
+
+
+def test_frame_elements_one_subcorpus_alone_annotates(huric_en: Path, tmp_path: Path) -> None:
+    """Being_in_category, and Cotheme's Manner and Theme, occur (almost) only in Robocup: with
+    Robocup held out they are learnt from the supplement's exemplars alone (measured: Item 10 of
+    11, Manner 5 of 6, Theme 4 of 4; 1, 0 and 0 before the exemplars and the whole-word span fix)."""
+    commands = load_annotated([huric_en])
+    train = [c for c in commands if c.group != "Robocup"]
+    test = [c for c in commands if c.group == "Robocup"]
+    parser = FrameParser.load(train_parser_on(train + supplement_commands(), tmp_path / "model"))
+    predictions = evaluate_parser(parser, test).predictions
+    hit, total = _found(test, predictions, "Being_in_category", "Item")
+    assert total == 11 and hit >= 8
+    hit, total = _found(test, predictions, "Cotheme", "Manner")
+    assert total == 6 and hit >= 4
+    hit, total = _found(test, predictions, "Cotheme", "Theme")
+    assert total == 4 and hit >= 3
 
 
 def test_supplement_holds_no_huric_sentence(huric_en: Path) -> None:
