@@ -6,7 +6,7 @@ every "all but two" set (the inner splits of each outer split: ten trainings ser
 outer splits' inner leave-one-subcorpus-out). For each held-out subcorpus the recipe is chosen
 by the pooled inner score (mean of AcC and AgC F1) on the other four subcorpora only; the
 held-out subcorpus is never looked at. Scores are against the official HuRIC annotation, the
-shipped decoding (``cut_loose_ends``) throughout. Every recipe's outer score is reported too,
+shipped model's decoding (its ``model.json`` "decoding") throughout. Every recipe's outer score is reported too,
 for information: it is not what chooses.
 
 The outer predictions of the shipped recipe (and of the nested choice) go through
@@ -98,7 +98,6 @@ def main() -> None:
     from dialogue.nlu import FrameParser
     from dialogue.nlu.data import load_annotated, supplement_commands
     from dialogue.nlu.evaluate import score, stratified_folds
-    from dialogue.nlu.parser import DecodingOptions
     from dialogue.nlu.training import train_parser_on
 
     all_recipes = recipes()
@@ -108,7 +107,7 @@ def main() -> None:
     commands = load_annotated([args.corpus])
     extra = supplement_commands()
     groups = sorted({c.group for c in commands})
-    decoding = DecodingOptions(cut_loose_ends=True)  # the shipped model's
+    decoding = FrameParser.load().decoding  # the shipped model's parse-time options
     # preds[recipe][excluded groups][command index] -> ParseResult, for commands of excluded groups
     preds: dict[str, dict[frozenset[str], dict[int, Any]]] = {n: {} for n in names}
     kfold: dict[str, dict[int, Any]] = {n: {} for n in names}
