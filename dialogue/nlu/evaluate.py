@@ -364,7 +364,8 @@ def _config_dict(config: TrainingConfig) -> dict[str, float]:
 #: Parse-time options searched with each config of the grid (cheap: no retraining). The
 #: first is the parser's default.
 DECODING_GRID: tuple[DecodingOptions, ...] = tuple(
-    DecodingOptions(cut_loose_ends=cut, signature_weight=w, candidate_marginal=m)
+    DecodingOptions(cut_loose_ends=cut, signature_weight=w, candidate_marginal=m, verb_marginal=v)
+    for v in (0.0, 0.3, 0.15)
     for cut in (False, True)
     for w in (1.0, 0.5, 2.0)
     for m in (0.05, 0.01)

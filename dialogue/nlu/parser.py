@@ -60,11 +60,17 @@ class DecodingOptions:
     - `cut_loose_ends`: cut an element span where it runs into a separate adverbial or
       coordinated phrase of the verb ("me | slowly", "to the kitchen | and then in the bathroom",
       "quickly | to the corner"): a later root of the span, in the dependency tree, that is a
-      cc / conj / advmod / npadvmod of something outside the span."""
+      cc / conj / advmod / npadvmod of something outside the span;
+    - `verb_marginal`: a verb the CRF left outside every lexical unit is still decoded as one when
+      it may evoke a frame (in training or in the verb lexicon) and the CRF gives that frame at
+      least this probability there: run-on speech such as "i need my watch find it please" or
+      "go to the kitchen find a glass and bring it to me", where the tagger's best sequence
+      misses the second verb. 0 turns it off."""
 
     candidate_marginal: float = CANDIDATE_MARGINAL
     signature_weight: float = 1.0
     cut_loose_ends: bool = False
+    verb_marginal: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
@@ -72,6 +78,7 @@ class DecodingOptions:
             "candidate_marginal": self.candidate_marginal,
             "signature_weight": self.signature_weight,
             "cut_loose_ends": self.cut_loose_ends,
+            "verb_marginal": self.verb_marginal,
         }
 
     @classmethod
@@ -84,6 +91,7 @@ class DecodingOptions:
             candidate_marginal=float(data.get("candidate_marginal", d.candidate_marginal)),
             signature_weight=float(data.get("signature_weight", d.signature_weight)),
             cut_loose_ends=bool(data.get("cut_loose_ends", d.cut_loose_ends)),
+            verb_marginal=float(data.get("verb_marginal", d.verb_marginal)),
         )
 
 
@@ -266,6 +274,8 @@ class FrameParser:
         self, tokens: list[Token], spatial: list[str] | None = None
     ) -> tuple[list[ParsedFrame], list[str]]:
         labels = self._predicates.tag(predicate_features(tokens, spatial))
+        if self.decoding.verb_marginal > 0:
+            labels = self._recover_verbs(tokens, labels)
         predicates = []
         unknown = []
         for frame, start, end in _spans(labels):
@@ -298,6 +308,26 @@ class FrameParser:
         if not out and not unknown:
             unknown = [t.text for t in tokens if t.pos == "VERB" and t.lemma not in self._known_lemmas]
         return out, unknown
+
+    def _recover_verbs(self, tokens: list[Token], labels: list[str]) -> list[str]:
+        """`labels` with each verb outside them that may evoke a frame given that frame where the
+        CRF's marginal there reaches `verb_marginal` (see DecodingOptions); call right after
+        tagging, while the tagger holds this sentence."""
+        out = list(labels)
+        for i, tok in enumerate(tokens):
+            if out[i] != "O" or tok.pos != "VERB" or (i + 1 < len(out) and out[i + 1].startswith("I-")):
+                continue
+            best = max(
+                (
+                    (self._predicates.marginal(label, i), label)
+                    for label in self._frame_labels
+                    if tok.lemma in self._frame_lemmas.get(label[2:], frozenset())
+                ),
+                default=None,
+            )
+            if best is not None and best[0] >= self.decoding.verb_marginal:
+                out[i] = best[1]
+        return out
 
     def _candidates(
         self, frame: str, start: int, confidence: float, lemmas: set[str]

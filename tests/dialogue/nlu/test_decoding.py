@@ -1,4 +1,5 @@
-"""Parse-time options: span cutting at loose adverbials / coordinations, kept in the model."""
+"""Parse-time options: span cutting at loose adverbials / coordinations, verbs the tagger's best
+sequence missed, kept in the model."""
 
 from __future__ import annotations
 
@@ -23,7 +24,9 @@ def test_cut_loose_ends() -> None:
 
 
 def test_options_round_trip_and_override() -> None:
-    opts = DecodingOptions(cut_loose_ends=True, signature_weight=2.0, candidate_marginal=0.01)
+    opts = DecodingOptions(
+        cut_loose_ends=True, signature_weight=2.0, candidate_marginal=0.01, verb_marginal=0.2
+    )
     assert DecodingOptions.from_dict(opts.to_dict()) == opts
     assert DecodingOptions.from_dict(None) == DecodingOptions()
     assert DecodingOptions.from_dict({"cut_loose_ends": True}) == DecodingOptions(cut_loose_ends=True)
@@ -35,3 +38,17 @@ def test_options_round_trip_and_override() -> None:
     cut = FrameParser.load(decoding=DecodingOptions(cut_loose_ends=True)).parse(text)
     goals = [e for f in cut.parsed for e in f.elements if e.type == "Goal"]
     assert goals and all("and then" not in e.text for e in goals)
+
+
+def test_verb_marginal_recovers_a_run_on_command() -> None:
+    """Spoken commands come without punctuation: the tagger's best sequence can miss the verb of
+    "i lost my keys find them please"; with `verb_marginal` the frame the CRF still gives some
+    probability there is decoded. Verbs that evoke no frame are never added."""
+    text = "i lost my keys find them please"
+    off = FrameParser.load(decoding=DecodingOptions(verb_marginal=0.0)).parse(text)
+    on = FrameParser.load(decoding=DecodingOptions(verb_marginal=0.15)).parse(text)
+    assert not off.frames and off.reason
+    assert [(f.frame, dict(f.items)) for f in on.frames] == [("Locating", {"Sought_entity": "them"})]
+    strict = FrameParser.load(decoding=DecodingOptions(verb_marginal=0.99)).parse(text)
+    assert not strict.frames
+    assert not FrameParser.load(decoding=DecodingOptions(verb_marginal=0.01)).parse("i lost my keys").frames
