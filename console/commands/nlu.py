@@ -75,9 +75,9 @@ def train(
     tune_decoding: Annotated[
         bool,
         typer.Option(
-            help="Choose the parse-time options (span cutting, frame/element decoding weights) by "
-            "leave-one-subcorpus-out on the corpus and store them in the model (with --tune: "
-            "together with the regularisation)."
+            help="Choose the parse-time options (span cutting, frame/element decoding weights, "
+            "missed-verb recovery) by leave-one-subcorpus-out on the corpus and store them in the "
+            "model (with --tune: together with the regularisation)."
         ),
     ] = False,
 ) -> None:
