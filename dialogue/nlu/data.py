@@ -178,8 +178,9 @@ SUPPLEMENT_PATH = Path(__file__).parent / "supplement" / "supplement_en.json"
 #: HuRIC subcorpora seldom or never annotate: the addressee "you" as the frame's agent-like
 #: element (Agent, Theme of a motion, Perceiver, Donor, Inspector), Manner and Speed adverbs,
 #: Path, Direction and Source of motions, Closure's Container_portal and Degree, noun phrases
-#: that keep their own prepositional phrase ("the woman with the green umbrella"). FrameNet's
-#: conventions, in this project's vocabulary; none is a HuRIC sentence.
+#: that keep their own prepositional phrase ("the woman with the green umbrella"), and clauses that
+#: are no command (a speaker's wish: "i want to cook dinner"; the "go" of "go grab the towel").
+#: FrameNet's conventions, in this project's vocabulary; none is a HuRIC sentence.
 FRAMENET_EXEMPLARS_PATH = Path(__file__).parent / "supplement" / "framenet_en.json"
 
 

@@ -63,9 +63,9 @@ class DecodingOptions:
       cc / conj / advmod / npadvmod of something outside the span;
     - `verb_marginal`: a verb the CRF left outside every lexical unit is still decoded as one when
       it may evoke a frame (in training or in the verb lexicon) and the CRF gives that frame at
-      least this probability there: run-on speech such as "i need my watch find it please" or
-      "go to the kitchen find a glass and bring it to me", where the tagger's best sequence
-      misses the second verb. 0 turns it off."""
+      least this probability there: run-on speech without punctuation ("i lost my keys find them
+      please"), where the tagger's best sequence can miss the verb of the command. 0 turns it
+      off."""
 
     candidate_marginal: float = CANDIDATE_MARGINAL
     signature_weight: float = 1.0
