@@ -362,13 +362,17 @@ def _config_dict(config: TrainingConfig) -> dict[str, float]:
 
 
 #: Parse-time options searched with each config of the grid (cheap: no retraining). The
-#: first is the parser's default.
+#: first is the parser's default. (signature_weight 2.0 was dropped when map_weight came in: it
+#: had the worst inner scores in every earlier run.)
 DECODING_GRID: tuple[DecodingOptions, ...] = tuple(
-    DecodingOptions(cut_loose_ends=cut, signature_weight=w, candidate_marginal=m, verb_marginal=v)
+    DecodingOptions(
+        cut_loose_ends=cut, signature_weight=w, candidate_marginal=m, verb_marginal=v, map_weight=mw
+    )
+    for mw in (0.0, 1.0, 2.0)
     for v in (0.0, 0.3, 0.15)
     for cut in (False, True)
-    for w in (1.0, 0.5, 2.0)
-    for m in (0.05, 0.01)
+    for w in (1.0, 0.5)
+    for m in (0.05, 0.01, 0.001)
 )
 
 

@@ -24,6 +24,7 @@ __all__ = [
     "SentenceView",
     "argument_features",
     "map_points",
+    "map_relation",
     "predicate_features",
     "spatial_relations",
 ]
@@ -168,6 +169,20 @@ def spatial_relations(tokens: Sequence[Token], points: MapPoints | None) -> list
             for k in range(start, j + 1):
                 out[k] = out[k] or rel
     return out
+
+
+def map_relation(tokens: Sequence[Token], spatial: Sequence[str], head: int) -> str:
+    """Where the map puts the place phrases of the clause of verb `head` (the words after it, up
+    to the next verb), relative to its object (see :func:`spatial_relations`): "far" if any is
+    far from it (a destination: "take the box on the table on the couch"), else "near" if any is
+    near, else "-"."""
+    rels = set()
+    for j in range(head + 1, len(tokens)):
+        if tokens[j].pos in ("VERB", "AUX"):
+            break
+        if spatial[j]:
+            rels.add(spatial[j])
+    return "far" if "far" in rels else ("near" if rels else "-")
 
 
 def predicate_features(tokens: Sequence[Token], spatial: Sequence[str] | None = None) -> FeatureSeq:

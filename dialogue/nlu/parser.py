@@ -25,7 +25,14 @@ from ..frames import CommandFrame, format_cfr
 if TYPE_CHECKING:
     from ..grounding import Entity
 from .analysis import Token, analyse, analyse_cached, semantic_head, span_text
-from .features import SentenceView, argument_features, map_points, predicate_features, spatial_relations
+from .features import (
+    SentenceView,
+    argument_features,
+    map_points,
+    map_relation,
+    predicate_features,
+    spatial_relations,
+)
 from .lexicon import FRAME_LEXICON
 from .training import ARGUMENTS_FILE, META_FILE, PREDICATES_FILE, predicate_head
 
@@ -65,12 +72,17 @@ class DecodingOptions:
       it may evoke a frame (in training or in the verb lexicon) and the CRF gives that frame at
       least this probability there: run-on speech without punctuation ("i lost my keys find them
       please"), where the tagger's best sequence can miss the verb of the command. 0 turns it
-      off."""
+      off;
+    - `map_weight`: with a semantic map, weight of log P(where the map puts the clause's place
+      phrases | frame) (see features.map_relation; counted in training) when choosing among a
+      lexical unit's frames: a Taking leaves its object where it is, so a place phrase far from
+      the object ("take the box on the table on the couch") points to Bringing. 0 turns it off."""
 
     candidate_marginal: float = CANDIDATE_MARGINAL
     signature_weight: float = 1.0
     cut_loose_ends: bool = False
     verb_marginal: float = 0.0
+    map_weight: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
@@ -79,6 +91,7 @@ class DecodingOptions:
             "signature_weight": self.signature_weight,
             "cut_loose_ends": self.cut_loose_ends,
             "verb_marginal": self.verb_marginal,
+            "map_weight": self.map_weight,
         }
 
     @classmethod
@@ -92,6 +105,7 @@ class DecodingOptions:
             signature_weight=float(data.get("signature_weight", d.signature_weight)),
             cut_loose_ends=bool(data.get("cut_loose_ends", d.cut_loose_ends)),
             verb_marginal=float(data.get("verb_marginal", d.verb_marginal)),
+            map_weight=float(data.get("map_weight", d.map_weight)),
         )
 
 
@@ -217,6 +231,11 @@ class FrameParser:
             frame: {frozenset(k.split("+")) - {""}: int(v) for k, v in sigs.items()}
             for frame, sigs in self.meta.get("signatures", {}).items()
         }
+        # per frame, how often the map put its clause's place phrases far / near / nowhere
+        self._map_relations: dict[str, dict[str, int]] = {
+            frame: {str(k): int(v) for k, v in rels.items()}
+            for frame, rels in self.meta.get("map_relations", {}).items()
+        }
         #: parse-time options: given, else the model's own, else the defaults
         self.decoding = decoding or DecodingOptions.from_dict(self.meta.get("decoding"))
         #: analyse with spaCy exactly as it ships, without the speed-ups of
@@ -291,11 +310,18 @@ class FrameParser:
         for frame, lu, head, confidence in predicates:
             best: tuple[float, str, list[ParsedElement], float] | None = None
             lemmas = {tokens[i].lemma for i in lu}
+            relation = (
+                map_relation(tokens, spatial, head)
+                if spatial is not None and self.decoding.map_weight
+                else None
+            )
             for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
                 elements = self._elements(tokens, cand, lu, head, heads, spatial, view)
                 fit = math.log(max(marginal, 1e-6)) + self.decoding.signature_weight * math.log(
                     self._signature_p(cand, elements)
                 )
+                if relation is not None:
+                    fit += self.decoding.map_weight * math.log(self._relation_p(cand, relation))
                 if best is None or fit > best[0]:
                     best = (fit, cand, elements, marginal)
             assert best is not None
@@ -342,6 +368,12 @@ class FrameParser:
                 if m >= self.decoding.candidate_marginal:
                     out.append((other, m))
         return out
+
+    def _relation_p(self, frame: str, relation: str) -> float:
+        """P(map relation of the clause | frame) from the training commands with a map, add-half
+        smoothed over the three relations (1/3 for a frame never seen with a map)."""
+        counts = self._map_relations.get(frame, {})
+        return (counts.get(relation, 0) + 0.5) / (sum(counts.values()) + 1.5)
 
     def _signature_p(self, frame: str, elements: Sequence[ParsedElement]) -> float:
         """P(this set of element types | frame) from the training commands, add-one smoothed

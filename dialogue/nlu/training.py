@@ -18,7 +18,14 @@ from typing import Any
 
 from .analysis import Token, analyse_cached
 from .data import AnnotatedCommand, load_annotated, supplement_commands
-from .features import SentenceView, argument_features, map_points, predicate_features, spatial_relations
+from .features import (
+    SentenceView,
+    argument_features,
+    map_points,
+    map_relation,
+    predicate_features,
+    spatial_relations,
+)
 
 __all__ = ["MODEL_FORMAT", "TrainingConfig", "predicate_head", "train_parser", "train_parser_on"]
 
@@ -181,9 +188,19 @@ def train_parser_on(
         for frame, _, labels in inst.frames:
             key = "+".join(sorted({lab[2:] for lab in labels if lab != "O"}))
             signatures.setdefault(frame, Counter())[key] += 1
+    # per frame, where the map puts the place phrases of its clause ("far": a destination), over
+    # the commands that come with a map (the parser weighs candidate frames by it)
+    relations: dict[str, Counter[str]] = {}
+    for inst in instances:
+        if inst.spatial is None:
+            continue
+        for frame, lu, _ in inst.frames:
+            key = map_relation(inst.tokens, inst.spatial, predicate_head(inst.tokens, lu))
+            relations.setdefault(frame, Counter())[key] += 1
     meta = {
         "format": MODEL_FORMAT,
         "signatures": {k: dict(sorted(v.items())) for k, v in sorted(signatures.items())},
+        "map_relations": {k: dict(sorted(v.items())) for k, v in sorted(relations.items())},
         "frame_lemmas": {
             k: sorted(
                 {inst.tokens[i].lemma for inst in instances for f, lu, _ in inst.frames if f == k for i in lu}

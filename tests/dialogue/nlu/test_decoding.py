@@ -25,7 +25,7 @@ def test_cut_loose_ends() -> None:
 
 def test_options_round_trip_and_override() -> None:
     opts = DecodingOptions(
-        cut_loose_ends=True, signature_weight=2.0, candidate_marginal=0.01, verb_marginal=0.2
+        cut_loose_ends=True, signature_weight=2.0, candidate_marginal=0.01, verb_marginal=0.2, map_weight=1.5
     )
     assert DecodingOptions.from_dict(opts.to_dict()) == opts
     assert DecodingOptions.from_dict(None) == DecodingOptions()
@@ -52,3 +52,26 @@ def test_verb_marginal_recovers_a_run_on_command() -> None:
     strict = FrameParser.load(decoding=DecodingOptions(verb_marginal=0.99)).parse(text)
     assert not strict.frames
     assert not FrameParser.load(decoding=DecodingOptions(verb_marginal=0.01)).parse("i lost my keys").frames
+
+
+def test_map_relation_of_a_clause() -> None:
+    """The place phrases after a verb, up to the next verb: far wins over near."""
+    from dialogue.nlu.features import map_relation
+
+    tokens = analyse("take the box on the table on the couch and go to the door")
+    spatial = [""] * len(tokens)
+    assert map_relation(tokens, spatial, 0) == "-"
+    spatial[3:6] = ["near"] * 3
+    assert map_relation(tokens, spatial, 0) == "near"
+    spatial[6:9] = ["far"] * 3
+    assert map_relation(tokens, spatial, 0) == "far"
+    go = next(t.i for t in tokens if t.lemma == "go")
+    assert map_relation(tokens, spatial, go) == "-"
+
+
+def test_relation_prior_is_smoothed() -> None:
+    parser = FrameParser.load()
+    relations = parser.meta["map_relations"]
+    assert relations["Bringing"]["far"] > 0 and relations["Taking"].get("far", 0) == 0
+    assert 0 < parser._relation_p("Taking", "far") < parser._relation_p("Bringing", "far") < 1
+    assert parser._relation_p("No_such_frame", "far") == 1 / 3

@@ -76,6 +76,40 @@ def test_frame_elements_one_subcorpus_alone_annotates(huric_en: Path, tmp_path: 
     assert total == 4 and hit >= 3
 
 
+def test_map_prior_turns_take_with_a_far_place_into_bringing(huric_en: Path, tmp_path: Path) -> None:
+    """Release1 alone has "take X on Y on Z" as Bringing; Taking's place phrases are never far
+    from its object in the other subcorpora's maps, so with the map prior (`map_weight`) the
+    held-out Release1 Bringing commands whose "take" clause has a far place phrase are found
+    (measured: 9 of 10 with map_weight 2, 3 without; "take the box from the table to the
+    kitchen" among them)."""
+    from dialogue.nlu.analysis import analyse
+    from dialogue.nlu.features import map_points, map_relation, spatial_relations
+    from dialogue.nlu.parser import DecodingOptions
+
+    commands = load_annotated([huric_en])
+    train = [c for c in commands if c.group != "Release1"]
+    model = train_parser_on(train + supplement_commands(), tmp_path / "model")
+    far = []
+    for c in commands:
+        if c.group != "Release1" or not any(f.name == "Bringing" for f in c.frames):
+            continue
+        tokens = analyse(c.text)
+        spatial = spatial_relations(tokens, map_points(c.entities))
+        if any(t.lemma == "take" and map_relation(tokens, spatial, t.i) == "far" for t in tokens):
+            far.append(c)
+    assert len(far) == 10
+
+    def bringing(weight: float) -> int:
+        parser = FrameParser.load(
+            model, decoding=DecodingOptions(candidate_marginal=0.001, map_weight=weight)
+        )
+        return sum(any(f.frame == "Bringing" for f in parser.parse(c.text, c.entities).frames) for c in far)
+
+    assert bringing(0.0) <= 4 and bringing(2.0) >= 8
+    relations = FrameParser.load(model).meta["map_relations"]
+    assert relations["Taking"].get("far", 0) == 0 and relations["Bringing"]["far"] > 10
+
+
 def test_supplement_holds_no_huric_sentence(huric_en: Path) -> None:
     """The supplement joins every training part: none of its sentences may be a HuRIC one."""
 
