@@ -201,7 +201,9 @@ def main() -> None:
             "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
         },
         "protocol": "leave one HuRIC subcorpus out (train on 4 + supplement, test on the 5th); recipe chosen per "
-        "held-out subcorpus by the pooled inner leave-one-subcorpus-out on the other four; decoding as shipped",
+        "held-out subcorpus by the pooled inner leave-one-subcorpus-out on the other four; decoding as shipped "
+        "(the shipped model's options, which hri nlu train --tune-decoding chose on all five subcorpora: "
+        "these scores are not nested for the decoding; benchmarks/nlu_heldout.py gives the nested ones)",
         "seconds": round(time.perf_counter() - t_start, 1),
         "trainings": trainings,
         "reused_from_earlier_run": sorted(old.get("loso", {})),
