@@ -54,6 +54,23 @@ def _noise(x: np.ndarray, snr_db: float, seed: int) -> np.ndarray:
     return np.clip(np.round(y), -32768, 32767).astype(np.int16)
 
 
+def synthesise(texts: list[str], voices: list[tuple[str, int, float | None]]) -> dict[str, list[np.ndarray]]:
+    """Voice name ("en-us@150", "en-us@150+noise20dB") -> one 16 kHz clip per text, synthesised
+    with espeak-ng; noisy voices get seeded white noise at their SNR."""
+    from dialogue.tts import EspeakTts
+
+    tts = EspeakTts()
+    audio: dict[str, list[np.ndarray]] = {}
+    for k, (voice, speed, snr) in enumerate(voices):
+        clips = [
+            tts.synthesize(t, voice=voice, speed_wpm=speed, sample_rate_hz=16_000).samples for t in texts
+        ]
+        audio[_voice_name(voice, speed, snr)] = [
+            c if snr is None else _noise(c, snr, seed=100 * k + i) for i, c in enumerate(clips)
+        ]
+    return audio
+
+
 def speech_end(clip: np.ndarray) -> int:
     """The sample after the last one of the synthesised speech (|x| above 2 % of the peak)."""
     loud = np.flatnonzero(np.abs(clip.astype(np.int32)) > 0.02 * np.abs(clip.astype(np.int32)).max())
@@ -137,20 +154,10 @@ def main() -> None:
     from dialogue.nlu import FrameParser
     from dialogue.nlu.data import load_annotated
     from dialogue.nlu.evaluate import score as nlu_score
-    from dialogue.tts import EspeakTts
 
     commands = load_annotated([GOLDEN])
     texts = [c.text for c in commands]
-    tts = EspeakTts()
-    voices = VOICES[:2] if args.quick else VOICES
-    audio: dict[str, list[np.ndarray]] = {}
-    for k, (voice, speed, snr) in enumerate(voices):
-        clips = [
-            tts.synthesize(t, voice=voice, speed_wpm=speed, sample_rate_hz=16_000).samples for t in texts
-        ]
-        audio[_voice_name(voice, speed, snr)] = [
-            c if snr is None else _noise(c, snr, seed=100 * k + i) for i, c in enumerate(clips)
-        ]
+    audio = synthesise(texts, VOICES[:2] if args.quick else VOICES)
     parser = FrameParser.load()
     t0 = time.perf_counter()
     gold_parses = [parser.parse(t) for t in texts]

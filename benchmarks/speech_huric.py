@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "speech"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speech import VOICES, _noise, _voice_name  # noqa: E402  (benchmarks/ is not a package)
+from speech import VOICES, synthesise  # noqa: E402  (benchmarks/ is not a package)
 
 
 def sample_commands(commands: list[Any], per_subcorpus: int, seed: int) -> list[Any]:
@@ -64,20 +64,11 @@ def main() -> None:
     from dialogue.asr.metrics import score as wer_score
     from dialogue.asr.pocketsphinx_engine import PocketsphinxConfig, PocketsphinxEngine
     from dialogue.nlu.data import load_annotated
-    from dialogue.tts import EspeakTts
 
     commands = sample_commands(load_annotated([args.corpus]), args.per_subcorpus, args.seed)
     texts = [c.text for c in commands]
     refs = [normalize_text(t) for t in texts]
-    tts = EspeakTts()
-    audio: dict[str, list[Any]] = {}
-    for k, (voice, speed, snr) in enumerate(VOICES):
-        clips = [
-            tts.synthesize(t, voice=voice, speed_wpm=speed, sample_rate_hz=16_000).samples for t in texts
-        ]
-        audio[_voice_name(voice, speed, snr)] = [
-            c if snr is None else _noise(c, snr, seed=100 * k + i) for i, c in enumerate(clips)
-        ]
+    audio = synthesise(texts, VOICES)
     t0 = time.perf_counter()
     plain = PocketsphinxEngine(PocketsphinxConfig(exclude=tuple(texts)))
     with_map: list[Any] = []
@@ -89,7 +80,8 @@ def main() -> None:
         engine = PocketsphinxEngine(PocketsphinxConfig(exclude=tuple(texts), extra_names=names))
         with_map.append(engine)
         oov["plain"] += sum(w not in plain_vocab for w in ref.split())
-        oov["map"] += sum(w not in set(engine.vocabulary) for w in ref.split())
+        vocab = set(engine.vocabulary)
+        oov["map"] += sum(w not in vocab for w in ref.split())
     build_s = time.perf_counter() - t0
     rows = []
     for vname, clips in audio.items():
@@ -112,11 +104,12 @@ def main() -> None:
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if k != "examples"}), flush=True)
     groups = sorted({c.group for c in commands})
+    load_at_end = round(os.getloadavg()[0], 2)
     report = {
         "machine": {
             "cpus": os.cpu_count(),
             "load_avg_1min_at_start": load_at_start,
-            "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
+            "load_avg_1min_at_end": load_at_end,
             "python": platform.python_version(),
         },
         "sample": {"per_subcorpus": args.per_subcorpus, "seed": args.seed, "subcorpora": groups},
@@ -145,7 +138,7 @@ def main() -> None:
         '("bed room" / "bedroom" counts as right). WER and SER are on normalize_text words.',
         "",
         f"2-core machine ({os.cpu_count()} CPUs), 1-min load average {load_at_start} at the start, "
-        f"{report['machine']['load_avg_1min_at_end']} at the end.",
+        f"{load_at_end} at the end.",
     ]
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "huric_wer.json").write_text(json.dumps(report, indent=1) + "\n")
