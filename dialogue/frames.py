@@ -106,19 +106,32 @@ class CommandFrame:
 
     Build it with a mapping or with pairs: ``CommandFrame("Bringing", {"Theme": "the mug"})``.
     Element names are one per frame (a repeated name keeps its first span).
+
+    `lexical_unit` is the lemma of the words that evoked the frame ("open", "turn"), where the
+    parser knows it: the robot's replies use it ("I will open the fridge", not "open or
+    close"). It is not part of a frame's identity (equality, CFR, JSON), which HuRIC defines by
+    the frame and its elements.
     """
 
     frame: str
     items: tuple[tuple[str, str], ...] = ()
+    lexical_unit: str = field(default="", compare=False, hash=False)
     _map: Mapping[str, str] = field(init=False, repr=False, compare=False, hash=False)
 
-    def __init__(self, frame: str, elements: Mapping[str, str] | Iterable[tuple[str, str]] = ()) -> None:
+    def __init__(
+        self,
+        frame: str,
+        elements: Mapping[str, str] | Iterable[tuple[str, str]] = (),
+        *,
+        lexical_unit: str = "",
+    ) -> None:
         pairs = tuple(elements.items()) if isinstance(elements, Mapping) else tuple(elements)
         seen: dict[str, str] = {}
         for key, value in pairs:
             seen.setdefault(str(key), str(value))
         object.__setattr__(self, "frame", str(frame))
         object.__setattr__(self, "items", tuple(seen.items()))
+        object.__setattr__(self, "lexical_unit", str(lexical_unit).strip().lower())
         object.__setattr__(self, "_map", MappingProxyType(seen))
 
     @property

@@ -31,6 +31,16 @@ REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
     "Closure": (("Containing_object", "What should I open or close?"),),
 }
 
+# An element that fills a required one as well ("close the door": the door is the Container_portal).
+_STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
+    ("Closure", "Containing_object"): ("Container_portal",),
+}
+
+# Verbs whose particle the lexical unit leaves out ("plug in the charger" -> LU "plug").
+_PHRASAL = {"plug": "plug in", "pick": "pick up", "hook": "hook up"}
+# "turn the radio" with no state said (on or off): say both rather than guess
+_NO_STATE = {"switch": "switch on or off", "turn": "turn on or off"}
+
 # Words that fill an object slot without naming anything: the slot still needs an answer.
 _NOT_AN_OBJECT = {"me", "you", "us", "him", "her", "something", "anything", "stuff", "things", "one"}
 _OBJECT_SLOTS = {"Theme", "Sought_entity", "Device", "Containing_object", "Ground"}
@@ -76,19 +86,43 @@ def describe(frame: CommandFrame) -> str:
     if name == "Locating":
         return f"look for {e.get('Sought_entity', 'it')}"
     if name == "Being_located":
-        return f"tell you where {theme} is"
+        where = e.get("Location") or e.get("Place")
+        # "is the mug in the kitchen" / "there is a cup on the table": check it in the map
+        return f"check whether {theme} is {where}" if where else f"tell you where {theme} is"
     if name == "Cotheme":
         return f"follow {e.get('Cotheme', 'you')}"
     if name == "Change_direction":
         return f"turn {e.get('Direction', 'around')}"
     if name == "Inspecting":
-        return f"inspect {e.get('Ground', 'it')}"
+        ground, state = e.get("Ground", "it"), (e.get("Desired_state") or "").strip()
+        if state:  # "check if the oven is on"
+            verb = "" if state.split()[0].lower() in ("is", "are") else "is "
+            return f"check whether {ground} {verb}{state}"
+        return f"inspect {ground}"
     if name == "Change_operational_state":
         state = e.get("Operational_state", "")
-        return f"switch {state + ' ' if state else ''}{e.get('Device', 'it')}".strip()
+        device = e.get("Device", "it")
+        if state:
+            return f"switch {state} {device}"
+        verb = frame.lexical_unit or "switch"
+        return f"{_NO_STATE.get(verb, verb)} {device}"
     if name == "Closure":
-        return f"open or close {e.get('Containing_object', 'it')}"
-    return name.replace("_", " ").lower()
+        thing = e.get("Containing_object") or e.get("Container_portal") or "it"
+        verb = frame.lexical_unit if frame.lexical_unit in _CLOSURE_VERBS else "open or close"
+        return f"{verb} {thing}"
+    if name == "Perception_active":
+        return f"look {_with_prep(e.get('Phenomenon', 'around'), 'at')}"
+    if name == "Being_in_category":
+        item, category = e.get("Item"), e.get("Category")
+        return f"remember that {item} is {category}" if item and category else "remember that"
+    # Attaching, Manipulation and anything else: the verb the user said and its elements
+    said = [v for k, v in e.items() if k not in ("Agent", "Manner")]
+    if frame.lexical_unit:
+        return " ".join([_PHRASAL.get(frame.lexical_unit, frame.lexical_unit), *said])
+    return f"carry out the {name.replace('_', ' ').lower()} command" + (f" on {said[0]}" if said else "")
+
+
+_CLOSURE_VERBS = {"open", "close", "shut", "lock", "unlock", "lower", "raise", "seal"}
 
 
 _PREPOSITIONS = ("to ", "into ", "onto ", "on ", "in ", "at ", "from ", "near ", "towards ", "inside ")
@@ -143,7 +177,10 @@ class DialogueManager:
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
                 self.pending, self.pending_element = frame, missing[0][0]
-                turn = DialogueTurn("ask", missing[0][1], missing=tuple(el for el, _ in missing))
+                question = missing[0][1]
+                if frame.frame == "Closure" and frame.lexical_unit in _CLOSURE_VERBS:
+                    question = f"What should I {frame.lexical_unit}?"  # not "open or close"
+                turn = DialogueTurn("ask", question, missing=tuple(el for el, _ in missing))
                 self.history.append((text, turn.reply))
                 return turn
         self.pending = self.pending_element = None
@@ -157,14 +194,15 @@ class DialogueManager:
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
         elements[self.pending_element] = re.sub(r"[.!?]+$", "", answer)
-        return CommandFrame(self.pending.frame, elements)
+        return CommandFrame(self.pending.frame, elements, lexical_unit=self.pending.lexical_unit)
 
 
 def _filled(frame: CommandFrame, element: str) -> bool:
-    text = (frame.get(element) or "").strip().lower()
-    if not text:
-        return False
-    return not (element in _OBJECT_SLOTS and text in _NOT_AN_OBJECT)
+    for name in (element, *_STANDS_IN.get((frame.frame, element), ())):
+        text = (frame.get(name) or "").strip().lower()
+        if text and not (element in _OBJECT_SLOTS and text in _NOT_AN_OBJECT):
+            return True
+    return False
 
 
 def _normalise(frame: CommandFrame) -> CommandFrame:
@@ -173,5 +211,5 @@ def _normalise(frame: CommandFrame) -> CommandFrame:
     if frame.frame in ("Bringing", "Giving") and theme in ("me", "us") and not frame.get("Beneficiary"):
         elements = {k: v for k, v in frame.items if k != "Theme"}
         elements["Beneficiary"] = frame.get("Theme") or theme
-        return CommandFrame(frame.frame, elements)
+        return CommandFrame(frame.frame, elements, lexical_unit=frame.lexical_unit)
     return frame

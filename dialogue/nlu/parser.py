@@ -122,16 +122,22 @@ class ParsedElement:
 
 @dataclass(frozen=True)
 class ParsedFrame:
-    """A frame found in the text, with its lexical unit ("bring") and the CRF's confidence."""
+    """A frame found in the text, with its lexical unit as written ("Bring") and as lemmas
+    ("bring"), and the CRF's confidence."""
 
     frame: str
     lexical_unit: str
     elements: tuple[ParsedElement, ...]
     confidence: float
+    lemma: str = ""
 
     def to_command_frame(self) -> CommandFrame:
-        """The frame as a CommandFrame (element type -> span text)."""
-        return CommandFrame(self.frame, [(e.type, e.text) for e in self.elements])
+        """The frame as a CommandFrame (element type -> span text, and the lexical unit's lemma)."""
+        return CommandFrame(
+            self.frame,
+            [(e.type, e.text) for e in self.elements],
+            lexical_unit=self.lemma or self.lexical_unit,
+        )
 
 
 @dataclass(frozen=True)
@@ -328,7 +334,11 @@ class FrameParser:
             _, frame, elements, confidence = best
             out.append(
                 ParsedFrame(
-                    frame, span_text(tokens, lu[0], lu[-1] + 1), tuple(elements), round(confidence, 3)
+                    frame,
+                    span_text(tokens, lu[0], lu[-1] + 1),
+                    tuple(elements),
+                    round(confidence, 3),
+                    lemma=" ".join(tokens[i].lemma for i in lu),
                 )
             )
         if not out and not unknown:

@@ -81,6 +81,13 @@ def test_a_missing_argument_is_asked_for(console):
     feature.executor.cancel()
 
 
+def test_a_frame_the_robot_cannot_do_is_explained_with_its_verb(console):
+    _, _, client = console
+    body = command(client, "close the door")
+    assert body["frames"][0]["frame"] == "Closure" and body["actions"] == []
+    assert body["reply"] == "Sorry, I cannot close the door yet."
+
+
 @pytest.mark.parametrize("text", ["", "asdf qwerty zxcv", "\x00\x01\x02 binary", "¿Dónde está la cocina?"])
 def test_garbage_gets_a_reason_never_an_error(console, text):
     _, _, client = console

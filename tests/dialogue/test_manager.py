@@ -63,3 +63,67 @@ def test_a_pronoun_is_not_an_object():
         DialogueManager().respond("get something", [CommandFrame("Taking", {"Theme": "something"})]).kind
         == "ask"
     )
+
+
+def test_replies_use_the_verb_that_evoked_the_frame():
+    reply = DialogueManager().respond
+    close = CommandFrame("Closure", {"Container_portal": "the door"}, lexical_unit="close")
+    assert reply("close the door", [close]).reply == "I will close the door."  # the door fills it
+    opened = CommandFrame("Closure", {"Containing_object": "the fridge"}, lexical_unit="open")
+    assert reply("open the fridge", [opened]).reply == "I will open the fridge."
+    # without the lexical unit (a frame from JSON or CFR) the reply says both rather than guess
+    assert (
+        describe(CommandFrame("Closure", {"Containing_object": "the fridge"})) == "open or close the fridge"
+    )
+    assert (
+        describe(CommandFrame("Attaching", {"Item": "the charger"}, lexical_unit="plug"))
+        == "plug in the charger"
+    )
+    assert (
+        describe(CommandFrame("Manipulation", {"Entity": "the button"}, lexical_unit="push"))
+        == "push the button"
+    )
+    assert describe(CommandFrame("Manipulation", {})) == "carry out the manipulation command"
+    assert describe(CommandFrame("Perception_active", {"Phenomenon": "at me"})) == "look at you"
+    device = CommandFrame("Change_operational_state", {"Device": "the coffee machine"}, lexical_unit="start")
+    assert describe(device) == "start the coffee machine"
+    assert describe(CommandFrame("Change_operational_state", {"Device": "the tv"}, lexical_unit="turn")) == (
+        "turn on or off the tv"
+    )
+
+
+def test_the_lexical_unit_survives_a_question_and_is_not_part_of_equality():
+    manager = DialogueManager()
+    ask = manager.respond("close it", [CommandFrame("Closure", {}, lexical_unit="close")])
+    assert ask.kind == "ask" and ask.reply == "What should I close?"
+    done = manager.respond("the window", [])
+    assert done.reply == "I will close the window." and done.frames[0].lexical_unit == "close"
+    assert CommandFrame("Closure", {"Theme": "x"}, lexical_unit="open") == CommandFrame(
+        "Closure", {"Theme": "x"}
+    )
+    assert CommandFrame("Closure", {}, lexical_unit="open").to_dict() == {"frame": "Closure", "elements": {}}
+
+
+def test_checks_and_statements_are_confirmed_as_checks():
+    inspect = CommandFrame("Inspecting", {"Ground": "the oven", "Desired_state": "is on"})
+    assert describe(inspect) == "check whether the oven is on"
+    assert describe(CommandFrame("Inspecting", {"Ground": "the oven", "Desired_state": "hot"})) == (
+        "check whether the oven is hot"
+    )
+    located = CommandFrame("Being_located", {"Theme": "a cup", "Location": "on the table"})
+    assert describe(located) == "check whether a cup is on the table"
+    assert describe(CommandFrame("Being_located", {"Theme": "the mug"})) == "tell you where the mug is"
+
+
+def test_the_shipped_parser_gives_the_manager_its_verbs():
+    from dialogue.nlu.parser import FrameParser
+
+    parser = FrameParser.load()
+    for text, reply in [
+        ("open the fridge", "I will open the fridge."),
+        ("please close the door", "I will close the door."),
+        ("check if the oven is on", "I will check whether the oven is on."),
+    ]:
+        result = parser.parse(text)
+        assert DialogueManager().respond(text, result.frames).reply == reply, text
+        assert "lexical_unit" not in result.to_dict()["frames"][0]  # the JSON stays HuRIC's
