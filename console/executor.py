@@ -11,7 +11,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_frame
@@ -25,6 +25,9 @@ from .world_model import USER, ConsoleWorldModel
 log = logging.getLogger(__name__)
 
 GOAL_TIMEOUT_S = 90.0
+#: Elements that name the object a command is about: a later "it" refers to the last of them.
+OBJECT_ELEMENTS = ("Theme", "Sought_entity", "Entity", "Item", "Device", "Containing_object")
+_ANAPHORS = {"it", "them", "this", "that", "one", "these", "those"}
 TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
 
 
@@ -56,6 +59,8 @@ class TaskExecutor:
         self._world = world
         self._lock = threading.Lock()
         self._cancel = threading.Event()
+        # what the robot will be holding when the plan being made starts (plan_all sets it)
+        self._will_hold: Entity | None = None
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -90,7 +95,8 @@ class TaskExecutor:
                 plan.answer = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
         elif name in ("Bringing", "Giving"):
             theme = by_element.get("Theme")
-            self._fetch(plan, theme, source=by_element.get("Source"))
+            if not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
+                self._fetch(plan, theme, source=by_element.get("Source"))
             target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
             if plan.problem is None:
                 self._deliver(plan, target, theme)
@@ -100,7 +106,7 @@ class TaskExecutor:
             theme, goal = by_element.get("Theme"), by_element.get("Goal")
             held = getattr(self._runtime.backend, "holding", None)
             held_names = () if held is None else (held.name.lower(), held.semantic_class.lower())
-            if not any(n in _text(theme).lower() for n in held_names):
+            if not self._holds(theme) and not any(n in _text(theme).lower() for n in held_names):
                 self._fetch(plan, theme)
             if plan.problem is None:
                 self._put(plan, goal)
@@ -116,6 +122,11 @@ class TaskExecutor:
         else:
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
+
+    def _holds(self, grounding: Grounding | None) -> bool:
+        """Whether the robot will hold this object when the plan starts."""
+        entity = _entity(grounding)
+        return entity is not None and self._will_hold is not None and entity.id == self._will_hold.id
 
     def _go(self, plan: Plan, grounding: Grounding | None, verb: str) -> Place | None:
         entity = _entity(grounding)
@@ -174,7 +185,38 @@ class TaskExecutor:
                 name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
             )
         entities = self._world.entities()
-        return [self.plan(f, ground_frame(f, entities)) for f in frames]
+        plans: list[Plan] = []
+        held = getattr(self._runtime.backend, "holding", None)
+        # the object in hand is not on the map (it rides on the robot) but commands name it
+        self._will_hold = None
+        if held is not None:
+            self._will_hold = Entity(
+                f"object:{held.id}", held.semantic_class, (held.name, held.semantic_class), None
+            )
+            entities = [*entities, self._will_hold]
+        # "put it on the sofa" with the mug in hand: "it" is the mug
+        antecedent = (
+            None
+            if self._will_hold is None
+            else Grounding("Theme", f"the {self._will_hold.names()[0]}", "grounded", self._will_hold, 1.0)
+        )
+        try:
+            for frame in frames:
+                groundings = [_resolve_anaphor(g, antecedent) for g in ground_frame(frame, entities)]
+                plan = self.plan(frame, groundings)
+                plans.append(plan)
+                theme = next((g for g in groundings if g.element == "Theme"), None)
+                if frame.frame == "Taking" and plan.problem is None:
+                    self._will_hold = _entity(theme)
+                elif frame.frame in ("Bringing", "Giving", "Placing", "Releasing"):
+                    self._will_hold = None
+                antecedent = next(
+                    (g for g in groundings if g.element in OBJECT_ELEMENTS and _entity(g) is not None),
+                    antecedent,
+                )
+        finally:
+            self._will_hold = None
+        return plans
 
     def run(self, frames: list[CommandFrame], *, announce: str | None = None) -> list[Plan]:
         """Plan all frames, then execute them in the background (replacing any running task)."""
@@ -273,6 +315,17 @@ class TaskExecutor:
         self._runtime.send(Stop(reason="goal timeout"), source="executor")
         self._say(f"Sorry, I could not {step.description} in time.")
         return False
+
+
+def _resolve_anaphor(grounding: Grounding, antecedent: Grounding | None) -> Grounding:
+    """ "it" / "them" in a later frame of the same command is the object named before it
+    ("take the mug and put it on the sofa"): that grounding, under this element's name."""
+    words = grounding.text.lower().split()
+    if antecedent is None or grounding.status != "unresolved" or not words or words[-1] not in _ANAPHORS:
+        return grounding
+    if grounding.element not in OBJECT_ELEMENTS or len(words) > 2:
+        return grounding
+    return replace(antecedent, element=grounding.element)
 
 
 def _entity(grounding: Grounding | None) -> Entity | None:

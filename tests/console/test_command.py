@@ -185,3 +185,28 @@ def test_tts_returns_the_robots_voice_as_wav(console):
     assert response.status_code == 200 and response.headers["content-type"] == "audio/wav"
     assert response.content[:4] == b"RIFF" and len(response.content) > 10_000
     assert client.post("/api/tts", json={"text": "   "}, headers=AUTH).status_code == 422
+
+
+def test_it_is_the_object_named_before(console):
+    """ "it" in a later frame is the object of an earlier one, and an object the robot will
+    already hold is not fetched again (runs last in this module: it moves the mug)."""
+    runtime, feature, client = console
+    body = command(client, "take the coffee mug and put it on the sofa")
+    assert [f["frame"] for f in body["frames"]] == ["Taking", "Placing"]
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "PutDown"]
+    feature.executor.cancel()
+    body = command(client, "take the coffee mug and give it to me")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]  # one pick-up
+    feature.executor.cancel()
+    # with the mug in hand, "put it ..." needs no antecedent in the sentence
+    assert command(client, "take the coffee mug")["dialogue_state"] == "execute"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and feature.executor.last_result != "done":
+        time.sleep(0.1)
+    assert runtime.backend.holding is not None and runtime.backend.holding.name == "coffee mug"
+    body = command(client, "bring me the coffee mug")  # in hand: no fetch, straight to the user
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "Say"], body["reply"]
+    feature.executor.cancel()
+    body = command(client, "put it on the sofa")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PutDown"], body["reply"]
+    feature.executor.cancel()
