@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
 from dataclasses import dataclass, field, replace
 
+from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_frame
 from dialogue.manager import describe
@@ -28,6 +30,8 @@ GOAL_TIMEOUT_S = 90.0
 #: Elements that name the object a command is about: a later "it" refers to the last of them.
 OBJECT_ELEMENTS = ("Theme", "Sought_entity", "Entity", "Item", "Device", "Containing_object")
 _ANAPHORS = {"it", "them", "this", "that", "one", "these", "those"}
+#: "ninety" -> 90, ... (spoken angles), longest phrases first
+_NUMBER_WORDS = sorted(((number_to_words(n), n) for n in range(361)), key=lambda kv: -len(kv[0]))
 TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
 
 
@@ -75,8 +79,11 @@ class TaskExecutor:
         if name in ("Motion", "Arriving"):
             self._go(plan, by_element.get("Goal"), "go to")
         elif name == "Change_direction":
-            direction = (frame.get("Direction") or "around").lower()
+            direction = (frame.get("Direction") or ("left" if frame.get("Angle") else "around")).lower()
             angle = next((a for word, a in TURNS_RAD.items() if word in direction), math.pi)
+            degrees = _degrees(frame.get("Angle") or "")
+            if degrees is not None:  # "turn right by 45 degrees"
+                angle = math.copysign(math.radians(degrees), -1.0 if "right" in direction else 1.0)
             pose = self._runtime.backend.latest_odometry
             if pose is None:
                 plan.problem = "I do not know where I am"
@@ -92,7 +99,18 @@ class TaskExecutor:
             if entity is None:
                 plan.problem = f"I do not know where {_text(grounding)} is"
             else:
-                plan.answer = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
+                where = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
+                asked = by_element.get("Location") or by_element.get("Place")
+                verdict = self._is_at(entity, _entity(asked)) if name == "Being_located" else None
+                # "is the mug in the kitchen?" gets a yes or a no before where it is
+                plan.answer = where if verdict is None else ("Yes. " if verdict else "No. ") + where
+        elif name == "Being_in_category":
+            item, category = _text(by_element.get("Item")), frame.get("Category")
+            if category:  # "this is the kitchen": acknowledged, it does not stop the rest
+                be = "are" if item.lower() in ("you", "we", "they") else "is"
+                plan.answer = f"OK, {item} {be} {_second_person(category)}."
+            else:
+                plan.problem = "I did not understand what you told me"
         elif name in ("Bringing", "Giving"):
             theme = by_element.get("Theme")
             if not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
@@ -122,6 +140,21 @@ class TaskExecutor:
         else:
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
+
+    def _is_at(self, entity: Entity, place: Entity | None) -> bool | None:
+        """Whether `entity` is in/on `place` (an area, a piece of furniture, or the standing
+        place of either); None when `place` is not a known place."""
+        if place is None or ":" not in place.id:
+            return None
+        kind, name = place.id.split(":", 1)
+        plan = self._world.floor_plan
+        areas = {a.name for a in plan.areas} if plan is not None else set()
+        loc = self._world.locate(entity)
+        if kind == "area" or (kind == "place" and name in areas):
+            return loc.area == name
+        if kind in ("furniture", "place"):
+            return loc.near == name
+        return None
 
     def _holds(self, grounding: Grounding | None) -> bool:
         """Whether the robot will hold this object when the plan starts."""
@@ -326,6 +359,22 @@ def _resolve_anaphor(grounding: Grounding, antecedent: Grounding | None) -> Grou
     if grounding.element not in OBJECT_ELEMENTS or len(words) > 2:
         return grounding
     return replace(antecedent, element=grounding.element)
+
+
+def _degrees(text: str) -> float | None:
+    """The angle said in an Angle element ("by 45 degrees", "by ninety degrees"), or None."""
+    text = text.lower()
+    if m := re.search(r"\d+(?:\.\d+)?", text):
+        return float(m.group())
+    for phrase, n in _NUMBER_WORDS:
+        if re.search(rf"\b{phrase}\b", text):
+            return float(n)
+    return None
+
+
+def _second_person(text: str) -> str:
+    swap = {"me": "you", "my": "your", "i": "you", "am": "are"}
+    return " ".join(swap.get(w.lower(), w) for w in text.split())
 
 
 def _entity(grounding: Grounding | None) -> Entity | None:

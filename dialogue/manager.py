@@ -92,7 +92,9 @@ def describe(frame: CommandFrame) -> str:
     if name == "Cotheme":
         return f"follow {e.get('Cotheme', 'you')}"
     if name == "Change_direction":
-        return f"turn {e.get('Direction', 'around')}"
+        angle = (e.get("Angle") or "").strip()
+        by = "" if not angle else f" {angle}" if angle.lower().startswith("by ") else f" by {angle}"
+        return f"turn {e.get('Direction', 'around' if not angle else '')}".rstrip() + by
     if name == "Inspecting":
         ground, state = e.get("Ground", "it"), (e.get("Desired_state") or "").strip()
         if state:  # "check if the oven is on"
@@ -114,7 +116,9 @@ def describe(frame: CommandFrame) -> str:
         return f"look {_with_prep(e.get('Phenomenon', 'around'), 'at')}"
     if name == "Being_in_category":
         item, category = e.get("Item"), e.get("Category")
-        return f"remember that {item} is {category}" if item and category else "remember that"
+        if not (item and category):
+            return "remember that"
+        return f"remember that {item} {'are' if item.lower() in ('you', 'we', 'they') else 'is'} {category}"
     # Attaching, Manipulation and anything else: the verb the user said and its elements
     said = [v for k, v in e.items() if k not in ("Agent", "Manner")]
     if frame.lexical_unit:
@@ -172,7 +176,7 @@ class DialogueManager:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))
             return turn
-        frames = tuple(_normalise(f) for f in frames)
+        frames = tuple(_normalise(f, text) for f in frames)
         for frame in frames:
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
@@ -205,8 +209,22 @@ def _filled(frame: CommandFrame, element: str) -> bool:
     return False
 
 
-def _normalise(frame: CommandFrame) -> CommandFrame:
-    """ "bring me" is sometimes parsed with "me" as the Theme: it is the Beneficiary."""
+_WHERE_ASKED = re.compile(
+    r"^(?P<theme>.+?)\s+(?P<where>(?:in|on|at|inside|under|near)\s+(?:the|my|your)\s+.+)$"
+)
+
+
+def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
+    """Two parses the replies and the executor would get wrong: "bring me" with "me" as the
+    Theme (it is the Beneficiary), and a yes/no question "is the mug in the kitchen" with the
+    place inside the Theme (it is the Location asked about)."""
+    if frame.frame == "Being_located" and not frame.get("Location"):
+        asked = re.sub(r"^(?:robot|please|\W)+", "", text.strip().lower())
+        m = _WHERE_ASKED.match(frame.get("Theme") or "")
+        if m and asked.split()[:1] in (["is"], ["are"]):
+            elements = {k: v for k, v in frame.items if k != "Theme"}
+            elements.update(Theme=m.group("theme"), Location=m.group("where"))
+            return CommandFrame(frame.frame, elements, lexical_unit=frame.lexical_unit)
     theme = (frame.get("Theme") or "").strip().lower()
     if frame.frame in ("Bringing", "Giving") and theme in ("me", "us") and not frame.get("Beneficiary"):
         elements = {k: v for k, v in frame.items if k != "Theme"}

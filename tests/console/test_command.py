@@ -1,5 +1,6 @@
 """Commands in words against the real parser, the real simulated home and the real gate."""
 
+import math
 import time
 
 import pytest
@@ -8,6 +9,7 @@ from fastapi.testclient import TestClient
 from console.api import create_api
 from console.command_feature import CommandFeature
 from console.runtime import ConsoleRuntime
+from dialogue.frames import CommandFrame
 
 TOKEN = "command-test-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -185,6 +187,37 @@ def test_tts_returns_the_robots_voice_as_wav(console):
     assert response.status_code == 200 and response.headers["content-type"] == "audio/wav"
     assert response.content[:4] == b"RIFF" and len(response.content) > 10_000
     assert client.post("/api/tts", json={"text": "   "}, headers=AUTH).status_code == 422
+
+
+def test_yes_no_questions_statements_and_angles(console):
+    runtime, feature, client = console
+    body = command(client, "is the laptop in the kitchen")
+    assert body["frames"][0]["elements"] == {"Theme": "the laptop", "Location": "in the kitchen"}
+    answer = next(a for a in body["actions"] if a["step"] == "answer")
+    assert answer["text"] == "No. The laptop is on the coffee table, in the living room."
+    answer = next(a for a in command(client, "is the coffee mug on the dining table")["actions"])
+    assert answer["text"].startswith("Yes. The coffee mug is on the dining table")
+    # a statement is acknowledged and does not stop the command that follows it
+    body = command(client, "I am thirsty, bring me the water bottle")
+    assert [f["frame"] for f in body["frames"]] == ["Being_in_category", "Bringing"]
+    assert body["actions"][0]["text"] == "OK, you are thirsty."
+    assert [a["command"] for a in body["actions"][1:]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    feature.executor.cancel()
+    # the angle said is the angle turned ("right" is clockwise)
+    yaw0 = runtime.backend.latest_odometry.pose.yaw_rad
+    frame = CommandFrame("Change_direction", {"Direction": "right", "Angle": "by 45 degrees"})
+    (plan,) = feature.executor.plan_all([frame])
+    turn = math.atan2(
+        math.sin(plan.steps[0].command.yaw_rad - yaw0), math.cos(plan.steps[0].command.yaw_rad - yaw0)
+    )
+    assert turn == pytest.approx(-math.pi / 4, abs=0.02)
+    (plan,) = feature.executor.plan_all([CommandFrame("Change_direction", {"Angle": "by ninety degrees"})])
+    turn = math.atan2(
+        math.sin(plan.steps[0].command.yaw_rad - yaw0), math.cos(plan.steps[0].command.yaw_rad - yaw0)
+    )
+    assert turn == pytest.approx(math.pi / 2, abs=0.02)
+    assert command(client, "turn right by 45 degrees")["reply"] == "I will turn right by 45 degrees."
+    feature.executor.cancel()
 
 
 def test_it_is_the_object_named_before(console):

@@ -127,3 +127,23 @@ def test_the_shipped_parser_gives_the_manager_its_verbs():
         result = parser.parse(text)
         assert DialogueManager().respond(text, result.frames).reply == reply, text
         assert "lexical_unit" not in result.to_dict()["frames"][0]  # the JSON stays HuRIC's
+
+
+def test_a_place_inside_a_yes_no_question_is_the_location_asked_about():
+    frame = CommandFrame("Being_located", {"Theme": "the mug in the kitchen"})
+    turn = DialogueManager().respond("is the mug in the kitchen", [frame])
+    assert dict(turn.frames[0].items) == {"Theme": "the mug", "Location": "in the kitchen"}
+    assert turn.reply == "I will check whether the mug is in the kitchen."
+    # not a question: the phrase stays as parsed
+    turn = DialogueManager().respond("the mug in the kitchen", [frame])
+    assert dict(turn.frames[0].items) == {"Theme": "the mug in the kitchen"}
+
+
+def test_turns_say_their_angle_and_statements_agree_in_person():
+    assert describe(CommandFrame("Change_direction", {"Direction": "left", "Angle": "by 90 degrees"})) == (
+        "turn left by 90 degrees"
+    )
+    assert describe(CommandFrame("Change_direction", {"Angle": "45 degrees"})) == "turn by 45 degrees"
+    assert describe(CommandFrame("Being_in_category", {"Item": "I", "Category": "thirsty"})) == (
+        "remember that you are thirsty"
+    )
