@@ -65,6 +65,8 @@ class TaskExecutor:
         self._cancel = threading.Event()
         # what the robot will be holding when the plan being made starts (plan_all sets it)
         self._will_hold: Entity | None = None
+        # where the robot will stand, (x, y, yaw), when the plan being made starts
+        self._will_be: tuple[float, float, float] | None = None
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -84,14 +86,16 @@ class TaskExecutor:
             degrees = _degrees(frame.get("Angle") or "")
             if degrees is not None:  # "turn right by 45 degrees"
                 angle = math.copysign(math.radians(degrees), -1.0 if "right" in direction else 1.0)
-            pose = self._runtime.backend.latest_odometry
-            if pose is None:
+            odom = self._runtime.backend.latest_odometry
+            start = self._will_be or (
+                None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
+            )
+            if start is None:
                 plan.problem = "I do not know where I am"
-            else:
-                yaw = math.atan2(math.sin(pose.pose.yaw_rad + angle), math.cos(pose.pose.yaw_rad + angle))
-                plan.steps.append(
-                    Step(f"turn {direction}", GoTo(x_m=pose.pose.x_m, y_m=pose.pose.y_m, yaw_rad=yaw))
-                )
+            else:  # from where the steps before it leave the robot ("go to the kitchen and turn left")
+                x, y, yaw0 = start
+                yaw = math.atan2(math.sin(yaw0 + angle), math.cos(yaw0 + angle))
+                plan.steps.append(Step(f"turn {direction}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
         elif name in ("Locating", "Being_located"):
             element = "Sought_entity" if name == "Locating" else "Theme"
             grounding = by_element.get(element)
@@ -213,6 +217,7 @@ class TaskExecutor:
     def plan_all(self, frames: list[CommandFrame]) -> list[Plan]:
         """Plan every frame against the current world; "me" is where the robot is now."""
         odom = self._runtime.backend.latest_odometry
+        self._will_be = None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
         if odom is not None:
             self._world.user_place = Place(
                 name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
@@ -247,8 +252,17 @@ class TaskExecutor:
                     (g for g in groundings if g.element in OBJECT_ELEMENTS and _entity(g) is not None),
                     antecedent,
                 )
+                for step in plan.steps:
+                    if isinstance(step.command, GoTo) and self._will_be is not None:
+                        cmd = step.command
+                        self._will_be = (
+                            cmd.x_m,
+                            cmd.y_m,
+                            self._will_be[2] if cmd.yaw_rad is None else cmd.yaw_rad,
+                        )
         finally:
             self._will_hold = None
+            self._will_be = None
         return plans
 
     def run(self, frames: list[CommandFrame], *, announce: str | None = None) -> list[Plan]:

@@ -216,6 +216,16 @@ def test_yes_no_questions_statements_and_angles(console):
         math.sin(plan.steps[0].command.yaw_rad - yaw0), math.cos(plan.steps[0].command.yaw_rad - yaw0)
     )
     assert turn == pytest.approx(math.pi / 2, abs=0.02)
+    # each turn starts where the steps before it leave the robot
+    left = CommandFrame("Change_direction", {"Direction": "left"})
+    kitchen = CommandFrame("Motion", {"Goal": "to the kitchen"})
+    plans = feature.executor.plan_all(
+        [left, left, kitchen, CommandFrame("Change_direction", {"Direction": "right"})]
+    )
+    goals = [s.command for p in plans for s in p.steps]
+    assert math.cos(goals[1].yaw_rad - yaw0) == pytest.approx(-1.0, abs=1e-6)  # two lefts: turned around
+    assert (goals[3].x_m, goals[3].y_m) == (goals[2].x_m, goals[2].y_m)
+    assert math.sin(goals[3].yaw_rad - goals[2].yaw_rad) == pytest.approx(-1.0, abs=1e-6)
     assert command(client, "turn right by 45 degrees")["reply"] == "I will turn right by 45 degrees."
     feature.executor.cancel()
 
