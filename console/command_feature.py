@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
-from dialogue.manager import DialogueManager
+from dialogue.manager import DialogueManager, is_stop
 
 from .executor import TaskExecutor
 from .features import Feature
@@ -87,6 +87,8 @@ class CommandFeature(Feature):
 
     def handle(self, text: str, *, source: str = "text") -> dict[str, Any]:
         """Understand and act on one utterance; the JSON body of POST /api/command."""
+        if is_stop(text):  # before anything that may wait: the parser may still be loading
+            return self._stop(text, source)
         if not self._parser_ready.wait(timeout=60):
             return {"frames": [], "cfr": "", "reply": "I am still starting up.", "actions": []}
         if self._parser is None:
@@ -131,6 +133,22 @@ class CommandFeature(Feature):
             if body["cfr"]:
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
+
+    def _stop(self, text: str, source: str) -> dict[str, Any]:
+        """A spoken or typed "stop": cancel the task (and any following), stop the base, drop
+        an open question. The latching emergency stop stays the operator's button."""
+        from robot_io.messages import Say, Stop
+
+        self.executor.cancel()
+        self.manager.pending = self.manager.pending_element = None
+        self._runtime.send(Stop(reason=f"operator said {text.strip()!r}"), source="executor")
+        reply = "Stopping."
+        self._runtime.send(Say(text=reply), source="executor")
+        self.log.append({"source": source, "text": text, "cfr": "", "reply": reply})
+        del self.log[:-50]
+        self._runtime.events.add("dialogue", f"operator ({source}): {text} -> stop")
+        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "execute",
+                "actions": [{"step": "stop", "command": "Stop"}], "groundings": []}  # fmt: skip
 
     # --- voice: push-to-talk audio from the operator page --------------------------------
 

@@ -27,6 +27,10 @@ from .world_model import USER, ConsoleWorldModel
 log = logging.getLogger(__name__)
 
 GOAL_TIMEOUT_S = 90.0
+#: the longest move without a named goal ("move forward 20 meters" is refused, not driven)
+MAX_MOVE_M = 5.0
+_UNITS_M = {"meter": 1.0, "metre": 1.0, "m": 1.0, "centimeter": 0.01, "centimetre": 0.01, "cm": 0.01,
+            "foot": 0.3048, "feet": 0.3048, "step": 0.5}  # fmt: skip
 #: Elements that name the object a command is about: a later "it" refers to the last of them.
 OBJECT_ELEMENTS = ("Theme", "Sought_entity", "Entity", "Item", "Device", "Containing_object")
 _ANAPHORS = {"it", "them", "this", "that", "one", "these", "those"}
@@ -78,7 +82,9 @@ class TaskExecutor:
         by_element = {g.element: g for g in groundings}
         name = frame.frame
         plan = Plan(frame)
-        if name in ("Motion", "Arriving"):
+        if name == "Motion" and not frame.get("Goal") and (frame.get("Direction") or frame.get("Distance")):
+            self._move(plan, frame)
+        elif name in ("Motion", "Arriving"):
             self._go(plan, by_element.get("Goal"), "go to")
         elif name == "Change_direction":
             direction = (frame.get("Direction") or ("left" if frame.get("Angle") else "around")).lower()
@@ -144,6 +150,35 @@ class TaskExecutor:
         else:
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
+
+    def _move(self, plan: Plan, frame: CommandFrame) -> None:
+        """A move without a goal: "move forward 2 meters", "go back", "come back" (to the
+        user), "go left" (turn, then 1 m unless a distance is said)."""
+        direction = (frame.get("Direction") or "forward").lower()
+        odom = self._runtime.backend.latest_odometry
+        start = self._will_be or (None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad))
+        if start is None:
+            plan.problem = "I do not know where I am"
+            return
+        user = self._world.user_place
+        if "back" in direction and frame.lexical_unit in ("come", "return") and user is not None:
+            plan.steps.append(
+                Step("come back to you", GoTo(x_m=user.x_m, y_m=user.y_m, yaw_rad=user.yaw_rad))
+            )
+            return
+        metres = _metres(frame.get("Distance") or "")
+        if metres is None:
+            metres = 1.0
+        if metres > MAX_MOVE_M:
+            plan.problem = f"I only move up to {MAX_MOVE_M:g} metres without a place to go to"
+            return
+        x, y, yaw = start
+        sign = -1.0 if any(w in direction for w in ("back", "backward")) else 1.0
+        if "left" in direction or "right" in direction:
+            yaw += math.pi / 2 if "left" in direction else -math.pi / 2
+            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+        tx, ty = x + sign * metres * math.cos(yaw), y + sign * metres * math.sin(yaw)
+        plan.steps.append(Step(f"move {direction} {metres:g} m", GoTo(x_m=tx, y_m=ty, yaw_rad=yaw)))
 
     def _is_at(self, entity: Entity, place: Entity | None) -> bool | None:
         """Whether `entity` is in/on `place` (an area, a piece of furniture, or the standing
@@ -384,6 +419,22 @@ def _degrees(text: str) -> float | None:
         if re.search(rf"\b{phrase}\b", text):
             return float(n)
     return None
+
+
+def _metres(text: str) -> float | None:
+    """The distance said in a Distance element ("2 meters", "fifty centimetres"), or None."""
+    text = text.lower()
+    number: float | None = None
+    if m := re.search(r"\d+(?:\.\d+)?", text):
+        number = float(m.group())
+    else:
+        number = next((float(n) for phrase, n in _NUMBER_WORDS if re.search(rf"\b{phrase}\b", text)), None)
+        if number is None and re.search(r"\b(a|one)\b", text):
+            number = 1.0
+    if number is None:
+        return None
+    unit = next((f for u, f in _UNITS_M.items() if re.search(rf"\b{u}s?\b", text)), 1.0)
+    return number * unit
 
 
 def _second_person(text: str) -> str:

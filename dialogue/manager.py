@@ -34,6 +34,7 @@ REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
 # An element that fills a required one as well ("close the door": the door is the Container_portal).
 _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
     ("Closure", "Containing_object"): ("Container_portal",),
+    ("Motion", "Goal"): ("Direction", "Distance"),  # "move forward 2 meters", "go back"
 }
 
 # Verbs whose particle the lexical unit leaves out ("plug in the charger" -> LU "plug").
@@ -48,6 +49,21 @@ _OBJECT_SLOTS = {"Theme", "Sought_entity", "Device", "Containing_object", "Groun
 _PERSON_SWAP = {"me": "you", "my": "your", "mine": "yours", "i": "you", "myself": "yourself", "you": "me"}
 
 TurnKind = Literal["execute", "ask", "not_understood"]
+
+# "stop", "robot, stop it now!", "cancel that": said to a moving robot these must stop it,
+# whatever the parser makes of them (it reads "stop" as Change_operational_state, "stop what?")
+_STOP_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please|no)\W*\s*)*"
+    r"(?:stop|halt|freeze|abort|cancel|wait|enough|hold on|stay|don'?t move)"
+    r"(?:\s+(?:it|that|this|everything|moving|following(?: me| him| her| them)?|now|there|right now|the task|"
+    r"please|robot))*\W*$",
+    re.IGNORECASE,
+)
+
+
+def is_stop(text: str) -> bool:
+    """Whether an utterance only tells the robot to stop what it is doing."""
+    return bool(_STOP_RE.match(" ".join(text.split())))
 
 
 def _second_person(text: str) -> str:
@@ -81,6 +97,9 @@ def describe(frame: CommandFrame) -> str:
         return f"put {theme} {_with_prep(e.get('Goal', 'down'), 'on')}"
     if name == "Releasing":
         return f"release {theme}"
+    if name == "Motion" and not e.get("Goal") and (e.get("Direction") or e.get("Distance")):
+        verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
+        return " ".join(x for x in (verb, e.get("Direction", "forward"), e.get("Distance", "")) if x)
     if name in ("Motion", "Arriving"):
         return f"go {_with_prep(e.get('Goal', 'there'), 'to')}"
     if name == "Locating":

@@ -230,6 +230,51 @@ def test_yes_no_questions_statements_and_angles(console):
     feature.executor.cancel()
 
 
+def test_saying_stop_stops_the_robot(console):
+    runtime, feature, client = console
+    assert command(client, "go to the kitchen")["actions"]
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and runtime.backend.goal_status != "active":
+        time.sleep(0.02)
+    assert runtime.backend.goal_status == "active"
+    body = command(client, "robot, stop!")
+    assert body["reply"] == "Stopping." and body["actions"] == [{"step": "stop", "command": "Stop"}]
+    assert runtime.backend.goal_status == "idle" and feature.executor.current is None
+    assert feature.executor.last_result != "done"
+    # an open question is dropped too: the next answer is not taken for it
+    assert command(client, "bring me")["dialogue_state"] == "ask"
+    assert command(client, "cancel that")["reply"] == "Stopping."
+    assert feature.manager.pending is None
+
+
+def test_moves_without_a_goal(console):
+    runtime, feature, client = console
+    body = command(client, "move forward 2 meters")
+    assert body["reply"] == "I will move forward 2 meters." and [a["command"] for a in body["actions"]] == [
+        "GoTo"
+    ]
+    feature.executor.cancel()  # stops the base; plan from where it stands now
+    time.sleep(0.3)
+    pose = runtime.backend.latest_odometry.pose
+    (plan,) = feature.executor.plan_all(
+        [CommandFrame("Motion", {"Direction": "forward", "Distance": "2 meters"})]
+    )
+    goal = plan.steps[0].command
+    assert (goal.x_m - pose.x_m, goal.y_m - pose.y_m) == pytest.approx(
+        (2 * math.cos(pose.yaw_rad), 2 * math.sin(pose.yaw_rad)), abs=0.05
+    )
+    frame = CommandFrame("Motion", {"Direction": "backwards", "Distance": "fifty centimeters"})
+    goal = feature.executor.plan_all([frame])[0].steps[0].command
+    assert math.hypot(goal.x_m - pose.x_m, goal.y_m - pose.y_m) == pytest.approx(0.5, abs=0.05)
+    assert command(client, "move forward 20 meters")["reply"] == (
+        "Sorry, I only move up to 5 metres without a place to go to."
+    )
+    # "come back" after an errand: back to where the command was given
+    body = command(client, "bring the book to the kitchen and then come back")
+    assert body["actions"][-1]["step"] == "come back to you"
+    feature.executor.cancel()
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""

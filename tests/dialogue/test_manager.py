@@ -1,5 +1,5 @@
 from dialogue.frames import CommandFrame
-from dialogue.manager import DialogueManager, describe
+from dialogue.manager import DialogueManager, describe, is_stop
 
 
 def test_confirms_a_complete_command_in_second_person():
@@ -147,3 +147,19 @@ def test_turns_say_their_angle_and_statements_agree_in_person():
     assert describe(CommandFrame("Being_in_category", {"Item": "I", "Category": "thirsty"})) == (
         "remember that you are thirsty"
     )
+
+
+def test_stop_is_recognised_but_not_inside_other_commands():
+    for text in ["stop", "Stop!", "robot, stop it now!", "please stop", "cancel that", "halt", "don't move",
+                 "stop following me"]:  # fmt: skip
+        assert is_stop(text), text
+    for text in ["stop the tv", "go to the bus stop", "bus stop", "wait for me in the kitchen", ""]:
+        assert not is_stop(text), text
+
+
+def test_a_move_with_a_direction_needs_no_goal():
+    turn = DialogueManager().respond("move forward 2 meters", [
+        CommandFrame("Motion", {"Direction": "forward", "Distance": "2 meters"}, lexical_unit="move")
+    ])  # fmt: skip
+    assert turn.kind == "execute" and turn.reply == "I will move forward 2 meters."
+    assert DialogueManager().respond("go", [CommandFrame("Motion", {})]).kind == "ask"
