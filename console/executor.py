@@ -16,8 +16,8 @@ from dataclasses import dataclass, field, replace
 
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
-from dialogue.grounding import Entity, Grounding, ground_frame
-from dialogue.manager import describe
+from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
+from dialogue.manager import be_for, describe
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
@@ -102,12 +102,14 @@ class TaskExecutor:
                 x, y, yaw0 = start
                 yaw = math.atan2(math.sin(yaw0 + angle), math.cos(yaw0 + angle))
                 plan.steps.append(Step(f"turn {direction}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
+        elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
+            plan.answer = self._what_is_at(by_element["Location"])
         elif name in ("Locating", "Being_located"):
             element = "Sought_entity" if name == "Locating" else "Theme"
             grounding = by_element.get(element)
             entity = _entity(grounding)
             if entity is None:
-                plan.problem = f"I do not know where {_text(grounding)} is"
+                plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             else:
                 where = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
                 asked = by_element.get("Location") or by_element.get("Place")
@@ -123,13 +125,19 @@ class TaskExecutor:
                 plan.problem = "I did not understand what you told me"
         elif name in ("Bringing", "Giving"):
             theme = by_element.get("Theme")
-            if not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
+            if self._will_hold is not None and not self._holds(theme):
+                plan.problem = self._hand_full()
+            elif not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
                 self._fetch(plan, theme, source=by_element.get("Source"))
             target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
             if plan.problem is None:
                 self._deliver(plan, target, theme)
         elif name == "Taking":
-            self._fetch(plan, by_element.get("Theme"), source=by_element.get("Source"))
+            theme = by_element.get("Theme")
+            if self._will_hold is not None and not self._holds(theme):
+                plan.problem = self._hand_full()
+            else:
+                self._fetch(plan, theme, source=by_element.get("Source"))
         elif name == "Placing":
             theme, goal = by_element.get("Theme"), by_element.get("Goal")
             held = getattr(self._runtime.backend, "holding", None)
@@ -180,6 +188,18 @@ class TaskExecutor:
         tx, ty = x + sign * metres * math.cos(yaw), y + sign * metres * math.sin(yaw)
         plan.steps.append(Step(f"move {direction} {metres:g} m", GoTo(x_m=tx, y_m=ty, yaw_rad=yaw)))
 
+    def _what_is_at(self, where: Grounding) -> str:
+        """ "what is on the dining table": the objects the map has there."""
+        place = _entity(where)
+        if place is None:
+            return f"I do not know where {_text(where)} {be_for(_text(where))}."
+        things = [e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, place)]
+        if not things:
+            return f"I know of nothing {_text(where)}."
+        names = [f"the {e.names()[0]}" for e in things]
+        listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        return f"{_capital(_text(where))} there {'is' if len(names) == 1 else 'are'} {listed}."
+
     def _is_at(self, entity: Entity, place: Entity | None) -> bool | None:
         """Whether `entity` is in/on `place` (an area, a piece of furniture, or the standing
         place of either); None when `place` is not a known place."""
@@ -195,6 +215,10 @@ class TaskExecutor:
             return loc.near == name
         return None
 
+    def _hand_full(self) -> str:
+        assert self._will_hold is not None
+        return f"I can carry one thing at a time, and I will be holding the {self._will_hold.names()[0]}"
+
     def _holds(self, grounding: Grounding | None) -> bool:
         """Whether the robot will hold this object when the plan starts."""
         entity = _entity(grounding)
@@ -203,7 +227,7 @@ class TaskExecutor:
     def _go(self, plan: Plan, grounding: Grounding | None, verb: str) -> Place | None:
         entity = _entity(grounding)
         if entity is None:
-            plan.problem = f"I do not know where {_text(grounding)} is"
+            plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             return None
         place = self._world.locate(entity).place
         if place is None:
@@ -274,15 +298,16 @@ class TaskExecutor:
             else Grounding("Theme", f"the {self._will_hold.names()[0]}", "grounded", self._will_hold, 1.0)
         )
         try:
-            for frame in frames:
+            for frame in (part for f in frames for part in _split_coordination(f, entities)):
                 groundings = [_resolve_anaphor(g, antecedent) for g in ground_frame(frame, entities)]
                 plan = self.plan(frame, groundings)
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)
-                if frame.frame == "Taking" and plan.problem is None:
-                    self._will_hold = _entity(theme)
-                elif frame.frame in ("Bringing", "Giving", "Placing", "Releasing"):
-                    self._will_hold = None
+                for step in plan.steps:  # a hand-over keeps the object in hand ("release it" frees it)
+                    if isinstance(step.command, PickUp):
+                        self._will_hold = _entity(theme)
+                    elif isinstance(step.command, PutDown):
+                        self._will_hold = None
                 antecedent = next(
                     (g for g in groundings if g.element in OBJECT_ELEMENTS and _entity(g) is not None),
                     antecedent,
@@ -453,11 +478,49 @@ def _entity(grounding: Grounding | None) -> Entity | None:
 
 
 def _text(grounding: Grounding | None) -> str:
+    """The element's words for a reply, in the robot's person; an object keeps no leading
+    preposition ("look for my keys" -> "your keys")."""
     if grounding is None:
         return "it"
     words = grounding.text.split()
+    if grounding.element in OBJECT_ELEMENTS and len(words) > 1 and words[0].lower() in ("for", "at", "of"):
+        words = words[1:]
     swap = {"me": "you", "my": "your", "i": "you"}
     return " ".join(swap.get(w.lower(), w) for w in words)
+
+
+_WHAT = {"what", "which", "what objects", "which objects", "what things", "anything", "something"}
+
+
+def _asks_what(text: str | None) -> bool:
+    return (text or "").strip().lower() in _WHAT
+
+
+def _split_coordination(
+    frame: CommandFrame, entities: list[Entity] | tuple[Entity, ...]
+) -> list[CommandFrame]:
+    """ "bring me the banana and the book": one errand per object (the robot carries one thing
+    at a time). Split only where every part names a different object of the map, so names
+    with "and" in them stay whole."""
+    if frame.frame not in ("Bringing", "Giving", "Taking", "Locating", "Being_located"):
+        return [frame]
+    for element in ("Theme", "Sought_entity"):
+        text = frame.get(element)
+        if not text or not re.search(r"\band\b", text, re.IGNORECASE):
+            continue
+        if any(" and " in n and n in text.lower() for e in entities for n in e.names()):
+            return [frame]  # a name with "and" in it ("salt and pepper")
+        parts = [p.strip(" ,") for p in re.split(r",|\band\b", text, flags=re.IGNORECASE) if p.strip(" ,")]
+        found = [_entity(ground_element(element, p, entities)) for p in parts]
+        ids = [e.id for e in found if e is not None and e.id.startswith("object:")]
+        if len(parts) < 2 or len(ids) != len(parts) or len(set(ids)) != len(ids):
+            return [frame]
+        return [
+            CommandFrame(frame.frame, [(k, part if k == element else v) for k, v in frame.items],
+                         lexical_unit=frame.lexical_unit)
+            for part in parts
+        ]  # fmt: skip
+    return [frame]
 
 
 def _capital(text: str) -> str:

@@ -61,6 +61,17 @@ _STOP_RE = re.compile(
 )
 
 
+def be_for(subject: str) -> str:
+    """ "is" or "are" for a noun phrase: "the keys", "my glasses", "the mug and the cup" -> "are"."""
+    words = subject.lower().split()
+    if not words:
+        return "is"
+    if "and" in words or words[-1] in ("you", "we", "they", "them", "these", "those"):
+        return "are"
+    last = words[-1]
+    return "are" if last.endswith("s") and not last.endswith(("ss", "us", "is")) and len(last) > 3 else "is"
+
+
 def is_stop(text: str) -> bool:
     """Whether an utterance only tells the robot to stop what it is doing."""
     return bool(_STOP_RE.match(" ".join(text.split())))
@@ -106,8 +117,11 @@ def describe(frame: CommandFrame) -> str:
         return f"look for {e.get('Sought_entity', 'it')}"
     if name == "Being_located":
         where = e.get("Location") or e.get("Place")
+        be = be_for(theme)
+        if where and theme.strip().lower() in ("what", "which", "anything", "something"):
+            return f"tell you what is {where}"  # "what is on the table"
         # "is the mug in the kitchen" / "there is a cup on the table": check it in the map
-        return f"check whether {theme} is {where}" if where else f"tell you where {theme} is"
+        return f"check whether {theme} {be} {where}" if where else f"tell you where {theme} {be}"
     if name == "Cotheme":
         return f"follow {e.get('Cotheme', 'you')}"
     if name == "Change_direction":

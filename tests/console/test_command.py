@@ -275,6 +275,33 @@ def test_moves_without_a_goal(console):
     feature.executor.cancel()
 
 
+def test_several_objects_one_at_a_time(console):
+    _, feature, client = console
+    body = command(client, "bring the banana and the book to the kitchen")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "PutDown"] * 2
+    assert [a["step"] for a in body["actions"] if a["command"] == "PickUp"] == [
+        "pick up the banana",
+        "pick up the book",
+    ]
+    feature.executor.cancel()
+    # handed over, the banana stays in hand: the book cannot be fetched as well, and the reply says so
+    body = command(client, "bring me the banana and the book")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    assert body["reply"] == (
+        "I will bring the banana to you. But sorry, I can carry one thing at a time, and I will be holding the banana."
+    )
+    feature.executor.cancel()
+
+
+def test_what_is_somewhere_and_what_is_not_known(console):
+    _, _, client = console
+    body = command(client, "what is on the dining table")
+    assert body["reply"] == "I will tell you what is on the dining table."
+    answer = next(a for a in body["actions"] if a["step"] == "answer")
+    assert answer["text"] == "On the dining table there are the coffee mug and the mustard bottle."
+    assert command(client, "look for my keys")["reply"] == "Sorry, I do not know where your keys are."
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""
