@@ -12,6 +12,7 @@ import math
 import re
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 from dialogue.asr.domain import number_to_words
@@ -496,9 +497,7 @@ def _asks_what(text: str | None) -> bool:
     return (text or "").strip().lower() in _WHAT
 
 
-def _split_coordination(
-    frame: CommandFrame, entities: list[Entity] | tuple[Entity, ...]
-) -> list[CommandFrame]:
+def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list[CommandFrame]:
     """ "bring me the banana and the book": one errand per object (the robot carries one thing
     at a time). Split only where every part names a different object of the map, so names
     with "and" in them stay whole."""
