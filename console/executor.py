@@ -143,12 +143,19 @@ class TaskExecutor:
             theme, goal = by_element.get("Theme"), by_element.get("Goal")
             held = getattr(self._runtime.backend, "holding", None)
             held_names = () if held is None else (held.name.lower(), held.semantic_class.lower())
-            if not self._holds(theme) and not any(n in _text(theme).lower() for n in held_names):
+            if theme is not None and theme.status == "unresolved" and self._will_hold is None:
+                plan.problem = "I am not holding anything"  # "put it down" with nothing in hand
+            elif not self._holds(theme) and not any(n in _text(theme).lower() for n in held_names):
                 self._fetch(plan, theme)
-            if plan.problem is None:
+            if plan.problem is None and goal is None and frame.get("Area"):  # "put it down": here
+                plan.steps.append(Step("put it down here", PutDown(on=None)))
+            elif plan.problem is None:
                 self._put(plan, goal)
         elif name == "Releasing":
-            plan.steps.append(Step("put it down", PutDown(on=None)))
+            if self._will_hold is None:
+                plan.problem = "I am not holding anything"
+            else:
+                plan.steps.append(Step(f"put the {self._will_hold.names()[0]} down", PutDown(on=None)))
         elif name == "Cotheme":
             person = _entity(by_element.get("Cotheme"))
             who = _text(by_element.get("Cotheme"))
@@ -228,7 +235,8 @@ class TaskExecutor:
     def _go(self, plan: Plan, grounding: Grounding | None, verb: str) -> Place | None:
         entity = _entity(grounding)
         if entity is None:
-            plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
+            what = _text(grounding, bare=True)
+            plan.problem = f"I do not know where {what} {be_for(what)}"
             return None
         place = self._world.locate(entity).place
         if place is None:
@@ -478,13 +486,18 @@ def _entity(grounding: Grounding | None) -> Entity | None:
     return None
 
 
-def _text(grounding: Grounding | None) -> str:
-    """The element's words for a reply, in the robot's person; an object keeps no leading
-    preposition ("look for my keys" -> "your keys")."""
+_LEADING_PREPOSITIONS = ("for", "at", "of", "to", "into", "in", "on", "onto", "inside", "towards", "toward")
+
+
+def _text(grounding: Grounding | None, *, bare: bool = False) -> str:
+    """The element's words for a reply, in the robot's person; an object (or, with `bare`, any
+    element) keeps no leading preposition ("look for my keys" -> "your keys", "go to the
+    bedroom" -> "the bedroom")."""
     if grounding is None:
         return "it"
     words = grounding.text.split()
-    if grounding.element in OBJECT_ELEMENTS and len(words) > 1 and words[0].lower() in ("for", "at", "of"):
+    strip = bare or grounding.element in OBJECT_ELEMENTS
+    if strip and len(words) > 1 and words[0].lower() in _LEADING_PREPOSITIONS:
         words = words[1:]
     swap = {"me": "you", "my": "your", "i": "you"}
     return " ".join(swap.get(w.lower(), w) for w in words)

@@ -35,6 +35,7 @@ REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
 _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
     ("Closure", "Containing_object"): ("Container_portal",),
     ("Motion", "Goal"): ("Direction", "Distance"),  # "move forward 2 meters", "go back"
+    ("Placing", "Goal"): ("Area",),  # "put it down"
 }
 
 # Verbs whose particle the lexical unit leaves out ("plug in the charger" -> LU "plug").

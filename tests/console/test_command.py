@@ -302,6 +302,19 @@ def test_what_is_somewhere_and_what_is_not_known(console):
     assert command(client, "look for my keys")["reply"] == "Sorry, I do not know where your keys are."
 
 
+def test_putting_down_needs_something_in_hand(console):
+    runtime, feature, client = console
+    assert runtime.backend.holding is None
+    assert command(client, "release it")["reply"] == "Sorry, I am not holding anything."
+    assert command(client, "put it down")["reply"] == "Sorry, I am not holding anything."
+    body = command(client, "take the banana and put it down")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "PutDown"]  # down here, no drive
+    feature.executor.cancel()
+    assert (
+        command(client, "can you go to the bedroom")["reply"] == "Sorry, I do not know where the bedroom is."
+    )
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""
