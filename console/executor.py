@@ -93,10 +93,7 @@ class TaskExecutor:
             degrees = _degrees(frame.get("Angle") or "")
             if degrees is not None:  # "turn right by 45 degrees"
                 angle = math.copysign(math.radians(degrees), -1.0 if "right" in direction else 1.0)
-            odom = self._runtime.backend.latest_odometry
-            start = self._will_be or (
-                None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
-            )
+            start = self._start_pose()
             if start is None:
                 plan.problem = "I do not know where I am"
             else:  # from where the steps before it leave the robot ("go to the kitchen and turn left")
@@ -120,8 +117,7 @@ class TaskExecutor:
         elif name == "Being_in_category":
             item, category = _text(by_element.get("Item")), frame.get("Category")
             if category:  # "this is the kitchen": acknowledged, it does not stop the rest
-                be = "are" if item.lower() in ("you", "we", "they") else "is"
-                plan.answer = f"OK, {item} {be} {_second_person(category)}."
+                plan.answer = f"OK, {item} {be_for(item)} {_second_person(category)}."
             else:
                 plan.problem = "I did not understand what you told me"
         elif name in ("Bringing", "Giving"):
@@ -171,8 +167,7 @@ class TaskExecutor:
         """A move without a goal: "move forward 2 meters", "go back", "come back" (to the
         user), "go left" (turn, then 1 m unless a distance is said)."""
         direction = (frame.get("Direction") or "forward").lower()
-        odom = self._runtime.backend.latest_odometry
-        start = self._will_be or (None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad))
+        start = self._start_pose()
         if start is None:
             plan.problem = "I do not know where I am"
             return
@@ -195,6 +190,13 @@ class TaskExecutor:
             yaw = math.atan2(math.sin(yaw), math.cos(yaw))
         tx, ty = x + sign * metres * math.cos(yaw), y + sign * metres * math.sin(yaw)
         plan.steps.append(Step(f"move {direction} {metres:g} m", GoTo(x_m=tx, y_m=ty, yaw_rad=yaw)))
+
+    def _start_pose(self) -> tuple[float, float, float] | None:
+        """(x, y, yaw) where the steps planned so far leave the robot, else where it is now."""
+        if self._will_be is not None:
+            return self._will_be
+        odom = self._runtime.backend.latest_odometry
+        return None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
 
     def _what_is_at(self, where: Grounding) -> str:
         """ "what is on the dining table": the objects the map has there."""
