@@ -49,7 +49,20 @@ _OBJECT_SLOTS = {"Theme", "Sought_entity", "Device", "Containing_object", "Groun
 
 _PERSON_SWAP = {"me": "you", "my": "your", "mine": "yours", "i": "you", "myself": "yourself", "you": "me"}
 
-TurnKind = Literal["execute", "ask", "not_understood"]
+TurnKind = Literal["execute", "ask", "not_understood", "social"]
+
+# Greetings and thanks are not commands, but "Sorry, I did not understand" is the wrong answer.
+_SOCIAL: tuple[tuple[re.Pattern[str], str], ...] = tuple(
+    (re.compile(rf"^(?:(?:hey|ok|okay|oh)\W*\s*)?(?:{pattern})(?:\W+(?:robot|there|again|so much|a lot))*\W*$", re.I), reply)
+    for pattern, reply in (
+        (r"hello|hi|hey|hiya|good (?:morning|afternoon|evening)", "Hello! What can I do for you?"),
+        (r"thanks?(?: you)?|thank you very much|cheers", "You are welcome."),
+        (r"(?:good)?bye|see you(?: later)?|good night", "Goodbye!"),
+        (r"how are you", "I am fine, thank you. What can I do for you?"),
+        (r"what can you do|help", "I can go to places, find, bring, take and put down objects, follow people, "
+         "turn, and tell you where things are. Try: bring me the coffee mug."),
+    )
+)  # fmt: skip
 
 # "stop", "robot, stop it now!", "cancel that": said to a moving robot these must stop it,
 # whatever the parser makes of them (it reads "stop" as Change_operational_state, "stop what?")
@@ -202,6 +215,10 @@ class DialogueManager:
     def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
         """Answer an utterance given the frames the parser found in it."""
         frames = tuple(frames)
+        social = None if frames else next((r for pattern, r in _SOCIAL if pattern.match(text.strip())), None)
+        if social is not None:  # "hello", "thank you": answered, and an open question stays open
+            self.history.append((text, social))
+            return DialogueTurn("social", social)
         if not frames and self.pending is not None and text.strip():
             frames = (self._fill_pending(text.strip()),)
         elif frames:

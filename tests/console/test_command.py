@@ -315,6 +315,13 @@ def test_putting_down_needs_something_in_hand(console):
     )
 
 
+def test_a_greeting_is_answered(console):
+    _, _, client = console
+    body = command(client, "hello robot")
+    assert body["reply"] == "Hello! What can I do for you?" and body["dialogue_state"] == "social"
+    assert body["frames"] == [] and body["actions"] == []
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""

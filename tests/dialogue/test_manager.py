@@ -163,3 +163,15 @@ def test_a_move_with_a_direction_needs_no_goal():
     ])  # fmt: skip
     assert turn.kind == "execute" and turn.reply == "I will move forward 2 meters."
     assert DialogueManager().respond("go", [CommandFrame("Motion", {})]).kind == "ask"
+
+
+def test_greetings_and_thanks_are_answered_not_misunderstood():
+    manager = DialogueManager()
+    assert manager.respond("hello robot", []).reply == "Hello! What can I do for you?"
+    assert manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})]).kind == "ask"
+    thanks = manager.respond("thank you", [])
+    assert thanks.kind == "social" and thanks.reply == "You are welcome."
+    assert manager.pending is not None  # "thank you" is not taken for the thing to bring
+    assert manager.respond("the laptop", []).frames[0].get("Theme") == "the laptop"
+    assert "bring me the coffee mug" in DialogueManager().respond("what can you do?", []).reply
+    assert DialogueManager().respond("hello asdf qwerty", []).kind == "not_understood"
