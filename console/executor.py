@@ -159,7 +159,14 @@ class TaskExecutor:
                 plan.problem = f"I cannot see {who}"
             else:
                 plan.steps.append(Step(f"follow {who}", Say(text=f"I am following {who}."), follow=person.id))
-        else:
+        elif name == "Inspecting" and not frame.get("Desired_state"):
+            # "check the kitchen": go there and say what the map has there
+            ground = by_element.get("Ground")
+            if self._go(plan, ground, "go to") is not None and ground is not None:
+                plan.answer = self._what_is_at(ground)
+        elif name == "Perception_active":
+            self._face(plan, by_element.get("Phenomenon"))
+        else:  # device states, doors and the like: the simulated home has none to act on or see
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
 
@@ -191,6 +198,27 @@ class TaskExecutor:
         tx, ty = x + sign * metres * math.cos(yaw), y + sign * metres * math.sin(yaw)
         plan.steps.append(Step(f"move {direction} {metres:g} m", GoTo(x_m=tx, y_m=ty, yaw_rad=yaw)))
 
+    def _face(self, plan: Plan, target: Grounding | None) -> None:
+        """ "look at the dining table": turn on the spot towards it."""
+        entity = _entity(target)
+        start = self._start_pose()
+        if entity is not None and entity.id == USER.id:  # the user stands where the command was given
+            plan.answer = "I am looking at you."
+            return
+        if entity is not None and entity.id.startswith("place:"):  # look at the table, not where one stands
+            name = entity.id.removeprefix("place:")
+            entity = next((e for e in self._world.entities() if e.id == f"furniture:{name}"), entity)
+        if entity is None or entity.position_m is None:
+            what = _text(target, bare=True)
+            plan.problem = f"I do not know where {what} {be_for(what)}"
+            return
+        if start is None:
+            plan.problem = "I do not know where I am"
+            return
+        x, y, _ = start
+        yaw = math.atan2(entity.position_m[1] - y, entity.position_m[0] - x)
+        plan.steps.append(Step(f"look at {_text(target, bare=True)}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
+
     def _start_pose(self) -> tuple[float, float, float] | None:
         """(x, y, yaw) where the steps planned so far leave the robot, else where it is now."""
         if self._will_be is not None:
@@ -204,11 +232,14 @@ class TaskExecutor:
         if place is None:
             return f"I do not know where {_text(where)} {be_for(_text(where))}."
         things = [e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, place)]
+        phrase = _text(where)
+        if phrase.split()[0].lower() not in _LEADING_PREPOSITIONS:  # "the kitchen" -> "in the kitchen"
+            phrase = ("in " if self._is_area(place) else "on ") + phrase
         if not things:
-            return f"I know of nothing {_text(where)}."
+            return f"I know of nothing {phrase}."
         names = [f"the {e.names()[0]}" for e in things]
         listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-        return f"{_capital(_text(where))} there {'is' if len(names) == 1 else 'are'} {listed}."
+        return f"{_capital(phrase)} there {'is' if len(names) == 1 else 'are'} {listed}."
 
     def _is_at(self, entity: Entity, place: Entity | None) -> bool | None:
         """Whether `entity` is in/on `place` (an area, a piece of furniture, or the standing
@@ -216,14 +247,20 @@ class TaskExecutor:
         if place is None or ":" not in place.id:
             return None
         kind, name = place.id.split(":", 1)
-        plan = self._world.floor_plan
-        areas = {a.name for a in plan.areas} if plan is not None else set()
         loc = self._world.locate(entity)
-        if kind == "area" or (kind == "place" and name in areas):
+        if self._is_area(place):
             return loc.area == name
         if kind in ("furniture", "place"):
             return loc.near == name
         return None
+
+    def _is_area(self, place: Entity) -> bool:
+        """Whether a place entity is a room or area (or its standing place), not furniture."""
+        kind, _, name = place.id.partition(":")
+        plan = self._world.floor_plan
+        return kind == "area" or (
+            kind == "place" and plan is not None and name in {a.name for a in plan.areas}
+        )
 
     def _hand_full(self) -> str:
         assert self._will_hold is not None

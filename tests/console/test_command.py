@@ -315,6 +315,30 @@ def test_putting_down_needs_something_in_hand(console):
     )
 
 
+def test_inspecting_and_looking(console):
+    runtime, feature, client = console
+    body = command(client, "inspect the dining table")
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "Say"]
+    assert (
+        body["actions"][-1]["text"] == "On the dining table there are the coffee mug and the mustard bottle."
+    )
+    feature.executor.cancel()
+    assert (
+        command(client, "check if the oven is on")["reply"]
+        == "Sorry, I cannot check whether the oven is on yet."
+    )
+    time.sleep(0.3)
+    pose = runtime.backend.latest_odometry.pose
+    (plan,) = feature.executor.plan_all(
+        [CommandFrame("Perception_active", {"Phenomenon": "at the dining table"})]
+    )
+    goal = plan.steps[0].command
+    table = next(b for b in runtime.backend.floor_plan.furniture if b.name == "dining table")
+    expected = math.atan2(table.center_m[1] - pose.y_m, table.center_m[0] - pose.x_m)
+    assert (goal.x_m, goal.y_m) == pytest.approx((pose.x_m, pose.y_m), abs=0.05)  # turns on the spot
+    assert math.cos(goal.yaw_rad - expected) == pytest.approx(1.0, abs=0.02)
+
+
 def test_a_greeting_is_answered(console):
     _, _, client = console
     body = command(client, "hello robot")
