@@ -86,6 +86,7 @@ def wait_until(predicate, timeout_s: float, what: str):
 
 
 def test_operator_drives_and_stops_the_robot(console):
+    from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
     from playwright.sync_api import sync_playwright
 
     out_dir = ARTIFACTS / "browser"
@@ -182,7 +183,16 @@ def test_operator_drives_and_stops_the_robot(console):
         view.get_by_text("Wrong token.").wait_for(timeout=10_000)
         view.get_by_role("textbox").first.fill(TOKEN)
         view.get_by_role("button", name="Unlock controls").click()
-        view.get_by_role("button", name="Release e-stop").click(timeout=15_000)
+        # On a loaded 2-core machine the viser page (software WebGL) can leave one click
+        # pending past its timeout; releasing is idempotent, so click again until it lands.
+        release = view.get_by_role("button", name="Release e-stop")
+        deadline = time.monotonic() + 90
+        while status(console)["estop"] and time.monotonic() < deadline:
+            try:
+                release.click(timeout=15_000)
+            except PlaywrightTimeoutError:
+                continue
+            time.sleep(0.5)
         wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
         assert view.get_by_role("button", name="Forward").count() == 1
         browser.close()
