@@ -483,27 +483,24 @@ def _resolve_anaphor(grounding: Grounding, antecedent: Grounding | None) -> Grou
     return replace(antecedent, element=grounding.element)
 
 
-def _degrees(text: str) -> float | None:
-    """The angle said in an Angle element ("by 45 degrees", "by ninety degrees"), or None."""
-    text = text.lower()
+def _number(text: str) -> float | None:
+    """The first number said in `text`, as digits ("45") or words ("ninety"), or None."""
     if m := re.search(r"\d+(?:\.\d+)?", text):
         return float(m.group())
-    for phrase, n in _NUMBER_WORDS:
-        if re.search(rf"\b{phrase}\b", text):
-            return float(n)
-    return None
+    return next((float(n) for phrase, n in _NUMBER_WORDS if re.search(rf"\b{phrase}\b", text)), None)
+
+
+def _degrees(text: str) -> float | None:
+    """The angle said in an Angle element ("by 45 degrees", "by ninety degrees"), or None."""
+    return _number(text.lower())
 
 
 def _metres(text: str) -> float | None:
     """The distance said in a Distance element ("2 meters", "fifty centimetres"), or None."""
     text = text.lower()
-    number: float | None = None
-    if m := re.search(r"\d+(?:\.\d+)?", text):
-        number = float(m.group())
-    else:
-        number = next((float(n) for phrase, n in _NUMBER_WORDS if re.search(rf"\b{phrase}\b", text)), None)
-        if number is None and re.search(r"\b(a|one)\b", text):
-            number = 1.0
+    number = _number(text)
+    if number is None and re.search(r"\b(a|one)\b", text):
+        number = 1.0
     if number is None:
         return None
     unit = next((f for u, f in _UNITS_M.items() if re.search(rf"\b{u}s?\b", text)), 1.0)
