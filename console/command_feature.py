@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
-from dialogue.manager import DialogueManager, describe, is_stop
+from dialogue.manager import DialogueManager, confirmation, is_stop
 
 from .executor import TaskExecutor
 from .features import Feature
@@ -107,9 +107,9 @@ class CommandFeature(Feature):
                 if problems:
                     reply = f"Sorry, {problems[0]}."
                     first = next(k for k, p in enumerate(plans) if p.problem)
-                    if first > 0:  # what comes before the problem is still done
-                        done = " and then ".join(describe(p.frame) for p in plans[:first])
-                        reply = f"I will {done}. But sorry, {problems[0]}."
+                    done = confirmation([p.frame for p in plans[:first]])
+                    if done:  # what comes before the problem is still done
+                        reply = f"{done} But sorry, {problems[0]}." if "I will" in done else f"{done} {reply}"
                 self.executor.start(plans, announce=None if problems else reply)
                 for plan in plans:
                     actions += [s.to_dict() for s in plan.steps]

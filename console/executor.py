@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
-from dialogue.manager import be_for, describe
+from dialogue.manager import be_for, describe, guides
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
@@ -30,11 +30,17 @@ log = logging.getLogger(__name__)
 GOAL_TIMEOUT_S = 90.0
 #: the longest move without a named goal ("move forward 20 meters" is refused, not driven)
 MAX_MOVE_M = 5.0
+#: how far "a little bit" is
+SMALL_MOVE_M = 0.3
 _UNITS_M = {"meter": 1.0, "metre": 1.0, "m": 1.0, "centimeter": 0.01, "centimetre": 0.01, "cm": 0.01,
             "foot": 0.3048, "feet": 0.3048, "step": 0.5}  # fmt: skip
 #: Elements that name the object a command is about: a later "it" refers to the last of them.
 OBJECT_ELEMENTS = ("Theme", "Sought_entity", "Entity", "Item", "Device", "Containing_object")
 _ANAPHORS = {"it", "them", "this", "that", "one", "these", "those"}
+#: object words that name nothing by themselves
+_VAGUE = _ANAPHORS | {"some", "any", "one of them", "something", "anything"}
+#: elements that name a place: a later "there" refers to the last of them
+_PLACE_ELEMENTS = ("Goal", "Location", "Place", "Source", "Ground", "Area")
 #: "ninety" -> 90, ... (spoken angles), longest phrases first
 _NUMBER_WORDS = sorted(((number_to_words(n), n) for n in range(361)), key=lambda kv: -len(kv[0]))
 TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
@@ -100,6 +106,8 @@ class TaskExecutor:
                 x, y, yaw0 = start
                 yaw = math.atan2(math.sin(yaw0 + angle), math.cos(yaw0 + angle))
                 plan.steps.append(Step(f"turn {direction}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
+        elif name == "Being_located" and frame.mood == "statement":
+            plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
             plan.answer = self._what_is_at(by_element["Location"])
         elif name in ("Locating", "Being_located"):
@@ -116,10 +124,16 @@ class TaskExecutor:
                 plan.answer = where if verdict is None else ("Yes. " if verdict else "No. ") + where
         elif name == "Being_in_category":
             item, category = _text(by_element.get("Item")), frame.get("Category")
-            if category:  # "this is the kitchen": acknowledged, it does not stop the rest
+            if frame.mood == "statement":
+                pass  # "this is the kitchen", "I am thirsty": the confirmation acknowledged it
+            elif category:  # "this is the kitchen": acknowledged, it does not stop the rest
                 plan.answer = f"OK, {item} {be_for(item)} {_second_person(category)}."
             else:
                 plan.problem = "I did not understand what you told me"
+        elif name == "Bringing" and guides(frame):  # "take me to the laundry room": lead the way
+            goal = by_element.get("Goal")
+            if self._go(plan, goal, "take you to") is not None:
+                plan.answer = f"Here is {_text(goal, bare=True)}."
         elif name in ("Bringing", "Giving"):
             theme = by_element.get("Theme")
             if self._will_hold is not None and not self._holds(theme):
@@ -156,7 +170,7 @@ class TaskExecutor:
             person = _entity(by_element.get("Cotheme"))
             who = _text(by_element.get("Cotheme"))
             if person is None or not person.id.startswith("person:track:"):
-                plan.problem = f"I cannot see {who}"
+                plan.problem = f"I cannot see {_text(by_element.get('Cotheme'), bare=True)}"
             else:
                 plan.steps.append(Step(f"follow {who}", Say(text=f"I am following {who}."), follow=person.id))
         elif name == "Inspecting" and not frame.get("Desired_state"):
@@ -219,6 +233,21 @@ class TaskExecutor:
         yaw = math.atan2(entity.position_m[1] - y, entity.position_m[0] - x)
         plan.steps.append(Step(f"look at {_text(target, bare=True)}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
 
+    def _check_statement(self, by_element: dict[str, Grounding]) -> str | None:
+        """What the robot adds when told where something is ("the mug is in the kitchen"):
+        nothing when its map agrees or knows nothing of it, else where its map has it."""
+        theme, where = by_element.get("Theme"), by_element.get("Location") or by_element.get("Place")
+        entity, place = _entity(theme), _entity(where)
+        if theme is not None and theme.text.strip().lower() == "you":  # "you are in the bedroom"
+            odom, plan = self._runtime.backend.latest_odometry, self._world.floor_plan
+            area = None if odom is None or plan is None else plan.area_at(odom.pose.x_m, odom.pose.y_m)
+            if area is None or place is None or not self._is_area(place) or place.id.endswith(f":{area}"):
+                return None
+            return f"I think I am in the {area}" + ("." if area.endswith("room") else " area.")
+        if entity is None or not entity.id.startswith("object:") or self._is_at(entity, place) is not False:
+            return None  # furniture ("there are six chairs") is not moved about
+        return f"My map has {_text(theme)} {self._world.describe_location(entity)}."
+
     def _start_pose(self) -> tuple[float, float, float] | None:
         """(x, y, yaw) where the steps planned so far leave the robot, else where it is now."""
         if self._will_be is not None:
@@ -275,7 +304,10 @@ class TaskExecutor:
         entity = _entity(grounding)
         if entity is None:
             what = _text(grounding, bare=True)
-            plan.problem = f"I do not know where {what} {be_for(what)}"
+            if what.lower() in ("there", "here", "it", "that"):  # "go there" with no place named before
+                plan.problem = f'I do not know which place you mean by "{what}"'
+            else:
+                plan.problem = f"I do not know where {what} {be_for(what)}"
             return None
         place = self._world.locate(entity).place
         if place is None:
@@ -288,8 +320,12 @@ class TaskExecutor:
 
     def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
         entity = _entity(theme)
+        said = _text(theme)
+        if entity is None and said.lower() in _VAGUE:  # "can you get me some", "bring it" out of the blue
+            plan.problem = f'I do not know what you mean by "{said}"'
+            return
         if entity is None or not entity.id.startswith("object:"):
-            plan.problem = f"I cannot find {_text(theme)}"
+            plan.problem = f"I cannot find {said}"
             return
         if self._go(plan, theme, "go to") is None:
             return
@@ -316,7 +352,11 @@ class TaskExecutor:
         entity = _entity(goal)
         if self._go(plan, goal, "go to") is None or entity is None:
             return
-        on = entity.id.split(":", 1)[1] if entity.id.startswith("furniture:") else None
+        kind, _, name = entity.id.partition(":")
+        floor = self._world.floor_plan
+        furniture = set() if floor is None else {b.name for b in floor.furniture}
+        # onto the furniture itself, also when the goal came as its standing place ("go to the couch and put it there")
+        on = name if kind == "furniture" or (kind == "place" and name in furniture) else None
         plan.steps.append(Step(f"put it {_text(goal)}", PutDown(on=on)))
 
     # --- execution -----------------------------------------------------------------------
@@ -345,9 +385,13 @@ class TaskExecutor:
             if self._will_hold is None
             else Grounding("Theme", f"the {self._will_hold.names()[0]}", "grounded", self._will_hold, 1.0)
         )
+        there: Grounding | None = None  # the last place named: "go to the kitchen and wait there"
         try:
             for frame in (part for f in frames for part in _split_coordination(f, entities)):
-                groundings = [_resolve_anaphor(g, antecedent) for g in ground_frame(frame, entities)]
+                groundings = [
+                    _resolve_there(_resolve_anaphor(g, antecedent), there)
+                    for g in ground_frame(frame, entities)
+                ]
                 plan = self.plan(frame, groundings)
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)
@@ -357,9 +401,16 @@ class TaskExecutor:
                     elif isinstance(step.command, PutDown):
                         self._will_hold = None
                 antecedent = next(
-                    (g for g in groundings if g.element in OBJECT_ELEMENTS and _entity(g) is not None),
+                    (
+                        g
+                        for g in groundings
+                        if g.element in OBJECT_ELEMENTS
+                        and (_entity(g) is not None or frame.mood == "statement")
+                    ),
                     antecedent,
                 )
+                places = [g for g in groundings if g.element in _PLACE_ELEMENTS and _entity(g) is not None]
+                there = places[-1] if places else there
                 for step in plan.steps:
                     if isinstance(step.command, GoTo) and self._will_be is not None:
                         cmd = step.command
@@ -483,6 +534,15 @@ def _resolve_anaphor(grounding: Grounding, antecedent: Grounding | None) -> Grou
     return replace(antecedent, element=grounding.element)
 
 
+def _resolve_there(grounding: Grounding, place: Grounding | None) -> Grounding:
+    """ "there" as a place element is the place named before it in the same command."""
+    if place is None or grounding.element not in _PLACE_ELEMENTS or grounding.entity is not None:
+        return grounding
+    if grounding.text.strip().lower() not in ("there", "over there", "in there"):
+        return grounding
+    return replace(place, element=grounding.element)
+
+
 def _number(text: str) -> float | None:
     """The first number said in `text`, as digits ("45") or words ("ninety"), or None."""
     if m := re.search(r"\d+(?:\.\d+)?", text):
@@ -503,6 +563,8 @@ def _metres(text: str) -> float | None:
         number = 1.0
     if number is None:
         return None
+    if re.search(r"\b(?:little|bit|touch)\b", text) and not re.search(r"\d", text):
+        return SMALL_MOVE_M  # "a little bit", "a bit"
     unit = next((f for u, f in _UNITS_M.items() if re.search(rf"\b{u}s?\b", text)), 1.0)
     return number * unit
 
@@ -523,6 +585,15 @@ def _entity(grounding: Grounding | None) -> Entity | None:
 
 
 _LEADING_PREPOSITIONS = ("for", "at", "of", "to", "into", "in", "on", "onto", "inside", "towards", "toward")
+# How a phrase relates to the thing it names: "next to the door", "straight to the kitchen",
+# "to the left of the table", "with me" -> "the door", "the kitchen", "the table", "me".
+_RELATION = re.compile(
+    r"^(?:(?:over|straight|right|back|up|down)\s+)?"
+    r"(?:next to|close to|in front of|front of|(?:to |on |at )?the (?:left|right|side|front|back|end|far end|middle|"
+    r"center|centre) of|for|at|of|to|into|in|on|onto|inside|towards|toward|near|behind|beside|by|along|through|"
+    r"around|with|from|across|past|under)\s+",
+    re.IGNORECASE,
+)
 
 
 def _text(grounding: Grounding | None, *, bare: bool = False) -> str:
@@ -532,8 +603,12 @@ def _text(grounding: Grounding | None, *, bare: bool = False) -> str:
     if grounding is None:
         return "it"
     words = grounding.text.split()
-    strip = bare or grounding.element in OBJECT_ELEMENTS
-    if strip and len(words) > 1 and words[0].lower() in _LEADING_PREPOSITIONS:
+    if bare:  # "near the tv" -> "the tv"
+        rest = _RELATION.sub("", " ".join(words), count=1).split()
+        words = rest or words
+    elif (
+        grounding.element in OBJECT_ELEMENTS and len(words) > 1 and words[0].lower() in _LEADING_PREPOSITIONS
+    ):
         words = words[1:]
     swap = {"me": "you", "my": "your", "i": "you"}
     return " ".join(swap.get(w.lower(), w) for w in words)
@@ -564,8 +639,7 @@ def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list
         if len(parts) < 2 or len(ids) != len(parts) or len(set(ids)) != len(ids):
             return [frame]
         return [
-            CommandFrame(frame.frame, [(k, part if k == element else v) for k, v in frame.items],
-                         lexical_unit=frame.lexical_unit)
+            frame.with_elements([(k, part if k == element else v) for k, v in frame.items])
             for part in parts
         ]  # fmt: skip
     return [frame]

@@ -111,11 +111,16 @@ class CommandFrame:
     parser knows it: the robot's replies use it ("I will open the fridge", not "open or
     close"). It is not part of a frame's identity (equality, CFR, JSON), which HuRIC defines by
     the frame and its elements.
+
+    `mood` is "statement" where the user told the robot something rather than asked or
+    commanded it ("there is a cup on the table", "this is the kitchen"): the dialogue manager
+    sets it, and it is not part of a frame's identity either.
     """
 
     frame: str
     items: tuple[tuple[str, str], ...] = ()
     lexical_unit: str = field(default="", compare=False, hash=False)
+    mood: str = field(default="", compare=False, hash=False)
     _map: Mapping[str, str] = field(init=False, repr=False, compare=False, hash=False)
 
     def __init__(
@@ -124,6 +129,7 @@ class CommandFrame:
         elements: Mapping[str, str] | Iterable[tuple[str, str]] = (),
         *,
         lexical_unit: str = "",
+        mood: str = "",
     ) -> None:
         pairs = tuple(elements.items()) if isinstance(elements, Mapping) else tuple(elements)
         seen: dict[str, str] = {}
@@ -132,7 +138,16 @@ class CommandFrame:
         object.__setattr__(self, "frame", str(frame))
         object.__setattr__(self, "items", tuple(seen.items()))
         object.__setattr__(self, "lexical_unit", str(lexical_unit).strip().lower())
+        object.__setattr__(self, "mood", str(mood))
         object.__setattr__(self, "_map", MappingProxyType(seen))
+
+    def with_elements(self, elements: Mapping[str, str] | Iterable[tuple[str, str]]) -> CommandFrame:
+        """The same frame (name, lexical unit, mood) with other elements."""
+        return CommandFrame(self.frame, elements, lexical_unit=self.lexical_unit, mood=self.mood)
+
+    def with_mood(self, mood: str) -> CommandFrame:
+        """The same frame, said in another mood ("statement")."""
+        return CommandFrame(self.frame, self.items, lexical_unit=self.lexical_unit, mood=mood)
 
     @property
     def elements(self) -> Mapping[str, str]:

@@ -75,14 +75,43 @@ _STOP_RE = re.compile(
 )
 
 
+def _words(text: str) -> frozenset[str]:
+    return frozenset(text.split())
+
+
+# Where a noun phrase's head ends: "a bed with two lamps" (bed), "the book that is on the table".
+_AFTER_HEAD = _words(
+    "with of on in at from near next under behind beside by for to into inside facing that which who where "
+    "whose"
+)
+_QUANTITY = re.compile(r"^(?:a lot|lots|plenty|a couple|a number|a few|a bunch)\s+of\s+")
+_PLURAL_WORDS = _words(
+    "you we they them these those both many several few people children men women feet teeth mice"
+)
+_COUNTS = _words("two three four five six seven eight nine ten eleven twelve twenty dozen")
+
+
 def be_for(subject: str) -> str:
-    """ "is" or "are" for a noun phrase: "the keys", "my glasses", "the mug and the cup" -> "are"."""
-    words = subject.lower().split()
+    """ "is" or "are" for a noun phrase, by its head: "the keys", "my glasses", "the mug and the
+    cup", "two sinks" -> "are"; "a bed with two lamps", "a pack of napkins" -> "is"."""
+    text = _QUANTITY.sub("", subject.lower().strip())
+    if _QUANTITY.match(subject.lower().strip()):
+        return "are"  # "a lot of couches"
+    words = text.split()
     if not words:
         return "is"
-    if "and" in words or words[-1] in ("you", "we", "they", "them", "these", "those"):
+    if "and" in words:
         return "are"
-    last = words[-1]
+    head = next((k for k, w in enumerate(words) if k > 0 and w in _AFTER_HEAD), len(words))
+    words = words[:head]
+    first, last = words[0], words[-1]
+    if (
+        last in _PLURAL_WORDS
+        or first in _PLURAL_WORDS
+        or first in _COUNTS
+        or (first.isdigit() and first != "1")
+    ):
+        return "are"
     return "are" if last.endswith("s") and not last.endswith(("ss", "us", "is")) and len(last) > 3 else "is"
 
 
@@ -106,6 +135,8 @@ def describe(frame: CommandFrame) -> str:
     e = {k: _second_person(v) for k, v in frame.items}
     theme = e.get("Theme", "it")
     name = frame.frame
+    if name in ("Bringing", "Taking") and guides(frame):  # "take me to the laundry room"
+        return f"take {theme} {_with_prep(e.get('Goal', ''), 'to')}"
     if name in ("Bringing", "Giving"):
         to = e.get("Beneficiary") or e.get("Recipient") or e.get("Goal")
         src = e.get("Source")
@@ -128,7 +159,7 @@ def describe(frame: CommandFrame) -> str:
     if name in ("Motion", "Arriving"):
         return f"go {_with_prep(e.get('Goal', 'there'), 'to')}"
     if name == "Locating":
-        return f"look for {e.get('Sought_entity', 'it')}"
+        return f"look for {_strip_prep(e.get('Sought_entity', 'it'), ('for ',))}"
     if name == "Being_located":
         where = e.get("Location") or e.get("Place")
         be = be_for(theme)
@@ -145,12 +176,14 @@ def describe(frame: CommandFrame) -> str:
     if name == "Inspecting":
         ground, state = e.get("Ground", "it"), (e.get("Desired_state") or "").strip()
         if state:  # "check if the oven is on"
-            verb = "" if state.split()[0].lower() in ("is", "are") else "is "
+            verb = "" if state.split()[0].lower() in ("is", "are") else f"{be_for(ground)} "
             return f"check whether {ground} {verb}{state}"
         return f"inspect {ground}"
     if name == "Change_operational_state":
         state = e.get("Operational_state", "")
         device = e.get("Device", "it")
+        if state and device.lower() in _PRONOUNS:  # "switch it on", not "switch on it"
+            return f"switch {device} {state}"
         if state:
             return f"switch {state} {device}"
         verb = frame.lexical_unit or "switch"
@@ -177,21 +210,38 @@ _CLOSURE_VERBS = {"open", "close", "shut", "lock", "unlock", "lower", "raise", "
 
 
 _PREPOSITIONS = ("to ", "into ", "onto ", "on ", "in ", "at ", "from ", "near ", "towards ", "inside ")
+# Words that already say how to get somewhere: "go straight to", "go next to", "go over to".
+_RELATION_START = _words(
+    "to into onto on in at from near towards toward inside over straight next close behind beside by along "
+    "through around across past up down out outside away under left right forward back"
+)
+_PRONOUNS = frozenset(["it", "them", "this", "that", "these", "those", "him", "her"])
 
 
-def _strip_prep(text: str) -> str:
+def _strip_prep(text: str, preps: tuple[str, ...] = _PREPOSITIONS) -> str:
     lower = text.lower()
-    for prep in _PREPOSITIONS:
-        if lower.startswith(prep):
+    for prep in preps:
+        if lower.startswith(prep) and len(text) > len(prep):
             return text[len(prep) :]
     return text
 
 
 def _with_prep(text: str, default: str) -> str:
-    lower = text.lower()
-    if any(lower.startswith(p) for p in _PREPOSITIONS) or lower in ("down", "there", "here", "back"):
+    words = text.lower().split()
+    if (
+        not words
+        or words[0] in _RELATION_START
+        or words[0] in ("there", "here", "home")
+        or text.lower().startswith("in front")
+    ):
         return text
     return f"{default} {text}"
+
+
+def guides(frame: CommandFrame) -> bool:
+    """ "take me to the kitchen": the user is the one to be taken there."""
+    theme = (frame.get("Theme") or "").strip().lower()
+    return theme in ("me", "us") and bool(frame.get("Goal")) and not frame.get("Beneficiary")
 
 
 @dataclass(frozen=True)
@@ -227,8 +277,11 @@ class DialogueManager:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))
             return turn
-        frames = tuple(_normalise(f, text) for f in frames)
+        frames = tuple(_normalise(f, text) for f in _fold(frames))
+        frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         for frame in frames:
+            if frame.mood == "statement" or guides(frame):  # told, not asked; "take me to X"
+                continue
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
                 self.pending, self.pending_element = frame, missing[0][0]
@@ -239,8 +292,7 @@ class DialogueManager:
                 self.history.append((text, turn.reply))
                 return turn
         self.pending = self.pending_element = None
-        plan = " and then ".join(describe(f) for f in frames)
-        turn = DialogueTurn("execute", f"I will {plan}.", frames=frames)
+        turn = DialogueTurn("execute", confirmation(frames), frames=frames)
         self.history.append((text, turn.reply))
         return turn
 
@@ -249,7 +301,7 @@ class DialogueManager:
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
         elements[self.pending_element] = re.sub(r"[.!?]+$", "", answer)
-        return CommandFrame(self.pending.frame, elements, lexical_unit=self.pending.lexical_unit)
+        return self.pending.with_elements(elements)
 
 
 def _filled(frame: CommandFrame, element: str) -> bool:
@@ -275,10 +327,142 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         if m and asked.split()[:1] in (["is"], ["are"]):
             elements = {k: v for k, v in frame.items if k != "Theme"}
             elements.update(Theme=m.group("theme"), Location=m.group("where"))
-            return CommandFrame(frame.frame, elements, lexical_unit=frame.lexical_unit)
+            return frame.with_elements(elements)
     theme = (frame.get("Theme") or "").strip().lower()
-    if frame.frame in ("Bringing", "Giving") and theme in ("me", "us") and not frame.get("Beneficiary"):
+    if (
+        frame.frame in ("Bringing", "Giving")
+        and theme in ("me", "us")
+        and not frame.get("Beneficiary")
+        and not (frame.frame == "Bringing" and frame.get("Goal"))
+    ):  # but "take me to the kitchen" guides the user there
         elements = {k: v for k, v in frame.items if k != "Theme"}
         elements["Beneficiary"] = frame.get("Theme") or theme
-        return CommandFrame(frame.frame, elements, lexical_unit=frame.lexical_unit)
+        return frame.with_elements(elements)
+    area = frame.get("Area") or ""
+    if (
+        frame.frame == "Motion"
+        and not (frame.get("Goal") or frame.get("Direction"))
+        and _DIRECTION_WORD.search(area)
+    ):
+        # "move a little bit to the right": a direction, not a region to move about in
+        return frame.with_elements([("Direction" if k == "Area" else k, v) for k, v in frame.items])
     return frame
+
+
+_DIRECTION_WORD = re.compile(r"\b(?:left|right|forwards?|backwards?|back|ahead|straight)\b", re.I)
+
+
+def confirmation(frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> str:
+    """What the robot says on understanding these frames: what it was told is acknowledged
+    ("OK, you are thirsty."), what it will do is confirmed ("I will bring ...")."""
+    told = " and ".join(told_clause(f) for f in frames if f.mood == "statement")
+    plan = " and then ".join(describe(f) for f in frames if f.mood != "statement")
+    return " ".join([*([f"OK, {told}."] if told else []), *([f"I will {plan}."] if plan else [])])
+
+
+def told_clause(frame: CommandFrame) -> str:
+    """What the user told the robot, from the robot's side: "some bread is on the desk", "I am
+    in the kitchen", "there is a bed with two lamps"."""
+    if frame.frame == "Being_in_category":
+        subject, what = frame.get("Item"), frame.get("Category")
+    else:
+        subject, what = frame.get("Theme"), frame.get("Location") or frame.get("Place")
+    if not subject:
+        return "I see"
+    subject = _subject(subject)
+    be = {"I": "am", "you": "are"}.get(subject) or be_for(subject)
+    if not what:
+        return f"there {be} {subject}"
+    return f"{subject} {be} {_second_person(what)}"
+
+
+def _subject(text: str) -> str:
+    """The speaker's subject from the robot's side: "you" -> "I", "I" -> "you", "my keys" -> "your keys"."""
+    low = text.strip().lower()
+    if low == "you":
+        return "I"
+    if low in ("i", "me"):
+        return "you"
+    return _second_person(text.strip())
+
+
+# The first words of a question or a command. An utterance that starts otherwise and has no
+# question mark tells the robot something: "there is a cup on the table", "I am thirsty".
+_ASKING = _words(
+    "is are was were am where what which who whose how why when do does did can could would will shall should "
+    "may might must tell show say check see find look know guess let please go bring take give"
+)
+_VOCATIVE = re.compile(r"^(?:(?:robot|hey|hi|ok|okay|oh|so|well|listen|sorry|excuse me)\W*\s+)+")
+_WH = re.compile(r"\b(?:where|what|which|whether|if|who)\b")
+
+
+def _is_statement(frame: CommandFrame, text: str) -> bool:
+    """Whether `frame` (Being_located, Being_in_category) was said as a statement, not asked."""
+    if frame.frame not in ("Being_located", "Being_in_category"):
+        return False
+    said = " ".join(text.lower().split())
+    if "?" in said:
+        return False
+    said = _VOCATIVE.sub("", said)
+    words = re.findall(r"[a-z']+", said)
+    if not words or words[0] in _ASKING:
+        return False
+    subject = (frame.get("Theme") or frame.get("Item") or "").lower()
+    before = said.split(subject, 1)[0] if subject and subject in said else said
+    return not _WH.search(before)  # "I wonder where my keys are" asks
+
+
+def _inside(part: str, whole: str) -> bool:
+    return (
+        bool(part.strip())
+        and re.search(rf"(?<!\w){re.escape(part.strip().lower())}(?!\w)", whole.lower()) is not None
+    )
+
+
+_RELATIVE = frozenset(["that", "which", "who", "whom"])
+_STATE_IS_PLACE = re.compile(
+    r"^(?:is|are)\s+((?:in|on|at|inside|under|near|next to|behind|beside)\b.+)$", re.I
+)
+
+
+def _fold(frames: tuple[CommandFrame, ...]) -> list[CommandFrame]:
+    """Frames that are part of another frame's words, put where they belong:
+
+    * "check if there's clothes in the washing machine", "check whether the tv is on the table":
+      the Being_located is the question to check; the Inspecting around it goes;
+    * "take the laptop that is on the table on the couch", "this is a bathroom where the door
+      is on the right": the Being_located only says which laptop or what bathroom; it goes;
+    * "check whether the mug is on the table" parsed with the place as the Inspecting's state:
+      a Being_located question.
+    """
+    out = list(frames)
+    located = [f for f in out if f.frame == "Being_located"]
+    for check in [f for f in out if f.frame == "Inspecting"]:
+        values = [v for _, v in check.items]
+        for b in located:
+            theme = b.get("Theme") or ""
+            if any(_inside(theme, v) for v in values) or any(
+                all(_inside(x, v) for _, x in b.items) for v in values
+            ):
+                out.remove(check)
+                break
+        else:
+            m = _STATE_IS_PLACE.match((check.get("Desired_state") or "").strip())
+            if m and check.get("Ground"):
+                out[out.index(check)] = CommandFrame(
+                    "Being_located",
+                    {"Theme": check.get("Ground") or "", "Location": m.group(1)},
+                    lexical_unit="be",
+                )
+    for b in [f for f in out if f.frame == "Being_located"]:
+        k = out.index(b)
+        theme = (b.get("Theme") or "").strip().lower()
+        if theme in _RELATIVE and k > 0:  # "the laptop that is on the table": which laptop
+            del out[k]
+            continue
+        values = [v for _, v in b.items]
+        if values and any(
+            g is not b and any(all(_inside(x, v) for x in values) for _, v in g.items) for g in out
+        ):
+            del out[k]  # "a bathroom where the door is on the right"
+    return out

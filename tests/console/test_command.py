@@ -200,8 +200,8 @@ def test_yes_no_questions_statements_and_angles(console):
     # a statement is acknowledged and does not stop the command that follows it
     body = command(client, "I am thirsty, bring me the water bottle")
     assert [f["frame"] for f in body["frames"]] == ["Being_in_category", "Bringing"]
-    assert body["actions"][0]["text"] == "OK, you are thirsty."
-    assert [a["command"] for a in body["actions"][1:]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    assert body["reply"] == "OK, you are thirsty. I will bring the water bottle to you."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
     feature.executor.cancel()
     # the angle said is the angle turned ("right" is clockwise)
     yaw0 = runtime.backend.latest_odometry.pose.yaw_rad
@@ -337,6 +337,62 @@ def test_inspecting_and_looking(console):
     expected = math.atan2(table.center_m[1] - pose.y_m, table.center_m[0] - pose.x_m)
     assert (goal.x_m, goal.y_m) == pytest.approx((pose.x_m, pose.y_m), abs=0.05)  # turns on the spot
     assert math.cos(goal.yaw_rad - expected) == pytest.approx(1.0, abs=0.02)
+
+
+def test_what_the_user_tells_is_acknowledged_not_checked(console):
+    """ "there is X on Y" tells the robot something: "OK, ...", and where the map has the
+    object elsewhere the robot says so; it is never refused, and the command after it runs."""
+    _, feature, client = console
+    body = command(client, "the coffee mug is in the kitchen")
+    assert body["reply"] == "OK, the coffee mug is in the kitchen."
+    answer = next(a for a in body["actions"] if a["step"] == "answer")
+    assert answer["text"] == "My map has the coffee mug on the dining table, in the dining area."
+    body = command(client, "there is a teapot on the dining table")  # not on the map: nothing to add
+    assert body["reply"] == "OK, a teapot is on the dining table." and body["actions"] == []
+    body = command(client, "there is a book on the bookshelf can you bring it to me")
+    assert body["reply"] == "OK, a book is on the bookshelf. I will bring it to you."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    feature.executor.cancel()
+    body = command(client, "you are in a very big bathroom")  # "you" is the robot, not an object to ask for
+    assert body["dialogue_state"] == "execute" and body["reply"] == "OK, I am in a very big bathroom."
+    # a check of where something is is a question, answered from the map
+    body = command(client, "check whether the banana is on the dining table")
+    assert [f["frame"] for f in body["frames"]] == ["Being_located"]
+    answer = next(a for a in body["actions"] if a["step"] == "answer")
+    assert answer["text"].startswith(("Yes. The banana is", "No. The banana is"))
+
+
+def test_places_said_with_a_relation_and_guiding_the_user(console):
+    runtime, feature, client = console
+    assert command(client, "go near the piano")["reply"] == "Sorry, I do not know where the piano is."
+    assert command(client, "go straight to the kitchen")["reply"] == "I will go straight to the kitchen."
+    feature.executor.cancel()
+    body = command(client, "take me to the kitchen")
+    assert body["reply"] == "I will take you to the kitchen."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "Say"]  # no pick-up: leads the way
+    assert next(a for a in body["actions"] if a["step"] == "answer")["text"] == "Here is the kitchen."
+    feature.executor.cancel()
+    # "there" is the place named before it; with none, the robot says what it did not get
+    frames = [
+        CommandFrame("Motion", {"Goal": "to the couch"}),
+        CommandFrame("Placing", {"Theme": "the book", "Goal": "there"}),
+    ]
+    plans = feature.executor.plan_all(frames)
+    assert plans[1].problem is None and plans[1].steps[-1].command.on == "couch"
+    (plan,) = feature.executor.plan_all([CommandFrame("Motion", {"Goal": "there"})])
+    assert plan.problem == 'I do not know which place you mean by "there"'
+    # "it" / "some" with nothing named before: asked about, not searched for
+    assert command(client, "bring it to me")["reply"] == 'Sorry, I do not know what you mean by "it".'
+    # a direction said as an area, and "a little bit"
+    time.sleep(0.3)
+    pose = runtime.backend.latest_odometry.pose
+    (plan,) = feature.executor.plan_all(
+        [CommandFrame("Motion", {"Direction": "to the right", "Distance": "a little bit"})]
+    )
+    goal = plan.steps[0].command
+    assert math.hypot(goal.x_m - pose.x_m, goal.y_m - pose.y_m) == pytest.approx(0.3, abs=0.02)
+    right = math.atan2(goal.y_m - pose.y_m, goal.x_m - pose.x_m) - pose.yaw_rad
+    assert math.cos(right) == pytest.approx(0.0, abs=0.05) and math.sin(right) < 0
 
 
 def test_a_greeting_is_answered(console):

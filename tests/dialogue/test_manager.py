@@ -1,5 +1,5 @@
 from dialogue.frames import CommandFrame
-from dialogue.manager import DialogueManager, describe, is_stop
+from dialogue.manager import DialogueManager, be_for, describe, is_stop
 
 
 def test_confirms_a_complete_command_in_second_person():
@@ -175,3 +175,93 @@ def test_greetings_and_thanks_are_answered_not_misunderstood():
     assert manager.respond("the laptop", []).frames[0].get("Theme") == "the laptop"
     assert "bring me the coffee mug" in DialogueManager().respond("what can you do?", []).reply
     assert DialogueManager().respond("hello asdf qwerty", []).kind == "not_understood"
+
+
+def test_is_or_are_follows_the_head_noun():
+    for phrase, be in [("the keys", "are"), ("my glasses", "are"), ("the mug and the cup", "are"),
+                       ("two sinks", "are"), ("six chairs", "are"), ("a lot of couches", "are"),
+                       ("two abat jour", "are"), ("the lights in the bathroom", "are"),
+                       ("a bed with two lamps", "is"), ("a pack of napkins", "is"), ("the glass", "is"),
+                       ("the bus", "is"), ("the book that is on the shelves", "is"), ("", "is")]:  # fmt: skip
+        assert be_for(phrase) == be, phrase
+
+
+def test_replies_read_as_english():
+    assert (
+        describe(CommandFrame("Locating", {"Sought_entity": "for the coffee cups"}))
+        == "look for the coffee cups"
+    )
+    switch = CommandFrame("Change_operational_state", {"Operational_state": "on", "Device": "it"})
+    assert describe(switch) == "switch it on"
+    for goal in ("next to the door", "straight to the kitchen", "over to the sofa", "in front of the tv"):
+        assert describe(CommandFrame("Motion", {"Goal": goal})) == f"go {goal}"
+    assert describe(CommandFrame("Motion", {"Goal": "the kitchen"})) == "go to the kitchen"
+    lights = CommandFrame("Inspecting", {"Ground": "the lights", "Desired_state": "off"})
+    assert describe(lights) == "check whether the lights are off"
+    guide = CommandFrame("Bringing", {"Agent": "you", "Theme": "me", "Goal": "to the laundry room"})
+    turn = DialogueManager().respond("robot can you take me to the laundry room", [guide])
+    assert turn.kind == "execute" and turn.reply == "I will take you to the laundry room."
+
+
+def test_statements_are_acknowledged_and_questions_stay_questions():
+    bread = CommandFrame("Being_located", {"Theme": "some bread", "Location": "on the desk"})
+    turn = DialogueManager().respond("there is some bread on the desk", [bread])
+    assert turn.reply == "OK, some bread is on the desk." and turn.frames[0].mood == "statement"
+    assert turn.frames[0] == bread  # the mood is not part of what was understood
+    you = CommandFrame("Being_located", {"Theme": "you", "Location": "in the bedroom"})
+    bed = CommandFrame("Being_located", {"Theme": "the bed", "Location": "between two lamps"})
+    turn = DialogueManager().respond("you are in the bedroom and the bed is between two lamps", [you, bed])
+    assert (
+        turn.kind == "execute" and turn.reply == "OK, I am in the bedroom and the bed is between two lamps."
+    )
+    lamps = CommandFrame("Being_located", {"Theme": "a bed with two lamps"})
+    assert DialogueManager().respond("there is a bed with two lamps", [lamps]).reply == (
+        "OK, there is a bed with two lamps."
+    )
+    for question in ("where is the mug", "is the mug on the desk", "tell me where the mug is",
+                     "the mug is where?", "I wonder where the mug is", "robot do you know where the mug is"):  # fmt: skip
+        frame = CommandFrame("Being_located", {"Theme": "the mug"})
+        turn = DialogueManager().respond(question, [frame])
+        assert turn.frames[0].mood == "" and turn.reply == "I will tell you where the mug is.", question
+    thirsty = CommandFrame("Being_in_category", {"Item": "I", "Category": "thirsty"})
+    bring = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the water"})
+    turn = DialogueManager().respond("I am thirsty, bring me the water", [thirsty, bring])
+    assert turn.reply == "OK, you are thirsty. I will bring the water to you."
+
+
+def test_frames_inside_other_frames_are_folded():
+    laptop = [CommandFrame("Bringing", {"Theme": "the laptop", "Goal": "on the couch"}),
+              CommandFrame("Being_located", {"Theme": "that", "Location": "on the table"})]  # fmt: skip
+    turn = DialogueManager().respond("take the laptop that is on the table on the couch", laptop)
+    assert [f.frame for f in turn.frames] == [
+        "Bringing"
+    ] and turn.reply == "I will bring the laptop to the couch."
+    bathroom = [
+        CommandFrame(
+            "Being_in_category", {"Item": "this", "Category": "a bathroom where the door is on the right"}
+        ),
+        CommandFrame("Being_located", {"Theme": "the door", "Place": "on the right"}),
+    ]
+    turn = DialogueManager().respond("this is a bathroom where the door is on the right", bathroom)
+    assert [f.frame for f in turn.frames] == ["Being_in_category"]
+    assert turn.reply == "OK, this is a bathroom where the door is on the right."
+    clothes = [
+        CommandFrame("Inspecting", {"Ground": "there 's clothes in the washing machine"}),
+        CommandFrame("Being_located", {"Theme": "clothes", "Location": "in the washing machine"}),
+    ]
+    turn = DialogueManager().respond("check if there 's clothes in the washing machine", clothes)
+    assert [f.frame for f in turn.frames] == ["Being_located"] and turn.frames[0].mood == ""
+    assert turn.reply == "I will check whether clothes are in the washing machine."
+    tv = [CommandFrame("Inspecting", {"Ground": "the tv"}),
+          CommandFrame("Being_located", {"Theme": "the tv", "Location": "on the table"})]  # fmt: skip
+    turn = DialogueManager().respond("robot please check whether the tv is on the table", tv)
+    assert [f.frame for f in turn.frames] == ["Being_located"]
+    state = CommandFrame("Inspecting", {"Ground": "the mug", "Desired_state": "is on the table"})
+    turn = DialogueManager().respond("check whether the mug is on the table", [state])
+    assert dict(turn.frames[0].items) == {"Theme": "the mug", "Location": "on the table"}
+
+
+def test_a_direction_said_as_an_area_is_a_direction():
+    frame = CommandFrame("Motion", {"Theme": "you", "Distance": "a little bit", "Area": "to the right"})
+    turn = DialogueManager().respond("can you move a little bit to the right", [frame])
+    assert turn.kind == "execute" and turn.frames[0].get("Direction") == "to the right"
