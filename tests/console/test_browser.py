@@ -32,6 +32,11 @@ def console(tmp_path_factory):
         pytest.fail(f"{CHROMIUM} is missing: run scripts/setup.sh (it installs Debian's chromium)")
     port, viser_port = free_port(), free_port()
     env = {**os.environ, "HRI_TOKEN": TOKEN, "HRI_DATA_DIR": str(tmp_path_factory.mktemp("data"))}
+    # The server's output goes to a file, never to an undrained pipe (a full pipe would block
+    # whichever server thread logs next); it is kept with the test's artifacts.
+    (ARTIFACTS / "browser").mkdir(parents=True, exist_ok=True)
+    log_path = ARTIFACTS / "browser" / "hri_run.log"
+    log_file = log_path.open("w")
     proc = subprocess.Popen(
         [
             HRI,
@@ -46,7 +51,7 @@ def console(tmp_path_factory):
             "120",
         ],
         env=env,
-        stdout=subprocess.PIPE,
+        stdout=log_file,
         stderr=subprocess.STDOUT,
         text=True,
     )
@@ -59,9 +64,9 @@ def console(tmp_path_factory):
         except httpx.HTTPError:
             pass
         if proc.poll() is not None or time.monotonic() > deadline:
-            out = proc.stdout.read() if proc.stdout else ""
             proc.kill()
-            pytest.fail(f"hri run did not come up:\n{out}")
+            log_file.close()
+            pytest.fail(f"hri run did not come up:\n{log_path.read_text()}")
         time.sleep(0.2)
     yield base
     proc.terminate()
@@ -69,6 +74,7 @@ def console(tmp_path_factory):
         proc.wait(timeout=15)
     except subprocess.TimeoutExpired:
         proc.kill()
+    log_file.close()
 
 
 def status(base: str) -> dict:
@@ -154,7 +160,8 @@ def test_operator_drives_and_stops_the_robot(console):
         page.mouse.up()
         after = status(console)["pose"]
         assert np.hypot(after["x_m"] - before["x_m"], after["y_m"] - before["y_m"]) < 0.01
-        page.wait_for_selector("#estop.engaged", timeout=5_000)
+        # 15 s: on a loaded 2-core machine the page's polling was seen to starve past 5 s
+        page.wait_for_selector("#estop.engaged", timeout=15_000)
         page.screenshot(path=str(out_dir / "estop.png"))
 
         # A typed command is parsed, answered and shown.
@@ -187,10 +194,12 @@ def test_operator_drives_and_stops_the_robot(console):
         # pending past its timeout; releasing is idempotent, so click again until it lands.
         release = view.get_by_role("button", name="Release e-stop")
         deadline = time.monotonic() + 90
+        force = False
         while status(console)["estop"] and time.monotonic() < deadline:
-            try:
-                release.click(timeout=15_000)
+            try:  # after a timeout, click without waiting for the page to look settled
+                release.click(timeout=15_000, force=force)
             except PlaywrightTimeoutError:
+                force = True
                 continue
             time.sleep(0.5)
         wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
