@@ -110,6 +110,14 @@ class TaskExecutor:
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
             plan.answer = self._what_is_at(by_element["Location"])
+        elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() == "you":
+            plan.answer = self._where_am_i()  # "where are you"
+        elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() in (
+            "who",
+            "anybody",
+            "anyone",
+        ):
+            plan.answer = self._who_is_here()  # "who is in the room"
         elif name in ("Locating", "Being_located"):
             element = "Sought_entity" if name == "Locating" else "Theme"
             grounding = by_element.get(element)
@@ -233,6 +241,34 @@ class TaskExecutor:
         yaw = math.atan2(entity.position_m[1] - y, entity.position_m[0] - x)
         plan.steps.append(Step(f"look at {_text(target, bare=True)}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
 
+    def _where_am_i(self) -> str:
+        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
+        if odom is None:
+            return "I do not know where I am."
+        x, y = odom.pose.x_m, odom.pose.y_m
+        area = None if floor is None else floor.area_at(x, y)
+        near = None
+        if floor is not None and floor.furniture:
+            box = min(floor.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
+            near = box.name if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5 else None
+        if area is None:
+            return "I am somewhere I cannot name."
+        room = f"the {area}" + ("" if area.endswith("room") else " area")
+        return f"I am in {room}" + (f", near the {near}." if near else ".")
+
+    def _who_is_here(self) -> str:
+        """ "who is in the room": the people tracked now, by name once recognised."""
+        people = [e for e in self._world.entities() if e.id.startswith("person:track:")]
+        if not people:
+            return "I cannot see anybody."
+        named = [e.lexical_references[0] for e in people if e.lexical_references]
+        unknown = len(people) - len(named)
+        parts = named + (
+            [f"{unknown} {'person' if unknown == 1 else 'people'} I do not know"] if unknown else []
+        )
+        listed = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+        return f"I can see {listed}."
+
     def _check_statement(self, by_element: dict[str, Grounding]) -> str | None:
         """What the robot adds when told where something is ("the mug is in the kitchen"):
         nothing when its map agrees or knows nothing of it, else where its map has it."""
@@ -302,6 +338,12 @@ class TaskExecutor:
 
     def _go(self, plan: Plan, grounding: Grounding | None, verb: str) -> Place | None:
         entity = _entity(grounding)
+        if (
+            entity is None
+            and grounding is not None
+            and grounding.text.strip().lower() in ("here", "over here")
+        ):
+            entity = USER  # "come here": where the command was given
         if entity is None:
             what = _text(grounding, bare=True)
             if what.lower() in ("there", "here", "it", "that"):  # "go there" with no place named before

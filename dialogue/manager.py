@@ -69,7 +69,7 @@ _SOCIAL: tuple[tuple[re.Pattern[str], str], ...] = tuple(
 _STOP_RE = re.compile(
     r"^(?:(?:hey|ok|okay|robot|please|no)\W*\s*)*"
     r"(?:stop|halt|freeze|abort|cancel|wait|enough|hold on|stay|don'?t move)"
-    r"(?:\s+(?:it|that|this|everything|moving|following(?: me| him| her| them)?|now|there|right now|the task|"
+    r"(?:\s+(?:it|that|this|everything|moving|following(?: me| him| her| them)?|now|there|here|right now|the task|"
     r"please|robot))*\W*$",
     re.IGNORECASE,
 )
@@ -156,6 +156,8 @@ def describe(frame: CommandFrame) -> str:
     if name == "Motion" and not e.get("Goal") and (e.get("Direction") or e.get("Distance")):
         verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
         return " ".join(x for x in (verb, e.get("Direction", "forward"), e.get("Distance", "")) if x)
+    if name in ("Motion", "Arriving") and (e.get("Goal") or "").lower() in ("here", "over here"):
+        return "come to you"  # "come here"
     if name in ("Motion", "Arriving"):
         return f"go {_with_prep(e.get('Goal', 'there'), 'to')}"
     if name == "Locating":
@@ -166,6 +168,10 @@ def describe(frame: CommandFrame) -> str:
         if where and theme.strip().lower() in ("what", "which", "anything", "something"):
             return f"tell you what is {where}"  # "what is on the table"
         # "is the mug in the kitchen" / "there is a cup on the table": check it in the map
+        if theme.lower() == "me":  # "where are you" (persons swapped)
+            return "tell you where I am"
+        if theme.lower() in ("who", "anybody", "anyone"):  # "who is in the room"
+            return f"tell you who is {where}" if where else "tell you who is here"
         return f"check whether {theme} {be} {where}" if where else f"tell you where {theme} {be}"
     if name == "Cotheme":
         return f"follow {e.get('Cotheme', 'you')}"
@@ -178,6 +184,8 @@ def describe(frame: CommandFrame) -> str:
         if state:  # "check if the oven is on"
             verb = "" if state.split()[0].lower() in ("is", "are") else f"{be_for(ground)} "
             return f"check whether {ground} {verb}{state}"
+        if ground.split()[:1] and ground.split()[0].lower() in ("on", "in", "at", "inside", "under"):
+            return f"tell you what is {ground}"  # "what can you see on the dining table"
         return f"inspect {ground}"
     if name == "Change_operational_state":
         state = e.get("Operational_state", "")
@@ -238,6 +246,11 @@ def _with_prep(text: str, default: str) -> str:
     return f"{default} {text}"
 
 
+def _asks_about_robot(frame: CommandFrame) -> bool:
+    """ "where are you": the robot is the Theme asked about (not an object still to be named)."""
+    return frame.frame == "Being_located" and (frame.get("Theme") or "").strip().lower() == "you"
+
+
 def guides(frame: CommandFrame) -> bool:
     """ "take me to the kitchen": the user is the one to be taken there."""
     theme = (frame.get("Theme") or "").strip().lower()
@@ -280,8 +293,8 @@ class DialogueManager:
         frames = tuple(_normalise(f, text) for f in _fold(frames))
         frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         for frame in frames:
-            if frame.mood == "statement" or guides(frame):  # told, not asked; "take me to X"
-                continue
+            if frame.mood == "statement" or guides(frame) or _asks_about_robot(frame):
+                continue  # told, not asked; "take me to X"; "where are you"
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
                 self.pending, self.pending_element = frame, missing[0][0]
@@ -328,6 +341,20 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
             elements = {k: v for k, v in frame.items if k != "Theme"}
             elements.update(Theme=m.group("theme"), Location=m.group("where"))
             return frame.with_elements(elements)
+    if frame.frame == "Being_located" and (frame.get("Location") or "").strip().lower() in ("there", "here"):
+        # "is there a banana in the kitchen": "there" is the expletive; the place follows the Theme
+        said = " ".join(text.lower().split())
+        theme = (frame.get("Theme") or "").strip().lower()
+        m = re.search(
+            rf"\b{re.escape(theme)}\s+((?:in|on|at|inside|under|near|next to|behind)\s+.+?)\W*$", said
+        )
+        if theme and m:
+            return frame.with_elements([(k, m.group(1) if k == "Location" else v) for k, v in frame.items])
+    if frame.frame == "Change_direction" and not frame.get("Angle"):
+        # "rotate 90 degrees" with the angle labelled as another element
+        angle = next((k for k, v in frame.items if _DEGREES.search(v)), None)
+        if angle is not None:
+            return frame.with_elements([("Angle" if k == angle else k, v) for k, v in frame.items])
     theme = (frame.get("Theme") or "").strip().lower()
     if (
         frame.frame in ("Bringing", "Giving")
@@ -349,6 +376,7 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
     return frame
 
 
+_DEGREES = re.compile(r"\bdegrees?\b", re.I)
 _DIRECTION_WORD = re.compile(r"\b(?:left|right|forwards?|backwards?|back|ahead|straight)\b", re.I)
 
 

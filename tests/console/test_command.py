@@ -395,6 +395,32 @@ def test_places_said_with_a_relation_and_guiding_the_user(console):
     assert math.cos(right) == pytest.approx(0.0, abs=0.05) and math.sin(right) < 0
 
 
+def test_questions_about_the_robot_and_who_is_there(console):
+    runtime, feature, client = console
+    body = command(client, "where are you")
+    assert body["dialogue_state"] == "execute" and body["reply"] == "I will tell you where I am."
+    answer = next(a for a in body["actions"] if a["step"] == "answer")["text"]
+    pose = runtime.backend.latest_odometry.pose
+    area = runtime.backend.floor_plan.area_at(pose.x_m, pose.y_m)
+    assert answer.startswith(f"I am in the {area}"), answer
+    body = command(client, "who is in the room")
+    assert body["reply"] == "I will tell you who is in the room."
+    assert next(a for a in body["actions"] if a["step"] == "answer")["text"].startswith("I can")
+    # "is there a banana in the kitchen": "there" is no place; the place after the object is
+    body = command(client, "is there a banana in the kitchen")
+    assert body["frames"][0]["elements"].get("Location") == "in the kitchen"
+    assert next(a for a in body["actions"] if a["step"] == "answer")["text"].startswith(("Yes.", "No."))
+    # the angle said is turned, whatever element the parser put it in
+    body = command(client, "rotate 90 degrees")
+    assert body["reply"] == "I will turn by 90 degrees." and [a["command"] for a in body["actions"]] == [
+        "GoTo"
+    ]
+    feature.executor.cancel()
+    body = command(client, "come here")
+    assert body["reply"] == "I will come to you." and [a["command"] for a in body["actions"]] == ["GoTo"]
+    assert command(client, "wait here")["reply"] == "Stopping."
+
+
 def test_a_greeting_is_answered(console):
     _, _, client = console
     body = command(client, "hello robot")

@@ -151,7 +151,7 @@ def test_turns_say_their_angle_and_statements_agree_in_person():
 
 def test_stop_is_recognised_but_not_inside_other_commands():
     for text in ["stop", "Stop!", "robot, stop it now!", "please stop", "cancel that", "halt", "don't move",
-                 "stop following me"]:  # fmt: skip
+                 "stop following me", "wait here", "stay here"]:  # fmt: skip
         assert is_stop(text), text
     for text in ["stop the tv", "go to the bus stop", "bus stop", "wait for me in the kitchen", ""]:
         assert not is_stop(text), text
