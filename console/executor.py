@@ -242,19 +242,15 @@ class TaskExecutor:
         plan.steps.append(Step(f"look at {_text(target, bare=True)}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
 
     def _where_am_i(self) -> str:
-        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
+        """ "where are you": the robot's area and the furniture it stands by."""
+        odom = self._runtime.backend.latest_odometry
         if odom is None:
             return "I do not know where I am."
-        x, y = odom.pose.x_m, odom.pose.y_m
-        area = None if floor is None else floor.area_at(x, y)
-        near = None
-        if floor is not None and floor.furniture:
-            box = min(floor.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
-            near = box.name if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5 else None
-        if area is None:
+        loc = self._world.locate(Entity("robot", "robot", (), (odom.pose.x_m, odom.pose.y_m, 0.0)))
+        if loc.area is None:
             return "I am somewhere I cannot name."
-        room = f"the {area}" + ("" if area.endswith("room") else " area")
-        return f"I am in {room}" + (f", near the {near}." if near else ".")
+        room = f"the {loc.area}" + ("" if loc.area.endswith("room") else " area")
+        return f"I am in {room}" + (f", near the {loc.near}." if loc.near else ".")
 
     def _who_is_here(self) -> str:
         """ "who is in the room": the people tracked now, by name once recognised."""
