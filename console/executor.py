@@ -91,6 +91,8 @@ class TaskExecutor:
         plan = Plan(frame)
         if name == "Motion" and not frame.get("Goal") and (frame.get("Direction") or frame.get("Distance")):
             self._move(plan, frame)
+        elif name == "Motion" and not frame.get("Goal") and (frame.get("Path") or frame.get("Area")):
+            plan.problem = f"I cannot {describe(frame)} yet"  # "move along the wall": no such motion here
         elif name in ("Motion", "Arriving"):
             self._go(plan, by_element.get("Goal"), "go to")
         elif name == "Change_direction":

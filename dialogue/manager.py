@@ -34,7 +34,12 @@ REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
 # An element that fills a required one as well ("close the door": the door is the Container_portal).
 _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
     ("Closure", "Containing_object"): ("Container_portal",),
-    ("Motion", "Goal"): ("Direction", "Distance"),  # "move forward 2 meters", "go back"
+    ("Motion", "Goal"): (
+        "Direction",
+        "Distance",
+        "Path",
+        "Area",
+    ),  # "move forward 2 m", "go back", "move along the wall"
     ("Placing", "Goal"): ("Area",),  # "put it down"
 }
 
@@ -156,6 +161,9 @@ def describe(frame: CommandFrame) -> str:
     if name == "Motion" and not e.get("Goal") and (e.get("Direction") or e.get("Distance")):
         verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
         return " ".join(x for x in (verb, e.get("Direction", "forward"), e.get("Distance", "")) if x)
+    if name == "Motion" and not e.get("Goal") and (e.get("Path") or e.get("Area")):  # "move along the wall"
+        verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
+        return f"{verb} {e.get('Path') or e.get('Area')}"
     if name in ("Motion", "Arriving") and (e.get("Goal") or "").lower() in ("here", "over here"):
         return "come to you"  # "come here"
     if name in ("Motion", "Arriving"):

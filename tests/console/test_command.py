@@ -10,6 +10,7 @@ from console.api import create_api
 from console.command_feature import CommandFeature
 from console.runtime import ConsoleRuntime
 from dialogue.frames import CommandFrame
+from dialogue.manager import DialogueManager
 
 TOKEN = "command-test-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -419,6 +420,11 @@ def test_questions_about_the_robot_and_who_is_there(console):
     body = command(client, "come here")
     assert body["reply"] == "I will come to you." and [a["command"] for a in body["actions"]] == ["GoTo"]
     assert command(client, "wait here")["reply"] == "Stopping."
+    # a path with no goal is a motion the robot cannot make yet: said, not asked about
+    frame = CommandFrame("Motion", {"Path": "along the wall"}, lexical_unit="move")
+    assert DialogueManager().respond("move along the wall", [frame]).reply == "I will move along the wall."
+    (plan,) = feature.executor.plan_all([frame])
+    assert plan.problem == "I cannot move along the wall yet" and plan.steps == []
 
 
 def test_a_greeting_is_answered(console):
