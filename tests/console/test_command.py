@@ -10,6 +10,7 @@ from console.api import create_api
 from console.command_feature import CommandFeature
 from console.runtime import ConsoleRuntime
 from dialogue.frames import CommandFrame
+from dialogue.grounding import Entity
 from dialogue.manager import DialogueManager
 
 TOKEN = "command-test-token-0123456789"
@@ -406,7 +407,17 @@ def test_questions_about_the_robot_and_who_is_there(console):
     assert answer.startswith(f"I am in the {area}"), answer
     body = command(client, "who is in the room")
     assert body["reply"] == "I will tell you who is in the room."
-    assert next(a for a in body["actions"] if a["step"] == "answer")["text"].startswith("I can")
+    # no people feature in this console: nobody is tracked
+    assert next(a for a in body["actions"] if a["step"] == "answer")["text"] == "I cannot see anybody."
+    tracks = [Entity("person:track:7", "person", ("Alice",), (1.0, 1.0, 0.0)),
+              Entity("person:track:8", "person", (), (2.0, 2.0, 0.0))]  # fmt: skip
+    feature.world._sources.append(lambda: tracks)  # what the people feature adds for its tracks
+    try:
+        body = command(client, "who is in the room")
+    finally:
+        feature.world._sources.pop()
+    answer = next(a for a in body["actions"] if a["step"] == "answer")["text"]
+    assert answer == "I can see Alice and 1 person I do not know."
     # "is there a banana in the kitchen": "there" is no place; the place after the object is
     body = command(client, "is there a banana in the kitchen")
     assert body["frames"][0]["elements"].get("Location") == "in the kitchen"
