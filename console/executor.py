@@ -136,10 +136,10 @@ class TaskExecutor:
             item, category = _text(by_element.get("Item")), frame.get("Category")
             if frame.mood == "statement":
                 pass  # "this is the kitchen", "I am thirsty": the confirmation acknowledged it
-            elif category:  # "this is the kitchen": acknowledged, it does not stop the rest
-                plan.answer = f"OK, {item} {be_for(item)} {_second_person(category)}."
+            elif category:  # "is this the kitchen?": the room the robot is in, else it does not know
+                plan.answer = self._is_this(item, by_element.get("Category"))
             else:
-                plan.problem = "I did not understand what you told me"
+                plan.problem = "I did not understand what you asked"
         elif name == "Bringing" and guides(frame):  # "take me to the laundry room": lead the way
             goal = by_element.get("Goal")
             if self._go(plan, goal, "take you to") is not None:
@@ -253,6 +253,19 @@ class TaskExecutor:
             return "I am somewhere I cannot name."
         room = f"the {loc.area}" + ("" if loc.area.endswith("room") else " area")
         return f"I am in {room}" + (f", near the {loc.near}." if loc.near else ".")
+
+    def _is_this(self, item: str, category: Grounding | None) -> str:
+        """ "is this the kitchen?": yes or no from the area the robot stands in."""
+        asked, said = _entity(category), _text(category)
+        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
+        here = None if odom is None or floor is None else floor.area_at(odom.pose.x_m, odom.pose.y_m)
+        if item.lower() in ("this", "here", "this room", "it") and asked is not None and self._is_area(asked):
+            if here is None:
+                return "I do not know which room I am in."
+            if asked.id.endswith(f":{here}"):
+                return f"Yes, this is the {here}."
+            return f"No, I think this is the {here}" + ("." if here.endswith("room") else " area.")
+        return f"I do not know whether {item} {be_for(item)} {_second_person(said)}."
 
     def _who_is_here(self) -> str:
         """ "who is in the room": the people tracked now, by name once recognised."""

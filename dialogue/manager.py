@@ -213,8 +213,11 @@ def describe(frame: CommandFrame) -> str:
     if name == "Being_in_category":
         item, category = e.get("Item"), e.get("Category")
         if not (item and category):
-            return "remember that"
-        return f"remember that {item} {'are' if item.lower() in ('you', 'we', 'they') else 'is'} {category}"
+            return "tell you what it is"
+        # asked ("is this the kitchen?"); what the user tells is acknowledged instead (told_clause)
+        return (
+            f"tell you whether {item} {'are' if item.lower() in ('you', 'we', 'they') else 'is'} {category}"
+        )
     # Attaching, Manipulation and anything else: the verb the user said and its elements
     said = [v for k, v in e.items() if k not in ("Agent", "Manner")]
     if frame.lexical_unit:
@@ -358,6 +361,11 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         )
         if theme and m:
             return frame.with_elements([(k, m.group(1) if k == "Location" else v) for k, v in frame.items])
+    if frame.frame == "Being_in_category" and not frame.get("Item"):
+        # "is this the kitchen": the parser left the item inside the Category
+        m = re.match(r"^(this|that|it|here)\s+(.+)$", (frame.get("Category") or "").strip(), re.I)
+        if m:
+            return frame.with_elements({"Item": m.group(1), "Category": m.group(2)})
     if frame.frame == "Change_direction" and not frame.get("Angle"):
         # "rotate 90 degrees" with the angle labelled as another element
         angle = next((k for k, v in frame.items if _DEGREES.search(v)), None)

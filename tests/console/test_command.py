@@ -431,6 +431,15 @@ def test_questions_about_the_robot_and_who_is_there(console):
     body = command(client, "come here")
     assert body["reply"] == "I will come to you." and [a["command"] for a in body["actions"]] == ["GoTo"]
     assert command(client, "wait here")["reply"] == "Stopping."
+    # "is this the kitchen?" is asked, not told: answered from the area the robot stands in
+    pose = runtime.backend.latest_odometry.pose
+    here = runtime.backend.floor_plan.area_at(pose.x_m, pose.y_m)
+    other = next(a.name for a in runtime.backend.floor_plan.areas if a.name != here)
+    frame = CommandFrame("Being_in_category", {"Item": "this", "Category": f"the {other}"})
+    (plan,) = feature.executor.plan_all([frame])
+    assert plan.answer is not None and plan.answer.startswith(f"No, I think this is the {here}")
+    (plan,) = feature.executor.plan_all([frame.with_elements({"Item": "this", "Category": f"the {here}"})])
+    assert plan.answer == f"Yes, this is the {here}."
     # a path with no goal is a motion the robot cannot make yet: said, not asked about
     frame = CommandFrame("Motion", {"Path": "along the wall"}, lexical_unit="move")
     assert DialogueManager().respond("move along the wall", [frame]).reply == "I will move along the wall."

@@ -145,7 +145,7 @@ def test_turns_say_their_angle_and_statements_agree_in_person():
     )
     assert describe(CommandFrame("Change_direction", {"Angle": "45 degrees"})) == "turn by 45 degrees"
     assert describe(CommandFrame("Being_in_category", {"Item": "I", "Category": "thirsty"})) == (
-        "remember that you are thirsty"
+        "tell you whether you are thirsty"
     )
 
 
@@ -265,3 +265,10 @@ def test_a_direction_said_as_an_area_is_a_direction():
     frame = CommandFrame("Motion", {"Theme": "you", "Distance": "a little bit", "Area": "to the right"})
     turn = DialogueManager().respond("can you move a little bit to the right", [frame])
     assert turn.kind == "execute" and turn.frames[0].get("Direction") == "to the right"
+
+
+def test_a_room_question_keeps_its_item():
+    frame = CommandFrame("Being_in_category", {"Category": "this the kitchen"})
+    turn = DialogueManager().respond("is this the kitchen", [frame])
+    assert dict(turn.frames[0].items) == {"Item": "this", "Category": "the kitchen"}
+    assert turn.frames[0].mood == "" and turn.reply == "I will tell you whether this is the kitchen."
