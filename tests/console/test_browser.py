@@ -135,8 +135,11 @@ def test_operator_drives_and_stops_the_robot(console):
         assert forward is not None
         page.mouse.move(forward["x"] + forward["width"] / 2, forward["y"] + forward["height"] / 2)
         page.mouse.down()
-        speeds = []
-        for _ in range(12):
+        # hold until the base has driven for a few samples (on a loaded 2-core machine the
+        # page's first teleop message was seen to take over 1.2 s); 8 s at most
+        speeds: list[float] = []
+        deadline = time.monotonic() + 8.0
+        while time.monotonic() < deadline and sum(v > 0 for v in speeds) < 5:
             time.sleep(0.1)
             speeds.append(status(console)["velocity"]["linear_mps"])
         page.mouse.up()
