@@ -108,8 +108,10 @@ class CommandFeature(Feature):
                     reply = f"Sorry, {problems[0]}."
                     first = next(k for k, p in enumerate(plans) if p.problem)
                     done = confirmation([p.frame for p in plans[:first]])
-                    if done:  # what comes before the problem is still done
-                        reply = f"{done} But sorry, {problems[0]}." if "I will" in done else f"{done} {reply}"
+                    if any(p.frame.mood != "statement" for p in plans[:first]):  # done before the problem
+                        reply = f"{done} But sorry, {problems[0]}."
+                    elif done:  # only acknowledged: "OK, a book is on the shelf. Sorry, ..."
+                        reply = f"{done} {reply}"
                 self.executor.start(plans, announce=None if problems else reply)
                 for plan in plans:
                     actions += [s.to_dict() for s in plan.steps]

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field, replace
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
-from dialogue.manager import be_for, describe, guides
+from dialogue.manager import asks_about_robot, be_for, describe, guides
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
 from .runtime import ConsoleRuntime
-from .world_model import USER, ConsoleWorldModel
+from .world_model import USER, ConsoleWorldModel, area_phrase
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +112,7 @@ class TaskExecutor:
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
             plan.answer = self._what_is_at(by_element["Location"])
-        elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() == "you":
+        elif asks_about_robot(frame):
             plan.answer = self._where_am_i()  # "where are you"
         elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() in (
             "who",
@@ -229,9 +229,8 @@ class TaskExecutor:
         if entity is not None and entity.id == USER.id:  # the user stands where the command was given
             plan.answer = "I am looking at you."
             return
-        if entity is not None and entity.id.startswith("place:"):  # look at the table, not where one stands
-            name = entity.id.removeprefix("place:")
-            entity = next((e for e in self._world.entities() if e.id == f"furniture:{name}"), entity)
+        if entity is not None:  # look at the table, not where one stands
+            entity = self._as_furniture(entity)
         if entity is None or entity.position_m is None:
             what = _text(target, bare=True)
             plan.problem = f"I do not know where {what} {be_for(what)}"
@@ -251,20 +250,23 @@ class TaskExecutor:
         loc = self._world.locate(Entity("robot", "robot", (), (odom.pose.x_m, odom.pose.y_m, 0.0)))
         if loc.area is None:
             return "I am somewhere I cannot name."
-        room = f"the {loc.area}" + ("" if loc.area.endswith("room") else " area")
-        return f"I am in {room}" + (f", near the {loc.near}." if loc.near else ".")
+        return f"I am in {area_phrase(loc.area)}" + (f", near the {loc.near}." if loc.near else ".")
+
+    def _robot_area(self) -> str | None:
+        """The area the robot stands in now, if the floor plan names one."""
+        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
+        return None if odom is None or floor is None else floor.area_at(odom.pose.x_m, odom.pose.y_m)
 
     def _is_this(self, item: str, category: Grounding | None) -> str:
         """ "is this the kitchen?": yes or no from the area the robot stands in."""
         asked, said = _entity(category), _text(category)
-        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
-        here = None if odom is None or floor is None else floor.area_at(odom.pose.x_m, odom.pose.y_m)
+        here = self._robot_area()
         if item.lower() in ("this", "here", "this room", "it") and asked is not None and self._is_area(asked):
             if here is None:
                 return "I do not know which room I am in."
             if asked.id.endswith(f":{here}"):
                 return f"Yes, this is the {here}."
-            return f"No, I think this is the {here}" + ("." if here.endswith("room") else " area.")
+            return f"No, I think this is {area_phrase(here)}."
         return f"I do not know whether {item} {be_for(item)} {_second_person(said)}."
 
     def _who_is_here(self) -> str:
@@ -286,14 +288,20 @@ class TaskExecutor:
         theme, where = by_element.get("Theme"), by_element.get("Location") or by_element.get("Place")
         entity, place = _entity(theme), _entity(where)
         if theme is not None and theme.text.strip().lower() == "you":  # "you are in the bedroom"
-            odom, plan = self._runtime.backend.latest_odometry, self._world.floor_plan
-            area = None if odom is None or plan is None else plan.area_at(odom.pose.x_m, odom.pose.y_m)
+            area = self._robot_area()
             if area is None or place is None or not self._is_area(place) or place.id.endswith(f":{area}"):
                 return None
-            return f"I think I am in the {area}" + ("." if area.endswith("room") else " area.")
+            return f"I think I am in {area_phrase(area)}."
         if entity is None or not entity.id.startswith("object:") or self._is_at(entity, place) is not False:
             return None  # furniture ("there are six chairs") is not moved about
         return f"My map has {_text(theme)} {self._world.describe_location(entity)}."
+
+    def _as_furniture(self, entity: Entity) -> Entity:
+        """The piece of furniture a standing place is named after ("place:couch" -> the couch), else `entity`."""
+        if not entity.id.startswith("place:"):
+            return entity
+        name = entity.id.removeprefix("place:")
+        return next((e for e in self._world.entities() if e.id == f"furniture:{name}"), entity)
 
     def _start_pose(self) -> tuple[float, float, float] | None:
         """(x, y, yaw) where the steps planned so far leave the robot, else where it is now."""
@@ -357,7 +365,7 @@ class TaskExecutor:
             entity = USER  # "come here": where the command was given
         if entity is None:
             what = _text(grounding, bare=True)
-            if what.lower() in ("there", "here", "it", "that"):  # "go there" with no place named before
+            if what.lower() in ("there", "it", "that"):  # "go there" with no place named before
                 plan.problem = f'I do not know which place you mean by "{what}"'
             else:
                 plan.problem = f"I do not know where {what} {be_for(what)}"
@@ -405,11 +413,9 @@ class TaskExecutor:
         entity = _entity(goal)
         if self._go(plan, goal, "go to") is None or entity is None:
             return
-        kind, _, name = entity.id.partition(":")
-        floor = self._world.floor_plan
-        furniture = set() if floor is None else {b.name for b in floor.furniture}
         # onto the furniture itself, also when the goal came as its standing place ("go to the couch and put it there")
-        on = name if kind == "furniture" or (kind == "place" and name in furniture) else None
+        target = self._as_furniture(entity)
+        on = target.id.removeprefix("furniture:") if target.id.startswith("furniture:") else None
         plan.steps.append(Step(f"put it {_text(goal)}", PutDown(on=on)))
 
     # --- execution -----------------------------------------------------------------------

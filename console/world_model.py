@@ -107,8 +107,13 @@ class ConsoleWorldModel:
         if loc.near:
             parts.append(f"on the {loc.near}")
         if loc.area:
-            parts.append(f"in the {loc.area}" + ("" if loc.area.endswith("room") else " area"))
+            parts.append(f"in {area_phrase(loc.area)}")
         return ", ".join(parts) if parts else "somewhere I cannot describe"
+
+
+def area_phrase(area: str) -> str:
+    """How a reply names an area: "the kitchen area", "the living room"."""
+    return f"the {area}" + ("" if area.endswith("room") else " area")
 
 
 def _nearest_place(plan: FloorPlan, x: float, y: float) -> Place | None:

@@ -34,12 +34,8 @@ REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
 # An element that fills a required one as well ("close the door": the door is the Container_portal).
 _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
     ("Closure", "Containing_object"): ("Container_portal",),
-    ("Motion", "Goal"): (
-        "Direction",
-        "Distance",
-        "Path",
-        "Area",
-    ),  # "move forward 2 m", "go back", "move along the wall"
+    # "move forward 2 m", "go back", "move along the wall"
+    ("Motion", "Goal"): ("Direction", "Distance", "Path", "Area"),
     ("Placing", "Goal"): ("Area",),  # "put it down"
 }
 
@@ -99,8 +95,8 @@ _COUNTS = _words("two three four five six seven eight nine ten eleven twelve twe
 def be_for(subject: str) -> str:
     """ "is" or "are" for a noun phrase, by its head: "the keys", "my glasses", "the mug and the
     cup", "two sinks" -> "are"; "a bed with two lamps", "a pack of napkins" -> "is"."""
-    text = _QUANTITY.sub("", subject.lower().strip())
-    if _QUANTITY.match(subject.lower().strip()):
+    text = subject.lower().strip()
+    if _QUANTITY.match(text):
         return "are"  # "a lot of couches"
     words = text.split()
     if not words:
@@ -158,11 +154,10 @@ def describe(frame: CommandFrame) -> str:
         return f"put {theme} {_with_prep(e.get('Goal', 'down'), 'on')}"
     if name == "Releasing":
         return f"release {theme}"
+    verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
     if name == "Motion" and not e.get("Goal") and (e.get("Direction") or e.get("Distance")):
-        verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
         return " ".join(x for x in (verb, e.get("Direction", "forward"), e.get("Distance", "")) if x)
     if name == "Motion" and not e.get("Goal") and (e.get("Path") or e.get("Area")):  # "move along the wall"
-        verb = frame.lexical_unit if frame.lexical_unit in ("come", "move", "go", "drive", "walk") else "move"
         return f"{verb} {e.get('Path') or e.get('Area')}"
     if name in ("Motion", "Arriving") and (e.get("Goal") or "").lower() in ("here", "over here"):
         return "come to you"  # "come here"
@@ -215,9 +210,7 @@ def describe(frame: CommandFrame) -> str:
         if not (item and category):
             return "tell you what it is"
         # asked ("is this the kitchen?"); what the user tells is acknowledged instead (told_clause)
-        return (
-            f"tell you whether {item} {'are' if item.lower() in ('you', 'we', 'they') else 'is'} {category}"
-        )
+        return f"tell you whether {item} {be_for(item)} {category}"
     # Attaching, Manipulation and anything else: the verb the user said and its elements
     said = [v for k, v in e.items() if k not in ("Agent", "Manner")]
     if frame.lexical_unit:
@@ -257,7 +250,7 @@ def _with_prep(text: str, default: str) -> str:
     return f"{default} {text}"
 
 
-def _asks_about_robot(frame: CommandFrame) -> bool:
+def asks_about_robot(frame: CommandFrame) -> bool:
     """ "where are you": the robot is the Theme asked about (not an object still to be named)."""
     return frame.frame == "Being_located" and (frame.get("Theme") or "").strip().lower() == "you"
 
@@ -304,7 +297,7 @@ class DialogueManager:
         frames = tuple(_normalise(f, text) for f in _fold(frames))
         frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         for frame in frames:
-            if frame.mood == "statement" or guides(frame) or _asks_about_robot(frame):
+            if frame.mood == "statement" or guides(frame) or asks_about_robot(frame):
                 continue  # told, not asked; "take me to X"; "where are you"
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
@@ -414,7 +407,7 @@ def told_clause(frame: CommandFrame) -> str:
     if not subject:
         return "I see"
     subject = _subject(subject)
-    be = {"I": "am", "you": "are"}.get(subject) or be_for(subject)
+    be = "am" if subject == "I" else be_for(subject)
     if not what:
         return f"there {be} {subject}"
     return f"{subject} {be} {_second_person(what)}"
