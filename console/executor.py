@@ -111,7 +111,7 @@ class TaskExecutor:
         elif name == "Being_located" and frame.mood == "statement":
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
-            plan.answer = self._what_is_at(by_element["Location"])
+            plan.answer = self._what_is_at(self._here(by_element["Location"]))
         elif asks_about_robot(frame):
             plan.answer = self._where_am_i()  # "where are you"
         elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() in (
@@ -188,6 +188,9 @@ class TaskExecutor:
             ground = by_element.get("Ground")
             if self._go(plan, ground, "go to") is not None and ground is not None:
                 plan.answer = self._what_is_at(ground)
+        elif name == "Perception_active" and by_element.get("Phenomenon") is None:
+            # "look around": what the map has where the robot is
+            plan.answer = self._what_is_at(self._here(Grounding("Location", "here", "unresolved")))
         elif name == "Perception_active":
             self._face(plan, by_element.get("Phenomenon"))
         else:  # device states, doors and the like: the simulated home has none to act on or see
@@ -257,6 +260,18 @@ class TaskExecutor:
         odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
         return None if odom is None or floor is None else floor.area_at(odom.pose.x_m, odom.pose.y_m)
 
+    def _here(self, where: Grounding) -> Grounding:
+        """ "here" as a place unknown to the map: the area the robot is in (or will be in, after
+        the steps planned before it); any other grounding as it is."""
+        if where.entity is not None or where.text.strip().lower() not in ("here", "in here"):
+            return where
+        start, floor = self._start_pose(), self._world.floor_plan
+        area = None if start is None or floor is None else floor.area_at(start[0], start[1])
+        entity = next((e for e in self._world.entities() if e.id == f"area:{area}"), None)
+        if area is None or entity is None:
+            return where
+        return replace(where, text=area_phrase(area), status="grounded", entity=entity, confidence=1.0)
+
     def _is_this(self, item: str, category: Grounding | None) -> str:
         """ "is this the kitchen?": yes or no from the area the robot stands in."""
         asked, said = _entity(category), _text(category)
@@ -316,7 +331,9 @@ class TaskExecutor:
         if place is None:
             return f"I do not know where {_text(where)} {be_for(_text(where))}."
         things = [e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, place)]
-        phrase = _text(where)
+        phrase = re.sub(
+            r"^(?:to|into|towards?)\s+", "", _text(where), flags=re.IGNORECASE
+        )  # "go to X and ... there"
         if phrase.split()[0].lower() not in _LEADING_PREPOSITIONS:  # "the kitchen" -> "in the kitchen"
             phrase = ("in " if self._is_area(place) else "on ") + phrase
         if not things:
@@ -682,11 +699,18 @@ def _asks_what(text: str | None) -> bool:
 
 def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list[CommandFrame]:
     """ "bring me the banana and the book": one errand per object (the robot carries one thing
-    at a time). Split only where every part names a different object of the map, so names
-    with "and" in them stay whole."""
-    if frame.frame not in ("Bringing", "Giving", "Taking", "Locating", "Being_located"):
+    at a time); "go to the kitchen, the bedroom and the hall": one trip per place. Split only
+    where every part names a different object (place) of the map, so names with "and" in them
+    stay whole."""
+    elements: tuple[str, ...]
+    kinds: tuple[str, ...]
+    if frame.frame in ("Motion", "Arriving"):
+        elements, kinds = ("Goal",), ("area:", "place:", "furniture:")
+    elif frame.frame in ("Bringing", "Giving", "Taking", "Locating", "Being_located"):
+        elements, kinds = ("Theme", "Sought_entity"), ("object:",)
+    else:
         return [frame]
-    for element in ("Theme", "Sought_entity"):
+    for element in elements:
         text = frame.get(element)
         if not text or not re.search(r"\band\b", text, re.IGNORECASE):
             continue
@@ -694,7 +718,7 @@ def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list
             return [frame]  # a name with "and" in it ("salt and pepper")
         parts = [p.strip(" ,") for p in re.split(r",|\band\b", text, flags=re.IGNORECASE) if p.strip(" ,")]
         found = [_entity(ground_element(element, p, entities)) for p in parts]
-        ids = [e.id for e in found if e is not None and e.id.startswith("object:")]
+        ids = [e.id for e in found if e is not None and e.id.startswith(kinds)]
         if len(parts) < 2 or len(ids) != len(parts) or len(set(ids)) != len(ids):
             return [frame]
         return [

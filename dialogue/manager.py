@@ -75,6 +75,24 @@ _STOP_RE = re.compile(
     re.IGNORECASE,
 )
 
+# "look left", "look to the right", "look behind you": the robot has no head to turn, so it
+# turns its base (the parser reads these as Perception_active with no phenomenon, or not at all)
+_LOOK_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please|now|can you|could you)\W*\s*)*"
+    r"look\s+(?:to\s+(?:the|your)\s+)?(?P<way>left|right|back|behind(?: you)?)(?:\s+please)?\W*$",
+    re.IGNORECASE,
+)
+
+
+def look_turn(text: str) -> CommandFrame | None:
+    """ "look left" as the turn it asks for (``Change_direction``), else None."""
+    m = _LOOK_RE.match(text.strip())
+    if m is None:
+        return None
+    way = m.group("way").lower()
+    return CommandFrame("Change_direction", {"Direction": "around" if way.startswith("behind") else way},
+                        lexical_unit="turn")  # fmt: skip
+
 
 def _words(text: str) -> frozenset[str]:
     return frozenset(text.split())
@@ -282,6 +300,9 @@ class DialogueManager:
     def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
         """Answer an utterance given the frames the parser found in it."""
         frames = tuple(frames)
+        look = look_turn(text)  # the whole utterance is "look <direction>": no other reading
+        if look is not None:
+            frames = (look,)
         social = None if frames else next((r for pattern, r in _SOCIAL if pattern.match(text.strip())), None)
         if social is not None:  # "hello", "thank you": answered, and an open question stays open
             self.history.append((text, social))
@@ -354,6 +375,22 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         )
         if theme and m:
             return frame.with_elements([(k, m.group(1) if k == "Location" else v) for k, v in frame.items])
+    if (
+        frame.frame == "Being_in_category"
+        and (frame.get("Item") or "").strip().lower() in ("what", "who")
+        and (frame.get("Category") or "").strip().lower() in ("there", "here")
+    ):  # "what is there": what is at a place, not what kind of thing "there" is
+        return CommandFrame(
+            "Being_located",
+            {"Theme": frame.get("Item") or "", "Location": frame.get("Category") or ""},
+            lexical_unit=frame.lexical_unit,
+        )
+    if (
+        frame.frame in ("Inspecting", "Perception_active")
+        and re.match(r"^\W*what\b", text.strip(), re.I)
+        and all(v.strip().lower() == "you" for _, v in frame.items)
+    ):  # "what do you see": look around, nothing to inspect named
+        return CommandFrame("Perception_active", lexical_unit="see")
     if frame.frame == "Being_in_category" and not frame.get("Item"):
         # "is this the kitchen": the parser left the item inside the Category
         m = re.match(r"^(this|that|it|here)\s+(.+)$", (frame.get("Category") or "").strip(), re.I)

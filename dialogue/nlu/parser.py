@@ -16,7 +16,7 @@ import math
 import threading
 import unicodedata
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -130,6 +130,8 @@ class ParsedFrame:
     elements: tuple[ParsedElement, ...]
     confidence: float
     lemma: str = ""
+    #: character offset of the lexical unit in the sentence
+    start: int = 0
 
     def to_command_frame(self) -> CommandFrame:
         """The frame as a CommandFrame (element type -> span text, and the lexical unit's lemma)."""
@@ -279,6 +281,14 @@ class FrameParser:
             spatial = spatial_relations(tokens, map_points(entities))
         with self._lock:
             parsed, unknown = self._parse_tokens(tokens, spatial)
+        for start, end, prefix in _reported_clauses(tokens):
+            if any(start <= p.start < end for p in parsed):
+                continue  # the CRF read the clause in place
+            sub = self.parse(prefix + clean[start:end], entities, memoised=memoised)
+            shift = start - len(prefix)
+            parsed.extend(_shifted(p, shift) for p in sub.parsed)
+            unknown = [u for u in unknown if u.lower() not in _REPORTING]
+        parsed.sort(key=lambda p: p.start)
         if not parsed:
             why = NO_COMMAND
             if unknown:
@@ -314,7 +324,7 @@ class FrameParser:
         view = SentenceView(tokens) if predicates else None
         out = []
         for frame, lu, head, confidence in predicates:
-            best: tuple[float, str, list[ParsedElement], float] | None = None
+            best: tuple[float, str, tuple[list[ParsedElement], list[ParsedElement]], float] | None = None
             lemmas = {tokens[i].lemma for i in lu}
             relation = (
                 map_relation(tokens, spatial, head)
@@ -322,25 +332,28 @@ class FrameParser:
                 else None
             )
             for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
-                elements = self._elements(tokens, cand, lu, head, heads, spatial, view)
+                found = self._elements(tokens, cand, lu, head, heads, spatial, view)
                 fit = math.log(max(marginal, 1e-6)) + self.decoding.signature_weight * math.log(
-                    self._signature_p(cand, elements)
+                    self._signature_p(cand, found[0])
                 )
                 if relation is not None:
                     fit += self.decoding.map_weight * math.log(self._relation_p(cand, relation))
                 if best is None or fit > best[0]:
-                    best = (fit, cand, elements, marginal)
+                    best = (fit, cand, found, marginal)
             assert best is not None
-            _, frame, elements, confidence = best
-            out.append(
-                ParsedFrame(
-                    frame,
-                    span_text(tokens, lu[0], lu[-1] + 1),
-                    tuple(elements),
-                    round(confidence, 3),
-                    lemma=" ".join(tokens[i].lemma for i in lu),
+            _, frame, (elements, repeats), confidence = best
+            # "go to the kitchen and then (to) the bathroom": one frame per coordinated element
+            for part in (elements, *_coordinated(tokens, lu, head, elements, repeats)):
+                out.append(
+                    ParsedFrame(
+                        frame,
+                        span_text(tokens, lu[0], lu[-1] + 1),
+                        tuple(part),
+                        round(confidence, 3),
+                        lemma=" ".join(tokens[i].lemma for i in lu),
+                        start=tokens[lu[0]].idx,
+                    )
                 )
-            )
         if not out and not unknown:
             unknown = [t.text for t in tokens if t.pos == "VERB" and t.lemma not in self._known_lemmas]
         return out, unknown
@@ -413,7 +426,8 @@ class FrameParser:
         heads: list[int],
         spatial: list[str] | None,
         view: SentenceView | None = None,
-    ) -> list[ParsedElement]:
+    ) -> tuple[list[ParsedElement], list[ParsedElement]]:
+        """The elements (one per type), and later spans of a type already found."""
         feats = argument_features(
             tokens,
             frame=frame,
@@ -425,24 +439,137 @@ class FrameParser:
             subtree=self._subtree,
         )
         elements: list[ParsedElement] = []
+        repeats: list[ParsedElement] = []
         seen = set()
         allowed = self._allowed.get(frame)
         for etype, s0, e0 in _spans(self._arguments.tag(feats)):
             s, e = _trim(tokens, s0, e0)
             if self.decoding.cut_loose_ends:
                 s, e = _trim(tokens, *_cut_loose_ends(tokens, s, e))
-            if etype in seen or s >= e or any(s <= i < e for i in lu):
+            if s >= e or any(s <= i < e for i in lu):
                 continue
             if allowed is not None and etype not in allowed:
                 continue
+            (repeats if etype in seen else elements).append(_make_element(tokens, etype, s, e))
             seen.add(etype)
-            h = semantic_head(tokens, s, e)
-            start_char = tokens[s].idx
-            end_char = tokens[e - 1].idx + len(tokens[e - 1].text)
-            elements.append(
-                ParsedElement(etype, span_text(tokens, s, e), start_char, end_char, tokens[h].text)
-            )
-        return elements
+        return elements, repeats
+
+
+def _coordinated(
+    tokens: list[Token],
+    lu: list[int],
+    head: int,
+    elements: list[ParsedElement],
+    repeats: list[ParsedElement],
+) -> list[list[ParsedElement]]:
+    """Elements of the same type coordinated with one of `elements`, each on its own (one
+    frame each): "to the kitchen and then to the bathroom" (the CRF tags both Goals), and
+    the elided "to the kitchen and then in the bathroom" (a prepositional phrase coordinated
+    with the verb, after an element that starts with a preposition)."""
+    if not elements:
+        return []
+    taken = {i for e in elements for i in _token_range(tokens, e)} | set(lu)
+    out: list[list[ParsedElement]] = []
+    last = {e.type: e for e in elements}
+    for e in repeats:
+        first = last.get(e.type)
+        if first is not None and first.end <= e.start and _joined(tokens, first, e):
+            out.append([e])
+            last[e.type] = e
+            taken.update(_token_range(tokens, e))
+    for t in tokens:
+        if t.i in taken or t.pos != "ADP" or t.dep != "conj" or t.head != head:
+            continue
+        before = [e for e in elements + [x for part in out for x in part] if e.end <= t.idx]
+        prior = max(before, key=lambda e: e.end, default=None)
+        if prior is None or tokens[_token_range(tokens, prior)[0]].pos != "ADP":
+            continue
+        end = _subtree_end(tokens, t.i)
+        if any(i in taken for i in range(t.i, end)):
+            continue
+        piece = _make_element(tokens, prior.type, t.i, end)
+        if _joined(tokens, prior, piece):
+            out.append([piece])
+            taken.update(range(t.i, end))
+    return out
+
+
+#: "tell me where the mug is": verbs that ask for their clause to be answered (no HuRIC frame)
+_REPORTING = frozenset(["tell", "say"])
+
+
+def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
+    """The clauses a user asks to be told ("tell me | where the mug is", "can you tell me | if
+    the door is open") as (start char, end char, prefix): each is parsed as a command of its
+    own, a yes/no one ("if", "whether") as "check if ..."."""
+    out = []
+    for t in tokens:
+        if t.lemma not in _REPORTING or t.pos != "VERB":
+            continue
+        for c in tokens:
+            if c.head != t.i or c.dep != "ccomp" or c.i == t.i:
+                continue
+            s, e = _subtree(tokens, c.i)
+            if s <= t.i:
+                continue
+            prefix = "check " if tokens[s].lower in ("if", "whether") else ""
+            out.append((tokens[s].idx, tokens[e - 1].idx + len(tokens[e - 1].text), prefix))
+    return out
+
+
+def _shifted(frame: ParsedFrame, by: int) -> ParsedFrame:
+    """A frame parsed from a part of the sentence, with offsets in the whole sentence."""
+    elements = tuple(replace(e, start=e.start + by, end=e.end + by) for e in frame.elements)
+    return replace(frame, elements=elements, start=frame.start + by)
+
+
+def _subtree(tokens: list[Token], i: int) -> tuple[int, int]:
+    """The token range [first, last + 1) of `i` and everything that depends on it."""
+    inside = []
+    for j in range(len(tokens)):
+        k, hops = j, 0
+        while k != i and tokens[k].head != k and hops < len(tokens):
+            k, hops = tokens[k].head, hops + 1
+        if k == i:
+            inside.append(j)
+    return min(inside), max(inside) + 1
+
+
+def _make_element(tokens: list[Token], etype: str, s: int, e: int) -> ParsedElement:
+    h = semantic_head(tokens, s, e)
+    end_char = tokens[e - 1].idx + len(tokens[e - 1].text)
+    return ParsedElement(etype, span_text(tokens, s, e), tokens[s].idx, end_char, tokens[h].text)
+
+
+def _token_range(tokens: list[Token], element: ParsedElement) -> list[int]:
+    return [t.i for t in tokens if element.start <= t.idx < element.end]
+
+
+def _subtree_end(tokens: list[Token], i: int) -> int:
+    """One past the last token of the contiguous run after `i` that descends from it."""
+    end = i + 1
+    while end < len(tokens):
+        j, hops = end, 0
+        while tokens[j].head != j and j != i and hops < len(tokens):
+            j, hops = tokens[j].head, hops + 1
+        if j != i:
+            break
+        end += 1
+    return end
+
+
+#: What may stand between two coordinated elements: "and", "or", "then", "also", commas.
+_JOINERS = frozenset(["and", "or", "then", "also", "after", "that", ",", "finally"])
+
+
+def _joined(tokens: list[Token], first: ParsedElement, second: ParsedElement) -> bool:
+    """Whether only a coordination ("and then", ",") stands between two elements."""
+    between = [t for t in tokens if first.end <= t.idx < second.start]
+    return (
+        bool(between)
+        and all(t.lower in _JOINERS for t in between)
+        and any(t.dep == "cc" or t.text == "," for t in between)
+    )
 
 
 def _trim(tokens: list[Token], start: int, end: int) -> tuple[int, int]:

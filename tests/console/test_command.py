@@ -454,6 +454,49 @@ def test_a_greeting_is_answered(console):
     assert body["frames"] == [] and body["actions"] == []
 
 
+def test_several_places_and_what_is_there(console):
+    """Coordinated goals are one trip each (also an elided second goal); "tell me what is
+    there" after a trip answers for the place just named; "here" is the robot's area."""
+    runtime, feature, client = console
+    body = command(client, "go to the kitchen, the couch and the living room")
+    assert [a["step"] for a in body["actions"]] == ["go to kitchen", "go to couch", "go to living room"]
+    feature.executor.cancel()
+    body = command(client, "go to the kitchen and then in the living room")
+    assert body["cfr"] == 'MOTION(goal:"to the kitchen")#MOTION(goal:"in the living room")'
+    assert [a["step"] for a in body["actions"]] == ["go to kitchen", "go to living room"]
+    feature.executor.cancel()
+    body = command(client, "go to the kitchen and tell me what is there")
+    assert body["reply"] == "I will go to the kitchen and then tell you what is there."
+    answer = body["actions"][-1]["text"]
+    assert answer.startswith("In the kitchen there are the ") and "banana" in answer
+    feature.executor.cancel()
+    time.sleep(0.3)
+    pose = runtime.backend.latest_odometry.pose
+    area = runtime.backend.floor_plan.area_at(pose.x_m, pose.y_m)
+    for text in ("what is here", "look around", "what do you see"):
+        body = command(client, text)
+        assert body["actions"][-1]["step"] == "answer", text
+        assert body["actions"][-1]["text"].startswith(f"In the {area}"), (text, body["actions"])
+    body = command(client, "tell me where the banana is")
+    assert body["actions"][-1]["text"].startswith("The banana is ")
+
+
+def test_look_left_turns_the_base(console):
+    """The robot has no head to turn: "look left" turns the base, from where it stands."""
+    runtime, feature, client = console
+    cases = (("look left", "left", math.pi / 2), ("robot, look to the right", "right", -math.pi / 2),
+             ("look behind you", "around", math.pi))  # fmt: skip
+    for text, way, turn in cases:
+        body = command(client, text)
+        assert body["frames"] == [{"frame": "Change_direction", "elements": {"Direction": way}}], text
+        assert [a["step"] for a in body["actions"]] == [f"turn {way}"]
+        feature.executor.cancel()
+        time.sleep(0.3)
+        yaw = runtime.backend.latest_odometry.pose.yaw_rad
+        (plan,) = feature.executor.plan_all([CommandFrame.from_dict(body["frames"][0])])
+        assert math.cos(plan.steps[0].command.yaw_rad - (yaw + turn)) == pytest.approx(1.0, abs=0.02), text
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""

@@ -272,3 +272,39 @@ def test_a_room_question_keeps_its_item():
     turn = DialogueManager().respond("is this the kitchen", [frame])
     assert dict(turn.frames[0].items) == {"Item": "this", "Category": "the kitchen"}
     assert turn.frames[0].mood == "" and turn.reply == "I will tell you whether this is the kitchen."
+
+
+def test_look_in_a_direction_is_a_turn_whatever_the_parse():
+    manager = DialogueManager()
+    for text, frames, way in [
+        ("look left", [], "left"),
+        (
+            "robot, look to the right please",
+            [CommandFrame("Perception_active", {"Phenomenon": "to the"})],
+            "right",
+        ),
+        ("look behind you", [CommandFrame("Locating", {"Sought_entity": "behind you"})], "around"),
+    ]:
+        turn = manager.respond(text, frames)
+        assert turn.kind == "execute", text
+        assert turn.frames == (CommandFrame("Change_direction", {"Direction": way}),)
+        assert turn.reply == f"I will turn {way}."
+    looking = manager.respond(
+        "look at the couch", [CommandFrame("Perception_active", {"Phenomenon": "at the couch"})]
+    )
+    assert looking.frames[0].frame == "Perception_active"  # a thing to look at is not a direction
+
+
+def test_what_is_there_and_what_do_you_see_are_about_a_place():
+    turn = DialogueManager().respond(
+        "what is there", [CommandFrame("Being_in_category", {"Item": "what", "Category": "there"})]
+    )
+    assert turn.frames == (CommandFrame("Being_located", {"Theme": "what", "Location": "there"}),)
+    assert turn.reply == "I will tell you what is there."
+    turn = DialogueManager().respond("what do you see", [CommandFrame("Inspecting", {"Inspector": "you"})])
+    assert turn.kind == "execute" and turn.frames == (CommandFrame("Perception_active"),)
+    # "what is this": still a question of category
+    turn = DialogueManager().respond(
+        "what is this", [CommandFrame("Being_in_category", {"Item": "what", "Category": "this"})]
+    )
+    assert turn.frames[0].frame == "Being_in_category"

@@ -97,6 +97,44 @@ def test_thread_safe(parser: FrameParser) -> None:
     assert [r.frames for r in results[:3]] * 4 == [r.frames for r in results]
 
 
+@pytest.mark.parametrize(
+    ("text", "cfr"),
+    [
+        ("go to the kitchen and then to the bedroom", 'MOTION(goal:"to the kitchen")#MOTION(goal:"to the bedroom")'),
+        # the second goal elided ("and then [go] in the bathroom"): HuRIC marks it a second Goal
+        ("go to the kitchen and then in the bathroom", 'MOTION(goal:"to the kitchen")#MOTION(goal:"in the bathroom")'),
+        ("go to the kitchen and bring me a glass of water",
+         'MOTION(goal:"to the kitchen")#BRINGING(beneficiary:"me",theme:"a glass of water")'),
+    ],
+)  # fmt: skip
+def test_coordinated_elements_become_frames(parser: FrameParser, text: str, cfr: str) -> None:
+    r = parser.parse(text)
+    assert r.cfr == cfr
+    for frame in r.parsed:  # offsets in the whole sentence, frames in sentence order
+        assert all(r.text[e.start : e.end] == e.text for e in frame.elements)
+    assert [p.start for p in r.parsed] == sorted(p.start for p in r.parsed)
+
+
+@pytest.mark.parametrize(
+    ("text", "cfr"),
+    [
+        ("tell me where the mug is", 'BEING_LOCATED(theme:"the mug")'),
+        ("go to the kitchen and tell me where the mug is", 'MOTION(goal:"to the kitchen")#BEING_LOCATED(theme:"the mug")'),
+        # a yes/no clause is a check
+        ("can you tell me if the door is open", 'INSPECTING(ground:"the door",desired_state:"is open")'),
+    ],
+)  # fmt: skip
+def test_reported_clause_is_parsed_as_the_command(parser: FrameParser, text: str, cfr: str) -> None:
+    r = parser.parse(text)
+    assert r.cfr == cfr and r.reason is None
+    assert all(r.text[e.start : e.end] == e.text for p in r.parsed for e in p.elements)
+
+
+def test_reported_clause_without_a_command_names_the_verb(parser: FrameParser) -> None:
+    r = parser.parse("tell me a joke")
+    assert r.frames == () and r.reason is not None and "tell" in r.reason
+
+
 def test_frames_are_command_frames(parser: FrameParser) -> None:
     (frame,) = parser.parse("put the book on the shelf").frames
     assert frame == CommandFrame("Placing", {"Theme": "the book", "Goal": "on the shelf"})
