@@ -385,6 +385,13 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
             {"Theme": frame.get("Item") or "", "Location": frame.get("Category") or ""},
             lexical_unit=frame.lexical_unit,
         )
+    thing = frame.get("Theme") or frame.get("Containing_object")
+    if (
+        frame.frame in ("Placing", "Closure", "Taking", "Bringing", "Releasing")
+        and thing
+        and re.match(r"^\W*where\s+(?:did|have|has|do)\b", text.strip(), re.I)
+    ):  # "where did you put the book": where the book is now
+        return CommandFrame("Being_located", {"Theme": thing}, lexical_unit="be")
     if (
         frame.frame in ("Inspecting", "Perception_active")
         and re.match(r"^\W*what\b", text.strip(), re.I)

@@ -308,3 +308,16 @@ def test_what_is_there_and_what_do_you_see_are_about_a_place():
         "what is this", [CommandFrame("Being_in_category", {"Item": "what", "Category": "this"})]
     )
     assert turn.frames[0].frame == "Being_in_category"
+
+
+def test_where_did_you_put_it_asks_where_it_is():
+    turn = DialogueManager().respond(
+        "where did you put the book",
+        [CommandFrame("Closure", {"Agent": "you", "Containing_object": "the book"})],
+    )
+    assert turn.frames == (CommandFrame("Being_located", {"Theme": "the book"}),)
+    assert turn.reply == "I will tell you where the book is."
+    put = DialogueManager().respond(
+        "put the book on the shelf", [CommandFrame("Placing", {"Theme": "the book", "Goal": "on the shelf"})]
+    )
+    assert put.frames[0].frame == "Placing"
