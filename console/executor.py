@@ -78,6 +78,8 @@ class TaskExecutor:
         self._will_hold: Entity | None = None
         # where the robot will stand, (x, y, yaw), when the plan being made starts
         self._will_be: tuple[float, float, float] | None = None
+        # whether an earlier frame of the command being planned drives the robot somewhere
+        self._driven = False
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -112,6 +114,8 @@ class TaskExecutor:
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
             plan.answer = self._what_is_at(self._here(by_element["Location"]))
+        elif name == "Being_located" and (frame.get("Theme") or "").lower().startswith("how many "):
+            plan.answer = self._how_many(frame.get("Theme") or "", by_element.get("Location"))
         elif asks_about_robot(frame):
             plan.answer = self._where_am_i()  # "where are you"
         elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() in (
@@ -329,18 +333,44 @@ class TaskExecutor:
         """ "what is on the dining table": the objects the map has there."""
         place = _entity(where)
         if place is None:
-            return f"I do not know where {_text(where)} {be_for(_text(where))}."
+            return f"I do not know where {_text(where, bare=True)} {be_for(_text(where, bare=True))}."
         things = [e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, place)]
-        phrase = re.sub(
-            r"^(?:to|into|towards?)\s+", "", _text(where), flags=re.IGNORECASE
-        )  # "go to X and ... there"
-        if phrase.split()[0].lower() not in _LEADING_PREPOSITIONS:  # "the kitchen" -> "in the kitchen"
-            phrase = ("in " if self._is_area(place) else "on ") + phrase
+        phrase = self._at_phrase(where, place)
         if not things:
             return f"I know of nothing {phrase}."
         names = [f"the {e.names()[0]}" for e in things]
         listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
         return f"{_capital(phrase)} there {'is' if len(names) == 1 else 'are'} {listed}."
+
+    def _at_phrase(self, where: Grounding, place: Entity) -> str:
+        """Where, said as a place things are at: "in the kitchen", "on the dining table" (also
+        for "to the kitchen", "the kitchen", "there in the kitchen")."""
+        phrase = re.sub(r"^(?:there\s+)?(?:(?:to|into|towards?)\s+)?", "", _text(where), flags=re.IGNORECASE)
+        if phrase.split()[0].lower() not in _LEADING_PREPOSITIONS:
+            phrase = ("in " if self._is_area(place) else "on ") + phrase
+        return phrase
+
+    def _how_many(self, asked: str, where: Grounding | None) -> str:
+        """ "how many chairs are there (in the dining area)": a count of the map's things of
+        that name or head noun ("chair 1", "chair 2" are chairs; "the coffee can" is a can),
+        where a place is said, there."""
+        noun = re.sub(r"^how many\s+", "", asked.strip(), flags=re.IGNORECASE).lower()
+        kind = noun[:-1] if noun.endswith("s") and not noun.endswith("ss") else noun
+        if where is not None and where.text.strip().lower() in ("there", "here", "in here"):
+            where = None if where.text.strip().lower() == "there" else self._here(where)
+        place = _entity(where)
+        if where is not None and place is None:
+            return f"I do not know where {_text(where, bare=True)} {be_for(_text(where, bare=True))}."
+        things = [
+            e for e in self._world.entities()
+            if e.id.startswith(("object:", "furniture:"))
+            and ((kind in ("object", "thing") and e.id.startswith("object:"))
+                 or any(kind in _heads(n) for n in (*e.names(), e.type)))
+            and (place is None or self._is_at(e, place))
+        ]  # fmt: skip
+        phrase = "" if where is None or place is None else " " + self._at_phrase(where, place)
+        count = "no" if not things else str(len(things))
+        return f"My map has {count} {noun if len(things) != 1 else kind}{phrase}."
 
     def _is_at(self, entity: Entity, place: Entity | None) -> bool | None:
         """Whether `entity` is in/on `place` (an area, a piece of furniture, or the standing
@@ -391,6 +421,16 @@ class TaskExecutor:
         if place is None:
             plan.problem = f"I do not know how to reach {_text(grounding)}"
             return None
+        start = self._will_be
+        moves = [st.command for st in plan.steps if isinstance(st.command, GoTo)]
+        if moves and start is not None:  # where this frame's own steps leave the robot
+            start = (
+                moves[-1].x_m,
+                moves[-1].y_m,
+                start[2] if moves[-1].yaw_rad is None else moves[-1].yaw_rad,
+            )
+        if (self._driven or moves) and start is not None and _same_pose(start, place):
+            return place  # "go to the dining table and pick up the mug": there already
         plan.steps.append(
             Step(f"{verb} {place.name}", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
         )
@@ -441,6 +481,7 @@ class TaskExecutor:
         """Plan every frame against the current world; "me" is where the robot is now."""
         odom = self._runtime.backend.latest_odometry
         self._will_be = None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
+        self._driven = False
         if odom is not None:
             self._world.user_place = Place(
                 name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
@@ -488,6 +529,8 @@ class TaskExecutor:
                 places = [g for g in groundings if g.element in _PLACE_ELEMENTS and _entity(g) is not None]
                 there = places[-1] if places else there
                 for step in plan.steps:
+                    if isinstance(step.command, GoTo):
+                        self._driven = True
                     if isinstance(step.command, GoTo) and self._will_be is not None:
                         cmd = step.command
                         self._will_be = (
@@ -617,6 +660,20 @@ def _resolve_there(grounding: Grounding, place: Grounding | None) -> Grounding:
     if grounding.text.strip().lower() not in ("there", "over there", "in there"):
         return grounding
     return replace(place, element=grounding.element)
+
+
+def _heads(name: str) -> tuple[str, str]:
+    """What a name counts as: itself and its head noun, without a number ("chair 2" -> "chair";
+    "tomato soup can" -> "tomato soup can", "can")."""
+    bare = re.sub(r"[\s_]+\d+$", "", name.lower().replace("_", " ")).strip()
+    return bare, bare.rsplit(" ", 1)[-1]
+
+
+def _same_pose(pose: tuple[float, float, float], place: Place) -> bool:
+    """Whether (x, y, yaw) is where `place` stands the robot (10 cm, 5 degrees)."""
+    x, y, yaw = pose
+    facing = place.yaw_rad is None or math.cos(yaw - place.yaw_rad) > math.cos(math.radians(5))
+    return math.hypot(x - place.x_m, y - place.y_m) < 0.1 and facing
 
 
 def _number(text: str) -> float | None:

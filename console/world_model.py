@@ -50,7 +50,9 @@ class ConsoleWorldModel:
             for area in plan.areas:
                 cx = sum(p[0] for p in area.polygon_m) / len(area.polygon_m)
                 cy = sum(p[1] for p in area.polygon_m) / len(area.polygon_m)
-                out.append(Entity(f"area:{area.name}", "room", (area.name,), (cx, cy, 0.0)))
+                # named as the replies name it too: "the kitchen area" (area_phrase)
+                names = (area.name,) if area.name.endswith("room") else (area.name, f"{area.name} area")
+                out.append(Entity(f"area:{area.name}", "room", names, (cx, cy, 0.0)))
             for box in plan.furniture:
                 out.append(Entity(f"furniture:{box.name}", box.semantic_class, (box.name,), box.center_m))
         objects = getattr(self._backend, "objects", None)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from datetime import datetime
 from typing import Literal
 
 from .frames import CommandFrame
@@ -62,8 +63,17 @@ _SOCIAL: tuple[tuple[re.Pattern[str], str], ...] = tuple(
         (r"how are you", "I am fine, thank you. What can I do for you?"),
         (r"what can you do|help", "I can go to places, find, bring, take and put down objects, follow people, "
          "turn, and tell you where things are. Try: bring me the coffee mug."),
+        (r"who are you|what(?: i|')s your name|what are you", "I am the service robot of this home."),
+        (r"what time is it|what(?: i|')s the time", "It is {time}."),
     )
 )  # fmt: skip
+
+
+def _social_reply(text: str) -> str | None:
+    """The answer to a greeting, thanks or small talk ("what time is it"), else None."""
+    reply = next((r for pattern, r in _SOCIAL if pattern.match(text.strip())), None)
+    return None if reply is None else reply.format(time=datetime.now().strftime("%H:%M"))
+
 
 # "stop", "robot, stop it now!", "cancel that": said to a moving robot these must stop it,
 # whatever the parser makes of them (it reads "stop" as Change_operational_state, "stop what?")
@@ -193,6 +203,12 @@ def describe(frame: CommandFrame) -> str:
             return "tell you where I am"
         if theme.lower() in ("who", "anybody", "anyone"):  # "who is in the room"
             return f"tell you who is {where}" if where else "tell you who is here"
+        if theme.lower().startswith("how many "):  # "how many chairs are in the dining room"
+            return (
+                f"tell you {theme} {be} {where}"
+                if where and where != "there"
+                else f"tell you {theme} there {be}"
+            )
         return f"check whether {theme} {be} {where}" if where else f"tell you where {theme} {be}"
     if name == "Cotheme":
         return f"follow {e.get('Cotheme', 'you')}"
@@ -303,7 +319,7 @@ class DialogueManager:
         look = look_turn(text)  # the whole utterance is "look <direction>": no other reading
         if look is not None:
             frames = (look,)
-        social = None if frames else next((r for pattern, r in _SOCIAL if pattern.match(text.strip())), None)
+        social = _social_reply(text)  # the whole utterance is small talk: whatever the parse
         if social is not None:  # "hello", "thank you": answered, and an open question stays open
             self.history.append((text, social))
             return DialogueTurn("social", social)
@@ -392,6 +408,12 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         and re.match(r"^\W*where\s+(?:did|have|has|do)\b", text.strip(), re.I)
     ):  # "where did you put the book": where the book is now
         return CommandFrame("Being_located", {"Theme": thing}, lexical_unit="be")
+    asked = (frame.get("Item") or frame.get("Theme") or "").strip()
+    if frame.frame in ("Being_in_category", "Being_located") and asked.lower().startswith("how many "):
+        # "how many chairs are there (in the dining room)": a count, of what is where
+        where = frame.get("Location") or frame.get("Category") or ""
+        return CommandFrame("Being_located", {"Theme": asked, "Location": where} if where else {"Theme": asked},
+                            lexical_unit="be")  # fmt: skip
     if (
         frame.frame in ("Inspecting", "Perception_active")
         and re.match(r"^\W*what\b", text.strip(), re.I)

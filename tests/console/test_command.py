@@ -1,6 +1,7 @@
 """Commands in words against the real parser, the real simulated home and the real gate."""
 
 import math
+import re
 import time
 
 import pytest
@@ -479,6 +480,40 @@ def test_several_places_and_what_is_there(console):
         assert body["actions"][-1]["text"].startswith(f"In the {area}"), (text, body["actions"])
     body = command(client, "tell me where the banana is")
     assert body["actions"][-1]["text"].startswith("The banana is ")
+
+
+def test_how_many_counts_from_the_map(console):
+    _, _, client = console
+    cases = {
+        "how many chairs are there": "My map has 4 chairs.",  # "chair 1" ... "chair 4"
+        "how many chairs are in the dining area": "My map has 4 chairs in the dining area.",
+        "how many cans are there": "My map has 2 cans.",  # by head noun: "the coffee can"
+        "how many objects are on the dining table": "My map has 2 objects on the dining table.",
+        "how many chairs are in the kitchen": "My map has no chairs in the kitchen.",
+    }
+    for text, answer in cases.items():
+        body = command(client, text)
+        assert body["actions"] == [{"step": "answer", "command": "Say", "text": answer}], text
+    assert (
+        command(client, "how many chairs are there")["reply"] == "I will tell you how many chairs there are."
+    )
+    body = command(client, "how many chairs are in the garage")
+    assert body["actions"][-1]["text"] == "I do not know where the garage is."
+
+
+def test_no_second_drive_to_where_the_robot_will_be(console):
+    _, feature, client = console
+    body = command(client, "go to the dining table and pick up the coffee mug")
+    assert [a["step"] for a in body["actions"]] == ["go to dining table", "pick up the coffee mug"]
+    feature.executor.cancel()
+
+
+def test_small_talk_is_answered_whatever_the_parse(console):
+    _, _, client = console
+    body = command(client, "who are you")
+    assert body["dialogue_state"] == "social" and body["reply"] == "I am the service robot of this home."
+    assert body["actions"] == []
+    assert re.fullmatch(r"It is \d\d:\d\d\.", command(client, "what time is it")["reply"])
 
 
 def test_look_left_turns_the_base(console):

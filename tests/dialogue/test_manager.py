@@ -321,3 +321,27 @@ def test_where_did_you_put_it_asks_where_it_is():
         "put the book on the shelf", [CommandFrame("Placing", {"Theme": "the book", "Goal": "on the shelf"})]
     )
     assert put.frames[0].frame == "Placing"
+
+
+def test_small_talk_wins_over_a_parse_and_keeps_the_open_question():
+    manager = DialogueManager()
+    manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})])
+    turn = manager.respond(
+        "who are you", [CommandFrame("Being_in_category", {"Item": "who", "Category": "you"})]
+    )
+    assert turn.kind == "social" and turn.reply == "I am the service robot of this home."
+    assert manager.pending is not None  # "What should I bring?" is still open
+
+
+def test_how_many_is_a_count_of_what_is_where():
+    turn = DialogueManager().respond(
+        "how many chairs are there",
+        [CommandFrame("Being_in_category", {"Item": "how many chairs", "Category": "there"})],
+    )
+    assert turn.frames == (CommandFrame("Being_located", {"Theme": "how many chairs", "Location": "there"}),)
+    assert turn.reply == "I will tell you how many chairs there are."
+    turn = DialogueManager().respond(
+        "how many cups are in the kitchen",
+        [CommandFrame("Being_located", {"Theme": "how many cups", "Location": "in the kitchen"})],
+    )
+    assert turn.reply == "I will tell you how many cups are in the kitchen."
