@@ -484,7 +484,7 @@ def _coordinated(
         prior = max(before, key=lambda e: e.end, default=None)
         if prior is None or tokens[_token_range(tokens, prior)[0]].pos != "ADP":
             continue
-        end = _subtree_end(tokens, t.i)
+        end = _subtree(tokens, t.i)[1]
         if any(i in taken for i in range(t.i, end)):
             continue
         piece = _make_element(tokens, prior.type, t.i, end)
@@ -545,21 +545,9 @@ def _token_range(tokens: list[Token], element: ParsedElement) -> list[int]:
     return [t.i for t in tokens if element.start <= t.idx < element.end]
 
 
-def _subtree_end(tokens: list[Token], i: int) -> int:
-    """One past the last token of the contiguous run after `i` that descends from it."""
-    end = i + 1
-    while end < len(tokens):
-        j, hops = end, 0
-        while tokens[j].head != j and j != i and hops < len(tokens):
-            j, hops = tokens[j].head, hops + 1
-        if j != i:
-            break
-        end += 1
-    return end
-
-
-#: What may stand between two coordinated elements: "and", "or", "then", "also", commas.
-_JOINERS = frozenset(["and", "or", "then", "also", "after", "that", ",", "finally"])
+#: What may stand between two coordinated elements: "and", "then", "after that", commas ("or"
+#: offers a choice: "to the kitchen or to the bedroom" stays one element).
+_JOINERS = frozenset(["and", "then", "also", "after", "that", ",", "finally"])
 
 
 def _joined(tokens: list[Token], first: ParsedElement, second: ParsedElement) -> bool:

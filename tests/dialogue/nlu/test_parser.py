@@ -105,6 +105,7 @@ def test_thread_safe(parser: FrameParser) -> None:
         ("go to the kitchen and then in the bathroom", 'MOTION(goal:"to the kitchen")#MOTION(goal:"in the bathroom")'),
         ("go to the kitchen and bring me a glass of water",
          'MOTION(goal:"to the kitchen")#BRINGING(beneficiary:"me",theme:"a glass of water")'),
+        ("go to the kitchen or to the bedroom", 'MOTION(goal:"to the kitchen or to the bedroom")'),  # a choice
     ],
 )  # fmt: skip
 def test_coordinated_elements_become_frames(parser: FrameParser, text: str, cfr: str) -> None:
