@@ -12,7 +12,7 @@ import math
 import re
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 from dialogue.asr.domain import number_to_words
@@ -64,6 +64,14 @@ class Plan:
     steps: list[Step] = field(default_factory=list)
     answer: str | None = None  # what to say instead of (or after) acting
     problem: str | None = None  # why it cannot be done
+    # asks the map again when the answer is due: what is said after the steps before it
+    recheck: Callable[[], str] | None = field(default=None, repr=False)
+
+    def answer_from_map(self, question: Callable[[], str]) -> None:
+        """Answer `question` now (the reply shows it) and again when it is said, after the
+        steps before it: "put the mug on the table and tell me what is on the table"."""
+        self.answer = question()
+        self.recheck = question
 
 
 class TaskExecutor:
@@ -113,9 +121,11 @@ class TaskExecutor:
         elif name == "Being_located" and frame.mood == "statement":
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
-            plan.answer = self._what_is_at(self._here(by_element["Location"]))
+            where = self._here(by_element["Location"])
+            plan.answer_from_map(lambda: self._what_is_at(where))
         elif name == "Being_located" and (frame.get("Theme") or "").lower().startswith("how many "):
-            plan.answer = self._how_many(frame.get("Theme") or "", by_element.get("Location"))
+            counted, place = frame.get("Theme") or "", by_element.get("Location")
+            plan.answer_from_map(lambda: self._how_many(counted, place))
         elif asks_about_robot(frame):
             plan.answer = self._where_am_i()  # "where are you"
         elif name == "Being_located" and (frame.get("Theme") or "").strip().lower() in (
@@ -131,11 +141,9 @@ class TaskExecutor:
             if entity is None:
                 plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             else:
-                where = f"{_capital(_text(grounding))} is {self._world.describe_location(entity)}."
                 asked = by_element.get("Location") or by_element.get("Place")
-                verdict = self._is_at(entity, _entity(asked)) if name == "Being_located" else None
-                # "is the mug in the kitchen?" gets a yes or a no before where it is
-                plan.answer = where if verdict is None else ("Yes. " if verdict else "No. ") + where
+                yes_no = name == "Being_located"
+                plan.answer_from_map(lambda: self._where_is(grounding, entity, asked if yes_no else None))
         elif name == "Being_in_category":
             item, category = _text(by_element.get("Item")), frame.get("Category")
             if frame.mood == "statement":
@@ -191,10 +199,11 @@ class TaskExecutor:
             # "check the kitchen": go there and say what the map has there
             ground = by_element.get("Ground")
             if self._go(plan, ground, "go to") is not None and ground is not None:
-                plan.answer = self._what_is_at(ground)
+                plan.answer_from_map(lambda: self._what_is_at(ground))
         elif name == "Perception_active" and by_element.get("Phenomenon") is None:
             # "look around": what the map has where the robot is
-            plan.answer = self._what_is_at(self._here(Grounding("Location", "here", "unresolved")))
+            here = self._here(Grounding("Location", "here", "unresolved"))
+            plan.answer_from_map(lambda: self._what_is_at(here))
         elif name == "Perception_active":
             self._face(plan, by_element.get("Phenomenon"))
         else:  # device states, doors and the like: the simulated home has none to act on or see
@@ -341,6 +350,13 @@ class TaskExecutor:
         names = [f"the {e.names()[0]}" for e in things]
         listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
         return f"{_capital(phrase)} there {'is' if len(names) == 1 else 'are'} {listed}."
+
+    def _where_is(self, said: Grounding | None, entity: Entity, asked: Grounding | None) -> str:
+        """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
+        a yes or a no before that."""
+        where = f"{_capital(_text(said))} is {self._world.describe_location(entity)}."
+        verdict = None if asked is None else self._is_at(entity, _entity(asked))
+        return where if verdict is None else ("Yes. " if verdict else "No. ") + where
 
     def _at_phrase(self, where: Grounding, place: Entity) -> str:
         """Where, said as a place things are at: "in the kitchen", "on the dining table" (also
@@ -588,9 +604,19 @@ class TaskExecutor:
                     self.current = None
                     return
             if plan.answer:
-                self._say(plan.answer)
+                self._say(self._answer_now(plan))
         self.current = None
         self.last_result = "done"
+
+    def _answer_now(self, plan: Plan) -> str:
+        """The plan's answer, asked of the map again now that the steps before it are done."""
+        if plan.recheck is None:
+            return plan.answer or ""
+        try:
+            return plan.recheck()
+        except Exception:  # the map changed under it: what was planned still holds
+            log.exception("answer could not be asked again")
+            return plan.answer or ""
 
     def _do(self, step: Step) -> bool:
         if self._runtime.gate.estop_engaged:

@@ -555,3 +555,27 @@ def test_it_is_the_object_named_before(console):
     body = command(client, "put it on the sofa")
     assert [a["command"] for a in body["actions"]] == ["GoTo", "PutDown"], body["reply"]
     feature.executor.cancel()
+
+
+def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
+    """The reply's answer is the map at planning; what is said comes after the steps before it
+    (runs last in this module: it leaves the banana in hand)."""
+    runtime, feature, client = console
+
+    def wait_done():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and feature.executor.last_result != "done":
+            time.sleep(0.1)
+        assert feature.executor.last_result == "done"
+
+    feature.executor.cancel()
+    if runtime.backend.holding is not None:  # hands free first
+        command(client, "put it down")
+        wait_done()
+    body = command(client, "take the banana and tell me what is on the coffee machine")
+    planned = body["actions"][-1]["text"]
+    assert planned == "On the coffee machine there are the banana, the tomato soup can and the coffee can."
+    wait_done()
+    assert runtime.backend.holding is not None and runtime.backend.holding.name == "banana"
+    said = [t for _, t in runtime.backend.spoken if t.startswith("On the coffee machine")]
+    assert said[-1] == "On the coffee machine there are the tomato soup can and the coffee can."
