@@ -37,12 +37,13 @@ def test_headless_run_prints_a_json_summary(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert set(summary) >= {"observations", "frames", "scans", "mean_fps", "mean_latency_ms"}
-    # 15 Hz for 4 s, less the start-up (the sim draws its object textures on first use): 35-38
-    # frames on a quiet machine; 3 s gave 19-23 and failed once in CI.
-    assert summary["frames"] >= 20
-    assert summary["scans"] >= 15
+    # That data flows, not how fast (benchmarks measure speed): 15 Hz for 4 s, less the start-up,
+    # gave 35-38 frames on a quiet machine, fewer than 20 on a loaded one, where this once
+    # asked for 20 and failed.
+    assert summary["frames"] >= 5
+    assert summary["scans"] >= 5
     assert summary["observations"] > summary["frames"] + summary["scans"]  # odometry too
-    assert 5 < summary["mean_fps"] < 25
+    assert 0 < summary["mean_fps"] < 25  # never above the camera's 15 Hz (plus jitter)
     assert summary["mean_latency_ms"] is not None and summary["mean_latency_ms"] < 500
     token_file = tmp_path / "token"
     assert token_file.stat().st_mode & 0o777 == 0o600
