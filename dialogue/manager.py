@@ -415,6 +415,10 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         return CommandFrame("Being_located", {"Theme": asked, "Location": where} if where else {"Theme": asked},
                             lexical_unit="be")  # fmt: skip
     if (
+        frame.frame == "Locating" and not frame.items and re.search(r"\blook(?:ing)?\s+around\b", text, re.I)
+    ):  # "go to the couch and look around": nothing sought, a look at the place
+        return CommandFrame("Perception_active", lexical_unit="look")
+    if (
         frame.frame in ("Inspecting", "Perception_active")
         and re.match(r"^\W*what\b", text.strip(), re.I)
         and all(v.strip().lower() == "you" for _, v in frame.items)

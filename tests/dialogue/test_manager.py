@@ -345,3 +345,13 @@ def test_how_many_is_a_count_of_what_is_where():
         [CommandFrame("Being_located", {"Theme": "how many cups", "Location": "in the kitchen"})],
     )
     assert turn.reply == "I will tell you how many cups are in the kitchen."
+
+
+def test_look_around_after_a_trip_is_a_look_not_a_search():
+    turn = DialogueManager().respond(
+        "go to the couch and look around",
+        [CommandFrame("Motion", {"Goal": "to the couch"}), CommandFrame("Locating", {}, lexical_unit="look")],
+    )
+    assert turn.kind == "execute"
+    assert turn.frames[1] == CommandFrame("Perception_active")
+    assert turn.reply == "I will go to the couch and then look around."
