@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 
 import typer
@@ -40,4 +41,7 @@ for _module, _name in SUBCOMMAND_GROUPS:
 
 
 def main() -> None:
+    # a crash in native code (onnxruntime, open3d, the GL renderer) prints the Python stacks of
+    # every thread to stderr rather than dying silently with SIGSEGV
+    faulthandler.enable(all_threads=True)
     app()

@@ -34,7 +34,7 @@ def test_headless_run_prints_a_json_summary(tmp_path):
         str(free_port()),
         env={"HRI_DATA_DIR": str(tmp_path)},
     )
-    assert result.returncode == 0, result.stderr
+    assert result.returncode == 0, f"stderr:\n{result.stderr}\nstdout:\n{result.stdout[-2000:]}"
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert set(summary) >= {"observations", "frames", "scans", "mean_fps", "mean_latency_ms"}
     # That data flows, not how fast (benchmarks measure speed): 15 Hz for 4 s, less the start-up,
