@@ -11,6 +11,7 @@ the result says so.
 
 from __future__ import annotations
 
+import contextvars
 import json
 import math
 import threading
@@ -281,12 +282,18 @@ class FrameParser:
             spatial = spatial_relations(tokens, map_points(entities))
         with self._lock:
             parsed, unknown = self._parse_tokens(tokens, spatial)
-        for start, end, prefix in _reported_clauses(tokens):
+        # "tell me where the mug is": the clause as a command of its own (one level deep: "tell
+        # me to say if ..." is not unwrapped for ever)
+        clauses = [] if _REPORTED.get(False) else _reported_clauses(tokens)
+        for start, end, prefix in clauses:
             if any(start <= p.start < end for p in parsed):
                 continue  # the CRF read the clause in place
-            sub = self.parse(prefix + clean[start:end], entities, memoised=memoised)
-            shift = start - len(prefix)
-            parsed.extend(_shifted(p, shift) for p in sub.parsed)
+            level = _REPORTED.set(True)
+            try:
+                sub = self.parse(prefix + clean[start:end], entities, memoised=memoised)
+            finally:
+                _REPORTED.reset(level)
+            parsed.extend(_shifted(p, start - len(prefix), floor=start) for p in sub.parsed)
             unknown = [u for u in unknown if u.lower() not in _REPORTING]
         parsed.sort(key=lambda p: p.start)
         if not parsed:
@@ -496,6 +503,8 @@ def _coordinated(
 
 #: "tell me where the mug is": verbs that ask for their clause to be answered (no HuRIC frame)
 _REPORTING = frozenset(["tell", "say"])
+#: set while a reported clause is parsed (per thread: parse is called from several)
+_REPORTED: contextvars.ContextVar[bool] = contextvars.ContextVar("reported_clause")
 
 
 def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
@@ -512,15 +521,18 @@ def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
             s, e = _subtree(tokens, c.i)
             if s <= t.i:
                 continue
-            prefix = "check " if tokens[s].lower in ("if", "whether") else ""
-            out.append((tokens[s].idx, tokens[e - 1].idx + len(tokens[e - 1].text), prefix))
+            start, end = tokens[s].idx, tokens[e - 1].idx + len(tokens[e - 1].text)
+            if any(a <= start and end <= b for a, b, _ in out):
+                continue  # inside a clause already taken ("tell me if you can tell me ...")
+            out.append((start, end, "check " if tokens[s].lower in ("if", "whether") else ""))
     return out
 
 
-def _shifted(frame: ParsedFrame, by: int) -> ParsedFrame:
-    """A frame parsed from a part of the sentence, with offsets in the whole sentence."""
+def _shifted(frame: ParsedFrame, by: int, *, floor: int) -> ParsedFrame:
+    """A frame parsed from a part of the sentence, with offsets in the whole sentence (a lexical
+    unit the prefix added, "check", is put at the clause's start, `floor`)."""
     elements = tuple(replace(e, start=e.start + by, end=e.end + by) for e in frame.elements)
-    return replace(frame, elements=elements, start=frame.start + by)
+    return replace(frame, elements=elements, start=max(frame.start + by, floor))
 
 
 def _subtree(tokens: list[Token], i: int) -> tuple[int, int]:

@@ -129,6 +129,13 @@ def test_reported_clause_is_parsed_as_the_command(parser: FrameParser, text: str
     r = parser.parse(text)
     assert r.cfr == cfr and r.reason is None
     assert all(r.text[e.start : e.end] == e.text for p in r.parsed for e in p.elements)
+    assert all(0 <= p.start < len(r.text) for p in r.parsed)  # also a "check" the parser added
+
+
+def test_reported_clauses_are_unwrapped_one_level_deep(parser: FrameParser) -> None:
+    r = parser.parse("say if " * 60 + "the door is open")  # each level would grow the text
+    assert r.reason is None or r.reason.startswith("no command understood")
+    assert len(r.parsed) <= 3
 
 
 def test_reported_clause_without_a_command_names_the_verb(parser: FrameParser) -> None:
