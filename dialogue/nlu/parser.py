@@ -511,7 +511,7 @@ def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
     """The clauses a user asks to be told ("tell me | where the mug is", "can you tell me | if
     the door is open") as (start char, end char, prefix): each is parsed as a command of its
     own, a yes/no one ("if", "whether") as "check if ..."."""
-    out = []
+    out: list[tuple[int, int, str]] = []
     for t in tokens:
         if t.lemma not in _REPORTING or t.pos != "VERB":
             continue
