@@ -489,7 +489,7 @@ class TaskExecutor:
         # onto the furniture itself, also when the goal came as its standing place ("go to the couch and put it there")
         target = self._as_furniture(entity)
         on = target.id.removeprefix("furniture:") if target.id.startswith("furniture:") else None
-        plan.steps.append(Step(f"put it {_text(goal)}", PutDown(on=on)))
+        plan.steps.append(Step(f"put it {self._at_phrase(goal, target)}", PutDown(on=on)))  # "in the kitchen"
 
     # --- execution -----------------------------------------------------------------------
 
