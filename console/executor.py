@@ -484,7 +484,7 @@ class TaskExecutor:
 
     def _put(self, plan: Plan, goal: Grounding | None) -> None:
         entity = _entity(goal)
-        if self._go(plan, goal, "go to") is None or entity is None:
+        if self._go(plan, goal, "go to") is None or entity is None or goal is None:
             return
         # onto the furniture itself, also when the goal came as its standing place ("go to the couch and put it there")
         target = self._as_furniture(entity)
