@@ -7,6 +7,9 @@ module builds that expectation from
   rebuilt from the corpus by ``python -m dialogue.asr.domain --corpus ../shared/data/huric/en``),
 - the object and place names of the current semantic map (``extra_names``), put into command
   templates ("bring me the {name}", "go to the {name}") so they get n-gram context,
+- what operators say to the console that HuRIC has no sentence for (:data:`OPERATOR_PHRASES`:
+  "hello", "stop", "look left", "what time is it"; with a name: "tell me where the {name} is"),
+  which the dialogue manager answers,
 
 as an ARPA trigram (``pocketsphinx.lm.ArpaBoLM``, Katz back-off with a fixed discount) and a
 pronunciation dictionary cut down to those words (CMUdict, plus ``models/extra_pronunciations.txt``
@@ -32,6 +35,8 @@ __all__ = [
     "NAMES_FILE",
     "NUMBERS",
     "NUMBER_TEMPLATES",
+    "OPERATOR_PHRASES",
+    "OPERATOR_TEMPLATES",
     "DomainModel",
     "build_domain_model",
     "build_jsgf",
@@ -61,6 +66,25 @@ COMMAND_TEMPLATES: tuple[str, ...] = (
     "follow the {name}",
     "the {name} is in the {place}",
 )
+
+#: What operators say with a name that HuRIC has no sentence for (the dialogue manager answers).
+OPERATOR_TEMPLATES: tuple[str, ...] = (
+    "tell me where the {name} is",
+    "tell me what is on the {name}",
+    "go to the {name} and tell me what is there",
+    "go to the {name} and then to the {place}",
+    "where did you put the {name}",
+)
+
+#: Whole utterances operators say to the console that HuRIC has no sentence for.
+OPERATOR_PHRASES: tuple[str, ...] = (
+    "hello", "hello robot", "hi", "good morning", "thank you", "thanks", "goodbye",
+    "how are you", "what can you do", "help", "who are you", "what is your name", "what time is it",
+    "stop", "stop it", "cancel that", "wait here", "come here", "follow me",
+    "look left", "look right", "look to the left", "look to the right", "look behind you",
+    "look around", "what do you see", "what is here", "where are you", "who is in the room",
+    "is this the kitchen", "how many chairs are there",
+)  # fmt: skip
 
 #: How numbers are said to the robot (angles, distances, counts); "{n}" is a spelled number.
 NUMBER_TEMPLATES: tuple[str, ...] = (
@@ -191,11 +215,12 @@ class DomainModel:
     unpronounceable: tuple[str, ...] = ()
 
 
-def _template_sentences(names: Sequence[str]) -> list[str]:
+def _template_sentences(names: Sequence[str], *, operator: bool = True) -> list[str]:
+    templates = COMMAND_TEMPLATES + OPERATOR_TEMPLATES if operator else COMMAND_TEMPLATES
     out: list[str] = []
     for i, name in enumerate(names):
         place = names[(i + 1) % len(names)]
-        out.extend(t.format(name=name, place=place) for t in COMMAND_TEMPLATES)
+        out.extend(t.format(name=name, place=place) for t in templates)
     return out
 
 
@@ -207,6 +232,7 @@ def build_domain_model(
     exclude: Iterable[str] = (),
     dictionary_path: str | None = None,
     discount_mass: float = 0.5,
+    operator_phrases: bool = True,
 ) -> DomainModel:
     """Build the trigram LM and dictionary of the robot's domain.
 
@@ -214,6 +240,8 @@ def build_domain_model(
     places, e.g. "coffee mug", "living room") are added through :data:`COMMAND_TEMPLATES`, and so
     are the names in HuRIC's semantic maps when `corpus_names` is true;
     `exclude` removes sentences (after normalisation) so a benchmark can hold them out.
+    `operator_phrases`: also :data:`OPERATOR_PHRASES` and :data:`OPERATOR_TEMPLATES` (what
+    operators say that HuRIC has no sentence for).
     """
     base = corpus_sentences() if sentences is None else [normalize_text(s) for s in sentences]
     all_names = list(extra_names) + (corpus_sentences(NAMES_FILE) if corpus_names else [])
@@ -221,8 +249,10 @@ def build_domain_model(
     held_out = {normalize_text(s) for s in exclude}
     lines = [s for s in base if s]
     if names:
-        lines.extend(_template_sentences(names))
+        lines.extend(_template_sentences(names, operator=operator_phrases))
     lines.extend(t.format(n=number_to_words(n)) for t in NUMBER_TEMPLATES for n in NUMBERS)
+    if operator_phrases:
+        lines.extend(normalize_text(p) for p in OPERATOR_PHRASES)
     lines = [s for s in lines if s not in held_out]  # held out of templates too
     if not lines:
         raise ValueError("the domain LM needs at least one sentence")

@@ -43,6 +43,8 @@ class PocketsphinxConfig:
     `extra_names`: object/place names of the current map added to the domain LM.
     `phrases`: what the ``"grammar"`` mode accepts. `exclude`: sentences held out of the domain
     LM (for honest benchmarks). `corpus_names`: add HuRIC's map names to the LM.
+    `operator_phrases`: add what operators say that HuRIC lacks ("look left", "what time is
+    it", "tell me where the {name} is"; ``domain.OPERATOR_PHRASES``) to the LM.
     `hmm_dir`: another acoustic model directory (default: the wheel's en-us).
     `lock_timeout_s`: how long a new stream waits for one still open.
     `dither_std`: standard deviation (int16 units) of seeded Gaussian noise added before decoding.
@@ -63,6 +65,7 @@ class PocketsphinxConfig:
     phrases: tuple[str, ...] = ()
     exclude: tuple[str, ...] = ()
     corpus_names: bool = False
+    operator_phrases: bool = True
     hmm_dir: Path | None = None
     lock_timeout_s: float = 5.0
     dither_std: float = 100.0
@@ -266,7 +269,12 @@ class PocketsphinxEngine(AsrEngine):
         from .domain import build_domain_model, build_jsgf, normalize_text
 
         if cfg.mode == "domain":
-            dm = build_domain_model(cfg.extra_names, exclude=cfg.exclude, corpus_names=cfg.corpus_names)
+            dm = build_domain_model(
+                cfg.extra_names,
+                exclude=cfg.exclude,
+                corpus_names=cfg.corpus_names,
+                operator_phrases=cfg.operator_phrases,
+            )
             self.vocabulary, self.unpronounceable = dm.words, dm.unpronounceable
             kwargs["lw"] = cfg.language_weight
             return self._decoder_with(kwargs, {"lm": dm.arpa, "dict": dm.dictionary})

@@ -95,3 +95,14 @@ def test_word_error_rate() -> None:
     counts = score([("go to the kitchen", "go to kitchen"), ("follow me", "follow me")])
     assert (counts.edits, counts.words, counts.wrong_sentences) == (1, 6, 1)
     assert counts.wer == pytest.approx(1 / 6) and counts.ser == 0.5
+
+
+def test_operator_phrases_huric_lacks_are_in_the_lm_unless_turned_off() -> None:
+    lm = build_domain_model(["banana"])
+    assert {"look left", "what time is it", "who are you"} <= set(lm.sentences)
+    assert "tell me where the banana is" in lm.sentences  # an operator template with a map name
+    assert {"tell", "time", "many"} <= set(lm.words)
+    plain = build_domain_model(["banana"], operator_phrases=False)
+    assert "look left" not in plain.sentences and "tell me where the banana is" not in plain.sentences
+    assert "bring me the banana" in plain.sentences  # HuRIC's kinds of command stay
+    assert "tell" not in plain.words  # no HuRIC sentence says it
