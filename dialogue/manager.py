@@ -372,9 +372,11 @@ _WHERE_ASKED = re.compile(
 
 
 def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
-    """Two parses the replies and the executor would get wrong: "bring me" with "me" as the
-    Theme (it is the Beneficiary), and a yes/no question "is the mug in the kitchen" with the
-    place inside the Theme (it is the Location asked about)."""
+    """`frame` as the replies and the executor need it, where the parse of `text` would mislead
+    them: "bring me" with "me" as the Theme (it is the Beneficiary); "is the mug in the kitchen"
+    with the place inside the Theme (it is the Location asked about); "what is there", "how
+    many chairs are there", "where did you put the book", "what do you see" and "look around"
+    read as the question they ask of the map. Each case is commented where it is handled."""
     if frame.frame == "Being_located" and not frame.get("Location"):
         asked = re.sub(r"^(?:robot|please|\W)+", "", text.strip().lower())
         m = _WHERE_ASKED.match(frame.get("Theme") or "")
