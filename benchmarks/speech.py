@@ -71,6 +71,16 @@ def synthesise(texts: list[str], voices: list[tuple[str, int, float | None]]) ->
     return audio
 
 
+def machine(load_at_start: float) -> dict[str, Any]:
+    """A report's "machine" entry: CPUs, the 1-min load average at the start and now, Python."""
+    return {
+        "cpus": os.cpu_count(),
+        "load_avg_1min_at_start": load_at_start,
+        "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
+        "python": platform.python_version(),
+    }
+
+
 def speech_end(clip: np.ndarray) -> int:
     """The sample after the last one of the synthesised speech (|x| above 2 % of the peak)."""
     loud = np.flatnonzero(np.abs(clip.astype(np.int32)) > 0.02 * np.abs(clip.astype(np.int32)).max())
@@ -230,12 +240,7 @@ def main() -> None:
     base = next((r for r in rows if r["engine"] == "pocketsphinx-generic"), None)
     dom = next(r for r in rows if r["engine"] == "pocketsphinx-domain" and r["voice"] == "en-us@150")
     report = {
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_avg_1min_at_start": load_at_start,
-            "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
-            "python": platform.python_version(),
-        },
+        "machine": machine(load_at_start),
         "nlu_on_gold_text": {
             "acc": round(nlu_text.acc, 4),
             "agc_f1": round(nlu_text.agc_f1, 4),

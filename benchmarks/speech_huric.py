@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import random
 import sys
 import time
@@ -33,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "speech"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speech import VOICES, synthesise  # noqa: E402  (benchmarks/ is not a package)
+from speech import VOICES, machine, synthesise  # noqa: E402  (benchmarks/ is not a package)
 
 
 def sample_commands(commands: list[Any], per_subcorpus: int, seed: int) -> list[Any]:
@@ -104,14 +103,8 @@ def main() -> None:
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if k != "examples"}), flush=True)
     groups = sorted({c.group for c in commands})
-    load_at_end = round(os.getloadavg()[0], 2)
     report = {
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_avg_1min_at_start": load_at_start,
-            "load_avg_1min_at_end": load_at_end,
-            "python": platform.python_version(),
-        },
+        "machine": machine(load_at_start),
         "sample": {"per_subcorpus": args.per_subcorpus, "seed": args.seed, "subcorpora": groups},
         "texts": texts,
         "out_of_vocabulary_words": {"of": n_words, **oov},
@@ -138,7 +131,7 @@ def main() -> None:
         '("bed room" / "bedroom" counts as right). WER and SER are on normalize_text words.',
         "",
         f"2-core machine ({os.cpu_count()} CPUs), 1-min load average {load_at_start} at the start, "
-        f"{load_at_end} at the end.",
+        f"{report['machine']['load_avg_1min_at_end']} at the end.",
     ]
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "huric_wer.json").write_text(json.dumps(report, indent=1) + "\n")

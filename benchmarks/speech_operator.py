@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "speech"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speech import VOICES, synthesise  # noqa: E402  (benchmarks/ is not a package)
+from speech import VOICES, machine, synthesise  # noqa: E402  (benchmarks/ is not a package)
 
 #: (utterance, listed): listed ones are in OPERATOR_PHRASES or an OPERATOR_TEMPLATES instance
 #: with a name of the simulated home.
@@ -118,12 +117,7 @@ def main() -> None:
 
     summary = {lm: {g: pooled(lm, g) for g in ("listed", "variants")} for lm in engines}
     report = {
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_avg_1min_at_start": load_at_start,
-            "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
-            "python": platform.python_version(),
-        },
+        "machine": machine(load_at_start),
         "utterances": [{"text": t, "listed": listed} for t, listed in UTTERANCES],
         "understood_from_the_text_itself": gold_understood,
         "summary": summary,

@@ -270,16 +270,20 @@ class TaskExecutor:
 
     def _robot_area(self) -> str | None:
         """The area the robot stands in now, if the floor plan names one."""
-        odom, floor = self._runtime.backend.latest_odometry, self._world.floor_plan
-        return None if odom is None or floor is None else floor.area_at(odom.pose.x_m, odom.pose.y_m)
+        odom = self._runtime.backend.latest_odometry
+        return None if odom is None else self._area_at((odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad))
+
+    def _area_at(self, pose: tuple[float, float, float] | None) -> str | None:
+        """The area at (x, y, yaw) `pose`, if the floor plan names one."""
+        floor = self._world.floor_plan
+        return None if pose is None or floor is None else floor.area_at(pose[0], pose[1])
 
     def _here(self, where: Grounding) -> Grounding:
         """ "here" as a place unknown to the map: the area the robot is in (or will be in, after
         the steps planned before it); any other grounding as it is."""
         if where.entity is not None or where.text.strip().lower() not in ("here", "in here"):
             return where
-        start, floor = self._start_pose(), self._world.floor_plan
-        area = None if start is None or floor is None else floor.area_at(start[0], start[1])
+        area = self._area_at(self._start_pose())
         entity = next((e for e in self._world.entities() if e.id == f"area:{area}"), None)
         if area is None or entity is None:
             return where
@@ -437,15 +441,9 @@ class TaskExecutor:
         if place is None:
             plan.problem = f"I do not know how to reach {_text(grounding)}"
             return None
-        start = self._will_be
-        moves = [st.command for st in plan.steps if isinstance(st.command, GoTo)]
-        if moves and start is not None:  # where this frame's own steps leave the robot
-            start = (
-                moves[-1].x_m,
-                moves[-1].y_m,
-                start[2] if moves[-1].yaw_rad is None else moves[-1].yaw_rad,
-            )
-        if (self._driven or moves) and start is not None and _same_pose(start, place):
+        start = _after(self._will_be, plan.steps)  # with this frame's own steps so far
+        driven = self._driven or any(isinstance(st.command, GoTo) for st in plan.steps)
+        if driven and start is not None and _same_pose(start, place):
             return place  # "go to the dining table and pick up the mug": there already
         plan.steps.append(
             Step(f"{verb} {place.name}", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
@@ -544,16 +542,8 @@ class TaskExecutor:
                 )
                 places = [g for g in groundings if g.element in _PLACE_ELEMENTS and _entity(g) is not None]
                 there = places[-1] if places else there
-                for step in plan.steps:
-                    if isinstance(step.command, GoTo):
-                        self._driven = True
-                    if isinstance(step.command, GoTo) and self._will_be is not None:
-                        cmd = step.command
-                        self._will_be = (
-                            cmd.x_m,
-                            cmd.y_m,
-                            self._will_be[2] if cmd.yaw_rad is None else cmd.yaw_rad,
-                        )
+                self._driven = self._driven or any(isinstance(st.command, GoTo) for st in plan.steps)
+                self._will_be = _after(self._will_be, plan.steps)
         finally:
             self._will_hold = None
             self._will_be = None
@@ -693,6 +683,17 @@ def _heads(name: str) -> tuple[str, str]:
     "tomato soup can" -> "tomato soup can", "can")."""
     bare = re.sub(r"[\s_]+\d+$", "", name.lower().replace("_", " ")).strip()
     return bare, bare.rsplit(" ", 1)[-1]
+
+
+def _after(
+    pose: tuple[float, float, float] | None, steps: Sequence[Step]
+) -> tuple[float, float, float] | None:
+    """Where `steps` leave a robot that starts at (x, y, yaw) `pose` (None: unknown, stays so)."""
+    for step in steps:
+        if isinstance(step.command, GoTo) and pose is not None:
+            cmd = step.command
+            pose = (cmd.x_m, cmd.y_m, pose[2] if cmd.yaw_rad is None else cmd.yaw_rad)
+    return pose
 
 
 def _same_pose(pose: tuple[float, float, float], place: Place) -> bool:
