@@ -41,36 +41,55 @@ def _row(rep: Any) -> dict[str, Any]:
     return {k: d[k] for k in ("n", "acc", "agc_f1", "agc_head_f1", "exact")}
 
 
+def machine_probe_ms() -> float:
+    """CPU ms of a fixed pure-Python loop (10^6 additions), median of 5: how fast this machine
+    is right now, so parse times of different days can be compared (they have differed 2x)."""
+    runs = []
+    for _ in range(5):
+        c0 = time.process_time()
+        total = 0
+        for i in range(1_000_000):
+            total += i
+        runs.append((time.process_time() - c0) * 1000)
+    return round(statistics.median(runs), 1)
+
+
 def parse_timing(commands: list[Any], reps: int) -> dict[str, Any]:
     """Shipped model, per command: spaCy as it ships vs with the speed-ups of dialogue.nlu.analysis."""
     from dialogue.nlu import FrameParser
 
+    probe_start = machine_probe_ms()
     parser = FrameParser.load()
     texts = [c.text for c in commands]
     same = 0
     first: dict[bool, list[float]] = {False: [], True: []}  # first sight: the ruler's memo is cold
     for t in texts:
         parser.plain_spacy = True
-        c0 = time.thread_time()
+        c0 = time.process_time()
         a = parser.parse(t).to_dict()
-        first[False].append(time.thread_time() - c0)
+        first[False].append(time.process_time() - c0)
         parser.plain_spacy = False
-        c0 = time.thread_time()
+        c0 = time.process_time()
         same += a == parser.parse(t).to_dict()
-        first[True].append(time.thread_time() - c0)
-    # wall time, and the thread's CPU time (steadier on a shared machine: waiting for a core
-    # is not counted; the parse is single-threaded)
+        first[True].append(time.process_time() - c0)
+    # wall time, and the process's CPU time (steadier on a shared machine: waiting for a core
+    # is not counted; all threads are, so a BLAS that spun up threads would show)
     wall: dict[bool, list[list[float]]] = {False: [[] for _ in texts], True: [[] for _ in texts]}
     cpu: dict[bool, list[list[float]]] = {False: [[] for _ in texts], True: [[] for _ in texts]}
     for _ in range(reps):
         for k, t in enumerate(texts):
             for fast in (False, True):
                 parser.plain_spacy = not fast
-                c0, t0 = time.thread_time(), time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 parser.parse(t)
                 wall[fast][k].append(time.perf_counter() - t0)
-                cpu[fast][k].append(time.thread_time() - c0)
-    out: dict[str, Any] = {"commands": len(texts), "repetitions": reps, "identical_output": same}
+                cpu[fast][k].append(time.process_time() - c0)
+    out: dict[str, Any] = {
+        "commands": len(texts),
+        "repetitions": reps,
+        "identical_output": same,
+        "machine_probe_ms": {"at_start": probe_start, "at_end": machine_probe_ms()},
+    }
     for fast, name in ((False, "before"), (True, "after")):
         per_command = [statistics.median(x) * 1000 for x in wall[fast]]
         per_command_cpu = [statistics.median(x) * 1000 for x in cpu[fast]]
@@ -248,8 +267,11 @@ def main() -> None:
         f"| spaCy as it ships | {b['median_ms']} | {b['mean_ms']} | {b['cpu_median_ms']} | {b['cpu_mean_ms']} |",
         f"| with the speed-ups | {a['median_ms']} | {a['mean_ms']} | {a['cpu_median_ms']} | {a['cpu_mean_ms']} |",
         "",
-        f"First pass over the commands (the attribute ruler's memo filling up), CPU mean: "
-        f"{b['first_pass_cpu_mean_ms']} ms before, {a['first_pass_cpu_mean_ms']} ms after.",
+        f"First pass over the commands (the memos filling up), CPU mean: "
+        f"{b['first_pass_cpu_mean_ms']} ms before, {a['first_pass_cpu_mean_ms']} ms after. "
+        "CPU is the process's CPU time, all threads.",
+        f"Machine probe (a pure-Python loop of 10^6 additions): {timing['machine_probe_ms']['at_start']} ms "
+        f"at the start, {timing['machine_probe_ms']['at_end']} ms at the end.",
         f"Ratio after/before: wall {timing['ratio_after_over_before']}, CPU {timing['cpu_ratio_after_over_before']}; "
         f"identical output on {timing['identical_output']} of {timing['commands']} commands. Target: under 5 ms.",
     ]

@@ -1,5 +1,5 @@
-"""The speed-ups of the analysis (memoised attribute ruler, lean LayerNorm) give exactly what
-spaCy as it ships gives."""
+"""The speed-ups of the analysis (memoised attribute ruler, lean LayerNorm, the tok2vec and the
+tagger in a few numpy calls) give exactly what spaCy as it ships gives."""
 
 from __future__ import annotations
 
@@ -14,6 +14,10 @@ SENTENCES = [
     "Where are my glasses?",
     "turn LEFT   slowly please",
     "bring me 2 cups and the red bottle",
+    "Robot!",
+    "a",
+    "",
+    "   ",
 ]
 
 
@@ -61,3 +65,36 @@ def test_fast_layernorm_is_bit_identical() -> None:
     tok2vec = analysis.load_nlp().get_pipe("tok2vec").model
     norms = [n for n in tok2vec.walk() if n.name == "layernorm"]
     assert norms and all(n._func is analysis._layernorm_predict for n in norms)
+
+
+def test_fast_tok2vec_and_tagger_are_spacy_bit_for_bit() -> None:
+    import numpy as np
+
+    analysis._pipeline()
+    fast, tagger = analysis._TOK2VEC, analysis._TAGGER
+    assert fast is not None and fast.usable and tagger is not None and tagger.usable
+    names = {name: type(proc).__name__ for name, proc in analysis._pipeline()}
+    assert names["tok2vec"] == "_FastTok2Vec" and names["tagger"] == "_FastTagger"
+    nlp = analysis.load_nlp(plain=True)
+    long_text = " ".join(["please bring the red mug from the kitchen to the bedroom"] * 40)
+    for _ in range(2):  # the second pass takes the embeddings from the memo
+        for text in [*SENTENCES, long_text]:
+            expected = nlp.get_pipe("tok2vec")(nlp.make_doc(text)).tensor
+            got = fast(analysis.load_nlp().make_doc(text)).tensor
+            assert got.dtype == expected.dtype and got.shape == expected.shape, text
+            assert np.array_equal(got, expected), text
+    assert fast._memo
+    assert analysis.analyse(long_text) == analysis.analyse(long_text, plain=True)
+
+
+def test_fast_components_stand_aside_for_another_architecture() -> None:
+    import spacy
+
+    nlp = spacy.blank("en")
+    nlp.add_pipe("tok2vec")  # spaCy's default tok2vec: other hash-embedding columns
+    tagger = nlp.add_pipe("tagger")  # spaCy's default tagger: its own embedding, no listener
+    for tag in ("NN", "VB"):
+        tagger.add_label(tag)
+    nlp.initialize()
+    assert not analysis._FastTok2Vec(nlp.get_pipe("tok2vec")).usable
+    assert not analysis._FastTagger(nlp.get_pipe("tagger")).usable
