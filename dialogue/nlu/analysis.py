@@ -243,7 +243,7 @@ class _FastTok2Vec:
         self._blocks: list[tuple[Any, Any, int, int, Any, Any]] = []
         self._attrs: list[int] = []
         self.usable = False
-        model = getattr(component, "model", None)
+        model: Any = getattr(component, "model", None)
         try:
             embed, encoder = model.layers
             columns = next(n for n in embed.walk() if n.name == "extract_features").attrs["columns"]
@@ -294,7 +294,7 @@ class _FastTok2Vec:
             return self._component(doc)
         keys = [tuple(row) for row in doc.to_array(self._attrs).tolist()]
         memo = self._memo
-        rows = [memo.get(k) for k in keys]
+        rows: list[Any] = [memo.get(k) for k in keys]
         if any(r is None for r in rows):
             embedded = self._embed.predict([doc])[0]
             if len(memo) < self._MAX_ENTRIES:
@@ -329,7 +329,7 @@ class _FastTagger:
     def __init__(self, component: Any) -> None:
         self._component = component
         self.usable = False
-        model = getattr(component, "model", None)
+        model: Any = getattr(component, "model", None)
         names = [n.name for n in model.walk()] if hasattr(model, "walk") else []
         if names != [
             "tok2vec-listener>>with_array(softmax)",
