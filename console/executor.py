@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
-from dialogue.manager import asks_about_robot, be_for, describe, guides
+from dialogue.manager import asks_about_robot, be_for, describe, guides, second_person
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
@@ -299,7 +299,7 @@ class TaskExecutor:
             if asked.id.endswith(f":{here}"):
                 return f"Yes, this is the {here}."
             return f"No, I think this is {area_phrase(here)}."
-        return f"I do not know whether {item} {be_for(item)} {_second_person(said)}."
+        return f"I do not know whether {item} {be_for(item)} {second_person(said)}."
 
     def _who_is_here(self) -> str:
         """ "who is in the room": the people tracked now, by name once recognised."""
@@ -727,11 +727,6 @@ def _metres(text: str) -> float | None:
         return SMALL_MOVE_M  # "a little bit", "a bit"
     unit = next((f for u, f in _UNITS_M.items() if re.search(rf"\b{u}s?\b", text)), 1.0)
     return number * unit
-
-
-def _second_person(text: str) -> str:
-    swap = {"me": "you", "my": "your", "i": "you", "am": "are"}
-    return " ".join(swap.get(w.lower(), w) for w in text.split())
 
 
 def _entity(grounding: Grounding | None) -> Entity | None:

@@ -149,7 +149,7 @@ def is_stop(text: str) -> bool:
     return bool(_STOP_RE.match(" ".join(text.split())))
 
 
-def _second_person(text: str) -> str:
+def second_person(text: str) -> str:
     """Turn the speaker's words around: "my keys" -> "your keys", "me" -> "you"."""
     return re.sub(
         r"\b(me|my|mine|i|myself|you)\b",
@@ -161,7 +161,7 @@ def _second_person(text: str) -> str:
 
 def describe(frame: CommandFrame) -> str:
     """What the robot will do, as a sentence fragment ("bring the coffee mug to you")."""
-    e = {k: _second_person(v) for k, v in frame.items}
+    e = {k: second_person(v) for k, v in frame.items}
     theme = e.get("Theme", "it")
     name = frame.frame
     if name in ("Bringing", "Taking") and guides(frame):  # "take me to the laundry room"
@@ -422,9 +422,13 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         return CommandFrame("Perception_active", lexical_unit="look")
     if (
         frame.frame in ("Inspecting", "Perception_active")
-        and re.match(r"^\W*what\b", text.strip(), re.I)
+        and re.match(
+            r"^\W*(?:(?:can|could|would|will)\s+you\s+)?(?:please\s+)?(?:tell\s+me\s+)?what\b",
+            text.strip(),
+            re.I,
+        )
         and all(v.strip().lower() == "you" for _, v in frame.items)
-    ):  # "what do you see": look around, nothing to inspect named
+    ):  # "what do you see", "tell me what you see": look around, nothing to inspect named
         return CommandFrame("Perception_active", lexical_unit="see")
     if frame.frame == "Being_in_category" and not frame.get("Item"):
         # "is this the kitchen": the parser left the item inside the Category
@@ -482,7 +486,7 @@ def told_clause(frame: CommandFrame) -> str:
     be = "am" if subject == "I" else be_for(subject)
     if not what:
         return f"there {be} {subject}"
-    return f"{subject} {be} {_second_person(what)}"
+    return f"{subject} {be} {second_person(what)}"
 
 
 def _subject(text: str) -> str:
@@ -492,7 +496,7 @@ def _subject(text: str) -> str:
         return "I"
     if low in ("i", "me"):
         return "you"
-    return _second_person(text.strip())
+    return second_person(text.strip())
 
 
 # The first words of a question or a command. An utterance that starts otherwise and has no

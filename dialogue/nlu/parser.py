@@ -285,15 +285,24 @@ class FrameParser:
         # "tell me where the mug is": the clause as a command of its own (one level deep: "tell
         # me to say if ..." is not unwrapped for ever)
         clauses = [] if _REPORTED.get(False) else _reported_clauses(tokens)
-        for start, end, prefix in clauses:
+        for start, end, prefix, do_at in clauses:
             if any(start <= p.start < end for p in parsed):
                 continue  # the CRF read the clause in place
+            clause = clean[start:end]
             level = _REPORTED.set(True)
             try:
-                sub = self.parse(prefix + clean[start:end], entities, memoised=memoised)
+                found = self.parse(prefix + clause, entities, memoised=memoised).parsed
+                if not found and do_at is not None:
+                    # "tell me what you see": parsed as the question it reports, "what do you see"
+                    at = len(prefix) + do_at
+                    asked = self.parse(
+                        prefix + clause[:do_at] + "do " + clause[do_at:], entities, memoised=memoised
+                    )
+                    if not any(e.start < at + 3 and e.end > at for p in asked.parsed for e in p.elements):
+                        found = tuple(_without_insert(p, at, 3) for p in asked.parsed)
             finally:
                 _REPORTED.reset(level)
-            parsed.extend(_shifted(p, start - len(prefix), floor=start) for p in sub.parsed)
+            parsed.extend(_shifted(p, start - len(prefix), floor=start) for p in found)
             unknown = [u for u in unknown if u.lower() not in _REPORTING]
         parsed.sort(key=lambda p: p.start)
         if not parsed:
@@ -457,8 +466,9 @@ class FrameParser:
                 continue
             if allowed is not None and etype not in allowed:
                 continue
-            (repeats if etype in seen else elements).append(_make_element(tokens, etype, s, e))
-            seen.add(etype)
+            for ps, pe in _split_joined(tokens, s, e):
+                (repeats if etype in seen else elements).append(_make_element(tokens, etype, ps, pe))
+                seen.add(etype)
         return elements, repeats
 
 
@@ -507,11 +517,12 @@ _REPORTING = frozenset(["tell", "say"])
 _REPORTED: contextvars.ContextVar[bool] = contextvars.ContextVar("reported_clause")
 
 
-def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
+def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str, int | None]]:
     """The clauses a user asks to be told ("tell me | where the mug is", "can you tell me | if
-    the door is open") as (start char, end char, prefix): each is parsed as a command of its
-    own, a yes/no one ("if", "whether") as "check if ..."."""
-    out: list[tuple[int, int, str]] = []
+    the door is open") as (start char, end char, prefix, do_at): each is parsed as a command of
+    its own, a yes/no one ("if", "whether") as "check if ...". `do_at` is where, in the clause,
+    a question would put "do" ("what | you see" -> "what do you see"), when it would."""
+    out: list[tuple[int, int, str, int | None]] = []
     for t in tokens:
         if t.lemma not in _REPORTING or t.pos != "VERB":
             continue
@@ -522,10 +533,32 @@ def _reported_clauses(tokens: list[Token]) -> list[tuple[int, int, str]]:
             if s <= t.i:
                 continue
             start, end = tokens[s].idx, tokens[e - 1].idx + len(tokens[e - 1].text)
-            if any(a <= start and end <= b for a, b, _ in out):
+            if any(a <= start and end <= b for a, b, _, _ in out):
                 continue  # inside a clause already taken ("tell me if you can tell me ...")
-            out.append((start, end, "check " if tokens[s].lower in ("if", "whether") else ""))
+            do_at = None
+            if (
+                e - s >= 3
+                and tokens[s].tag in ("WP", "WRB", "WDT")
+                and tokens[s + 1].lower in ("you", "i", "we", "they")
+                and tokens[s + 1].dep == "nsubj"
+                and tokens[s + 1].head == s + 2
+                and tokens[s + 2].pos == "VERB"
+                and tokens[s + 2].tag in ("VB", "VBP")
+            ):
+                do_at = tokens[s + 1].idx - start
+            out.append((start, end, "check " if tokens[s].lower in ("if", "whether") else "", do_at))
     return out
+
+
+def _without_insert(frame: ParsedFrame, at: int, n: int) -> ParsedFrame:
+    """A frame parsed from a text with `n` characters inserted at `at`, with the offsets of the
+    text without them (no element may overlap the insert)."""
+
+    def back(x: int) -> int:
+        return x - n if x >= at + n else x
+
+    elements = tuple(replace(e, start=back(e.start), end=back(e.end)) for e in frame.elements)
+    return replace(frame, elements=elements, start=back(frame.start))
 
 
 def _shifted(frame: ParsedFrame, by: int, *, floor: int) -> ParsedFrame:
@@ -563,13 +596,40 @@ _JOINERS = frozenset(["and", "then", "also", "after", "that", ",", "finally"])
 
 
 def _joined(tokens: list[Token], first: ParsedElement, second: ParsedElement) -> bool:
-    """Whether only a coordination ("and then", ",") stands between two elements."""
-    between = [t for t in tokens if first.end <= t.idx < second.start]
+    """Whether only a coordination ("and then", ",", "then") stands between two elements."""
+    return _is_join([t for t in tokens if first.end <= t.idx < second.start])
+
+
+def _is_join(between: Sequence[Token]) -> bool:
     return (
         bool(between)
         and all(t.lower in _JOINERS for t in between)
-        and any(t.dep == "cc" or t.text == "," for t in between)
+        and any(t.dep == "cc" or t.text == "," or t.lower == "then" for t in between)
     )
+
+
+def _split_joined(tokens: list[Token], start: int, end: int) -> list[tuple[int, int]]:
+    """A prepositional span cut where a coordination starts another one: the CRF may tag "to
+    the kitchen and after that to the bedroom" (or "... then to the bedroom") as one Goal; it
+    is two. A span that does not start with a preposition is left whole ("the mug and the
+    book" is one Theme, as HuRIC marks it), and so is one whose second part does not ("between
+    the table and the chair")."""
+    if end - start < 4 or tokens[start].pos != "ADP":
+        return [(start, end)]
+    i = start + 1
+    while i < end:
+        if tokens[i].lower in _JOINERS and tokens[i - 1].lower not in _JOINERS:
+            k = i
+            while k < end and tokens[k].lower in _JOINERS:
+                k += 1
+            if k < end and tokens[k].pos == "ADP" and k - i < end - start and _is_join(tokens[i:k]):
+                first = _trim(tokens, start, i)
+                if first[0] < first[1]:
+                    return [first, *_split_joined(tokens, k, end)]
+            i = k
+        else:
+            i += 1
+    return [(start, end)]
 
 
 def _trim(tokens: list[Token], start: int, end: int) -> tuple[int, int]:

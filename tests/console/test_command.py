@@ -474,7 +474,7 @@ def test_several_places_and_what_is_there(console):
     time.sleep(0.3)
     pose = runtime.backend.latest_odometry.pose
     area = runtime.backend.floor_plan.area_at(pose.x_m, pose.y_m)
-    for text in ("what is here", "look around", "what do you see"):
+    for text in ("what is here", "look around", "what do you see", "tell me what you see"):
         body = command(client, text)
         assert body["actions"][-1]["step"] == "answer", text
         assert body["actions"][-1]["text"].startswith(f"In the {area}"), (text, body["actions"])

@@ -106,6 +106,13 @@ def test_thread_safe(parser: FrameParser) -> None:
         ("go to the kitchen and bring me a glass of water",
          'MOTION(goal:"to the kitchen")#BRINGING(beneficiary:"me",theme:"a glass of water")'),
         ("go to the kitchen or to the bedroom", 'MOTION(goal:"to the kitchen or to the bedroom")'),  # a choice
+        # the CRF tags one Goal over both places; the span is cut at the coordination
+        ("go to the kitchen and after that to the bedroom", 'MOTION(goal:"to the kitchen")#MOTION(goal:"to the bedroom")'),
+        ("go to the kitchen then to the bedroom", 'MOTION(goal:"to the kitchen")#MOTION(goal:"to the bedroom")'),
+        ("go to the kitchen, then to the bedroom and finally to the bathroom",
+         'MOTION(goal:"to the kitchen")#MOTION(goal:"to the bedroom")#MOTION(goal:"to the bathroom")'),
+        # not cut: the second part is no place phrase of its own
+        ("put the mug between the plate and the glass", 'PLACING(theme:"the mug",goal:"between the plate and the glass")'),
     ],
 )  # fmt: skip
 def test_coordinated_elements_become_frames(parser: FrameParser, text: str, cfr: str) -> None:
@@ -123,6 +130,8 @@ def test_coordinated_elements_become_frames(parser: FrameParser, text: str, cfr:
         ("go to the kitchen and tell me where the mug is", 'MOTION(goal:"to the kitchen")#BEING_LOCATED(theme:"the mug")'),
         # a yes/no clause is a check
         ("can you tell me if the door is open", 'INSPECTING(ground:"the door",desired_state:"is open")'),
+        # an indirect question is parsed as the question it reports: "what do you see"
+        ("tell me what you see", 'PERCEPTION_ACTIVE(perceiver_agentive:"you")'),
     ],
 )  # fmt: skip
 def test_reported_clause_is_parsed_as_the_command(parser: FrameParser, text: str, cfr: str) -> None:
