@@ -98,10 +98,10 @@ def main() -> None:
                 "ser": round(counts.ser, 4),
                 "ser_ignoring_spaces": round(joined / len(texts), 4),
                 "rtf": round(sum(r.decode_s for r in results) / sum(r.audio_s for r in results), 4),
-                "examples": [[r, h] for r, h in zip(refs, hyps, strict=True) if r != h][:6],
+                "errors": [[r, h] for r, h in zip(refs, hyps, strict=True) if r != h],
             }
             rows.append(row)
-            print(json.dumps({k: v for k, v in row.items() if k != "examples"}), flush=True)
+            print(json.dumps({k: v for k, v in row.items() if k != "errors"}), flush=True)
     groups = sorted({c.group for c in commands})
     report = {
         "machine": machine(load_at_start),
