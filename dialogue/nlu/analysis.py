@@ -270,6 +270,8 @@ class _FastTok2Vec:
                 return
             W = maxouts[0].get_param("W")  # (nO, nP, nI)
             n_out, n_pieces, n_in = W.shape
+            if n_in != 3 * n_out or (self._blocks and n_out != self._blocks[0][2]):
+                return  # not a window of ±1 token over vectors as wide as the output
             weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in).T)
             bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
             self._blocks.append(
