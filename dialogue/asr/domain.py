@@ -82,7 +82,7 @@ OPERATOR_PHRASES: tuple[str, ...] = (
     "how are you", "what can you do", "help", "who are you", "what is your name", "what time is it",
     "stop", "stop it", "cancel that", "wait here", "come here", "follow me",
     "look left", "look right", "look to the left", "look to the right", "look behind you",
-    "look around", "what do you see", "tell me what you see", "what is here", "where are you", "who is in the room",
+    "look around", "what do you see", "what is here", "where are you", "who is in the room",
     "is this the kitchen", "how many chairs are there",
 )  # fmt: skip
 
