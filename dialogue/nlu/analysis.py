@@ -233,7 +233,7 @@ class _FastTok2Vec:
     the vectors are thinc's bit for bit (tests/dialogue/nlu/test_analysis.py)."""
 
     _COLUMNS = ("NORM", "PREFIX", "SUFFIX", "SHAPE", "SPACY", "IS_SPACE")
-    _MAX_ENTRIES = 100_000
+    _MAX_ENTRIES = 20_000  # 96 float32 each: at most ~8 MB
 
     def __init__(self, component: Any) -> None:
         import numpy as np
