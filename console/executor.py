@@ -328,6 +328,24 @@ class TaskExecutor:
             return None  # furniture ("there are six chairs") is not moved about
         return f"My map has {_text(theme)} {self._world.describe_location(entity)}."
 
+    def _surface_in(self, area: Entity) -> Entity | None:
+        """The furniture to put things on in `area` (a room, or its place; None for anything else):
+        of a class things are put on (:data:`SURFACE_CLASSES`), with a place to stand at, the one
+        whose place is nearest the area's own; None when the area has none."""
+        plan = self._world.floor_plan
+        if plan is None or not self._is_area(area):
+            return None
+        name = area.id.partition(":")[2]
+        centre = plan.place(name)
+        found = []
+        for e in self._world.entities():
+            stand = plan.place(e.id.removeprefix("furniture:")) if e.id.startswith("furniture:") else None
+            if stand is None or e.type not in SURFACE_CLASSES or plan.area_at(stand.x_m, stand.y_m) != name:
+                continue
+            far = 0.0 if centre is None else math.hypot(stand.x_m - centre.x_m, stand.y_m - centre.y_m)
+            found.append((far, e.id, e))
+        return min(found)[2] if found else None
+
     def _as_furniture(self, entity: Entity) -> Entity:
         """The piece of furniture a standing place is named after ("place:couch" -> the couch), else `entity`."""
         if not entity.id.startswith("place:"):
@@ -482,6 +500,16 @@ class TaskExecutor:
 
     def _put(self, plan: Plan, goal: Grounding | None) -> None:
         entity = _entity(goal)
+        surface = self._surface_in(entity) if goal is not None and entity is not None else None
+        if goal is not None and entity is not None and surface is not None:
+            # "bring the mug to the living room": onto furniture of that room, from its place
+            # (where the room's own place has nothing to put things on within reach)
+            stand = replace(goal, text=f"the {surface.names()[0]}", entity=surface)
+            if self._go(plan, stand, "go to") is None:
+                return
+            name = surface.id.removeprefix("furniture:")
+            plan.steps.append(Step(f"put it on the {name} {self._at_phrase(goal, entity)}", PutDown(on=name)))
+            return
         if self._go(plan, goal, "go to") is None or entity is None or goal is None:
             return
         # onto the furniture itself, also when the goal came as its standing place ("go to the couch and put it there")
@@ -526,10 +554,16 @@ class TaskExecutor:
                 plan = self.plan(frame, groundings)
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)
-                for step in plan.steps:  # a hand-over keeps the object in hand ("release it" frees it)
+                moved: dict[str, tuple[float, float, float]] = {}
+                for k, step in enumerate(
+                    plan.steps
+                ):  # a hand-over keeps the object in hand ("release it" frees it)
                     if isinstance(step.command, PickUp):
                         self._will_hold = _entity(theme)
                     elif isinstance(step.command, PutDown):
+                        put_at = _after(self._will_be, plan.steps[:k])
+                        if self._will_hold is not None and put_at is not None:
+                            moved[self._will_hold.id] = (put_at[0], put_at[1], 0.0)
                         self._will_hold = None
                 antecedent = next(
                     (
@@ -542,6 +576,12 @@ class TaskExecutor:
                 )
                 places = [g for g in groundings if g.element in _PLACE_ELEMENTS and _entity(g) is not None]
                 there = places[-1] if places else there
+                if moved:
+                    # "bring the mug to the kitchen and then bring it to the living room": later
+                    # frames fetch it from where this one puts it down (by the robot), not where it was
+                    entities = [_moved(e, moved) for e in entities]
+                    if antecedent is not None and antecedent.entity is not None:
+                        antecedent = replace(antecedent, entity=_moved(antecedent.entity, moved))
                 self._driven = self._driven or any(isinstance(st.command, GoTo) for st in plan.steps)
                 self._will_be = _after(self._will_be, plan.steps)
         finally:
@@ -694,6 +734,17 @@ def _after(
             cmd = step.command
             pose = (cmd.x_m, cmd.y_m, pose[2] if cmd.yaw_rad is None else cmd.yaw_rad)
     return pose
+
+
+#: Furniture classes things are put on ("bring the mug to the living room": onto one of them)
+SURFACE_CLASSES = frozenset(
+    ["table", "counter", "desk", "shelf", "bookshelf", "couch", "sofa", "nightstand", "dresser", "cabinet"]
+)
+
+
+def _moved(entity: Entity, moved: dict[str, tuple[float, float, float]]) -> Entity:
+    """`entity` at the position the planned steps put it down at, if they move it."""
+    return replace(entity, position_m=moved[entity.id]) if entity.id in moved else entity
 
 
 def _same_pose(pose: tuple[float, float, float], place: Place) -> bool:

@@ -557,6 +557,40 @@ def test_it_is_the_object_named_before(console):
     feature.executor.cancel()
 
 
+def test_an_object_put_down_is_fetched_from_there_by_a_later_step():
+    """ "bring the coffee mug to the kitchen and then bring it to the living room": the second
+    fetch starts where the first one put the mug down, not where the map had it (the plan went
+    back to the dining table, where the mug no longer was). A room as the goal: onto furniture
+    of that room (the living room's own place has nothing within reach to put it on, and the
+    put-down failed). A home of its own: it moves the mug."""
+    runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
+    feature = CommandFeature(runtime)
+    runtime.add_feature(feature)
+    runtime.start()
+    try:
+        with TestClient(create_api(runtime, token=TOKEN)) as client:
+            body = command(client, "bring the coffee mug to the kitchen and then bring it to the living room")
+            steps = [a["step"] for a in body["actions"]]
+            assert steps == [
+                "go to table",
+                "pick up the coffee mug",
+                "go to kitchen counter",
+                "put it on the kitchen counter in the kitchen",
+                "pick up the coffee mug",  # it stands where it put the mug down
+                "go to coffee table",
+                "put it on the coffee table in the living room",
+            ]
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and feature.executor.last_result is None:
+                time.sleep(0.1)
+            assert feature.executor.last_result == "done", feature.executor.last_result
+        mug = next(o for o in runtime.backend.objects() if o.name == "coffee mug")
+        assert runtime.backend.holding is None and not mug.held and mug.on == "coffee table"
+        assert runtime.backend.floor_plan.area_at(mug.x_m, mug.y_m) == "living room"
+    finally:
+        runtime.stop()
+
+
 def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     """The reply's answer is the map at planning; what is said comes after the steps before it
     (runs last in this module: it leaves the banana in hand)."""
