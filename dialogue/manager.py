@@ -331,7 +331,7 @@ class DialogueManager:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))
             return turn
-        frames = tuple(_normalise(f, text) for f in _fold(frames))
+        frames = _elided(tuple(_normalise(f, text) for f in _fold(frames)))
         frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         for frame in frames:
             if frame.mood == "statement" or guides(frame) or asks_about_robot(frame):
@@ -536,6 +536,25 @@ _RELATIVE = frozenset(["that", "which", "who", "whom"])
 _STATE_IS_PLACE = re.compile(
     r"^(?:is|are)\s+((?:in|on|at|inside|under|near|next to|behind|beside)\b.+)$", re.I
 )
+
+
+def _elided(frames: tuple[CommandFrame, ...]) -> tuple[CommandFrame, ...]:
+    """ "bring the mug to the kitchen and then to the living room": the parser gives the second
+    goal a Bringing of its own, without the Theme said once for both. A frame of the same kind
+    as the one before it takes the required elements it lacks from that one, an object as "it"
+    (the executor takes "it" for the object named before, wherever the steps before left it)."""
+    out: list[CommandFrame] = []
+    for frame in frames:
+        prev = out[-1] if out else None
+        if prev is not None and prev.frame == frame.frame and frame.mood == prev.mood:
+            lacking = [
+                el for el, _ in REQUIRED.get(frame.frame, ()) if not _filled(frame, el) and _filled(prev, el)
+            ]
+            if lacking:
+                taken = [(el, "it" if el in _OBJECT_SLOTS else prev.get(el) or "") for el in lacking]
+                frame = frame.with_elements([*taken, *frame.items])
+        out.append(frame)
+    return tuple(out)
 
 
 def _fold(frames: tuple[CommandFrame, ...]) -> list[CommandFrame]:

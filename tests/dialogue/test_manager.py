@@ -23,6 +23,25 @@ def test_asks_for_a_missing_argument_and_completes_with_the_answer():
     assert manager.pending is None
 
 
+def test_a_second_goal_of_the_same_errand_takes_its_object_as_it():
+    """ "bring the mug to the kitchen and then to the living room": the parser's second Bringing
+    has the Goal only; it is the same mug, not a question."""
+    first = CommandFrame("Bringing", {"Theme": "the mug", "Goal": "to the kitchen"})
+    turn = DialogueManager().respond(
+        "bring the mug to the kitchen and then to the living room",
+        [first, CommandFrame("Bringing", {"Goal": "to the living room"})],
+    )
+    assert turn.kind == "execute", turn.reply
+    assert turn.frames[1].items == (("Theme", "it"), ("Goal", "to the living room"))
+    assert turn.reply == "I will bring the mug to the kitchen and then bring it to the living room."
+    # only from a frame of the same kind: a Taking's theme is not a Placing's
+    ask = DialogueManager().respond(
+        "take the mug and put down",
+        [CommandFrame("Taking", {"Theme": "the mug"}), CommandFrame("Placing", {})],
+    )
+    assert ask.kind == "ask" and ask.reply == "What should I put down?"
+
+
 def test_a_new_command_replaces_the_open_question():
     manager = DialogueManager()
     manager.respond("go", [CommandFrame("Motion", {})])
