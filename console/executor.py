@@ -500,7 +500,7 @@ class TaskExecutor:
 
     def _put(self, plan: Plan, goal: Grounding | None) -> None:
         entity = _entity(goal)
-        surface = self._surface_in(entity) if goal is not None and entity is not None else None
+        surface = self._surface_in(entity) if entity is not None else None
         if goal is not None and entity is not None and surface is not None:
             # "bring the mug to the living room": onto furniture of that room, from its place
             # (where the room's own place has nothing to put things on within reach)
@@ -554,16 +554,16 @@ class TaskExecutor:
                 plan = self.plan(frame, groundings)
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)
-                moved: dict[str, tuple[float, float, float]] = {}
-                for k, step in enumerate(
-                    plan.steps
-                ):  # a hand-over keeps the object in hand ("release it" frees it)
+                moved: dict[str, tuple[float, float, float]] = {}  # object id -> where it is put down
+                pose = self._will_be
+                # a hand-over keeps the object in hand ("release it" frees it)
+                for step in plan.steps:
+                    pose = _after(pose, [step])
                     if isinstance(step.command, PickUp):
                         self._will_hold = _entity(theme)
                     elif isinstance(step.command, PutDown):
-                        put_at = _after(self._will_be, plan.steps[:k])
-                        if self._will_hold is not None and put_at is not None:
-                            moved[self._will_hold.id] = (put_at[0], put_at[1], 0.0)
+                        if self._will_hold is not None and pose is not None:
+                            moved[self._will_hold.id] = (pose[0], pose[1], 0.0)
                         self._will_hold = None
                 antecedent = next(
                     (
@@ -583,7 +583,7 @@ class TaskExecutor:
                     if antecedent is not None and antecedent.entity is not None:
                         antecedent = replace(antecedent, entity=_moved(antecedent.entity, moved))
                 self._driven = self._driven or any(isinstance(st.command, GoTo) for st in plan.steps)
-                self._will_be = _after(self._will_be, plan.steps)
+                self._will_be = pose
         finally:
             self._will_hold = None
             self._will_be = None

@@ -360,8 +360,9 @@ _BLOCK_LAYERS = frozenset(["expand_window", "maxout", "layernorm", "dropout"])
 
 
 def _pipeline() -> list[tuple[str, Any]]:
-    """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`)
-    and the tok2vec in numpy (:class:`_FastTok2Vec`); built once, on the first parse."""
+    """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`),
+    the tok2vec and the tagger in a few calls (:class:`_FastTok2Vec`, :class:`_FastTagger`) where
+    the model allows; built once, on the first parse."""
     global _RULER, _TOK2VEC, _TAGGER, _FAST_PIPELINE
     if _FAST_PIPELINE is None:
         nlp = load_nlp()

@@ -622,7 +622,7 @@ def _split_joined(tokens: list[Token], start: int, end: int) -> list[tuple[int, 
             k = i
             while k < end and tokens[k].lower in _JOINERS:
                 k += 1
-            if k < end and tokens[k].pos == "ADP" and k - i < end - start and _is_join(tokens[i:k]):
+            if k < end and tokens[k].pos == "ADP" and _is_join(tokens[i:k]):
                 first = _trim(tokens, start, i)
                 if first[0] < first[1]:
                     return [first, *_split_joined(tokens, k, end)]
