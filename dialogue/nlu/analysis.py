@@ -27,6 +27,7 @@ __all__ = ["Token", "analyse", "analyse_cached", "load_nlp", "semantic_head", "s
 _NLP: Any = None
 _PLAIN_NLP: Any = None
 _RULER: _MemoAttributeRuler | None = None
+_LEMMATIZER: _MemoLemmatizer | None = None
 _TOK2VEC: _FastTok2Vec | None = None
 _TAGGER: _FastTagger | None = None
 _FAST_PIPELINE: list[tuple[str, Any]] | None = None  # _pipeline(), built once
@@ -101,6 +102,7 @@ def load_nlp(*, plain: bool = False) -> Any:
             else:
                 for _name, proc in nlp.pipeline:
                     _speed_up_layernorm(getattr(proc, "model", None))
+                    _speed_up_listener_linear(getattr(proc, "model", None))
                 _NLP = nlp
         return _PLAIN_NLP if plain else _NLP
 
@@ -123,19 +125,21 @@ def _layernorm_predict(model: Any, X: Any, is_train: bool) -> Any:
     return Y, backprop
 
 
-def _layernorm(X: Any, G: Any, b: Any) -> Any:
-    """thinc's LayerNorm of the rows of float32 `X` (gain `G`, bias `b`), its operations in its order."""
+def _layernorm(X: Any, G: Any, b: Any, *, overwrite: bool = False) -> Any:
+    """thinc's LayerNorm of the rows of float32 `X` (gain `G`, bias `b`), its operations in its
+    order, into one new array (`overwrite`: into `X` itself)."""
     import numpy as np
 
     n = np.intp(X.shape[1])
     mu = np.add.reduce(X, axis=1, keepdims=True)
     np.true_divide(mu, n, out=mu, casting="unsafe")
-    centred = X - mu
-    var = np.add.reduce(np.square(centred), axis=1, keepdims=True)
+    Y = np.subtract(X, mu, out=X if overwrite else None)  # centred
+    var = np.add.reduce(np.square(Y), axis=1, keepdims=True)
     np.true_divide(var, np.maximum(n, 0), out=var, casting="unsafe")
-    var = var + 1e-08
-    Y = centred * var ** (-1.0 / 2.0)
-    Y = Y * G
+    var += 1e-08
+    np.power(var, -1.0 / 2.0, out=var)
+    Y *= var
+    Y *= G
     Y += b
     return Y
 
@@ -151,6 +155,50 @@ def _speed_up_layernorm(model: Any) -> None:
             node._func = _layernorm_predict
 
 
+#: the input layer of spaCy's parser (TransitionBasedParser.v2 over a shared tok2vec)
+_LISTENER_LINEAR = "tok2vec-listener>>list2array>>linear"
+
+
+def _listener_linear_predict(model: Any, docs: Any, is_train: bool) -> Any:
+    """The parser's input layer (the tok2vec listener, list2array, a Linear) at inference for
+    one sentence in one call: the sentence's tok2vec vectors times the Linear's weights, plus
+    its bias, the same operations as thinc's three layers (bit for bit). thinc's chain runs in
+    every other case (training, batches, a sentence without vectors)."""
+    from thinc.layers.chain import forward as chain_forward
+
+    listener, _list2array, linear = model.layers
+    tensor = docs[0].tensor if len(docs) == 1 else None
+    if (
+        is_train
+        or tensor is None
+        or tensor.ndim != 2
+        or tensor.shape != (len(docs[0]), listener.get_dim("nO"))
+    ):
+        return chain_forward(model, docs, is_train)
+    Y = linear.ops.gemm(tensor, linear.get_param("W"), trans2=True)
+    Y += linear.get_param("b")
+
+    def backprop(dY: Any) -> Any:  # pragma: no cover - inference only
+        raise NotImplementedError("the fast parser input is for inference")
+
+    return Y, backprop
+
+
+def _speed_up_listener_linear(model: Any) -> None:
+    """Swap :func:`_listener_linear_predict` into a parser's input layer, where it is one."""
+    if model is None or not hasattr(model, "walk"):
+        return
+    from thinc.layers.chain import forward as chain_forward
+
+    for node in model.walk():
+        if (
+            node.name == _LISTENER_LINEAR
+            and getattr(node, "_func", None) is chain_forward
+            and [n.name for n in node.layers] == _LISTENER_LINEAR.split(">>")
+        ):
+            node._func = _listener_linear_predict
+
+
 class _MemoAttributeRuler:
     """spaCy's attribute ruler (tag -> POS, morphology, a few lemmas), memoised per token.
 
@@ -161,59 +209,115 @@ class _MemoAttributeRuler:
     of the few multi-token patterns ("gon na", "let 's", "there is") go through the real ruler. The output is
     the real ruler's, token for token (tests/dialogue/nlu/test_analysis.py checks it)."""
 
-    _KEYS = frozenset(["LOWER", "TAG", "DEP", "IS_SPACE"])
+    _KEYS = ("LOWER", "TAG", "DEP", "IS_SPACE")  # what a one-token pattern may look at
+    _WRITES = ("TAG", "POS", "DEP", "LEMMA", "MORPH")  # what the ruler may write
     _MAX_ENTRIES = 100_000
 
     def __init__(self, ruler: Any) -> None:
+        from spacy import attrs
+
         self._ruler = ruler
-        self._memo: dict[tuple[int, int, int, bool], tuple[int, int, int, int, int]] = {}
+        self._key_ids = [getattr(attrs, name) for name in self._KEYS]
+        self._write_ids = [getattr(attrs, name) for name in self._WRITES]
+        self._memo: dict[tuple[int, ...], tuple[int, ...]] = {}
         # per multi-token pattern, conditions each of which some token must meet for it to
-        # match ("let 's": a token "let" and a token "'s"); a sentence meeting all of one
-        # pattern's conditions goes through the real ruler
-        self._multi: list[list[tuple[str, frozenset[str]]]] = []
+        # match ("let 's": a token "let" and a token "'s"), as (column of the key, string ids);
+        # a sentence meeting all of one pattern's conditions goes through the real ruler
+        self._multi: list[list[tuple[int, frozenset[int]]]] = []
         self.usable = True
+        strings = ruler.vocab.strings
         for pattern in ruler.patterns:
             for token_patterns in pattern["patterns"]:
                 if not isinstance(token_patterns, list):
                     self.usable = False  # a phrase pattern: not per token
                     continue
-                if any(not set(tp) <= self._KEYS for tp in token_patterns):
+                if any(not set(tp) <= set(self._KEYS) for tp in token_patterns):
                     self.usable = False
                 if len(token_patterns) > 1:
                     conditions = []
                     for tp in token_patterns:
                         for attr in ("LOWER", "DEP"):
                             value = tp.get(attr)
-                            if isinstance(value, str):
-                                conditions.append((attr, frozenset([value])))
-                            elif isinstance(value, dict) and set(value) == {"IN"}:
-                                conditions.append((attr, frozenset(value["IN"])))
+                            if isinstance(value, dict) and set(value) == {"IN"}:
+                                value = value["IN"]
+                            elif isinstance(value, str):
+                                value = [value]
+                            else:
+                                continue
+                            ids = frozenset(strings.as_int(v) for v in value)
+                            conditions.append((self._KEYS.index(attr), ids))
                     if not conditions:
                         self.usable = False
                     self._multi.append(conditions)
 
-    def _might_match_multi(self, doc: Any) -> bool:
-        values = {"LOWER": {t.lower_ for t in doc}, "DEP": {t.dep_ for t in doc}}
-        return any(all(values[attr] & allowed for attr, allowed in cond) for cond in self._multi)
+    def _might_match_multi(self, keys: list[tuple[int, ...]]) -> bool:
+        columns = [set(column) for column in zip(*keys, strict=True)]
+        return any(all(columns[col] & allowed for col, allowed in cond) for cond in self._multi)
 
     def __call__(self, doc: Any) -> Any:
-        keys = [(t.lower, t.tag, t.dep, t.is_space) for t in doc]
-        if self.usable and not self._might_match_multi(doc):
-            memo = self._memo
-            hits = [memo.get(k) for k in keys]
-            if all(h is not None for h in hits):
-                for tok, h in zip(doc, hits, strict=True):
-                    assert h is not None
-                    tok.tag, tok.pos, tok.dep, tok.lemma = h[0], h[1], h[2], h[3]
-                    if h[4]:
-                        tok.set_morph(h[4])
-                return doc
-            doc = self._ruler(doc)
-            if len(memo) < self._MAX_ENTRIES:
-                for tok, k in zip(doc, keys, strict=True):
-                    memo[k] = (tok.tag, tok.pos, tok.dep, tok.lemma, tok.morph.key)
+        import numpy as np
+
+        if not self.usable or len(doc) == 0:
+            return self._ruler(doc)
+        keys = list(map(tuple, doc.to_array(self._key_ids).tolist()))
+        if self._might_match_multi(keys):
+            return self._ruler(doc)
+        memo = self._memo
+        hits = [memo.get(k) for k in keys]
+        if None not in hits:
+            doc.from_array(self._write_ids, np.array(hits, dtype=np.uint64))
             return doc
-        return self._ruler(doc)
+        doc = self._ruler(doc)
+        if len(memo) < self._MAX_ENTRIES:
+            for k, row in zip(keys, doc.to_array(self._write_ids).tolist(), strict=True):
+                memo[k] = tuple(row)
+        return doc
+
+
+class _MemoLemmatizer:
+    """spaCy's rule lemmatizer, memoised per token. What it gives a token is a function of its
+    ORTH, POS and MORPH (spaCy's own cache has that key); the memo skips the per-token Python
+    calls. Tokens that already have a lemma (from the attribute ruler) keep it, as spaCy's do.
+    `usable` is False for a lemmatizer that may look at more (another class or mode)."""
+
+    _KEYS = ("ORTH", "POS", "MORPH", "LEMMA")
+    _MAX_ENTRIES = 100_000
+
+    def __init__(self, lemmatizer: Any) -> None:
+        from spacy import attrs
+        from spacy.lang.en.lemmatizer import EnglishLemmatizer
+        from spacy.pipeline import Lemmatizer
+
+        self._lemmatizer = lemmatizer
+        self._key_ids = [getattr(attrs, name) for name in self._KEYS]
+        self._lemma_id = attrs.LEMMA
+        self._memo: dict[tuple[int, int, int], int] = {}
+        self.usable = (
+            type(lemmatizer) in (Lemmatizer, EnglishLemmatizer)
+            and lemmatizer.mode in ("rule", "lookup")
+            and not lemmatizer.overwrite
+        )
+
+    def __call__(self, doc: Any) -> Any:
+        import numpy as np
+
+        if not self.usable or len(doc) == 0 or not getattr(self._lemmatizer, "_validated", True):
+            return self._lemmatizer(doc)  # spaCy's checks its tables on its first call
+        rows = doc.to_array(self._key_ids).tolist()
+        memo = self._memo
+        lemmas = []
+        for i, (orth, pos, morph, lemma) in enumerate(rows):
+            if lemma == 0:
+                lemma = memo.get((orth, pos, morph), 0)
+                if lemma == 0:
+                    token = doc[i]
+                    token.lemma_ = self._lemmatizer.lemmatize(token)[0]
+                    lemma = token.lemma
+                    if len(memo) < self._MAX_ENTRIES:
+                        memo[(orth, pos, morph)] = lemma
+            lemmas.append(lemma)
+        doc.from_array([self._lemma_id], np.array(lemmas, dtype=np.uint64))
+        return doc
 
 
 class _FastTok2Vec:
@@ -270,7 +374,7 @@ class _FastTok2Vec:
                 return
             W = maxouts[0].get_param("W")  # (nO, nP, nI)
             n_out, n_pieces, n_in = W.shape
-            if n_in != 3 * n_out or (self._blocks and n_out != self._blocks[0][2]):
+            if n_in != 3 * n_out or n_pieces < 2 or (self._blocks and n_out != self._blocks[0][2]):
                 return  # not a window of ±1 token over vectors as wide as the output
             weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in).T)
             bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
@@ -286,7 +390,43 @@ class _FastTok2Vec:
         self._pad = pad
         self._width = self._blocks[0][2]
         self._attrs = [getattr(attrs, name) for name in columns]
+        self._edges = self._edge_rows()
         self.usable = True
+
+    def _encode(self, X: Any) -> Any:
+        """The residual blocks over the embedded rows `X`, every row of the padded sentence
+        computed (thinc's way): the reference :meth:`__call__`'s trimmed encoder is checked
+        against, and what gives the padding rows' values (:meth:`_edge_rows`)."""
+        import numpy as np
+
+        n, pad, width = len(X), self._pad, self._width
+        H = np.zeros((n + 2 * pad, width), dtype=np.float32)
+        H[pad : pad + n] = X
+        states = []
+        for weights, bias, n_out, n_pieces, G, b in self._blocks:
+            window = np.zeros((n + 2 * pad, 3 * width), dtype=np.float32)
+            window[1:, :width] = H[:-1]
+            window[:, width : 2 * width] = H
+            window[:-1, 2 * width :] = H[1:]
+            Y = self._ops.gemm(window, weights)
+            Y += bias
+            best = Y[:, :n_out]
+            for p in range(1, n_pieces):
+                np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
+            H = H + _layernorm(np.ascontiguousarray(best), G, b)
+            states.append(H)
+        return states
+
+    def _edge_rows(self) -> list[tuple[Any, Any]]:
+        """Per block, the values of the padding rows before and after the sentence as that
+        block leaves them. A row `d` rows away from the sentence is reached by the words only
+        from block `d` on (each block looks one row further): before that, its value is the
+        same for every sentence, so it is computed once here (over a one-word sentence)."""
+        import numpy as np
+
+        pad = self._pad
+        states = self._encode(np.zeros((1, self._width), dtype=np.float32))
+        return [(H[:pad].copy(), H[pad + 1 :].copy()) for H in states]
 
     def __call__(self, doc: Any) -> Any:
         import numpy as np
@@ -305,22 +445,51 @@ class _FastTok2Vec:
             X = embedded
         else:
             X = np.vstack(rows)
+        doc.tensor = self._encode_words(X)
+        return doc
+
+    def _encode_words(self, X: Any) -> Any:
+        """The residual blocks over the embedded rows `X`: the vectors of the words.
+
+        Only the rows that matter are computed. Block k (of `depth`) must give the rows at
+        most depth - k away from the words (the ones the later blocks still look at); of those,
+        the ones more than k away have not met the words yet and take their fixed values
+        (_edges). So block k computes the words and min(k, depth - k) rows each side."""
+        import numpy as np
+
+        n = len(X)
         pad, width, gemm = self._pad, self._width, self._ops.gemm
+        depth = len(self._blocks)
         H = np.zeros((n + 2 * pad, width), dtype=np.float32)
         H[pad : pad + n] = X
-        window = np.zeros((n + 2 * pad, 3 * width), dtype=np.float32)
-        for weights, bias, n_out, n_pieces, G, b in self._blocks:
-            window[1:, :width] = H[:-1]
-            window[:, width : 2 * width] = H
-            window[:-1, 2 * width :] = H[1:]
+        for k, ((weights, bias, n_out, n_pieces, G, b), (before, after)) in enumerate(
+            zip(self._blocks, self._edges, strict=True), start=1
+        ):
+            reach = min(k, depth - k, pad)
+            lo, hi = pad - reach, pad + n + reach
+            window = np.empty((hi - lo, 3 * width), dtype=np.float32)
+            if lo > 0:
+                window[:, :width] = H[lo - 1 : hi - 1]
+            else:
+                window[0, :width] = 0.0
+                window[1:, :width] = H[lo : hi - 1]
+            window[:, width : 2 * width] = H[lo:hi]
+            if hi < len(H):
+                window[:, 2 * width :] = H[lo + 1 : hi + 1]
+            else:
+                window[-1, 2 * width :] = 0.0
+                window[:-1, 2 * width :] = H[lo + 1 : hi]
             Y = gemm(window, weights)  # blis, single-threaded like thinc (numpy's BLAS would spin up threads)
             Y += bias
-            best = Y[:, :n_out]
-            for p in range(1, n_pieces):
+            best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
+            for p in range(2, n_pieces):
                 np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
-            H = H + _layernorm(np.ascontiguousarray(best), G, b)
-        doc.tensor = np.ascontiguousarray(H[pad : pad + n])
-        return doc
+            out = np.empty_like(H)
+            out[:pad] = before
+            out[pad + n :] = after
+            np.add(H[lo:hi], _layernorm(best, G, b, overwrite=True), out=out[lo:hi])
+            H = out
+        return np.ascontiguousarray(H[pad : pad + n])
 
 
 class _FastTagger:
@@ -363,13 +532,15 @@ def _pipeline() -> list[tuple[str, Any]]:
     """spaCy's components in order, with the attribute ruler memoised (:class:`_MemoAttributeRuler`),
     the tok2vec and the tagger in a few calls (:class:`_FastTok2Vec`, :class:`_FastTagger`) where
     the model allows; built once, on the first parse."""
-    global _RULER, _TOK2VEC, _TAGGER, _FAST_PIPELINE
+    global _RULER, _LEMMATIZER, _TOK2VEC, _TAGGER, _FAST_PIPELINE
     if _FAST_PIPELINE is None:
         nlp = load_nlp()
         with _LOCK:
             if _FAST_PIPELINE is None:
                 if _RULER is None and "attribute_ruler" in nlp.pipe_names:
                     _RULER = _MemoAttributeRuler(nlp.get_pipe("attribute_ruler"))
+                if _LEMMATIZER is None and "lemmatizer" in nlp.pipe_names:
+                    _LEMMATIZER = _MemoLemmatizer(nlp.get_pipe("lemmatizer"))
                 if _TOK2VEC is None and "tok2vec" in nlp.pipe_names:
                     _TOK2VEC = _FastTok2Vec(nlp.get_pipe("tok2vec"))
                 if _TAGGER is None and "tagger" in nlp.pipe_names:
@@ -377,6 +548,8 @@ def _pipeline() -> list[tuple[str, Any]]:
                 fast: dict[str, Any] = {}
                 if _RULER is not None and _RULER.usable:
                     fast["attribute_ruler"] = _RULER
+                if _LEMMATIZER is not None and _LEMMATIZER.usable:
+                    fast["lemmatizer"] = _LEMMATIZER
                 if _TOK2VEC is not None and _TOK2VEC.usable:
                     fast["tok2vec"] = _TOK2VEC
                 if _TAGGER is not None and _TAGGER.usable:

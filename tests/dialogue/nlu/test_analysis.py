@@ -1,5 +1,6 @@
-"""The speed-ups of the analysis (memoised attribute ruler, lean LayerNorm, the tok2vec and the
-tagger in a few numpy calls) give exactly what spaCy as it ships gives."""
+"""The speed-ups of the analysis (memoised attribute ruler and lemmatizer, lean LayerNorm, the
+tok2vec, the tagger and the parser's input layer in a few numpy calls) give exactly what spaCy as
+it ships gives."""
 
 from __future__ import annotations
 
@@ -47,6 +48,39 @@ def test_memoised_attribute_ruler_matches_spacy() -> None:
     assert [t.pos for t in tokens][:2] == ["PRON", "VERB"] and tokens[2].lemma == "two"
 
 
+def test_memoised_lemmatizer_matches_spacy() -> None:
+    analysis._pipeline()
+    lemmatizer = analysis._LEMMATIZER
+    assert lemmatizer is not None and lemmatizer.usable
+    names = {name: type(proc).__name__ for name, proc in analysis._pipeline()}
+    assert names["lemmatizer"] == "_MemoLemmatizer"
+    texts = [*SENTENCES, "she was bringing the cups and they went to the kitchens", "I've put it there"]
+    for _ in range(2):  # the second pass runs from the memo
+        for text in texts:
+            assert _memoised(text) == _reference(text), text
+    assert lemmatizer._memo
+    tokens = analysis.analyse("the glasses were taken to the kitchens")
+    assert [t.lemma for t in tokens] == ["the", "glass", "be", "take", "to", "the", "kitchen"]
+
+
+def test_parser_input_layer_is_bit_identical() -> None:
+    import numpy as np
+    from thinc.layers.chain import forward as chain_forward
+
+    parser = analysis.load_nlp().get_pipe("parser")
+    layer = parser.model.layers[0]
+    assert layer._func is analysis._listener_linear_predict
+    for text in SENTENCES[:8]:
+        doc = analysis.load_nlp().make_doc(text)
+        for name, proc in analysis._pipeline():
+            if name == "parser":
+                break
+            doc = proc(doc)
+        got, _ = layer._func(layer, [doc], False)
+        expected, _ = chain_forward(layer, [doc], False)
+        assert got.dtype == expected.dtype and np.array_equal(got, expected), text
+
+
 def test_fast_layernorm_is_bit_identical() -> None:
     import numpy as np
     from thinc.api import LayerNorm
@@ -85,6 +119,12 @@ def test_fast_tok2vec_and_tagger_are_spacy_bit_for_bit() -> None:
             assert np.array_equal(got, expected), text
     assert fast._memo
     assert analysis.analyse(long_text) == analysis.analyse(long_text, plain=True)
+    # the encoder computes only the rows the words reach: the same as every row (thinc's way)
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 3, 4, 5, 8, 13, 40):
+        X = rng.standard_normal((n, fast._width)).astype(np.float32)
+        expected = fast._encode(X)[-1][fast._pad : fast._pad + n]
+        assert np.array_equal(fast._encode_words(X), expected), n
 
 
 def test_fast_components_stand_aside_for_another_architecture() -> None:
@@ -98,3 +138,5 @@ def test_fast_components_stand_aside_for_another_architecture() -> None:
     nlp.initialize()
     assert not analysis._FastTok2Vec(nlp.get_pipe("tok2vec")).usable
     assert not analysis._FastTagger(nlp.get_pipe("tagger")).usable
+    lemmatizer = nlp.add_pipe("lemmatizer", config={"mode": "lookup", "overwrite": True})
+    assert not analysis._MemoLemmatizer(lemmatizer).usable  # it would overwrite the ruler's lemmas
