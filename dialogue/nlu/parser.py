@@ -240,6 +240,14 @@ class FrameParser:
             frame: {frozenset(k.split("+")) - {""}: int(v) for k, v in sigs.items()}
             for frame, sigs in self.meta.get("signatures", {}).items()
         }
+        # per frame, how many training commands evoke it and how many of them have each type
+        self._signature_totals: dict[str, tuple[int, dict[str, int]]] = {}
+        for frame, counts in self._signatures.items():
+            present: dict[str, int] = {}
+            for key, c in counts.items():
+                for t in key:
+                    present[t] = present.get(t, 0) + c
+            self._signature_totals[frame] = (sum(counts.values()), present)
         # per frame, how often the map put its clause's place phrases far / near / nowhere
         self._map_relations: dict[str, dict[str, int]] = {
             frame: {str(k): int(v) for k, v in rels.items()}
@@ -422,11 +430,7 @@ class FrameParser:
         if not counts:
             return 1.0
         types = {e.type for e in elements}
-        total = sum(counts.values())
-        present: dict[str, int] = {}
-        for key, c in counts.items():
-            for t in key:
-                present[t] = present.get(t, 0) + c
+        total, present = self._signature_totals[frame]
         backoff = 1.0
         for t in set(present) | types:
             p = (present.get(t, 0) + 0.5) / (total + 1.0)
