@@ -104,6 +104,46 @@ def look_turn(text: str) -> CommandFrame | None:
                         lexical_unit="turn")  # fmt: skip
 
 
+# where one clause of a compound command ends and the next begins: "look left and then go to
+# the kitchen", "go to the kitchen, then look to the right"
+_CLAUSE_BREAK_RE = re.compile(
+    r"\s*(?:,\s*)?\b(?:and(?:\s+then)?|then|after\s+that|and\s+after\s+that)\b\s*|\s*,\s*"
+)
+
+
+def look_clauses(text: str, frames: tuple[CommandFrame, ...]) -> tuple[CommandFrame, ...]:
+    """`frames` with each "look <direction>" clause of a compound command as its turn, in its
+    place: "look to the left and then go to the kitchen" -> turn left, then go. The parser
+    reads such a clause as a Perception_active with a stray phenomenon ("to the"), or not at
+    all ("look left and ..."), or as a Locating with nothing sought: a clause that is only
+    "look <direction>" evokes no frame but the turn, so whatever the parser found in it gives
+    way. A frame is placed by where its lexical unit is said."""
+    cuts = [0]
+    for m in _CLAUSE_BREAK_RE.finditer(text):
+        cuts += [m.start(), m.end()]
+    cuts.append(len(text))
+    clauses = [(cuts[k], cuts[k + 1]) for k in range(0, len(cuts) - 1, 2)]
+    looks: list[tuple[int, int, CommandFrame]] = []
+    for a, b in clauses:
+        turn = look_turn(text[a:b]) if b > a else None
+        if turn is not None:
+            looks.append((a, b, turn))
+    if not looks or len(clauses) < 2:
+        return frames
+    lowered = text.lower()
+    placed: list[tuple[int, int, CommandFrame]] = []
+    at = 0
+    for order, frame in enumerate(frames):
+        found = lowered.find(frame.lexical_unit.lower(), at) if frame.lexical_unit else -1
+        where = found if found >= 0 else at
+        at = where + 1 if found >= 0 else at
+        if found >= 0 and any(a <= where < b for a, b, _ in looks):
+            continue  # the clause's own (mis)reading
+        placed.append((where, order, frame))
+    placed += [(a, -1, turn) for a, _b, turn in looks]
+    return tuple(frame for _where, _order, frame in sorted(placed, key=lambda p: (p[0], p[1])))
+
+
 def _words(text: str) -> frozenset[str]:
     return frozenset(text.split())
 
@@ -319,6 +359,8 @@ class DialogueManager:
         look = look_turn(text)  # the whole utterance is "look <direction>": no other reading
         if look is not None:
             frames = (look,)
+        elif frames:
+            frames = look_clauses(text, frames)  # "look left and then go to the kitchen"
         social = _social_reply(text)  # the whole utterance is small talk: whatever the parse
         if social is not None:  # "hello", "thank you": answered, and an open question stays open
             self.history.append((text, social))

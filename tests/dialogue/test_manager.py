@@ -314,6 +314,35 @@ def test_look_in_a_direction_is_a_turn_whatever_the_parse():
     assert looking.frames[0].frame == "Perception_active"  # a thing to look at is not a direction
 
 
+def test_a_look_clause_of_a_compound_command_is_a_turn_in_its_place():
+    manager = DialogueManager()
+    left = CommandFrame("Change_direction", {"Direction": "left"})
+    go = CommandFrame("Motion", {"Goal": "to the kitchen"}, lexical_unit="go")
+    bring = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the mug"}, lexical_unit="bring")
+    stray = CommandFrame("Perception_active", {"Phenomenon": "to the"}, lexical_unit="look")
+    for text, frames, expected in [
+        ("look to the left and then go to the kitchen", [stray, go], (left, go)),
+        ("look left and go to the kitchen", [go], (left, go)),  # spaCy: "look" an auxiliary
+        ("go to the kitchen and then look to the left", [go, stray], (go, left)),
+        (
+            "go to the kitchen, look left, then bring me the mug",
+            [go, CommandFrame("Locating", lexical_unit="look"), bring],
+            (go, left, bring),
+        ),
+    ]:
+        turn = manager.respond(text, frames)
+        assert turn.kind == "execute", text
+        assert turn.frames == expected, text
+    turn = manager.respond("look left and go to the kitchen", [go])
+    assert turn.reply == "I will turn left and then go to the kitchen."
+    # a thing to look for or at stays what it is
+    keys = CommandFrame("Locating", {"Sought_entity": "for my keys"}, lexical_unit="look")
+    turn = manager.respond("look for my keys and then look to the right", [keys, stray])
+    assert turn.frames == (keys, CommandFrame("Change_direction", {"Direction": "right"}))
+    couch = CommandFrame("Perception_active", {"Phenomenon": "at the couch"}, lexical_unit="look")
+    assert manager.respond("look at the couch and then go to the kitchen", [couch, go]).frames == (couch, go)
+
+
 def test_what_is_there_and_what_do_you_see_are_about_a_place():
     turn = DialogueManager().respond(
         "what is there", [CommandFrame("Being_in_category", {"Item": "what", "Category": "there"})]
