@@ -381,7 +381,9 @@ class _FastTok2Vec:
             n_out, n_pieces, n_in = W.shape
             if n_in != 3 * n_out or n_pieces < 2 or (self._blocks and n_out != self._blocks[0][2]):
                 return  # not a window of ±1 token over vectors as wide as the output
-            weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in).T)
+            # (pieces x outputs, inputs), multiplied transposed as thinc does: blis packs it
+            # faster than the same weights stored inputs-major
+            weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in))
             bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
             self._blocks.append(
                 (weights, bias, n_out, n_pieces, norms[0].get_param("G"), norms[0].get_param("b"))
@@ -413,7 +415,7 @@ class _FastTok2Vec:
             window[1:, :width] = H[:-1]
             window[:, width : 2 * width] = H
             window[:-1, 2 * width :] = H[1:]
-            Y = self._ops.gemm(window, weights)
+            Y = self._ops.gemm(window, weights, trans2=True)
             Y += bias
             best = Y[:, :n_out]
             for p in range(1, n_pieces):
@@ -484,7 +486,8 @@ class _FastTok2Vec:
             else:
                 window[-1, 2 * width :] = 0.0
                 window[:-1, 2 * width :] = H[lo + 1 : hi]
-            Y = gemm(window, weights)  # blis, single-threaded like thinc (numpy's BLAS would spin up threads)
+            # blis, single-threaded like thinc (numpy's BLAS would spin up threads)
+            Y = gemm(window, weights, trans2=True)
             Y += bias
             best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
             for p in range(2, n_pieces):
