@@ -398,11 +398,12 @@ class _FastTok2Vec:
         self._width = self._blocks[0][2]
         self._attrs = [getattr(attrs, name) for name in columns]
         self._edges = self._edge_rows()
+        self._embedding = self._read_embedding(embed)
         self.usable = True
 
     def _encode(self, X: Any) -> Any:
         """The residual blocks over the embedded rows `X`, every row of the padded sentence
-        computed (thinc's way): the reference :meth:`__call__`'s trimmed encoder is checked
+        computed (thinc's way): the reference the trimmed :meth:`_encode_words` is checked
         against, and what gives the padding rows' values (:meth:`_edge_rows`)."""
         import numpy as np
 
@@ -445,15 +446,76 @@ class _FastTok2Vec:
         memo = self._memo
         rows: list[Any] = [memo.get(k) for k in keys]
         if any(r is None for r in rows):
-            embedded = self._embed.predict([doc])[0]
-            if len(memo) < self._MAX_ENTRIES:
-                for k, row in zip(keys, embedded, strict=True):
-                    memo[k] = row.copy()
-            X = embedded
-        else:
-            X = np.vstack(rows)
-        doc.tensor = self._encode_words(X)
+            if self._embedding is None:
+                X = self._embed.predict([doc])[0]
+                if len(memo) < self._MAX_ENTRIES:
+                    for k, row in zip(keys, X, strict=True):
+                        memo[k] = row.copy()
+                doc.tensor = self._encode_words(X)
+                return doc
+            new = list(dict.fromkeys(k for k, r in zip(keys, rows, strict=True) if r is None))
+            fresh = dict(zip(new, self._embed_rows(new), strict=True))
+            if len(memo) + len(fresh) <= self._MAX_ENTRIES:
+                memo.update(fresh)
+            rows = [fresh[k] if r is None else r for k, r in zip(keys, rows, strict=True)]
+        doc.tensor = self._encode_words(np.vstack(rows))
         return doc
+
+    def _embed_rows(self, keys: list[tuple[int, ...]]) -> Any:
+        """The embedding rows of tokens with these attribute keys, each a row of its own: per
+        column a hash embedding (thinc's own hash and gather-add), the concatenation, a maxout
+        and a LayerNorm, thinc's operations in thinc's order (bit for bit its embedding)."""
+        import numpy as np
+
+        assert self._embedding is not None
+        tables, weights, bias, n_out, n_pieces, G, b = self._embedding
+        ops = self._ops
+        ids = np.array(keys, dtype=np.uint64).reshape(len(keys), -1)
+        parts = []
+        for column, seed, E in tables:
+            hashed = ops.hash(np.ascontiguousarray(ids[:, column]), seed) % E.shape[0]
+            parts.append(ops.gather_add(E, hashed))
+        Y = ops.gemm(np.hstack(parts), weights, trans2=True)
+        Y += bias
+        best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
+        for p in range(2, n_pieces):
+            np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
+        return _layernorm(best, G, b, overwrite=True)
+
+    def _read_embedding(self, embed: Any) -> tuple[Any, ...] | None:
+        """The parts of spaCy's MultiHashEmbed (without static vectors) that :meth:`_embed_rows`
+        needs: per column its seed and table, and the maxout and LayerNorm after them, the
+        maxout weights piece-major. None for any other embedding (thinc's then runs)."""
+        import numpy as np
+
+        n = len(self._COLUMNS)
+        expected = (
+            "extract_features>>list2ragged>>with_array("
+            + "|".join(["ints-getitem>>hashembed"] * n)
+            + ")>>with_array(maxout>>layernorm>>dropout)>>ragged2list"
+        )
+        if embed.name != expected:
+            return None
+        concatenated = next(n for n in embed.walk() if n.name.startswith("ints-getitem>>hashembed|"))
+        tables = []
+        for branch in concatenated.layers:
+            hashembed = branch.layers[-1]
+            if hashembed.name != "hashembed" or branch.attrs.get("column") != hashembed.attrs.get("column"):
+                return None
+            tables.append(
+                (int(hashembed.attrs["column"]), int(hashembed.attrs["seed"]), hashembed.get_param("E"))
+            )
+        maxouts = [n for n in embed.walk() if n.name == "maxout"]
+        norms = [n for n in embed.walk() if n.name == "layernorm"]
+        if len(maxouts) != 1 or len(norms) != 1 or sorted(c for c, _, _ in tables) != list(range(n)):
+            return None
+        W = maxouts[0].get_param("W")  # (nO, nP, nI)
+        n_out, n_pieces, n_in = W.shape
+        if n_out != self._width or n_pieces < 2 or n_in != sum(E.shape[1] for _, _, E in tables):
+            return None
+        weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in))
+        bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
+        return (tables, weights, bias, n_out, n_pieces, norms[0].get_param("G"), norms[0].get_param("b"))
 
     def _encode_words(self, X: Any) -> Any:
         """The residual blocks over the embedded rows `X`: the vectors of the words.

@@ -111,7 +111,8 @@ def test_fast_tok2vec_and_tagger_are_spacy_bit_for_bit() -> None:
     assert names["tok2vec"] == "_FastTok2Vec" and names["tagger"] == "_FastTagger"
     nlp = analysis.load_nlp(plain=True)
     long_text = " ".join(["please bring the red mug from the kitchen to the bedroom"] * 40)
-    for _ in range(2):  # the second pass takes the embeddings from the memo
+    fast._memo.clear()
+    for _ in range(2):  # the first pass embeds new tokens, the second takes them from the memo
         for text in [*SENTENCES, long_text]:
             expected = nlp.get_pipe("tok2vec")(nlp.make_doc(text)).tensor
             got = fast(analysis.load_nlp().make_doc(text)).tensor
@@ -119,6 +120,16 @@ def test_fast_tok2vec_and_tagger_are_spacy_bit_for_bit() -> None:
             assert np.array_equal(got, expected), text
     assert fast._memo
     assert analysis.analyse(long_text) == analysis.analyse(long_text, plain=True)
+    # a sentence with some tokens in the memo and some not: only the new ones are embedded
+    mixed = "please bring the zebra-striped mug from the attic to the bedroom"
+    expected = nlp.get_pipe("tok2vec")(nlp.make_doc(mixed)).tensor
+    assert np.array_equal(fast(analysis.load_nlp().make_doc(mixed)).tensor, expected)
+    # the embedding in numpy is thinc's, row for row
+    assert fast._embedding is not None
+    doc = analysis.load_nlp().make_doc("Robot!  bring me 2 cups, the RED bottle and a 🍎")
+    keys = [tuple(row) for row in doc.to_array(fast._attrs).tolist()]
+    assert np.array_equal(fast._embed_rows(keys), fast._embed.predict([doc])[0])
+    assert np.array_equal(fast._embed_rows(keys[3:5]), fast._embed.predict([doc])[0][3:5])
     # the encoder computes only the rows the words reach: the same as every row (thinc's way)
     rng = np.random.default_rng(0)
     for n in (1, 2, 3, 4, 5, 8, 13, 40):
