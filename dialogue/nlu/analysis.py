@@ -331,7 +331,7 @@ class _FastTok2Vec:
 
     - Embedding: six hash embeddings of a token's NORM, PREFIX, SUFFIX, SHAPE, SPACY and
       IS_SPACE, a maxout and a LayerNorm. It sees one token at a time, so its output row is
-      memoised per token key; thinc computes the rows of a sentence with any new key.
+      memoised per token key; the rows of new keys are computed on their own (:meth:`_embed_rows`).
     - Encoder: `depth` residual blocks of (window of ±1 token, maxout, LayerNorm) over the
       sentence padded with `pad` zero rows at each end, as thinc's ``with_array(pad=...)`` does.
       The maxout weights are reordered piece-major once, so a block is one matrix product and
