@@ -11,9 +11,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from datetime import datetime
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from .frames import CommandFrame
+
+if TYPE_CHECKING:
+    from .nlu.analysis import Token
 
 # Elements without which a frame cannot be executed, and the question that asks for each.
 REQUIRED: dict[str, tuple[tuple[str, str], ...]] = {
@@ -374,6 +377,7 @@ class DialogueManager:
             self.history.append((text, turn.reply))
             return turn
         frames = _elided(tuple(_normalise(f, text) for f in _fold(frames)))
+        frames = pro_form_antecedents(text, frames)  # "i need a mug, bring me one"
         frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         for frame in frames:
             if frame.mood == "statement" or guides(frame) or asks_about_robot(frame):
@@ -578,6 +582,87 @@ _RELATIVE = frozenset(["that", "which", "who", "whom"])
 _STATE_IS_PLACE = re.compile(
     r"^(?:is|are)\s+((?:in|on|at|inside|under|near|next to|behind|beside)\b.+)$", re.I
 )
+
+
+# object slots that stand for a thing said elsewhere in the utterance
+_PRO_FORMS = frozenset(["one", "some", "any"])
+_PERSONAL = frozenset(["it", "them"])
+
+
+def pro_form_antecedents(text: str, frames: tuple[CommandFrame, ...]) -> tuple[CommandFrame, ...]:
+    """`frames` with an object said as "one" / "some" / "any" standing for the thing named
+    before it outside the frames: "i need a mug, could you bring me one" -> Theme "a mug"; "I
+    need some coffee cups, bring me some" -> "some coffee cups"; "there are books on the shelf,
+    take one" -> "one of the books". The thing is the last noun phrase before the pro-form that
+    is not the object of a preposition ("I am in the kitchen, bring me one" names no thing).
+
+    "it" / "them" is resolved the same way, places included ("go to the tv and switch it
+    off"), only where no frame before it names an object: the executor takes it for that
+    object otherwise (or for the one in hand, where nothing is named)."""
+    lowered = [[(el, v.strip().lower()) for el, v in f.items] for f in frames]
+    if not any(el in _OBJECT_SLOTS and v in _PRO_FORMS | _PERSONAL for items in lowered for el, v in items):
+        return frames
+    from .nlu.analysis import analyse_cached, semantic_head
+
+    tokens = list(analyse_cached(text))
+    phrases: list[tuple[int, int, int]] = []  # (start, end, head) of each noun chunk
+    for i, tok in enumerate(tokens):
+        if tok.chunk == "B":
+            end = i + 1
+            while end < len(tokens) and tokens[end].chunk == "I":
+                end += 1
+            head = semantic_head(tokens, i, end)
+            if tokens[head].pos in ("NOUN", "PROPN") and tokens[head].lemma != "robot":  # not "robot, ..."
+                phrases.append((i, end, head))
+    out = list(frames)
+    used: set[int] = set()
+    for k in range(len(out)):
+        for element, value in out[k].items:
+            said = value.strip().lower()
+            if element not in _OBJECT_SLOTS or said not in _PRO_FORMS | _PERSONAL:
+                continue
+            if said in _PERSONAL and any(
+                el in _OBJECT_SLOTS and _filled(f, el) for f in out[:k] for el, _ in f.items
+            ):
+                continue  # "take the mug and put it on the sofa": the executor's
+            at = next(
+                (
+                    t.i
+                    for t in tokens
+                    if t.lower == said and t.i not in used and t.dep != "det" and t.chunk != "I"
+                ),
+                None,
+            )
+            if at is None:
+                continue
+            used.add(at)
+            before = [p for p in phrases if p[1] <= at and (said in _PERSONAL or tokens[p[2]].dep != "pobj")]
+            if before:
+                out[k] = out[k].with_elements(
+                    [
+                        (el, _antecedent(tokens, *before[-1], said) if el == element else v)
+                        for el, v in out[k].items
+                    ]
+                )
+    return tuple(out)
+
+
+def _antecedent(tokens: list[Token], start: int, end: int, head: int, said: str) -> str:
+    """What a pro-form `said` stands for, given the noun phrase tokens[start:end] it refers to:
+    "one" of "some coffee cups" is "one of the coffee cups", of "a mug" "a mug"."""
+    from .nlu.analysis import span_text
+
+    phrase = span_text(tokens, start, end)
+    if said in _PERSONAL:
+        return phrase
+    has_det = tokens[start].dep == "det"
+    bare = span_text(tokens, start + 1, end) if has_det and end - start > 1 else phrase
+    plural = tokens[head].tag in ("NNS", "NNPS")
+    if said == "one":
+        if plural:
+            return f"one of the {bare}"
+        return f"{'an' if bare[:1].lower() in 'aeiou' else 'a'} {bare}"
+    return phrase if plural or has_det else f"some {bare}"
 
 
 def _elided(frames: tuple[CommandFrame, ...]) -> tuple[CommandFrame, ...]:

@@ -532,6 +532,17 @@ def test_look_left_turns_the_base(console):
         assert math.cos(plan.steps[0].command.yaw_rad - (yaw + turn)) == pytest.approx(1.0, abs=0.02), text
 
 
+def test_one_is_the_thing_named_before_it(console):
+    """ "i need a banana, could you bring me one": the robot fetches a banana (it asked "What
+    should I bring?" before)."""
+    _runtime, feature, client = console
+    body = command(client, "i need a banana, could you bring me one")
+    assert body["dialogue_state"] == "execute", body["reply"]
+    assert body["reply"] == "I will bring a banana to you."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    feature.executor.cancel()
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""

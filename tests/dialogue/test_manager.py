@@ -343,6 +343,47 @@ def test_a_look_clause_of_a_compound_command_is_a_turn_in_its_place():
     assert manager.respond("look at the couch and then go to the kitchen", [couch, go]).frames == (couch, go)
 
 
+def test_one_and_some_stand_for_the_thing_named_before_them():
+    manager = DialogueManager()
+    cases = [
+        ("i need a mug could you bring me one", "one", "a mug"),
+        (
+            "i would like to read an architecture magazine can you bring me one",
+            "one",
+            "an architecture magazine",
+        ),
+        ("I need some coffee cups, could you bring me some", "some", "some coffee cups"),
+        ("i would like some cutlery can you get me some", "some", "some cutlery"),
+        ("there are some books on the shelf, take one", "one", "one of the books"),
+        ("i need my watch, find it please", "it", "my watch"),
+    ]
+    for text, said, meant in cases:
+        slot = "Sought_entity" if "find" in text else "Theme"
+        frame = CommandFrame("Locating" if "find" in text else "Bringing", {slot: said})
+        turn = manager.respond(text, [frame])
+        assert turn.kind == "execute", text
+        assert turn.frames[-1].get(slot) == meant, text
+    # a place is not a thing to bring: the question stays
+    turn = manager.respond("I am in the kitchen, bring me one", [CommandFrame("Bringing", {"Theme": "one"})])
+    assert turn.kind == "ask" and turn.reply == "What should I bring?"
+    # "it" after a frame that names an object is left to the executor (that object)
+    take = CommandFrame("Taking", {"Theme": "the mug"})
+    put = CommandFrame("Placing", {"Theme": "it", "Goal": "on the sofa"})
+    assert manager.respond("take the mug and put it on the sofa", [take, put]).frames == (take, put)
+    # ... and "one" resolved first counts as naming it
+    grab = CommandFrame("Taking", {"Theme": "one", "Source": "from the fridge"})
+    bring = CommandFrame("Bringing", {"Theme": "it", "Goal": "here"})
+    turn = manager.respond(
+        "i would like some beer can you grab one from the fridge and bring it here", [grab, bring]
+    )
+    assert [f.get("Theme") for f in turn.frames] == ["a beer", "it"]
+    # a place is what "it" is when nothing else was named; the vocative "robot" never is
+    go = CommandFrame("Motion", {"Goal": "to the washing machine"})
+    switch = CommandFrame("Change_operational_state", {"Device": "it", "Operational_state": "on"})
+    turn = manager.respond("robot could you please move to the washing machine and turn it on", [go, switch])
+    assert turn.frames[-1].get("Device") == "the washing machine"
+
+
 def test_what_is_there_and_what_do_you_see_are_about_a_place():
     turn = DialogueManager().respond(
         "what is there", [CommandFrame("Being_in_category", {"Item": "what", "Category": "there"})]
