@@ -468,6 +468,52 @@ class TaskExecutor:
         )
         return place
 
+    def _theme_at_source(self, groundings: list[Grounding], entities: Sequence[Entity]) -> list[Grounding]:
+        """ "bring me the bottle from the dining table": the Theme is a thing at the Source, where
+        the map has one of that name there (the best match overall may be elsewhere)."""
+        theme = next((g for g in groundings if g.element == "Theme"), None)
+        source = next((g for g in groundings if g.element == "Source"), None)
+        thing = _entity(theme)
+        if theme is None or source is None or thing is None or not thing.id.startswith("object:"):
+            return groundings
+        places = self._places_named(source, entities)
+        if not places or any(self._on_or_in(thing, p) is not False for p in places):
+            return groundings
+        there = [
+            e for e in entities if e.id.startswith("object:") and any(self._on_or_in(e, p) for p in places)
+        ]
+        other = ground_element("Theme", theme.text, there) if there else None
+        if other is None or other.entity is None:
+            return groundings  # none there: _fetch says so
+        return [other if g is theme else g for g in groundings]
+
+    def _places_named(self, source: Grounding, entities: Sequence[Entity]) -> list[Entity]:
+        """Every place a Source may name: its grounding, or where the words fit several places
+        equally well, all of them ("the table": the dining table and the coffee table)."""
+        place = _entity(source)
+        if place is None or ":" not in place.id:
+            return []
+        if source.entity is not None or not source.candidates:
+            return [place]
+        best = max(score for _, score in source.candidates)
+        return [e for e, score in source.candidates if score >= best - 1e-9 and ":" in e.id]
+
+    def _on_or_in(self, entity: Entity, place: Entity) -> bool | None:
+        """Whether `entity` is in a room or on (within 0.3 m of the footprint of) a piece of
+        furniture; None when that cannot be told."""
+        kind, _, name = place.id.partition(":")
+        if self._is_area(place):
+            return self._is_at(entity, place)
+        plan = self._world.floor_plan
+        box = next((b for b in plan.furniture if b.name == name), None) if plan is not None else None
+        if kind not in ("furniture", "place") or box is None or entity.position_m is None:
+            return self._is_at(entity, place)
+        dx, dy = entity.position_m[0] - box.center_m[0], entity.position_m[1] - box.center_m[1]
+        c, s = math.cos(-box.yaw_rad), math.sin(-box.yaw_rad)
+        u, v = c * dx - s * dy, s * dx + c * dy
+        margin = 0.3
+        return abs(u) <= box.size_m[0] / 2 + margin and abs(v) <= box.size_m[1] / 2 + margin
+
     def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
         entity = _entity(theme)
         said = _text(theme)
@@ -476,6 +522,25 @@ class TaskExecutor:
             return
         if entity is None or not entity.id.startswith("object:"):
             plan.problem = f"I cannot find {said}"
+            return
+        place = _entity(source)
+        places = self._places_named(source, self._world.entities()) if source is not None else []
+        if (
+            source is not None
+            and place is not None
+            and places
+            and all(self._on_or_in(entity, p) is False for p in places)
+        ):
+            # "bring me the mug from the living room" with the only mug in the dining area: say
+            # so rather than fetch it from elsewhere as if it were what was asked
+            where = replace(
+                source, text=re.sub(r"^(?:from|out of|off(?: of)?)\s+", "", _text(source), flags=re.I)
+            )
+            be = be_for(said)
+            plan.problem = (
+                f"{said} {be} not {self._at_phrase(where, place)}: "
+                f"{'they' if be == 'are' else 'it'} {be} {self._world.describe_location(entity)}"
+            )
             return
         if self._go(plan, theme, "go to") is None:
             return
@@ -551,6 +616,7 @@ class TaskExecutor:
                     _resolve_there(_resolve_anaphor(g, antecedent), there)
                     for g in ground_frame(frame, entities)
                 ]
+                groundings = self._theme_at_source(groundings, entities)
                 plan = self.plan(frame, groundings)
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)

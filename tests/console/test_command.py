@@ -543,6 +543,33 @@ def test_one_is_the_thing_named_before_it(console):
     feature.executor.cancel()
 
 
+def test_the_source_picks_the_thing_and_a_wrong_one_is_said(console):
+    """ "from the X": of two bottles, the one at X is fetched; where the only mug is elsewhere,
+    the robot says where it is rather than fetch it as if it were what was asked."""
+    _runtime, feature, client = console
+    body = command(client, "bring me the mug from the living room")
+    assert body["actions"] == [], body["reply"]
+    assert (
+        body["reply"]
+        == "Sorry, the mug is not in the living room: it is on the dining table, in the dining area."
+    )
+    feature.executor.cancel()
+    assert command(client, "bring me the mug from the dining table")["reply"] == (
+        "I will bring the mug from the dining table to you."
+    )
+    feature.executor.cancel()
+    picked = {}
+    for place in ("the dining table", "the kitchen"):
+        frame = CommandFrame(
+            "Bringing", {"Beneficiary": "me", "Theme": "the bottle", "Source": f"from {place}"}
+        )
+        plan = feature.executor.plan_all([frame])[0]
+        picked[place] = next(st.command.target for st in plan.steps if type(st.command).__name__ == "PickUp")
+    names = {e.id.removeprefix("object:"): e.names()[0] for e in feature.executor._world.entities()}
+    assert names[picked["the dining table"]] == "mustard bottle", picked
+    assert names[picked["the kitchen"]] == "water bottle", picked
+
+
 def test_it_is_the_object_named_before(console):
     """ "it" in a later frame is the object of an earlier one, and an object the robot will
     already hold is not fetched again (runs last in this module: it moves the mug)."""
