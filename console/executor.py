@@ -476,7 +476,7 @@ class TaskExecutor:
         thing = _entity(theme)
         if theme is None or source is None or thing is None or not thing.id.startswith("object:"):
             return groundings
-        places = self._places_named(source, entities)
+        places = self._places_named(source)
         if not places or any(self._on_or_in(thing, p) is not False for p in places):
             return groundings
         there = [
@@ -487,7 +487,7 @@ class TaskExecutor:
             return groundings  # none there: _fetch says so
         return [other if g is theme else g for g in groundings]
 
-    def _places_named(self, source: Grounding, entities: Sequence[Entity]) -> list[Entity]:
+    def _places_named(self, source: Grounding) -> list[Entity]:
         """Every place a Source may name: its grounding, or where the words fit several places
         equally well, all of them ("the table": the dining table and the coffee table)."""
         place = _entity(source)
@@ -500,13 +500,15 @@ class TaskExecutor:
 
     def _on_or_in(self, entity: Entity, place: Entity) -> bool | None:
         """Whether `entity` is in a room or on (within 0.3 m of the footprint of) a piece of
-        furniture; None when that cannot be told."""
+        furniture; None when that cannot be told (the thing in hand has no position)."""
         kind, _, name = place.id.partition(":")
+        if entity.position_m is None:
+            return None
         if self._is_area(place):
             return self._is_at(entity, place)
         plan = self._world.floor_plan
         box = next((b for b in plan.furniture if b.name == name), None) if plan is not None else None
-        if kind not in ("furniture", "place") or box is None or entity.position_m is None:
+        if kind not in ("furniture", "place") or box is None:
             return self._is_at(entity, place)
         dx, dy = entity.position_m[0] - box.center_m[0], entity.position_m[1] - box.center_m[1]
         c, s = math.cos(-box.yaw_rad), math.sin(-box.yaw_rad)
@@ -523,14 +525,8 @@ class TaskExecutor:
         if entity is None or not entity.id.startswith("object:"):
             plan.problem = f"I cannot find {said}"
             return
-        place = _entity(source)
-        places = self._places_named(source, self._world.entities()) if source is not None else []
-        if (
-            source is not None
-            and place is not None
-            and places
-            and all(self._on_or_in(entity, p) is False for p in places)
-        ):
+        places = self._places_named(source) if source is not None else []
+        if source is not None and places and all(self._on_or_in(entity, p) is False for p in places):
             # "bring me the mug from the living room" with the only mug in the dining area: say
             # so rather than fetch it from elsewhere as if it were what was asked
             where = replace(
@@ -538,7 +534,7 @@ class TaskExecutor:
             )
             be = be_for(said)
             plan.problem = (
-                f"{said} {be} not {self._at_phrase(where, place)}: "
+                f"{said} {be} not {self._at_phrase(where, places[0])}: "
                 f"{'they' if be == 'are' else 'it'} {be} {self._world.describe_location(entity)}"
             )
             return
