@@ -655,9 +655,11 @@ def _antecedent(tokens: list[Token], start: int, end: int, head: int, said: str)
     phrase = span_text(tokens, start, end)
     if said in _PERSONAL:
         return phrase
+    plural = tokens[head].tag in ("NNS", "NNPS")
+    if tokens[start].dep == "poss":  # "my glasses": one of my glasses; "my cutlery"
+        return f"one of {phrase}" if said == "one" and plural else phrase
     has_det = tokens[start].dep == "det"
     bare = span_text(tokens, start + 1, end) if has_det and end - start > 1 else phrase
-    plural = tokens[head].tag in ("NNS", "NNPS")
     if said == "one":
         if plural:
             return f"one of the {bare}"

@@ -356,6 +356,7 @@ def test_one_and_some_stand_for_the_thing_named_before_them():
         ("i would like some cutlery can you get me some", "some", "some cutlery"),
         ("there are some books on the shelf, take one", "one", "one of the books"),
         ("i need my watch, find it please", "it", "my watch"),
+        ("i lost my glasses, can you bring me one", "one", "one of my glasses"),
     ]
     for text, said, meant in cases:
         slot = "Sought_entity" if "find" in text else "Theme"
