@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from dialogue.grounding import Entity
 from robot_io.backend import RobotBackend
-from robot_io.world import FloorPlan, Place
+from robot_io.world import Box, FloorPlan, Place
 
 USER = Entity(id="person:user", type="person", lexical_references=("me", "myself", "i", "us"))
 
@@ -97,9 +97,11 @@ class ConsoleWorldModel:
             return Location(area=area, near=None, place=plan.place(area) or _nearest_place(plan, x, y))
         near = None
         if not entity.id.startswith("furniture:") and plan.furniture:
-            box = min(plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
-            if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5:
-                near = box.name
+            near = _resting_on(plan.furniture, entity.position_m)
+            if near is None:
+                box = min(plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
+                if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5:
+                    near = box.name
         return Location(area=plan.area_at(x, y), near=near, place=_nearest_place(plan, x, y))
 
     def describe_location(self, entity: Entity) -> str:
@@ -116,6 +118,25 @@ class ConsoleWorldModel:
 def area_phrase(area: str) -> str:
     """How a reply names an area: "the kitchen area", "the living room"."""
     return f"the {area}" + ("" if area.endswith("room") else " area")
+
+
+def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | None:
+    """The furniture a thing at `position_m` rests on: the highest top under it (the thing within
+    5 cm of the footprint, its height from 5 cm below that top to 30 cm above it: a base or a
+    centre), or None. "on the kitchen counter", not on the coffee machine standing next to it."""
+    if len(position_m) < 3:
+        return None
+    x, y, z = position_m[0], position_m[1], position_m[2]
+    best: tuple[float, str] | None = None
+    for box in furniture:
+        c, s = math.cos(-box.yaw_rad), math.sin(-box.yaw_rad)
+        dx, dy = x - box.center_m[0], y - box.center_m[1]
+        u, v = c * dx - s * dy, s * dx + c * dy
+        top = box.center_m[2] + box.size_m[2] / 2
+        on_top = abs(u) <= box.size_m[0] / 2 + 0.05 and abs(v) <= box.size_m[1] / 2 + 0.05
+        if on_top and top - 0.05 <= z <= top + 0.3 and (best is None or top > best[0]):
+            best = (top, box.name)
+    return None if best is None else best[1]
 
 
 def _nearest_place(plan: FloorPlan, x: float, y: float) -> Place | None:

@@ -644,10 +644,19 @@ def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     if runtime.backend.holding is not None:  # hands free first
         command(client, "put it down")
         wait_done()
-    body = command(client, "take the banana and tell me what is on the coffee machine")
+    body = command(client, "take the banana and tell me what is on the kitchen counter")
     planned = body["actions"][-1]["text"]
-    assert planned == "On the coffee machine there are the banana, the tomato soup can and the coffee can."
+    assert planned == (
+        "On the kitchen counter there are the water bottle, the banana, the cracker box, "
+        "the tomato soup can and the coffee can."
+    )
     wait_done()
     assert runtime.backend.holding is not None and runtime.backend.holding.name == "banana"
-    said = [t for _, t in runtime.backend.spoken if t.startswith("On the coffee machine")]
-    assert said[-1] == "On the coffee machine there are the tomato soup can and the coffee can."
+    said = [t for _, t in runtime.backend.spoken if t.startswith("On the kitchen counter")]
+    assert said[-1] == (
+        "On the kitchen counter there are the water bottle, the cracker box, the tomato soup can and the coffee can."
+    )
+    # what stands next to the coffee machine on the counter is not on it
+    assert command(client, "what is on the coffee machine")["actions"][-1]["text"] == (
+        "I know of nothing on the coffee machine."
+    )
