@@ -510,11 +510,7 @@ class TaskExecutor:
         box = next((b for b in plan.furniture if b.name == name), None) if plan is not None else None
         if kind not in ("furniture", "place") or box is None:
             return self._is_at(entity, place)
-        dx, dy = entity.position_m[0] - box.center_m[0], entity.position_m[1] - box.center_m[1]
-        c, s = math.cos(-box.yaw_rad), math.sin(-box.yaw_rad)
-        u, v = c * dx - s * dy, s * dx + c * dy
-        margin = 0.3
-        return abs(u) <= box.size_m[0] / 2 + margin and abs(v) <= box.size_m[1] / 2 + margin
+        return box.footprint_contains(entity.position_m[0], entity.position_m[1], 0.3)
 
     def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
         entity = _entity(theme)

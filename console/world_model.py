@@ -129,12 +129,12 @@ def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | 
     x, y, z = position_m[0], position_m[1], position_m[2]
     best: tuple[float, str] | None = None
     for box in furniture:
-        c, s = math.cos(-box.yaw_rad), math.sin(-box.yaw_rad)
-        dx, dy = x - box.center_m[0], y - box.center_m[1]
-        u, v = c * dx - s * dy, s * dx + c * dy
-        top = box.center_m[2] + box.size_m[2] / 2
-        on_top = abs(u) <= box.size_m[0] / 2 + 0.05 and abs(v) <= box.size_m[1] / 2 + 0.05
-        if on_top and top - 0.05 <= z <= top + 0.3 and (best is None or top > best[0]):
+        top = box.top_m
+        if (
+            box.footprint_contains(x, y, 0.05)
+            and top - 0.05 <= z <= top + 0.3
+            and (best is None or top > best[0])
+        ):
             best = (top, box.name)
     return None if best is None else best[1]
 

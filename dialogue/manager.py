@@ -599,8 +599,11 @@ def pro_form_antecedents(text: str, frames: tuple[CommandFrame, ...]) -> tuple[C
     "it" / "them" is resolved the same way, places included ("go to the tv and switch it
     off"), only where no frame before it names an object: the executor takes it for that
     object otherwise (or for the one in hand, where nothing is named)."""
-    lowered = [[(el, v.strip().lower()) for el, v in f.items] for f in frames]
-    if not any(el in _OBJECT_SLOTS and v in _PRO_FORMS | _PERSONAL for items in lowered for el, v in items):
+    if not any(
+        el in _OBJECT_SLOTS and v.strip().lower() in _PRO_FORMS | _PERSONAL
+        for f in frames
+        for el, v in f.items
+    ):
         return frames
     from .nlu.analysis import analyse_cached, semantic_head
 

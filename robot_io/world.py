@@ -7,6 +7,7 @@ dialogue can ground "the kitchen". Everything is in the world frame, metres.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,18 @@ class Box:
     size_m: tuple[float, float, float]
     yaw_rad: float = 0.0
     color_rgb: tuple[int, int, int] = (160, 160, 160)
+
+    @property
+    def top_m(self) -> float:
+        """The height of the box's top face."""
+        return self.center_m[2] + self.size_m[2] / 2
+
+    def footprint_contains(self, x_m: float, y_m: float, margin_m: float = 0.0) -> bool:
+        """Whether (x, y) lies over the box's (rotated) footprint grown by `margin_m` each side."""
+        c, s = math.cos(-self.yaw_rad), math.sin(-self.yaw_rad)
+        dx, dy = x_m - self.center_m[0], y_m - self.center_m[1]
+        u, v = c * dx - s * dy, s * dx + c * dy
+        return abs(u) <= self.size_m[0] / 2 + margin_m and abs(v) <= self.size_m[1] / 2 + margin_m
 
 
 @dataclass(frozen=True, kw_only=True)

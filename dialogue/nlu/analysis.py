@@ -345,7 +345,6 @@ class _FastTok2Vec:
     _MAX_ENTRIES = 20_000  # 96 float32 each: at most ~8 MB
 
     def __init__(self, component: Any) -> None:
-        import numpy as np
 
         self._component = component
         self._memo: dict[tuple[int, ...], Any] = {}
@@ -377,16 +376,11 @@ class _FastTok2Vec:
                 or any(name not in _BLOCK_LAYERS for name in names[1:] if ">>" not in name)
             ):
                 return
-            W = maxouts[0].get_param("W")  # (nO, nP, nI)
-            n_out, n_pieces, n_in = W.shape
+            n_out, n_pieces, n_in = maxouts[0].get_param("W").shape
             if n_in != 3 * n_out or n_pieces < 2 or (self._blocks and n_out != self._blocks[0][2]):
                 return  # not a window of ±1 token over vectors as wide as the output
-            # (pieces x outputs, inputs), multiplied transposed as thinc does: blis packs it
-            # faster than the same weights stored inputs-major
-            weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in))
-            bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
             self._blocks.append(
-                (weights, bias, n_out, n_pieces, norms[0].get_param("G"), norms[0].get_param("b"))
+                (*_piece_major(maxouts[0]), n_out, n_pieces, norms[0].get_param("G"), norms[0].get_param("b"))
             )
         if not self._blocks:
             return
@@ -416,12 +410,8 @@ class _FastTok2Vec:
             window[1:, :width] = H[:-1]
             window[:, width : 2 * width] = H
             window[:-1, 2 * width :] = H[1:]
-            Y = self._ops.gemm(window, weights, trans2=True)
-            Y += bias
-            best = Y[:, :n_out]
-            for p in range(1, n_pieces):
-                np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
-            H = H + _layernorm(np.ascontiguousarray(best), G, b)
+            best = _maxout(self._ops, window, weights, bias, n_out, n_pieces)
+            H = H + _layernorm(best, G, b)
             states.append(H)
         return states
 
@@ -475,18 +465,13 @@ class _FastTok2Vec:
         for column, seed, E in tables:
             hashed = ops.hash(np.ascontiguousarray(ids[:, column]), seed) % E.shape[0]
             parts.append(ops.gather_add(E, hashed))
-        Y = ops.gemm(np.hstack(parts), weights, trans2=True)
-        Y += bias
-        best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
-        for p in range(2, n_pieces):
-            np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
+        best = _maxout(ops, np.hstack(parts), weights, bias, n_out, n_pieces)
         return _layernorm(best, G, b, overwrite=True)
 
     def _read_embedding(self, embed: Any) -> tuple[Any, ...] | None:
         """The parts of spaCy's MultiHashEmbed (without static vectors) that :meth:`_embed_rows`
         needs: per column its seed and table, and the maxout and LayerNorm after them, the
         maxout weights piece-major. None for any other embedding (thinc's then runs)."""
-        import numpy as np
 
         n = len(self._COLUMNS)
         expected = (
@@ -509,13 +494,17 @@ class _FastTok2Vec:
         norms = [n for n in embed.walk() if n.name == "layernorm"]
         if len(maxouts) != 1 or len(norms) != 1 or sorted(c for c, _, _ in tables) != list(range(n)):
             return None
-        W = maxouts[0].get_param("W")  # (nO, nP, nI)
-        n_out, n_pieces, n_in = W.shape
+        n_out, n_pieces, n_in = maxouts[0].get_param("W").shape
         if n_out != self._width or n_pieces < 2 or n_in != sum(E.shape[1] for _, _, E in tables):
             return None
-        weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in))
-        bias = np.ascontiguousarray(maxouts[0].get_param("b").T.reshape(-1))
-        return (tables, weights, bias, n_out, n_pieces, norms[0].get_param("G"), norms[0].get_param("b"))
+        return (
+            tables,
+            *_piece_major(maxouts[0]),
+            n_out,
+            n_pieces,
+            norms[0].get_param("G"),
+            norms[0].get_param("b"),
+        )
 
     def _encode_words(self, X: Any) -> Any:
         """The residual blocks over the embedded rows `X`: the vectors of the words.
@@ -527,7 +516,7 @@ class _FastTok2Vec:
         import numpy as np
 
         n = len(X)
-        pad, width, gemm = self._pad, self._width, self._ops.gemm
+        pad, width = self._pad, self._width
         depth = len(self._blocks)
         H = np.zeros((n + 2 * pad, width), dtype=np.float32)
         H[pad : pad + n] = X
@@ -548,18 +537,39 @@ class _FastTok2Vec:
             else:
                 window[-1, 2 * width :] = 0.0
                 window[:-1, 2 * width :] = H[lo + 1 : hi]
-            # blis, single-threaded like thinc (numpy's BLAS would spin up threads)
-            Y = gemm(window, weights, trans2=True)
-            Y += bias
-            best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
-            for p in range(2, n_pieces):
-                np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
+            best = _maxout(self._ops, window, weights, bias, n_out, n_pieces)
             out = np.empty_like(H)
             out[:pad] = before
             out[pad + n :] = after
             np.add(H[lo:hi], _layernorm(best, G, b, overwrite=True), out=out[lo:hi])
             H = out
         return np.ascontiguousarray(H[pad : pad + n])
+
+
+def _piece_major(maxout: Any) -> tuple[Any, Any]:
+    """A thinc Maxout's weights as (pieces x outputs, inputs) and its bias to match, so that the
+    maxout is one transposed matrix product (as thinc multiplies; blis packs this layout faster
+    than the same weights stored inputs-major) and a max over contiguous column blocks."""
+    import numpy as np
+
+    W = maxout.get_param("W")  # (nO, nP, nI)
+    n_out, n_pieces, n_in = W.shape
+    weights = np.ascontiguousarray(W.transpose(1, 0, 2).reshape(n_pieces * n_out, n_in))
+    return weights, np.ascontiguousarray(maxout.get_param("b").T.reshape(-1))
+
+
+def _maxout(ops: Any, X: Any, weights: Any, bias: Any, n_out: int, n_pieces: int) -> Any:
+    """thinc's Maxout forward over the rows of `X` with :func:`_piece_major` weights, into a new
+    array. The product goes through thinc's blis, single-threaded like thinc (numpy's BLAS would
+    spin up threads)."""
+    import numpy as np
+
+    Y = ops.gemm(X, weights, trans2=True)
+    Y += bias
+    best = np.maximum(Y[:, :n_out], Y[:, n_out : 2 * n_out])
+    for p in range(2, n_pieces):
+        np.maximum(best, Y[:, p * n_out : (p + 1) * n_out], out=best)
+    return best
 
 
 class _FastTagger:
