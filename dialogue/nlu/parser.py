@@ -248,6 +248,15 @@ class FrameParser:
                 for t in key:
                     present[t] = present.get(t, 0) + c
             self._signature_totals[frame] = (sum(counts.values()), present)
+        # per frame, log of an upper bound of _signature_p over every element-type set: a
+        # candidate frame that cannot win even with it is not labelled (the same result, sooner)
+        self._signature_log_bound: dict[str, float] = {}
+        for frame, (total, present) in self._signature_totals.items():
+            backoff = math.prod(
+                max(p, 1.0 - p) for p in ((c + 0.5) / (total + 1.0) for c in present.values())
+            )
+            bound = (max(self._signatures[frame].values(), default=0) + backoff) / (total + 1.0)
+            self._signature_log_bound[frame] = math.log(bound)
         # per frame, how often the map put its clause's place phrases far / near / nowhere
         self._map_relations: dict[str, dict[str, int]] = {
             frame: {str(k): int(v) for k, v in rels.items()}
@@ -356,12 +365,20 @@ class FrameParser:
                 else None
             )
             for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
-                found = self._elements(tokens, cand, lu, head, heads, spatial, view)
-                fit = math.log(max(marginal, 1e-6)) + self.decoding.signature_weight * math.log(
-                    self._signature_p(cand, found[0])
-                )
+                prior = math.log(max(marginal, 1e-6))
+                weight = self.decoding.signature_weight
                 if relation is not None:
-                    fit += self.decoding.map_weight * math.log(self._relation_p(cand, relation))
+                    where = self.decoding.map_weight * math.log(self._relation_p(cand, relation))
+                if best is not None:
+                    bound = prior + weight * self._signature_log_bound.get(cand, 0.0)
+                    if relation is not None:
+                        bound += where
+                    if bound < best[0] - 1e-9:
+                        continue  # cannot beat the best, whatever elements it would get
+                found = self._elements(tokens, cand, lu, head, heads, spatial, view)
+                fit = prior + weight * math.log(self._signature_p(cand, found[0]))
+                if relation is not None:
+                    fit += where
                 if best is None or fit > best[0]:
                     best = (fit, cand, found, marginal)
             assert best is not None

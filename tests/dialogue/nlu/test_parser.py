@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -85,6 +86,44 @@ def test_parse_is_fast(parser: FrameParser) -> None:
         parser.parse(s)
     ms = (time.thread_time() - t0) * 1000 / len(sentences)
     assert ms < 20, f"{ms:.1f} ms CPU per sentence"  # ~5 ms; loose for slow CI machines
+
+
+def test_candidates_that_cannot_win_are_skipped_exactly(parser: FrameParser, huric_en: Path) -> None:
+    """A candidate frame is not labelled when even the best element-type set could not make it
+    beat the best so far: the bound holds for every set seen in training, and parsing without
+    the shortcut gives the same frames, elements and confidences."""
+    for frame, counts in parser._signatures.items():
+        bound = parser._signature_log_bound[frame]
+        for types in [*counts, frozenset()]:
+            p = parser._signature_p(frame, [type("E", (), {"type": t})() for t in types])
+            assert math.log(p) <= bound + 1e-12, (frame, types)
+    texts = [ex.command.sentence for ex in read_corpus(huric_en)][:150]
+    texts += ["take the box on the table on the couch", "get me a glass of water from the kitchen"]
+    calls = 0
+    real = parser._elements
+
+    def counting(*args: object, **kwargs: object) -> object:
+        nonlocal calls
+        calls += 1
+        return real(*args, **kwargs)
+
+    def frames(p: FrameParser) -> list[object]:
+        return [p.parse(t).parsed for t in texts]
+
+    parser._elements = counting  # type: ignore[method-assign]
+    try:
+        fast, fast_calls = frames(parser), calls
+        calls = 0
+        bounds = parser._signature_log_bound
+        parser._signature_log_bound = {f: math.inf for f in bounds}
+        try:
+            full, full_calls = frames(parser), calls
+        finally:
+            parser._signature_log_bound = bounds
+    finally:
+        del parser._elements
+    assert fast == full
+    assert fast_calls < full_calls
 
 
 def test_thread_safe(parser: FrameParser) -> None:
