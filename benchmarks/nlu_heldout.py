@@ -115,6 +115,7 @@ def held_out(commands: list[Any], progress: Any, folds: int = 0) -> dict[str, An
     from dialogue.nlu.data import supplement_commands
     from dialogue.nlu.evaluate import (
         DECODING_GRID,
+        bootstrap_interval,
         evaluate_parser,
         score,
         select_config_and_decoding,
@@ -160,6 +161,7 @@ def held_out(commands: list[Any], progress: Any, folds: int = 0) -> dict[str, An
     pooled = {k: score(v) for k, v in pairs.items()}
     return {
         "pooled": {k: _row(v) for k, v in pooled.items()},
+        "bootstrap_95": {k: bootstrap_interval(v) for k, v in pairs.items()},
         "per_subcorpus": per_group,
         "chosen_decoding": chosen,
         "per_frame_crf+map_nested": pooled["crf+map nested"].per_frame,
@@ -241,8 +243,11 @@ def main() -> None:
             )
             md.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
         nested, kw = report["pooled"]["crf+map nested"], report["pooled"]["keyword baseline"]
+        ci = report["bootstrap_95"]["crf+map nested"]
         md += [
             "",
+            f"95 % bootstrap interval over the {nested['n']} commands (2000 resamples), crf+map nested: "
+            f"AcC {ci['acc'][0]:.3f}-{ci['acc'][1]:.3f}, AgC F1 {ci['agc_f1'][0]:.3f}-{ci['agc_f1'][1]:.3f}.",
             f"CRF+map (nested) over the keyword baseline: AcC x{nested['acc'] / kw['acc']:.3f}, "
             f"AgC F1 x{nested['agc_f1'] / kw['agc_f1']:.3f}. Targets: AcC >= 0.95 and AgC F1 >= 0.90.",
             "",

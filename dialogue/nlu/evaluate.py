@@ -31,6 +31,7 @@ __all__ = [
     "CONFIG_GRID",
     "DECODING_GRID",
     "Report",
+    "bootstrap_interval",
     "cross_validate",
     "evaluate_parser",
     "leave_one_group_out",
@@ -182,6 +183,46 @@ def _decoding_text(decoding: dict[str, Any] | None) -> str:
     return " " + " ".join(f"{k}={v}" for k, v in decoding.items())
 
 
+def _triples(gold: AnnotatedCommand, pred: ParseResult) -> tuple[Counter[Any], Counter[Any]]:
+    """The (frame, element type, span) triples of the gold command and of the prediction."""
+    g = Counter((f.name, e.type, _norm(e.text)) for f in gold.frames for e in f.elements)
+    p = Counter((f.frame, k, _norm(v)) for f in pred.frames for k, v in f.items)
+    return g, p
+
+
+def bootstrap_interval(
+    pairs: Sequence[tuple[AnnotatedCommand, ParseResult]],
+    *,
+    reps: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> dict[str, list[float]]:
+    """Percentile-bootstrap intervals of AcC and AgC F1 over commands (the commands resampled
+    with replacement `reps` times): how far the scores of this many commands could move with
+    another sample of the same kind. Keys "acc", "agc_f1": [low, high]."""
+    import numpy as np
+
+    rows = []
+    for gold, pred in pairs:
+        g, p = _triples(gold, pred)
+        right = {f.name for f in gold.frames} == {f.frame for f in pred.frames}
+        rows.append((right, sum((g & p).values()), sum(g.values()), sum(p.values())))
+    if not rows:
+        return {"acc": [0.0, 0.0], "agc_f1": [0.0, 0.0]}
+    counts = np.array(rows, dtype=float)
+    picks = np.random.default_rng(seed).integers(0, len(rows), size=(reps, len(rows)))
+    sums = counts[picks].sum(axis=1)  # (reps, 4)
+    acc = sums[:, 0] / len(rows)
+    f1 = np.divide(
+        2 * sums[:, 1], sums[:, 2] + sums[:, 3], out=np.zeros(reps), where=sums[:, 2] + sums[:, 3] > 0
+    )
+    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    return {
+        "acc": [round(float(v), 4) for v in np.percentile(acc, q)],
+        "agc_f1": [round(float(v), 4) for v in np.percentile(f1, q)],
+    }
+
+
 def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: float = 0.0) -> Report:
     """Score predictions against gold commands."""
     total = _Counts()
@@ -205,8 +246,7 @@ def score(pairs: Sequence[tuple[AnnotatedCommand, ParseResult]], *, parse_ms: fl
                     "pred": pred.cfr,
                 }
             )
-        g_triples = Counter((f.name, e.type, _norm(e.text)) for f in gold.frames for e in f.elements)
-        p_triples = Counter((f.frame, k, _norm(v)) for f in pred.frames for k, v in f.items)
+        g_triples, p_triples = _triples(gold, pred)
         for name in gold_frames | pred_frames:
             c = per_frame[name]
             c.frames_gold += sum(1 for f in gold.frames if f.name == name)
