@@ -521,6 +521,18 @@ class TaskExecutor:
         if entity is None or not entity.id.startswith("object:"):
             plan.problem = f"I cannot find {said}"
             return
+        asked = _how_many(said)
+        if asked is not None:
+            # "bring me two mugs": the robot carries one thing, and should not say it brings two
+            known = sum(
+                1 for e in self._world.entities() if e.id.startswith("object:") and e.type == entity.type
+            ) + (self._will_hold is not None and self._will_hold.type == entity.type)
+            if known < asked:
+                what = entity.names()[0] if known == 1 else said.split()[-1]
+                plan.problem = f"I know of only {number_to_words(known)} {what}"
+            else:
+                plan.problem = "I can carry only one thing at a time: ask me for them one by one"
+            return
         places = self._places_named(source) if source is not None else []
         if source is not None and places and all(self._on_or_in(entity, p) is False for p in places):
             # "bring me the mug from the living room" with the only mug in the dining area: say
@@ -810,6 +822,21 @@ def _same_pose(pose: tuple[float, float, float], place: Place) -> bool:
     x, y, yaw = pose
     facing = place.yaw_rad is None or math.cos(yaw - place.yaw_rad) > math.cos(math.radians(5))
     return math.hypot(x - place.x_m, y - place.y_m) < 0.1 and facing
+
+
+def _how_many(said: str) -> int | None:
+    """How many things a noun phrase asks for when it is more than one ("two mugs", "the 3
+    cups", "both books"), else None ("the mug", "one of the cups", "some water")."""
+    m = re.match(r"(?:the\s+|my\s+|your\s+)?(both|\d+|[a-z]+(?:[\s-][a-z]+)?)\b", said.lower())
+    if m is None:
+        return None
+    word = m.group(1)
+    if word == "both":
+        return 2
+    if word.isdigit():
+        return int(word) if int(word) > 1 else None
+    n = next((n for phrase, n in _NUMBER_WORDS if re.match(rf"{phrase}\b", word.replace("-", " "))), None)
+    return n if n is not None and n > 1 else None
 
 
 def _number(text: str) -> float | None:

@@ -629,6 +629,32 @@ def test_an_object_put_down_is_fetched_from_there_by_a_later_step():
         runtime.stop()
 
 
+def test_several_things_are_not_promised(console, monkeypatch):
+    """The robot carries one thing: "bring me two mugs" is not confirmed as if it would."""
+    runtime, feature, client = console
+    feature.executor.cancel()
+    if runtime.backend.holding is not None:  # hands free first
+        command(client, "put it down")
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and feature.executor.last_result != "done":
+            time.sleep(0.1)
+    assert runtime.backend.holding is None
+    body = command(client, "bring me two mugs")
+    assert body["frames"][0]["frame"] == "Bringing"
+    assert body["reply"] == "Sorry, I know of only one coffee mug."
+    assert body["actions"] == []
+    assert command(client, "pick up both bananas")["reply"] == "Sorry, I know of only one banana."
+    world = feature.executor._world
+    real = world.entities
+    mug = next(e for e in real() if e.id.startswith("object:") and "mug" in e.names()[0])
+    second = Entity("object:mug_2", mug.type, mug.lexical_references, (0.5, 0.5, 0.75))
+    monkeypatch.setattr(world, "entities", lambda: [*real(), second])
+    assert command(client, "bring me three mugs")["reply"] == "Sorry, I know of only two mugs."
+    body = command(client, "bring me two mugs")
+    assert body["reply"] == "Sorry, I can carry only one thing at a time: ask me for them one by one."
+    assert body["actions"] == []
+
+
 def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     """The reply's answer is the map at planning; what is said comes after the steps before it
     (runs last in this module: it leaves the banana in hand)."""
