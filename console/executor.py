@@ -140,6 +140,8 @@ class TaskExecutor:
             entity = _entity(grounding)
             if entity is None:
                 plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
+            elif entity.id == USER.id:  # "where am i", with nobody seen who could be the speaker
+                plan.answer = "I cannot see you, so I do not know where you are."
             else:
                 asked = by_element.get("Location") or by_element.get("Place")
                 yes_no = name == "Being_located"
@@ -376,7 +378,9 @@ class TaskExecutor:
     def _where_is(self, said: Grounding | None, entity: Entity, asked: Grounding | None) -> str:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
         a yes or a no before that."""
-        where = f"{_capital(_text(said))} is {self._world.describe_location(entity)}."
+        subject = _text(said)
+        be = "are" if subject.lower() in ("you", "we", "they") else be_for(subject)
+        where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
         verdict = None if asked is None else self._is_at(entity, _entity(asked))
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
 

@@ -54,6 +54,16 @@ def test_where_is_answers_from_the_map(console):
     assert any("dining table" in t for _, t in runtime.backend.spoken)
 
 
+def test_where_answers_agree_with_who_is_asked_about(console):
+    _, _, client = console
+    body = command(client, "where are the bananas")
+    assert body["actions"][-1]["text"] == "The bananas are on the kitchen counter, in the kitchen area."
+    # the console sees nobody it could take for the speaker: it says so ("You is somewhere I
+    # cannot describe." before)
+    body = command(client, "where am i")
+    assert body["actions"][-1]["text"] == "I cannot see you, so I do not know where you are."
+
+
 def test_motion_drives_to_the_named_place(console):
     runtime, feature, client = console
     body = command(client, "go to the coffee table")
