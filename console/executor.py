@@ -23,7 +23,7 @@ from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
 from .runtime import ConsoleRuntime
-from .world_model import USER, ConsoleWorldModel, area_phrase
+from .world_model import COLOUR_TERMS, USER, ConsoleWorldModel, area_phrase
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +142,11 @@ class TaskExecutor:
                 plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             elif entity.id == USER.id:  # "where am i", with nobody seen who could be the speaker
                 plan.answer = "I cannot see you, so I do not know where you are."
+            elif (conflict := self._colour_conflict(grounding)) is not None:
+                plan.problem = conflict
             else:
+                grounding = self._by_colour(grounding)
+                entity = _entity(grounding) or entity
                 asked = by_element.get("Location") or by_element.get("Place")
                 yes_no = name == "Being_located"
                 plan.answer_from_map(lambda: self._where_is(grounding, entity, asked if yes_no else None))
@@ -525,6 +529,12 @@ class TaskExecutor:
         if entity is None or not entity.id.startswith("object:"):
             plan.problem = f"I cannot find {said}"
             return
+        conflict = self._colour_conflict(theme)
+        if conflict is not None:
+            plan.problem = conflict
+            return
+        theme = self._by_colour(theme)
+        entity = _entity(theme) or entity
         asked = _how_many(said)
         if asked is not None:
             # "bring me two mugs": the robot carries one thing, and should not say it brings two
@@ -553,6 +563,44 @@ class TaskExecutor:
         if self._go(plan, theme, "go to") is None:
             return
         plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
+
+    def _colours_said(self, said: str) -> list[str]:
+        """The colour terms said among a noun phrase's own words ("the blue mug" -> ["blue"];
+        "the mug on the red table" -> [])."""
+        phrase = _POSTMODIFIER.split(said.lower())[0]
+        words = {"grey" if w == "gray" else w for w in re.findall(r"[a-z]+", phrase)}
+        return sorted(words & COLOUR_TERMS)
+
+    def _by_colour(self, grounding: Grounding | None) -> Grounding | None:
+        """`grounding` on the candidate of the colour said, where its entity has another colour
+        ("the yellow bottle": the mustard bottle, not the water bottle the bare noun names)."""
+        entity = _entity(grounding)
+        asked = self._colours_said(_text(grounding)) if grounding is not None else []
+        if (
+            grounding is None
+            or entity is None
+            or not asked
+            or self._world.colour_of(entity) in (None, *asked)
+        ):
+            return grounding
+        for other, score in grounding.candidates:
+            if other.id != entity.id and self._world.colour_of(other) in asked:
+                return replace(grounding, status="grounded", entity=other, confidence=score)
+        return grounding
+
+    def _colour_conflict(self, grounding: Grounding | None) -> str | None:
+        """Why the thing a phrase names is not what it says when no candidate has the colour
+        said ("the blue mug" and the only mug is red: "I know of no blue mug: the coffee mug is
+        red"), else None (no colour said, or the colour of the thing unknown)."""
+        chosen = self._by_colour(grounding)
+        entity = _entity(chosen)
+        if chosen is None or entity is None:
+            return None
+        asked = self._colours_said(_text(chosen))
+        actual = self._world.colour_of(entity) if asked else None
+        if actual is None or actual in asked:
+            return None
+        return f"I know of no {' '.join(asked)} {entity.type}: the {entity.names()[0]} is {actual}"
 
     def _deliver(self, plan: Plan, target: Grounding | None, theme: Grounding | None) -> None:
         entity = _entity(target)
@@ -879,6 +927,10 @@ def _entity(grounding: Grounding | None) -> Entity | None:
     return None
 
 
+#: Where a noun phrase's own words end ("the mug | on the red table", "the cup | that is blue")
+_POSTMODIFIER = re.compile(
+    r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which|who)\b"
+)
 _LEADING_PREPOSITIONS = ("for", "at", "of", "to", "into", "in", "on", "onto", "inside", "towards", "toward")
 # How a phrase relates to the thing it names: "next to the door", "straight to the kitchen",
 # "to the left of the table", "with me" -> "the door", "the kitchen", "the table", "me".

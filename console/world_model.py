@@ -7,6 +7,7 @@ map), from features that know objects (the semantic map, people), and the user (
 
 from __future__ import annotations
 
+import colorsys
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -60,17 +61,26 @@ class ConsoleWorldModel:
             for obj in objects():
                 if getattr(obj, "held", False):
                     continue
-                out.append(
-                    Entity(
-                        f"object:{obj.id}",
-                        obj.semantic_class,
-                        (obj.name, obj.semantic_class),
-                        (obj.x_m, obj.y_m, obj.z_m),
-                    )
-                )
+                refs: tuple[str, ...] = (obj.name, obj.semantic_class)
+                shape = getattr(obj, "box", None)
+                if shape is not None:  # "the yellow bottle": the mustard bottle, not the water bottle
+                    refs += (f"{colour_name(shape.color_rgb)} {obj.semantic_class}",)
+                out.append(Entity(f"object:{obj.id}", obj.semantic_class, refs, (obj.x_m, obj.y_m, obj.z_m)))
         for source in self._sources:
             out.extend(source())
         return out
+
+    def colour_of(self, entity: Entity) -> str | None:
+        """The basic colour term of an object the backend knows the colour of ("red" for the
+        simulated coffee mug), else None."""
+        objects = getattr(self._backend, "objects", None)
+        if not callable(objects) or not entity.id.startswith("object:"):
+            return None
+        for obj in objects():
+            if f"object:{obj.id}" == entity.id:
+                box = getattr(obj, "box", None)
+                return None if box is None else colour_name(box.color_rgb)
+        return None
 
     def where_is(self, name: str) -> Entity | None:
         from dialogue.grounding import ground_element
@@ -113,6 +123,36 @@ class ConsoleWorldModel:
         if loc.area:
             parts.append(f"in {area_phrase(loc.area)}")
         return ", ".join(parts) if parts else "somewhere I cannot describe"
+
+
+#: The basic colour terms :func:`colour_name` gives ("gray" is read as "grey").
+COLOUR_TERMS = frozenset(
+    ["black", "white", "grey", "red", "orange", "brown", "yellow", "green", "blue", "purple", "pink"]
+)
+
+
+def colour_name(rgb: Sequence[int]) -> str:
+    """The basic colour term people would use for an 8-bit RGB colour: by lightness where it is
+    greyish, else by hue ("red" for (190, 35, 35), "grey" for (190, 190, 195))."""
+    h, s, v = colorsys.rgb_to_hsv(*(min(max(c, 0), 255) / 255 for c in rgb[:3]))
+    if v < 0.25:
+        return "black"
+    if s < 0.2:
+        return "white" if v > 0.8 else ("grey" if v > 0.35 else "black")
+    hue = h * 360
+    if hue < 15 or hue >= 330:
+        return "pink" if s < 0.5 and v > 0.7 else "red"
+    if hue < 40:
+        return "brown" if v < 0.6 else "orange"
+    if hue < 70:
+        return "yellow"
+    if hue < 165:
+        return "green"
+    if hue < 255:
+        return "blue"
+    if hue < 315:
+        return "purple"
+    return "pink"
 
 
 def area_phrase(area: str) -> str:

@@ -64,6 +64,22 @@ def test_where_answers_agree_with_who_is_asked_about(console):
     assert body["actions"][-1]["text"] == "I cannot see you, so I do not know where you are."
 
 
+def test_a_colour_said_picks_the_thing_or_is_reported(console):
+    """The sim's objects have colours: "the yellow bottle" is the mustard bottle (the bare
+    noun names the water bottle), "the blue mug" is refused, not fetched as the red one."""
+    _, feature, client = console
+    body = command(client, "where is the yellow bottle")
+    assert body["actions"][-1]["text"] == "The yellow bottle is on the dining table, in the dining area."
+    body = command(client, "bring me the blue mug")
+    assert body["reply"] == "Sorry, I know of no blue mug: the coffee mug is red."
+    assert body["actions"] == []
+    body = command(client, "where is the green banana")
+    assert body["reply"] == "Sorry, I know of no green banana: the banana is yellow."
+    # a colour of something else in the phrase is not the thing's ("on the red table")
+    assert feature.executor._colours_said("the mug on the red table") == []
+    assert feature.executor._colours_said("the Gray can") == ["grey"]
+
+
 def test_motion_drives_to_the_named_place(console):
     runtime, feature, client = console
     body = command(client, "go to the coffee table")
