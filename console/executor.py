@@ -535,7 +535,7 @@ class TaskExecutor:
             return
         theme = self._by_colour(theme)
         entity = _entity(theme) or entity
-        asked = _how_many(said)
+        asked = _count_asked(said)
         if asked is not None:
             # "bring me two mugs": the robot carries one thing, and should not say it brings two
             known = sum(
@@ -876,7 +876,7 @@ def _same_pose(pose: tuple[float, float, float], place: Place) -> bool:
     return math.hypot(x - place.x_m, y - place.y_m) < 0.1 and facing
 
 
-def _how_many(said: str) -> int | None:
+def _count_asked(said: str) -> int | None:
     """How many things a noun phrase asks for when it is more than one ("two mugs", "the 3
     cups", "both books"), else None ("the mug", "one of the cups", "some water")."""
     m = re.match(r"(?:the\s+|my\s+|your\s+)?(both|\d+|[a-z]+(?:[\s-][a-z]+)?)\b", said.lower())
