@@ -164,11 +164,15 @@ class TaskExecutor:
                 plan.answer = f"Here is {_text(goal, bare=True)}."
         elif name in ("Bringing", "Giving"):
             theme = by_element.get("Theme")
-            if self._will_hold is not None and not self._holds(theme):
+            target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
+            said = _text(target, bare=True) if target is not None else ""
+            if target is not None and target.status == "unresolved" and said.lower() not in _ADVERBIAL_GOALS:
+                # "bring the banana to the bedroom" in a home without one: not back to the user
+                plan.problem = f"I do not know where {said} {be_for(said)}"
+            elif self._will_hold is not None and not self._holds(theme):
                 plan.problem = self._hand_full()
             elif not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
                 self._fetch(plan, theme, source=by_element.get("Source"))
-            target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
             if plan.problem is None:
                 self._deliver(plan, target, theme)
         elif name == "Taking":
@@ -927,6 +931,10 @@ def _entity(grounding: Grounding | None) -> Entity | None:
     return None
 
 
+#: Goals that are no place to look up ("take out the garbage": Goal "out")
+_ADVERBIAL_GOALS = frozenset(
+    ["out", "away", "outside", "inside", "up", "down", "back", "upstairs", "downstairs"]
+)
 #: Where a noun phrase's own words end ("the mug | on the red table", "the cup | that is blue")
 _POSTMODIFIER = re.compile(
     r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which|who)\b"

@@ -216,7 +216,13 @@ def describe(frame: CommandFrame) -> str:
         if src:
             text += f" from {_strip_prep(src)}"
         if to:
-            text += f" to {_strip_prep(to)}"
+            place = _strip_prep(to)
+            # "bring the banana here": no "to" before an adverb of place
+            text += (
+                f" {place}"
+                if place.lower() in ("here", "there", "over here", "over there")
+                else f" to {place}"
+            )
         return text
     if name == "Taking":
         src = e.get("Source")

@@ -80,6 +80,22 @@ def test_a_colour_said_picks_the_thing_or_is_reported(console):
     assert feature.executor._colours_said("the Gray can") == ["grey"]
 
 
+def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
+    """Not fetched and handed back to the user as if the bedroom were there."""
+    _, feature, client = console
+    body = command(client, "bring the banana to the bedroom")
+    assert body["reply"] == "Sorry, I do not know where the bedroom is."
+    assert body["actions"] == []
+    body = command(client, "give the banana to grandma")  # nobody of that name is seen
+    assert body["reply"] == "Sorry, I do not know where grandma is."
+    body = command(client, "bring the banana here")
+    assert body["reply"] == "I will bring the banana here."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
+    feature.executor.cancel()  # the errand is not this test's: leave the banana where it is
+    body = command(client, "can you please take out the garbage")  # "out" is not a place to look up
+    assert body["reply"] == "Sorry, I cannot find the garbage."
+
+
 def test_motion_drives_to_the_named_place(console):
     runtime, feature, client = console
     body = command(client, "go to the coffee table")
