@@ -300,8 +300,14 @@ class TaskExecutor:
         return replace(where, text=area_phrase(area), status="grounded", entity=entity, confidence=1.0)
 
     def _is_this(self, item: str, category: Grounding | None) -> str:
-        """ "is this the kitchen?": yes or no from the area the robot stands in."""
+        """ "is this the kitchen?": yes or no from the area the robot stands in; "what colour
+        is the mug": the colour the backend gives the thing."""
         asked, said = _entity(category), _text(category)
+        if re.fullmatch(r"(?:what|which)\s+colou?rs?", item.strip(), flags=re.IGNORECASE):
+            colour = self._world.colour_of(asked) if asked is not None else None
+            if asked is None or colour is None:
+                return f"I do not know what colour {said} {be_for(said)}."
+            return f"The {asked.names()[0]} is {colour}."
         here = self._robot_area()
         if item.lower() in ("this", "here", "this room", "it") and asked is not None and self._is_area(asked):
             if here is None:

@@ -202,6 +202,10 @@ def second_person(text: str) -> str:
     )
 
 
+#: The Item of a colour question ("what colour is the mug": Item "what colour")
+_COLOUR_ASKED = re.compile(r"^(?:what|which)\s+colou?rs?$", re.IGNORECASE)
+
+
 def describe(frame: CommandFrame) -> str:
     """What the robot will do, as a sentence fragment ("bring the coffee mug to you")."""
     e = {k: second_person(v) for k, v in frame.items}
@@ -292,6 +296,8 @@ def describe(frame: CommandFrame) -> str:
         item, category = e.get("Item"), e.get("Category")
         if not (item and category):
             return "tell you what it is"
+        if _COLOUR_ASKED.match(item):  # "what colour is the mug"
+            return f"tell you what colour {category} {be_for(category)}"
         # asked ("is this the kitchen?"); what the user tells is acknowledged instead (told_clause)
         return f"tell you whether {item} {be_for(item)} {category}"
     # Attaching, Manipulation and anything else: the verb the user said and its elements

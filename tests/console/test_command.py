@@ -76,6 +76,11 @@ def test_a_colour_said_picks_the_thing_or_is_reported(console):
     body = command(client, "where is the green banana")
     assert body["reply"] == "Sorry, I know of no green banana: the banana is yellow."
     # a colour of something else in the phrase is not the thing's ("on the red table")
+    body = command(client, "what color is the banana")
+    assert body["reply"] == "I will tell you what colour the banana is."
+    assert body["actions"][-1]["text"] == "The banana is yellow."
+    body = command(client, "what colour is the kitchen")  # the floor plan gives no colours
+    assert body["actions"][-1]["text"] == "I do not know what colour the kitchen is."
     assert feature.executor._colours_said("the mug on the red table") == []
     assert feature.executor._colours_said("the Gray can") == ["grey"]
 

@@ -445,3 +445,13 @@ def test_look_around_after_a_trip_is_a_look_not_a_search():
     assert turn.kind == "execute"
     assert turn.frames[1] == CommandFrame("Perception_active")
     assert turn.reply == "I will go to the couch and then look around."
+
+
+def test_describes_a_colour_question_and_an_errand_here():
+    asked = CommandFrame("Being_in_category", {"Item": "what color", "Category": "the mugs"})
+    assert describe(asked) == "tell you what colour the mugs are"
+    here = CommandFrame("Bringing", {"Theme": "the banana", "Goal": "here"})
+    assert describe(here) == "bring the banana here"
+    assert describe(CommandFrame("Bringing", {"Theme": "the banana", "Goal": "to the kitchen"})) == (
+        "bring the banana to the kitchen"
+    )
