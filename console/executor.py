@@ -166,7 +166,15 @@ class TaskExecutor:
             theme = by_element.get("Theme")
             target = by_element.get("Beneficiary") or by_element.get("Recipient") or by_element.get("Goal")
             said = _text(target, bare=True) if target is not None else ""
-            if target is not None and target.status == "unresolved" and said.lower() not in _ADVERBIAL_GOALS:
+            if (
+                target is not None
+                and _entity(target) is None
+                and target.text.strip().lower() in ("there", "over there")
+            ):
+                plan.problem = 'I do not know which place you mean by "there"'  # none named before it
+            elif (
+                target is not None and target.status == "unresolved" and said.lower() not in _ADVERBIAL_GOALS
+            ):
                 # "bring the banana to the bedroom" in a home without one: not back to the user
                 plan.problem = f"I do not know where {said} {be_for(said)}"
             elif self._will_hold is not None and not self._holds(theme):

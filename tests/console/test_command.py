@@ -91,6 +91,8 @@ def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     body = command(client, "bring the banana to the bedroom")
     assert body["reply"] == "Sorry, I do not know where the bedroom is."
     assert body["actions"] == []
+    body = command(client, "bring the mug over there")  # no place named before "there"
+    assert body["reply"] == 'Sorry, I do not know which place you mean by "there".'
     body = command(client, "give the banana to grandma")  # nobody of that name is seen
     assert body["reply"] == "Sorry, I do not know where grandma is."
     body = command(client, "bring the banana here")
