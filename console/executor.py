@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
-from dialogue.manager import asks_about_robot, be_for, describe, guides, second_person
+from dialogue.manager import asks_about_robot, asks_colour, be_for, describe, guides, second_person
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
@@ -136,17 +136,15 @@ class TaskExecutor:
             plan.answer = self._who_is_here()  # "who is in the room"
         elif name in ("Locating", "Being_located"):
             element = "Sought_entity" if name == "Locating" else "Theme"
-            grounding = by_element.get(element)
+            grounding, conflict = self._resolve_colour(by_element.get(element))
             entity = _entity(grounding)
             if entity is None:
                 plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             elif entity.id == USER.id:  # "where am i", with nobody seen who could be the speaker
                 plan.answer = "I cannot see you, so I do not know where you are."
-            elif (conflict := self._colour_conflict(grounding)) is not None:
+            elif conflict is not None:
                 plan.problem = conflict
             else:
-                grounding = self._by_colour(grounding)
-                entity = _entity(grounding) or entity
                 asked = by_element.get("Location") or by_element.get("Place")
                 yes_no = name == "Being_located"
                 plan.answer_from_map(lambda: self._where_is(grounding, entity, asked if yes_no else None))
@@ -311,7 +309,7 @@ class TaskExecutor:
         """ "is this the kitchen?": yes or no from the area the robot stands in; "what colour
         is the mug": the colour the backend gives the thing."""
         asked, said = _entity(category), _text(category)
-        if re.fullmatch(r"(?:what|which)\s+colou?rs?", item.strip(), flags=re.IGNORECASE):
+        if asks_colour(item):
             colour = self._world.colour_of(asked) if asked is not None else None
             if asked is None or colour is None:
                 return f"I do not know what colour {said} {be_for(said)}."
@@ -401,8 +399,7 @@ class TaskExecutor:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
         a yes or a no before that."""
         subject = _text(said)
-        be = "are" if subject.lower() in ("you", "we", "they") else be_for(subject)
-        where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
+        where = f"{_capital(subject)} {be_for(subject)} {self._world.describe_location(entity)}."
         verdict = None if asked is None else self._is_at(entity, _entity(asked))
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
 
@@ -547,11 +544,10 @@ class TaskExecutor:
         if entity is None or not entity.id.startswith("object:"):
             plan.problem = f"I cannot find {said}"
             return
-        conflict = self._colour_conflict(theme)
+        theme, conflict = self._resolve_colour(theme)
         if conflict is not None:
             plan.problem = conflict
             return
-        theme = self._by_colour(theme)
         entity = _entity(theme) or entity
         asked = _count_asked(said)
         if asked is not None:
@@ -589,36 +585,23 @@ class TaskExecutor:
         words = {"grey" if w == "gray" else w for w in re.findall(r"[a-z]+", phrase)}
         return sorted(words & COLOUR_TERMS)
 
-    def _by_colour(self, grounding: Grounding | None) -> Grounding | None:
-        """`grounding` on the candidate of the colour said, where its entity has another colour
-        ("the yellow bottle": the mustard bottle, not the water bottle the bare noun names)."""
+    def _resolve_colour(self, grounding: Grounding | None) -> tuple[Grounding | None, str | None]:
+        """A colour said among the phrase's own words: `grounding` on the candidate of that
+        colour where its entity has another ("the yellow bottle": the mustard bottle, not the
+        water bottle the bare noun names), or why none fits ("the blue mug" and the only mug is
+        red: "I know of no blue mug: the coffee mug is red"). The grounding as it is and no
+        problem where no colour is said or the thing's colour is unknown."""
         entity = _entity(grounding)
-        asked = self._colours_said(_text(grounding)) if grounding is not None else []
-        if (
-            grounding is None
-            or entity is None
-            or not asked
-            or self._world.colour_of(entity) in (None, *asked)
-        ):
-            return grounding
-        for other, score in grounding.candidates:
-            if other.id != entity.id and self._world.colour_of(other) in asked:
-                return replace(grounding, status="grounded", entity=other, confidence=score)
-        return grounding
-
-    def _colour_conflict(self, grounding: Grounding | None) -> str | None:
-        """Why the thing a phrase names is not what it says when no candidate has the colour
-        said ("the blue mug" and the only mug is red: "I know of no blue mug: the coffee mug is
-        red"), else None (no colour said, or the colour of the thing unknown)."""
-        chosen = self._by_colour(grounding)
-        entity = _entity(chosen)
-        if chosen is None or entity is None:
-            return None
-        asked = self._colours_said(_text(chosen))
+        if grounding is None or entity is None:
+            return grounding, None
+        asked = self._colours_said(_text(grounding))
         actual = self._world.colour_of(entity) if asked else None
         if actual is None or actual in asked:
-            return None
-        return f"I know of no {' '.join(asked)} {entity.type}: the {entity.names()[0]} is {actual}"
+            return grounding, None
+        for other, score in grounding.candidates:
+            if other.id != entity.id and self._world.colour_of(other) in asked:
+                return replace(grounding, status="grounded", entity=other, confidence=score), None
+        return grounding, f"I know of no {' '.join(asked)} {entity.type}: the {entity.names()[0]} is {actual}"
 
     def _deliver(self, plan: Plan, target: Grounding | None, theme: Grounding | None) -> None:
         entity = _entity(target)

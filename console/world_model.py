@@ -62,9 +62,9 @@ class ConsoleWorldModel:
                 if getattr(obj, "held", False):
                     continue
                 refs: tuple[str, ...] = (obj.name, obj.semantic_class)
-                shape = getattr(obj, "box", None)
-                if shape is not None:  # "the yellow bottle": the mustard bottle, not the water bottle
-                    refs += (f"{colour_name(shape.color_rgb)} {obj.semantic_class}",)
+                colour = _object_colour(obj)
+                if colour is not None:  # "the yellow bottle": the mustard bottle, not the water bottle
+                    refs += (f"{colour} {obj.semantic_class}",)
                 out.append(Entity(f"object:{obj.id}", obj.semantic_class, refs, (obj.x_m, obj.y_m, obj.z_m)))
         for source in self._sources:
             out.extend(source())
@@ -76,11 +76,7 @@ class ConsoleWorldModel:
         objects = getattr(self._backend, "objects", None)
         if not callable(objects) or not entity.id.startswith("object:"):
             return None
-        for obj in objects():
-            if f"object:{obj.id}" == entity.id:
-                box = getattr(obj, "box", None)
-                return None if box is None else colour_name(box.color_rgb)
-        return None
+        return next((_object_colour(obj) for obj in objects() if f"object:{obj.id}" == entity.id), None)
 
     def where_is(self, name: str) -> Entity | None:
         from dialogue.grounding import ground_element
@@ -153,6 +149,12 @@ def colour_name(rgb: Sequence[int]) -> str:
     if hue < 315:
         return "purple"
     return "pink"
+
+
+def _object_colour(obj: object) -> str | None:
+    """The colour term of a backend object with a coloured bounding box, else None."""
+    box = getattr(obj, "box", None)
+    return None if box is None else colour_name(box.color_rgb)
 
 
 def area_phrase(area: str) -> str:

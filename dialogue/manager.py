@@ -203,7 +203,12 @@ def second_person(text: str) -> str:
 
 
 #: The Item of a colour question ("what colour is the mug": Item "what colour")
-_COLOUR_ASKED = re.compile(r"^(?:what|which)\s+colou?rs?$", re.IGNORECASE)
+_COLOUR_ASKED = re.compile(r"(?:what|which)\s+colou?rs?", re.IGNORECASE)
+
+
+def asks_colour(item: str) -> bool:
+    """Whether a Being_in_category's Item asks for a colour ("what colour", "which color")."""
+    return _COLOUR_ASKED.fullmatch(item.strip()) is not None
 
 
 def describe(frame: CommandFrame) -> str:
@@ -296,7 +301,7 @@ def describe(frame: CommandFrame) -> str:
         item, category = e.get("Item"), e.get("Category")
         if not (item and category):
             return "tell you what it is"
-        if _COLOUR_ASKED.match(item):  # "what colour is the mug"
+        if asks_colour(item):  # "what colour is the mug"
             return f"tell you what colour {category} {be_for(category)}"
         # asked ("is this the kitchen?"); what the user tells is acknowledged instead (told_clause)
         return f"tell you whether {item} {be_for(item)} {category}"

@@ -364,9 +364,9 @@ class FrameParser:
                 if spatial is not None and self.decoding.map_weight
                 else None
             )
+            weight = self.decoding.signature_weight
             for cand, marginal in self._candidates(frame, lu[0], confidence, lemmas):
                 prior = math.log(max(marginal, 1e-6))
-                weight = self.decoding.signature_weight
                 if relation is not None:
                     where = self.decoding.map_weight * math.log(self._relation_p(cand, relation))
                 if best is not None:
