@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
 from dialogue.manager import DialogueManager, confirmation, is_stop
+from robot_io.messages import Say
 
 from .executor import TaskExecutor
 from .features import Feature
@@ -101,25 +102,37 @@ class CommandFeature(Feature):
             turn = self.manager.respond(text, result.frames)
             actions: list[dict[str, str]] = []
             reply = turn.reply
+            kind = turn.kind
             if turn.kind == "execute":
                 plans = self.executor.plan_all(list(turn.frames))
                 problems = [p.problem for p in plans if p.problem]
-                if problems:
+                first = next((k for k, p in enumerate(plans) if p.problem), None)
+                element = None if first is None else plans[first].ask
+                if first is not None and element is not None:
+                    # "Which can do you mean: ...?": nothing is done until the answer names one
+                    asked = plans[first]
+                    self.manager.ask(
+                        asked.frame,
+                        element,
+                        before=tuple(p.frame for p in plans[:first]),
+                        after=tuple(p.frame for p in plans[first + 1 :]),
+                    )
+                    kind, reply, plans = "ask", str(asked.problem), []
+                    self._runtime.send(Say(text=reply), source="executor")
+                elif problems:
                     reply = f"Sorry, {problems[0]}."
-                    first = next(k for k, p in enumerate(plans) if p.problem)
                     done = confirmation([p.frame for p in plans[:first]])
                     if any(p.frame.mood != "statement" for p in plans[:first]):  # done before the problem
                         reply = f"{done} But sorry, {problems[0]}."
                     elif done:  # only acknowledged: "OK, a book is on the shelf. Sorry, ..."
                         reply = f"{done} {reply}"
-                self.executor.start(plans, announce=None if problems else reply)
+                if plans:
+                    self.executor.start(plans, announce=None if problems else reply)
                 for plan in plans:
                     actions += [s.to_dict() for s in plan.steps]
                     if plan.answer:
                         actions.append({"step": "answer", "command": "Say", "text": plan.answer})
             else:
-                from robot_io.messages import Say
-
                 self._runtime.send(Say(text=reply), source="executor")
             frames = turn.frames or result.frames
             body: dict[str, Any] = {
@@ -128,7 +141,7 @@ class CommandFeature(Feature):
                 "cfr": format_cfr(frames),
                 "reply": reply,
                 "actions": actions,
-                "dialogue_state": turn.kind,
+                "dialogue_state": kind,
                 "groundings": [[g.to_dict() for g in frame] for frame in groundings],
             }
             if result.reason:
@@ -143,10 +156,10 @@ class CommandFeature(Feature):
     def _stop(self, text: str, source: str) -> dict[str, Any]:
         """A spoken or typed "stop": cancel the task (and any following), stop the base, drop
         an open question. The latching emergency stop stays the operator's button."""
-        from robot_io.messages import Say, Stop
+        from robot_io.messages import Stop
 
         self.executor.cancel()
-        self.manager.pending = self.manager.pending_element = None
+        self.manager.clear()
         self._runtime.send(Stop(reason=f"operator said {text.strip()!r}"), source="executor")
         reply = "Stopping."
         self._runtime.send(Say(text=reply), source="executor")

@@ -64,6 +64,8 @@ class Plan:
     steps: list[Step] = field(default_factory=list)
     answer: str | None = None  # what to say instead of (or after) acting
     problem: str | None = None  # why it cannot be done
+    # the element `problem` asks the user to say again ("Which can do you mean: ...?"), if any
+    ask: str | None = None
     # asks the map again when the answer is due: what is said after the steps before it
     recheck: Callable[[], str] | None = field(default=None, repr=False)
 
@@ -191,8 +193,16 @@ class TaskExecutor:
             theme, goal = by_element.get("Theme"), by_element.get("Goal")
             held = getattr(self._runtime.backend, "holding", None)
             held_names = () if held is None else (held.name.lower(), held.semantic_class.lower())
+            goal_said = _text(goal, bare=True) if goal is not None else ""
             if theme is not None and theme.status == "unresolved" and self._will_hold is None:
                 plan.problem = "I am not holding anything"  # "put it down" with nothing in hand
+            elif (
+                goal is not None and goal.status == "unresolved" and goal_said.lower() not in _ADVERBIAL_GOALS
+            ):
+                # "put the can in the bin" in a home without one: said before fetching anything
+                plan.problem = f"I do not know where {goal_said} {be_for(goal_said)}"
+            elif goal is not None and _entity(goal) is None and goal_said.lower() in ("there", "over there"):
+                plan.problem = 'I do not know which place you mean by "there"'  # none named before it
             elif not self._holds(theme) and not any(n in _text(theme).lower() for n in held_names):
                 self._fetch(plan, theme)
             if plan.problem is None and goal is None and frame.get("Area"):  # "put it down": here
@@ -399,6 +409,11 @@ class TaskExecutor:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
         a yes or a no before that."""
         subject = _text(said)
+        tied = _tied_objects(said)
+        if asked is None and len({self._world.describe_location(e) for e in tied}) > 1:
+            # "where is the coffee": the coffee mug and the coffee can, each where it is
+            parts = [f"the {e.names()[0]} is {self._world.describe_location(e)}" for e in tied]
+            return _capital("; ".join(parts)) + "."
         where = f"{_capital(subject)} {be_for(subject)} {self._world.describe_location(entity)}."
         verdict = None if asked is None else self._is_at(entity, _entity(asked))
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
@@ -506,7 +521,7 @@ class TaskExecutor:
             e for e in entities if e.id.startswith("object:") and any(self._on_or_in(e, p) for p in places)
         ]
         other = ground_element("Theme", theme.text, there) if there else None
-        if other is None or other.entity is None:
+        if other is None or (other.entity is None and not other.candidates):
             return groundings  # none there: _fetch says so
         return [other if g is theme else g for g in groundings]
 
@@ -541,25 +556,33 @@ class TaskExecutor:
         if entity is None and said.lower() in _VAGUE:  # "can you get me some", "bring it" out of the blue
             plan.problem = f'I do not know what you mean by "{said}"'
             return
-        if entity is None or not entity.id.startswith("object:"):
-            plan.problem = f"I cannot find {said}"
-            return
         theme, conflict = self._resolve_colour(theme)
         if conflict is not None:
             plan.problem = conflict
             return
         entity = _entity(theme) or entity
+        tied = _tied_objects(theme)
+        if entity is None or not (entity.id.startswith("object:") or tied):
+            plan.problem = f"I cannot find {said}"
+            return
         asked = _count_asked(said)
         if asked is not None:
             # "bring me two mugs": the robot carries one thing, and should not say it brings two
             known = sum(
                 1 for e in self._world.entities() if e.id.startswith("object:") and e.type == entity.type
             ) + (self._will_hold is not None and self._will_hold.type == entity.type)
+            known = max(known, len(tied))  # "two cans": the soup can and the coffee can
             if known < asked:
                 what = entity.names()[0] if known == 1 else said.split()[-1]
                 plan.problem = f"I know of only {number_to_words(known)} {what}"
             else:
                 plan.problem = "I can carry only one thing at a time: ask me for them one by one"
+            return
+        if len(tied) > 1 and theme is not None:  # "bring me the can" with two cans known: ask
+            noun = re.findall(r"[a-z]+", _POSTMODIFIER.split(said.lower())[0]) or ["one"]
+            names = [f"the {e.names()[0]}" for e in tied]
+            plan.problem = f"Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
+            plan.ask = theme.element
             return
         places = self._places_named(source) if source is not None else []
         if source is not None and places and all(self._on_or_in(entity, p) is False for p in places):
@@ -916,6 +939,14 @@ def _metres(text: str) -> float | None:
         return SMALL_MOVE_M  # "a little bit", "a bit"
     unit = next((f for u, f in _UNITS_M.items() if re.search(rf"\b{u}s?\b", text)), 1.0)
     return number * unit
+
+
+def _tied_objects(grounding: Grounding | None) -> list[Entity]:
+    """The things an ambiguous phrase names equally well ("the can": the tomato soup can and
+    the coffee can; the furniture "the coffee" also names is not among them); [] otherwise."""
+    if grounding is None or grounding.entity is not None:
+        return []
+    return [e for e, _ in grounding.candidates if e.id.startswith("object:")]
 
 
 def _entity(grounding: Grounding | None) -> Entity | None:

@@ -50,6 +50,10 @@ _NO_STATE = {"switch": "switch on or off", "turn": "turn on or off"}
 
 # Words that fill an object slot without naming anything: the slot still needs an answer.
 _NOT_AN_OBJECT = {"me", "you", "us", "him", "her", "something", "anything", "stuff", "things", "one"}
+#: where a noun phrase's own words end ("the can | on the counter")
+_NOUN_PHRASE_END = re.compile(
+    r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which)\b"
+)
 _OBJECT_SLOTS = {"Theme", "Sought_entity", "Device", "Containing_object", "Ground"}
 
 _PERSON_SWAP = {"me": "you", "my": "your", "mine": "yours", "i": "you", "myself": "yourself", "you": "me"}
@@ -367,10 +371,14 @@ class DialogueTurn:
 
 @dataclass
 class DialogueManager:
-    """Keeps the one open question of a conversation (a frame waiting for an argument)."""
+    """Keeps the one open question of a conversation (a frame waiting for an argument), with
+    the frames said around it: the answer resumes the whole command ("go to the kitchen and
+    bring me" - "What should I bring?" - "the mug": both are done)."""
 
     pending: CommandFrame | None = None
     pending_element: str | None = None
+    pending_before: tuple[CommandFrame, ...] = ()
+    pending_after: tuple[CommandFrame, ...] = ()
     history: list[tuple[str, str]] = field(default_factory=list)
 
     def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
@@ -385,10 +393,13 @@ class DialogueManager:
         if social is not None:  # "hello", "thank you": answered, and an open question stays open
             self.history.append((text, social))
             return DialogueTurn("social", social)
+        before: tuple[CommandFrame, ...] = ()
+        after: tuple[CommandFrame, ...] = ()
         if not frames and self.pending is not None and text.strip():
             frames = (self._fill_pending(text.strip()),)
+            before, after = self.pending_before, self.pending_after  # already read as said
         elif frames:
-            self.pending = self.pending_element = None
+            self.clear()
         if not frames:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))
@@ -396,28 +407,54 @@ class DialogueManager:
         frames = _elided(tuple(_normalise(f, text) for f in _fold(frames)))
         frames = pro_form_antecedents(text, frames)  # "i need a mug, bring me one"
         frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
-        for frame in frames:
+        frames = (*before, *frames, *after)
+        for k, frame in enumerate(frames):
             if frame.mood == "statement" or guides(frame) or asks_about_robot(frame):
                 continue  # told, not asked; "take me to X"; "where are you"
             missing = [(el, q) for el, q in REQUIRED.get(frame.frame, ()) if not _filled(frame, el)]
             if missing:
-                self.pending, self.pending_element = frame, missing[0][0]
                 question = missing[0][1]
                 if frame.frame == "Closure" and frame.lexical_unit in _CLOSURE_VERBS:
                     question = f"What should I {frame.lexical_unit}?"  # not "open or close"
+                self.ask(frame, missing[0][0], before=frames[:k], after=frames[k + 1 :])
                 turn = DialogueTurn("ask", question, missing=tuple(el for el, _ in missing))
                 self.history.append((text, turn.reply))
                 return turn
-        self.pending = self.pending_element = None
+        self.clear()
         turn = DialogueTurn("execute", confirmation(frames), frames=frames)
         self.history.append((text, turn.reply))
         return turn
 
+    def ask(
+        self,
+        frame: CommandFrame,
+        element: str,
+        *,
+        before: tuple[CommandFrame, ...] = (),
+        after: tuple[CommandFrame, ...] = (),
+    ) -> None:
+        """Wait for the user to say `element` of `frame`, to do `before`, it and `after` then
+        (the executor asks too: "Which can do you mean: the tomato soup can or the coffee can?")."""
+        self.pending, self.pending_element = frame, element
+        self.pending_before, self.pending_after = tuple(before), tuple(after)
+
+    def clear(self) -> None:
+        """Drop the open question, if any."""
+        self.pending = self.pending_element = None
+        self.pending_before = self.pending_after = ()
+
     def _fill_pending(self, answer: str) -> CommandFrame:
-        """The pending frame with the missing element set to the user's answer."""
+        """The pending frame with the element asked for set to the user's answer; "one" in an
+        answer to "which can" stands for the can ("the red one" -> "the red can")."""
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
-        elements[self.pending_element] = re.sub(r"[.!?]+$", "", answer)
+        said = re.sub(r"[.!?]+$", "", answer)
+        asked = re.findall(
+            r"[a-z]+", _NOUN_PHRASE_END.split((elements.get(self.pending_element) or "").lower())[0]
+        )
+        if asked and asked[-1] not in _NOT_AN_OBJECT and re.search(r"\bones?\b", said, re.IGNORECASE):
+            said = re.sub(r"\bones?\b", asked[-1], said, flags=re.IGNORECASE)
+        elements[self.pending_element] = said
         return self.pending.with_elements(elements)
 
 

@@ -653,22 +653,77 @@ def analyse(text: str, *, plain: bool = False) -> list[Token]:
     for nc in doc.noun_chunks:
         for k in range(nc.start, nc.end):
             chunk[k] = "B" if k == nc.start else "I"
-    return [
-        Token(
-            i=t.i,
-            text=t.text,
-            lower=t.lower_,
-            lemma=t.lemma_.lower() if t.lemma_ else t.lower_,
-            pos=t.pos_,
-            tag=t.tag_,
-            dep=t.dep_,
-            head=t.head.i,
-            idx=t.idx,
-            whitespace=t.whitespace_,
-            chunk=chunk[t.i],
-        )
-        for t in doc
-    ]
+    return _repair_noun_can(
+        [
+            Token(
+                i=t.i,
+                text=t.text,
+                lower=t.lower_,
+                lemma=t.lemma_.lower() if t.lemma_ else t.lower_,
+                pos=t.pos_,
+                tag=t.tag_,
+                dep=t.dep_,
+                head=t.head.i,
+                idx=t.idx,
+                whitespace=t.whitespace_,
+                chunk=chunk[t.i],
+            )
+            for t in doc
+        ]
+    )
+
+
+#: Penn tags a noun phrase is made of before its head noun ("the", "tomato", "red", "my", "two")
+_NOMINAL_TAGS = frozenset(["DT", "PRP$", "CD", "JJ", "NN", "NNS", "NNP", "NNPS"])
+#: tags that end the clause a modal "can" would govern: its verb must come before them
+_CLAUSE_END_TAGS = frozenset(["CC", "IN", "TO", ",", ".", ":", "HYPH"])
+#: relations of a clause's arguments, which a word inside a noun phrase cannot hold
+_CLAUSE_RELATIONS = frozenset(["nsubj", "nsubjpass", "dobj", "dative", "attr", "npadvmod"])
+
+
+def _repair_noun_can(tokens: list[Token]) -> list[Token]:
+    """The noun "can" that spaCy's small model tags as a modal at the end of a noun phrase
+    ("bring me the soup can", "the grey can is on the table"), made the phrase's head noun.
+
+    A "can" tagged MD is a noun when a noun phrase word comes before it and no verb in the base
+    form (other than "please") follows before the clause ends: "the dog can run" and "the beer
+    can you grab one" keep their modal. The phrase's old head becomes a compound (or amod) of
+    "can", which takes over its head, relation and dependents. HuRIC tags such a "can" NN
+    ("take the corn can on the kitchen table"). Other tokens are returned as they are."""
+    for c, tok in enumerate(tokens):
+        if tok.lower != "can" or tok.tag != "MD" or c == 0 or tokens[c - 1].tag not in _NOMINAL_TAGS:
+            continue
+        modal = False
+        for nxt in tokens[c + 1 : c + 5]:
+            if nxt.tag in _CLAUSE_END_TAGS or nxt.pos == "PUNCT":
+                break
+            if nxt.tag == "VB" and nxt.lower != "please":
+                modal = True
+                break
+        if modal:
+            continue
+        start = c - 1  # the phrase's first word: back to where its noun chunk begins
+        while start > 0 and tokens[start].chunk != "B" and tokens[start - 1].tag in _NOMINAL_TAGS:
+            start -= 1
+        old = next((t.i for t in tokens[start:c] if not start <= t.head <= c or t.head == t.i), None)
+        head, dep = tok.head, tok.dep
+        if old is not None:
+            head, dep = (c, "ROOT") if tokens[old].head == old else (tokens[old].head, tokens[old].dep)
+        elif dep in ("aux", "punct"):
+            dep = "dobj"
+        fixed = list(tokens)
+        fixed[c] = tok._replace(lemma="can", pos="NOUN", tag="NN", dep=dep, head=head)
+        for t in tokens:
+            if t.i == old:
+                fixed[t.i] = t._replace(head=c, dep="compound" if t.tag.startswith("NN") else "amod")
+            elif old is not None and t.head == old and t.i != c:
+                fixed[t.i] = t._replace(head=c)
+            elif start <= t.i < c and t.head == c and t.dep in _CLAUSE_RELATIONS:  # "the soup can, please"
+                fixed[t.i] = t._replace(dep="compound" if t.tag.startswith("NN") else "amod")
+        for k in range(start, c + 1):
+            fixed[k] = fixed[k]._replace(chunk="B" if k == start else "I")
+        tokens = fixed
+    return tokens
 
 
 @lru_cache(maxsize=4096)

@@ -13,6 +13,7 @@ from console.runtime import ConsoleRuntime
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity
 from dialogue.manager import DialogueManager
+from robot_io.messages import PickUp
 
 TOKEN = "command-test-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -85,6 +86,47 @@ def test_a_colour_said_picks_the_thing_or_is_reported(console):
     assert feature.executor._colours_said("the Gray can") == ["grey"]
 
 
+def test_a_thing_named_as_well_as_another_is_asked_about_not_picked(console, monkeypatch):
+    """The sim has two cans: "bring me the can" asks which, and the answer resumes the whole
+    command ("the red one" is the red can; the Motion said before it is kept)."""
+    _, feature, client = console
+    feature.executor.cancel()
+    started = []  # the plans handed to the executor (not run: the robot stays where it is)
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: started.append(plans))
+    body = command(client, "bring me the soup can")  # "can" is the noun, not the modal
+    assert body["cfr"] == 'BRINGING(beneficiary:"me",theme:"the soup can")'
+    feature.executor.cancel()
+    body = command(client, "bring me the can")
+    assert body["dialogue_state"] == "ask" and body["actions"] == []
+    assert body["reply"] == "Which can do you mean: the tomato soup can or the coffee can?"
+    assert feature.manager.pending is not None and feature.manager.pending_element == "Theme"
+    assert command(client, "thank you")["dialogue_state"] == "social"  # the question stays open
+    body = command(client, "the red one")
+    assert body["dialogue_state"] == "execute" and body["cfr"].endswith('theme:"the red can")')
+    soup = next(e.id for e in feature.world.entities() if e.names()[0] == "tomato soup can")
+    picks = [s for plan in started[-1] for s in plan.steps if isinstance(s.command, PickUp)]
+    assert [(s.description, s.command.target) for s in picks] == [
+        ("pick up the red can", soup.removeprefix("object:"))
+    ]
+    body = command(client, "go to the kitchen and pick up the can")
+    assert body["dialogue_state"] == "ask" and body["actions"] == []
+    body = command(client, "the coffee can")
+    assert [f["frame"] for f in body["frames"]] == ["Motion", "Taking"]
+    assert [a["command"] for a in body["actions"]][-1] == "PickUp"
+    # "the coffee" names the mug and the can as well as each other, and nothing as well as them
+    assert command(client, "bring me the coffee")["reply"] == (
+        "Which coffee do you mean: the coffee mug or the coffee can?"
+    )
+    feature.manager.clear()
+    assert command(client, "where is the coffee")["actions"][-1]["text"] == (
+        "The coffee mug is on the dining table, in the dining area; "
+        "the coffee can is on the kitchen counter, in the kitchen area."
+    )
+    body = command(client, "bring me two cans")  # two are known: not "only one"
+    assert body["reply"] == "Sorry, I can carry only one thing at a time: ask me for them one by one."
+    assert feature.manager.pending is None
+
+
 def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     """Not fetched and handed back to the user as if the bedroom were there."""
     _, feature, client = console
@@ -95,6 +137,10 @@ def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     assert body["reply"] == 'Sorry, I do not know which place you mean by "there".'
     body = command(client, "give the banana to grandma")  # nobody of that name is seen
     assert body["reply"] == "Sorry, I do not know where grandma is."
+    body = command(client, "put the can in the bin")  # said before asking which can to fetch
+    assert body["reply"] == "Sorry, I do not know where the bin is." and body["actions"] == []
+    body = command(client, "put the banana there")
+    assert body["reply"] == 'Sorry, I do not know which place you mean by "there".' and body["actions"] == []
     body = command(client, "bring the banana here")
     assert body["reply"] == "I will bring the banana here."
     assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]

@@ -23,6 +23,36 @@ def test_asks_for_a_missing_argument_and_completes_with_the_answer():
     assert manager.pending is None
 
 
+def test_the_answer_resumes_the_frames_said_around_the_question():
+    """ "go to the kitchen and bring me" - "What should I bring?" - "the mug": the Motion said
+    before the question is done too, and so is what came after it."""
+    manager = DialogueManager()
+    frames = [
+        CommandFrame("Motion", {"Goal": "to the kitchen"}),
+        CommandFrame("Bringing", {"Beneficiary": "me"}),
+        CommandFrame("Motion", {"Goal": "to the sofa"}),
+    ]
+    assert manager.respond("go to the kitchen, bring me, then go to the sofa", frames).kind == "ask"
+    done = manager.respond("the mug", [])
+    assert [f.frame for f in done.frames] == ["Motion", "Bringing", "Motion"]
+    assert done.frames[1].get("Theme") == "the mug"
+    assert done.reply == "I will go to the kitchen and then bring the mug to you and then go to the sofa."
+    assert (manager.pending, manager.pending_before, manager.pending_after) == (None, (), ())
+
+
+def test_one_in_an_answer_to_which_stands_for_the_thing_asked_about():
+    """The executor asks "Which can do you mean: ...?" through `ask`; "the red one" is the red
+    can, "the soup can" is itself, and an answer to "What should I bring?" keeps its "one"."""
+    manager = DialogueManager()
+    bring = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the can on the counter"})
+    manager.ask(bring, "Theme")
+    assert manager.respond("the red one.", []).frames[0].get("Theme") == "the red can"
+    manager.ask(bring, "Theme")
+    assert manager.respond("the soup can", []).frames[0].get("Theme") == "the soup can"
+    manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})])
+    assert manager.respond("a big one", []).frames[0].get("Theme") == "a big one"
+
+
 def test_a_second_goal_of_the_same_errand_takes_its_object_as_it():
     """ "bring the mug to the kitchen and then to the living room": the parser's second Bringing
     has the Goal only; it is the same mug, not a question."""

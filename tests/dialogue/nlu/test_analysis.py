@@ -48,6 +48,35 @@ def test_memoised_attribute_ruler_matches_spacy() -> None:
     assert [t.pos for t in tokens][:2] == ["PRON", "VERB"] and tokens[2].lemma == "two"
 
 
+def test_the_noun_can_at_the_end_of_a_noun_phrase_is_a_noun() -> None:
+    """spaCy's small model tags "can" in "the soup can" as a modal; it becomes the head noun
+    (HuRIC tags it NN), and a modal with its verb after it stays one."""
+
+    def parse(text: str) -> list[tuple[str, str, str, int]]:
+        return [(t.text, t.tag, t.dep, t.head) for t in analysis.analyse(text)]
+
+    assert parse("bring me the soup can") == [
+        ("bring", "VB", "ROOT", 0),
+        ("me", "PRP", "dative", 0),
+        ("the", "DT", "det", 4),
+        ("soup", "NN", "compound", 4),
+        ("can", "NN", "dobj", 0),
+    ]
+    tokens = analysis.analyse("where is the tomato soup can")
+    assert [(t.tag, t.dep, t.head) for t in tokens[2:]] == [
+        ("DT", "det", 5),
+        ("NN", "compound", 5),
+        ("NN", "compound", 5),
+        ("NN", "nsubj", 1),
+    ]
+    assert [t.chunk for t in tokens[2:]] == ["B", "I", "I", "I"] and tokens[5].pos == "NOUN"
+    assert parse("the soup can is on the table")[2] == ("can", "NN", "nsubj", 3)
+    assert parse("take the corn can on the kitchen table")[3] == ("can", "NN", "dobj", 0)
+    for text in ("the dog can run", "i would like some beer can you grab one", "can you bring it"):
+        assert next(t for t in analysis.analyse(text) if t.lower == "can").tag == "MD", text
+    assert parse("can you bring me the can")[5] == ("can", "NN", "dobj", 2)
+
+
 def test_memoised_lemmatizer_matches_spacy() -> None:
     analysis._pipeline()
     lemmatizer = analysis._LEMMATIZER
