@@ -129,6 +129,8 @@ class CommandFeature(Feature):
                 if plans:
                     self.executor.start(plans, announce=None if problems else reply)
                 for plan in plans:
+                    if plan.problem:  # the robot stops there: what follows is not done
+                        break
                     actions += [s.to_dict() for s in plan.steps]
                     if plan.answer:
                         actions.append({"step": "answer", "command": "Say", "text": plan.answer})

@@ -422,7 +422,7 @@ class TaskExecutor:
         """Where, said as a place things are at: "in the kitchen", "on the dining table" (also
         for "to the kitchen", "the kitchen", "there in the kitchen")."""
         phrase = re.sub(r"^(?:there\s+)?(?:(?:to|into|towards?)\s+)?", "", _text(where), flags=re.IGNORECASE)
-        if phrase.split()[0].lower() not in _LEADING_PREPOSITIONS:
+        if phrase.split()[0].lower() not in _PLACE_PREPOSITIONS:  # "near the table" stays as it is
             phrase = ("in " if self._is_area(place) else "on ") + phrase
         return phrase
 
@@ -507,23 +507,48 @@ class TaskExecutor:
         return place
 
     def _theme_at_source(self, groundings: list[Grounding], entities: Sequence[Entity]) -> list[Grounding]:
-        """ "bring me the bottle from the dining table": the Theme is a thing at the Source, where
-        the map has one of that name there (the best match overall may be elsewhere)."""
+        """ "bring me the bottle from the dining table", "take the book on the shelf": the Theme is
+        a thing at the Source (or at the places its own words name), where the map has one of that
+        name there (the best match overall may be elsewhere)."""
         theme = next((g for g in groundings if g.element == "Theme"), None)
-        source = next((g for g in groundings if g.element == "Source"), None)
         thing = _entity(theme)
-        if theme is None or source is None or thing is None or not thing.id.startswith("object:"):
+        if theme is None or thing is None or not thing.id.startswith("object:"):
             return groundings
-        places = self._places_named(source)
-        if not places or any(self._on_or_in(thing, p) is not False for p in places):
+        wheres = [self._places_named(w) for w in self._wheres(theme, groundings, entities)]
+        wheres = [places for places in wheres if places]
+        if not wheres or all(any(self._on_or_in(thing, p) is not False for p in places) for places in wheres):
             return groundings
         there = [
-            e for e in entities if e.id.startswith("object:") and any(self._on_or_in(e, p) for p in places)
+            e
+            for e in entities
+            if e.id.startswith("object:")
+            and all(any(self._on_or_in(e, p) for p in places) for places in wheres)
         ]
         other = ground_element("Theme", theme.text, there) if there else None
         if other is None or (other.entity is None and not other.candidates):
             return groundings  # none there: _fetch says so
         return [other if g is theme else g for g in groundings]
+
+    def _wheres(
+        self, theme: Grounding | None, groundings: Sequence[Grounding], entities: Sequence[Entity]
+    ) -> list[Grounding]:
+        """Where the thing to fetch is said to be: the Source, else the places the Theme's own
+        words put it ("the mug on the table in the living room": on the table, in the living
+        room), each grounded on a room, a piece of furniture or a standing place (the other
+        things it is said to be near are not places). A place the map lacks ("the mug on the
+        bed") is kept, unresolved, for _fetch to report."""
+        source = next((g for g in groundings if g.element == "Source"), None)
+        if source is not None or theme is None:
+            return [] if source is None else [source]
+        wheres = []
+        for part in _LOCATIVE.split(theme.text)[1:]:
+            where = ground_element("Source", part, entities)
+            place = _entity(where)
+            if (place is not None and place.id.startswith(("area:", "furniture:", "place:"))) or (
+                where.status == "unresolved" and where.unknown_words
+            ):
+                wheres.append(where)
+        return wheres
 
     def _places_named(self, source: Grounding) -> list[Entity]:
         """Every place a Source may name: its grounding, or where the words fit several places
@@ -584,19 +609,25 @@ class TaskExecutor:
             plan.problem = f"Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
             plan.ask = theme.element
             return
-        places = self._places_named(source) if source is not None else []
-        if source is not None and places and all(self._on_or_in(entity, p) is False for p in places):
-            # "bring me the mug from the living room" with the only mug in the dining area: say
-            # so rather than fetch it from elsewhere as if it were what was asked
+        thing = _LOCATIVE.split(said)[0]  # "the mug", of "the mug on the table in the living room"
+        for said_where in self._wheres(theme, [] if source is None else [source], self._world.entities()):
             where = replace(
-                source, text=re.sub(r"^(?:from|out of|off(?: of)?)\s+", "", _text(source), flags=re.I)
+                said_where, text=re.sub(r"^(?:from|out of|off(?: of)?)\s+", "", _text(said_where), flags=re.I)
             )
-            be = be_for(said)
-            plan.problem = (
-                f"{said} {be} not {self._at_phrase(where, places[0])}: "
-                f"{'they' if be == 'are' else 'it'} {be} {self._world.describe_location(entity)}"
-            )
-            return
+            places = self._places_named(said_where)
+            if not places:  # "take the mug on the bed" in a home without one: not fetched from elsewhere
+                bare = _text(said_where, bare=True)
+                plan.problem = f"I do not know where {bare} {be_for(bare)}"
+                return
+            if all(self._on_or_in(entity, p) is False for p in places):
+                # "bring me the mug from the living room" with the only mug in the dining area: say
+                # so rather than fetch it from elsewhere as if it were what was asked
+                be = be_for(thing)
+                plan.problem = (
+                    f"{thing} {be} not {self._at_phrase(where, places[0])}: "
+                    f"{'they' if be == 'are' else 'it'} {be} {self._world.describe_location(entity)}"
+                )
+                return
         if self._go(plan, theme, "go to") is None:
             return
         plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
@@ -959,6 +990,11 @@ def _entity(grounding: Grounding | None) -> Entity | None:
     return None
 
 
+#: Where a thing's own words say where it is: "the mug | on the table | in the living room"
+_LOCATIVE = re.compile(
+    r"\s+(?=(?:on|in|at|inside|from|off|under|behind|beside|near|next to|in front of|on top of)\s)",
+    re.IGNORECASE,
+)
 #: Goals that are no place to look up ("take out the garbage": Goal "out")
 _ADVERBIAL_GOALS = frozenset(
     ["out", "away", "outside", "inside", "up", "down", "back", "upstairs", "downstairs"]
@@ -966,6 +1002,36 @@ _ADVERBIAL_GOALS = frozenset(
 #: Where a noun phrase's own words end ("the mug | on the red table", "the cup | that is blue")
 _POSTMODIFIER = re.compile(
     r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which|who)\b"
+)
+#: Words a place phrase may start with to say where something is
+_PLACE_PREPOSITIONS = frozenset(
+    [
+        "at",
+        "in",
+        "on",
+        "onto",
+        "into",
+        "inside",
+        "near",
+        "next",
+        "beside",
+        "behind",
+        "under",
+        "by",
+        "close",
+        "across",
+        "along",
+        "around",
+        "through",
+        "past",
+        "towards",
+        "toward",
+        "to",
+        "from",
+        "outside",
+        "above",
+        "below",
+    ]
 )
 _LEADING_PREPOSITIONS = ("for", "at", "of", "to", "into", "in", "on", "onto", "inside", "towards", "toward")
 # How a phrase relates to the thing it names: "next to the door", "straight to the kitchen",

@@ -229,7 +229,7 @@ def describe(frame: CommandFrame) -> str:
         if src:
             text += f" from {_strip_prep(src)}"
         if to:
-            place = _strip_prep(to)
+            place = _strip_prep(to, (*_PREPOSITIONS, "for "))  # "fetch the laptop for me": to you
             # "bring the banana here": no "to" before an adverb of place
             text += (
                 f" {place}"

@@ -127,6 +127,36 @@ def test_a_thing_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert feature.manager.pending is None
 
 
+def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):
+    """HuRIC marks "take the book on the shelf" with the place inside the Theme: the thing is the
+    book (not the shelf), taken where the words put it; a place that does not hold it, or that
+    the home lacks, is said instead of fetching it from elsewhere."""
+    _, feature, client = console
+    feature.executor.cancel()
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: None)  # plan only
+    body = command(client, "take the book on the shelf")
+    assert body["cfr"] == 'TAKING(theme:"the book on the shelf")'
+    assert body["reply"] == "I will take the book on the shelf."
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp"]
+    body = command(client, "take the mug on the table in the living room")
+    assert (
+        body["reply"]
+        == "Sorry, the mug is not in the living room: it is on the dining table, in the dining area."
+    )
+    assert command(client, "take the mug on the bed")["reply"] == "Sorry, I do not know where the bed is."
+    body = command(client, "grab the book with the blue cover")  # "with" says nothing of where
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp"]
+    body = command(client, "take the laptop near the table of the dining room")
+    assert body["reply"] == (
+        "Sorry, the laptop is not near the table of the dining room: it is on the coffee table, in the living room."
+    )
+    body = command(client, "go straight to the living room")  # "straight" is not the goal's head
+    assert body["actions"] == [{"step": "go to living room", "command": "GoTo"}]
+    # the robot stops at the first problem: the steps after it are not reported as actions
+    body = command(client, "take the coffee mugs from the kitchen cabinet and put them on the table")
+    assert body["reply"] == "Sorry, I do not know where the kitchen cabinet is." and body["actions"] == []
+
+
 def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     """Not fetched and handed back to the user as if the bedroom were there."""
     _, feature, client = console

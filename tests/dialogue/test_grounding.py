@@ -12,6 +12,7 @@ from dialogue.grounding import (
     entities_from_huric,
     ground_element,
     ground_frame,
+    phrase_head,
 )
 from dialogue.huric import read_corpus, read_hrc
 
@@ -56,6 +57,32 @@ def test_agrees_with_huric_gold_groundings(huric_en: Path) -> None:
                     total += 1
                     ok += g.entity is not None and g.entity.id == gold[e.semantic_head]
     assert total > 100 and ok / total >= 0.85
+
+
+def test_the_head_of_a_phrase_without_its_parse(huric_en: Path) -> None:
+    """What the executor grounds with (its frames carry no parse): the head is the last content
+    word before the modifiers, not the last word of the phrase; it agrees with HuRIC's annotated
+    semantic heads on almost all of its multi-word elements (the last content word: 83 %)."""
+    assert phrase_head("the bottle of water on the table") == "bottle"
+    assert phrase_head("the book that is on the shelf") == "book"
+    assert phrase_head("to the left side of the table") == "table"  # a relational noun's "of"
+    assert phrase_head("to the head of the table") == "table"
+    assert phrase_head("straight to the living room") == "room"  # a lead-in is not the head
+    assert phrase_head("the beer cans in the kitchen") == "can"
+    assert phrase_head("over there") is None
+    agree = total = 0
+    for ex in read_corpus(huric_en):
+        for frame in ex.command.frames:
+            for element in frame.elements:
+                head = element.semantic_head
+                if head is None or head not in element.token_ids or len(element.token_ids) < 2:
+                    continue
+                total += 1
+                gold = ex.command.token(head).surface.lower()
+                agree += phrase_head(ex.command.text_of(element.token_ids)) in (gold, gold.rstrip("s"))
+    assert total > 700 and agree / total >= 0.94, agree / total
+    # grounded on that head: the mug is the thing, the table where it is
+    assert ground_element("Theme", "the mug on the table", HOME).entity == HOME[0]
 
 
 def test_synonyms_modifiers_and_ambiguity() -> None:

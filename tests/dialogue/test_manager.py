@@ -53,6 +53,14 @@ def test_one_in_an_answer_to_which_stands_for_the_thing_asked_about():
     assert manager.respond("a big one", []).frames[0].get("Theme") == "a big one"
 
 
+def test_a_beneficiary_said_with_for_is_brought_to():
+    turn = DialogueManager().respond(
+        "could you fetch the laptop for me",
+        [CommandFrame("Bringing", {"Agent": "you", "Theme": "the laptop", "Beneficiary": "for me"})],
+    )
+    assert turn.reply == "I will bring the laptop to you."
+
+
 def test_a_second_goal_of_the_same_errand_takes_its_object_as_it():
     """ "bring the mug to the kitchen and then to the living room": the parser's second Bringing
     has the Goal only; it is the same mug, not a question."""
