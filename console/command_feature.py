@@ -116,6 +116,8 @@ class CommandFeature(Feature):
                         element,
                         before=tuple(p.frame for p in plans[:first]),
                         after=tuple(p.frame for p in plans[first + 1 :]),
+                        suggestion=asked.suggestion,
+                        question=str(asked.problem),
                     )
                     kind, reply, plans = "ask", str(asked.problem), []
                     self._runtime.send(Say(text=reply), source="executor")

@@ -64,8 +64,10 @@ class Plan:
     steps: list[Step] = field(default_factory=list)
     answer: str | None = None  # what to say instead of (or after) acting
     problem: str | None = None  # why it cannot be done
-    # the element `problem` asks the user to say again ("Which can do you mean: ...?"), if any
+    # the element `problem` asks the user to say again ("Which can do you mean: ...?"), if any,
+    # and what a "yes" to it stands for ("Do you mean the water bottle?": "the water bottle")
     ask: str | None = None
+    suggestion: str | None = None
     # asks the map again when the answer is due: what is said after the steps before it
     recheck: Callable[[], str] | None = field(default=None, repr=False)
 
@@ -409,6 +411,9 @@ class TaskExecutor:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
         a yes or a no before that."""
         subject = _text(said)
+        if _unknown_words(said):  # "where is the bottle of wine": not the water bottle as if it were one
+            nearest = f"the {entity.names()[0]} is {self._world.describe_location(entity)}"
+            return f"I know of no {_bare_noun_phrase(_LOCATIVE.split(subject)[0])}. {_capital(nearest)}."
         tied = _tied_objects(said)
         if asked is None and len({self._world.describe_location(e) for e in tied}) > 1:
             # "where is the coffee": the coffee mug and the coffee can, each where it is
@@ -527,7 +532,11 @@ class TaskExecutor:
         other = ground_element("Theme", theme.text, there) if there else None
         if other is None or (other.entity is None and not other.candidates):
             return groundings  # none there: _fetch says so
-        return [other if g is theme else g for g in groundings]
+        said = set(re.findall(r"[a-z]+", _WHAT_ENDS.split(theme.text.lower())[0]))
+        shared = said & _name_words(thing)
+        if not all(shared <= _name_words(e) for e in [_entity(other)] if e is not None):
+            return groundings  # "the bottle of water on the table": not the mustard bottle there
+        return [replace(other, unknown_words=theme.unknown_words) if g is theme else g for g in groundings]
 
     def _wheres(
         self, theme: Grounding | None, groundings: Sequence[Grounding], entities: Sequence[Entity]
@@ -603,13 +612,20 @@ class TaskExecutor:
             else:
                 plan.problem = "I can carry only one thing at a time: ask me for them one by one"
             return
+        thing = _LOCATIVE.split(said)[0]  # "the mug", of "the mug on the table in the living room"
+        unknown = _unknown_words(theme)
+        none_such = f"I know of no {_bare_noun_phrase(thing)}. " if unknown else ""
         if len(tied) > 1 and theme is not None:  # "bring me the can" with two cans known: ask
             noun = re.findall(r"[a-z]+", _POSTMODIFIER.split(said.lower())[0]) or ["one"]
             names = [f"the {e.names()[0]}" for e in tied]
-            plan.problem = f"Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
+            plan.problem = f"{none_such}Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
             plan.ask = theme.element
             return
-        thing = _LOCATIVE.split(said)[0]  # "the mug", of "the mug on the table in the living room"
+        if unknown and theme is not None:  # "bring me the bottle of wine": not the water bottle unasked
+            plan.suggestion = f"the {entity.names()[0]}"
+            plan.problem = f"{none_such}Do you mean {plan.suggestion}?"
+            plan.ask = theme.element
+            return
         for said_where in self._wheres(theme, [] if source is None else [source], self._world.entities()):
             where = replace(
                 said_where, text=re.sub(r"^(?:from|out of|off(?: of)?)\s+", "", _text(said_where), flags=re.I)
@@ -972,6 +988,26 @@ def _metres(text: str) -> float | None:
     return number * unit
 
 
+def _name_words(entity: Entity) -> set[str]:
+    return {w for n in (*entity.names(), entity.type) for w in re.findall(r"[a-z]+", n.lower())}
+
+
+def _unknown_words(grounding: Grounding | None) -> list[str]:
+    """The words that say what a thing is that name nothing on the map ("the bottle of wine":
+    wine; "the mug on the bed", "the book with the blue cover": none, those words say where it
+    is or what it has)."""
+    if grounding is None:
+        return []
+    own = set(re.findall(r"[a-z]+", _WHAT_ENDS.split(grounding.text.lower())[0]))
+    return [w for w in grounding.unknown_words if w in own or w.rstrip("s") in own]
+
+
+def _bare_noun_phrase(said: str) -> str:
+    """ "the bottle of wine" -> "bottle of wine", "your favourite mug" -> "favourite mug": after
+    "I know of no"."""
+    return re.sub(r"^(?:the|a|an|my|your|his|her|our|their|this|that|some|any)\s+", "", said, flags=re.I)
+
+
 def _tied_objects(grounding: Grounding | None) -> list[Entity]:
     """The things an ambiguous phrase names equally well ("the can": the tomato soup can and
     the coffee can; the furniture "the coffee" also names is not among them); [] otherwise."""
@@ -1000,9 +1036,10 @@ _ADVERBIAL_GOALS = frozenset(
     ["out", "away", "outside", "inside", "up", "down", "back", "upstairs", "downstairs"]
 )
 #: Where a noun phrase's own words end ("the mug | on the red table", "the cup | that is blue")
-_POSTMODIFIER = re.compile(
-    r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which|who)\b"
-)
+_MODIFIER_STARTS = r"on|in|at|near|from|with|by|under|next|to|beside|behind|inside|that|which|who"
+_POSTMODIFIER = re.compile(rf"\b(?:{_MODIFIER_STARTS}|of)\b")
+#: Where the words that say what a thing is end: as _POSTMODIFIER, but "a bottle of wine" is one
+_WHAT_ENDS = re.compile(rf"\b(?:{_MODIFIER_STARTS})\b")
 #: Words a place phrase may start with to say where something is
 _PLACE_PREPOSITIONS = frozenset(
     [

@@ -50,6 +50,16 @@ _NO_STATE = {"switch": "switch on or off", "turn": "turn on or off"}
 
 # Words that fill an object slot without naming anything: the slot still needs an answer.
 _NOT_AN_OBJECT = {"me", "you", "us", "him", "her", "something", "anything", "stuff", "things", "one"}
+#: answers to an open question that say yes to what it suggests, or drop it
+_YES = re.compile(
+    r"^(?:yes|yeah|yep|sure|ok|okay|right|correct|exactly|that one|do it)(?:\W+(?:please|robot|thanks))*\W*$",
+    re.I,
+)
+_NO = re.compile(
+    r"^(?:no|nope|never ?mind|forget (?:it|about it)|nothing|none|neither|no thanks?(?: you)?|not (?:that|this) one)"
+    r"(?:\W+(?:please|robot|thanks))*\W*$",
+    re.I,
+)
 #: where a noun phrase's own words end ("the can | on the counter")
 _NOUN_PHRASE_END = re.compile(
     r"\b(?:on|in|at|near|from|with|by|under|next|of|to|beside|behind|inside|that|which)\b"
@@ -379,6 +389,8 @@ class DialogueManager:
     pending_element: str | None = None
     pending_before: tuple[CommandFrame, ...] = ()
     pending_after: tuple[CommandFrame, ...] = ()
+    pending_suggestion: str | None = None  # what a "yes" answers ("Do you mean the water bottle?")
+    pending_question: str = ""
     history: list[tuple[str, str]] = field(default_factory=list)
 
     def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
@@ -395,6 +407,17 @@ class DialogueManager:
             return DialogueTurn("social", social)
         before: tuple[CommandFrame, ...] = ()
         after: tuple[CommandFrame, ...] = ()
+        if not frames and self.pending is not None and _NO.match(text.strip()):
+            self.clear()  # "never mind": the question and its command are dropped
+            turn = DialogueTurn("social", "OK, I will not do it.")
+            self.history.append((text, turn.reply))
+            return turn
+        if not frames and self.pending is not None and _YES.match(text.strip()):
+            if self.pending_suggestion is None:  # "What should I bring?" - "yes": asked again
+                turn = DialogueTurn("ask", self.pending_question or "Please say it again.")
+                self.history.append((text, turn.reply))
+                return turn
+            text = self.pending_suggestion
         if not frames and self.pending is not None and text.strip():
             frames = (self._fill_pending(text.strip()),)
             before, after = self.pending_before, self.pending_after  # already read as said
@@ -416,7 +439,7 @@ class DialogueManager:
                 question = missing[0][1]
                 if frame.frame == "Closure" and frame.lexical_unit in _CLOSURE_VERBS:
                     question = f"What should I {frame.lexical_unit}?"  # not "open or close"
-                self.ask(frame, missing[0][0], before=frames[:k], after=frames[k + 1 :])
+                self.ask(frame, missing[0][0], before=frames[:k], after=frames[k + 1 :], question=question)
                 turn = DialogueTurn("ask", question, missing=tuple(el for el, _ in missing))
                 self.history.append((text, turn.reply))
                 return turn
@@ -432,15 +455,19 @@ class DialogueManager:
         *,
         before: tuple[CommandFrame, ...] = (),
         after: tuple[CommandFrame, ...] = (),
+        suggestion: str | None = None,
+        question: str = "",
     ) -> None:
         """Wait for the user to say `element` of `frame`, to do `before`, it and `after` then
         (the executor asks too: "Which can do you mean: the tomato soup can or the coffee can?")."""
         self.pending, self.pending_element = frame, element
         self.pending_before, self.pending_after = tuple(before), tuple(after)
+        self.pending_suggestion, self.pending_question = suggestion, question
 
     def clear(self) -> None:
         """Drop the open question, if any."""
-        self.pending = self.pending_element = None
+        self.pending = self.pending_element = self.pending_suggestion = None
+        self.pending_question = ""
         self.pending_before = self.pending_after = ()
 
     def _fill_pending(self, answer: str) -> CommandFrame:

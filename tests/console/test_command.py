@@ -157,6 +157,34 @@ def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch
     assert body["reply"] == "Sorry, I do not know where the kitchen cabinet is." and body["actions"] == []
 
 
+def test_a_thing_the_map_does_not_know_is_asked_about_not_swapped(console, monkeypatch):
+    """ "the bottle of wine" is not the water bottle the head noun names: the robot asks, and a
+    "yes" fetches that one; the same words in a question get the answer for what is known."""
+    _, feature, client = console
+    feature.executor.cancel()
+    started = []
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: started.append(plans))
+    body = command(client, "bring me the bottle of wine")
+    assert body["reply"] == "I know of no bottle of wine. Do you mean the water bottle?"
+    assert body["dialogue_state"] == "ask" and not started
+    body = command(client, "yes")
+    assert body["cfr"] == 'BRINGING(beneficiary:"me",theme:"the water bottle")'
+    assert [s.command.target for p in started[-1] for s in p.steps if isinstance(s.command, PickUp)] == ["2"]
+    assert command(client, "get me the corn can")["reply"] == (
+        "I know of no corn can. Which can do you mean: the tomato soup can or the coffee can?"
+    )
+    body = command(client, "never mind")
+    assert body["reply"] == "OK, I will not do it." and feature.manager.pending is None
+    body = command(client, "take the bottle of water on the table")  # not the mustard bottle there
+    assert body["reply"] == (
+        "Sorry, the bottle of water is not on the table: it is on the kitchen counter, in the kitchen area."
+    )
+    body = command(client, "where is the bottle of wine")
+    assert body["actions"][-1]["text"] == (
+        "I know of no bottle of wine. The water bottle is on the kitchen counter, in the kitchen area."
+    )
+
+
 def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     """Not fetched and handed back to the user as if the bedroom were there."""
     _, feature, client = console

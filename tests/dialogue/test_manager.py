@@ -53,6 +53,21 @@ def test_one_in_an_answer_to_which_stands_for_the_thing_asked_about():
     assert manager.respond("a big one", []).frames[0].get("Theme") == "a big one"
 
 
+def test_yes_takes_the_suggestion_and_no_drops_the_question():
+    manager = DialogueManager()
+    bring = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the bottle of wine"})
+    manager.ask(bring, "Theme", suggestion="the water bottle")
+    assert manager.respond("yes please", []).frames[0].get("Theme") == "the water bottle"
+    manager.ask(bring, "Theme", suggestion="the water bottle")
+    turn = manager.respond("no thanks", [])
+    assert turn.kind == "social" and manager.pending is None and manager.pending_suggestion is None
+    manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})])
+    assert manager.respond("nothing", []).reply == "OK, I will not do it."
+    manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})])
+    turn = manager.respond("yes", [])  # nothing was suggested: the question again
+    assert turn.kind == "ask" and turn.reply == "What should I bring?" and manager.pending is not None
+
+
 def test_a_beneficiary_said_with_for_is_brought_to():
     turn = DialogueManager().respond(
         "could you fetch the laptop for me",
