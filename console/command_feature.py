@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
-from dialogue.manager import DialogueManager, confirmation, is_stop
+from dialogue.manager import DialogueManager, asks_what_is_held, confirmation, is_stop
 from robot_io.messages import Say
 
 from .executor import TaskExecutor
@@ -92,6 +92,8 @@ class CommandFeature(Feature):
             return self._stop(text, source)
         if not self._parser_ready.wait(timeout=60):
             return {"frames": [], "cfr": "", "reply": "I am still starting up.", "actions": []}
+        if asks_what_is_held(text):  # the robot's hand, not the map: the parse has no frame for it
+            return self._tell_what_is_held(text, source)
         if self._parser is None:
             return {"frames": [], "cfr": "", "reply": "I cannot understand commands right now.",
                     "actions": [], "error": self._parser_error}  # fmt: skip
@@ -156,6 +158,16 @@ class CommandFeature(Feature):
             if body["cfr"]:
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
+
+    def _tell_what_is_held(self, text: str, source: str) -> dict[str, Any]:
+        held = getattr(self._runtime.backend, "holding", None)
+        reply = "I am not holding anything." if held is None else f"I am holding the {held.name}."
+        self._runtime.send(Say(text=reply), source="executor")
+        self.log.append({"source": source, "text": text, "cfr": "", "reply": reply})
+        del self.log[:-50]
+        self._runtime.events.add("dialogue", f"operator ({source}): {text}")
+        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "social",
+                "actions": [{"step": "answer", "command": "Say", "text": reply}], "groundings": []}  # fmt: skip
 
     def _stop(self, text: str, source: str) -> dict[str, Any]:
         """A spoken or typed "stop": cancel the task (and any following), stop the base, drop

@@ -201,6 +201,21 @@ def be_for(subject: str) -> str:
     return "are" if last.endswith("s") and not last.endswith(("ss", "us", "is")) and len(last) > 3 else "is"
 
 
+# "what are you holding", "what do you have in your hand": asked of the robot's hand, not the map
+_HOLDING_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please|so)\W*\s*)*"
+    r"(?:what(?: i|')s in your (?:hand|hands|gripper)|what (?:are|do) you (?:holding|carrying|hold|carry|have in your (?:hand|hands|gripper))"
+    r"|are you (?:holding|carrying) (?:anything|something)|do you have (?:anything|something) in your (?:hand|hands|gripper))"
+    r"(?:\s+(?:now|right now|robot))*\W*$",
+    re.IGNORECASE,
+)
+
+
+def asks_what_is_held(text: str) -> bool:
+    """Whether an utterance asks what the robot holds ("what are you holding?")."""
+    return bool(_HOLDING_RE.match(" ".join(text.split())))
+
+
 def is_stop(text: str) -> bool:
     """Whether an utterance only tells the robot to stop what it is doing."""
     return bool(_STOP_RE.match(" ".join(text.split())))
@@ -271,7 +286,9 @@ def describe(frame: CommandFrame) -> str:
         if where and theme.strip().lower() in ("what", "which", "anything", "something"):
             return f"tell you what is {where}"  # "what is on the table"
         # "is the mug in the kitchen" / "there is a cup on the table": check it in the map
-        if theme.lower() == "me":  # "where are you" (persons swapped)
+        if theme.lower() == "me" or asks_about_robot(
+            frame
+        ):  # "where are you" (persons swapped), "where is the robot"
             return "tell you where I am"
         if theme.lower() in ("who", "anybody", "anyone"):  # "who is in the room"
             return f"tell you who is {where}" if where else "tell you who is here"
@@ -359,8 +376,10 @@ def _with_prep(text: str, default: str) -> str:
 
 
 def asks_about_robot(frame: CommandFrame) -> bool:
-    """ "where are you": the robot is the Theme asked about (not an object still to be named)."""
-    return frame.frame == "Being_located" and (frame.get("Theme") or "").strip().lower() == "you"
+    """ "where are you", "where is the robot": the robot is the Theme asked about (not an object
+    still to be named)."""
+    theme = (frame.get("Theme") or "").strip().lower()
+    return frame.frame == "Being_located" and theme in ("you", "yourself", "robot", "the robot")
 
 
 def guides(frame: CommandFrame) -> bool:
@@ -511,6 +530,10 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
             elements = {k: v for k, v in frame.items if k != "Theme"}
             elements.update(Theme=m.group("theme"), Location=m.group("where"))
             return frame.with_elements(elements)
+        here = re.fullmatch(r"(?:what|who)(?:'s| is| are)?\s+(?:in\s+)?(here|there)\W*", asked)
+        if here and (frame.get("Theme") or "").strip().lower() in ("what", "who"):
+            # "what is here" with the place left out of the parse: what is at the robot's place
+            return frame.with_elements([*frame.items, ("Location", here.group(1))])
     if frame.frame == "Being_located" and (frame.get("Location") or "").strip().lower() in ("there", "here"):
         # "is there a banana in the kitchen": "there" is the expletive; the place follows the Theme
         said = " ".join(text.lower().split())
@@ -645,7 +668,7 @@ def _is_statement(frame: CommandFrame, text: str) -> bool:
         return False
     said = _VOCATIVE.sub("", said)
     words = re.findall(r"[a-z']+", said)
-    if not words or words[0] in _ASKING:
+    if not words or re.sub(r"'(?:s|re|m)$", "", words[0]) in _ASKING:  # "what's there", "where're"
         return False
     subject = (frame.get("Theme") or frame.get("Item") or "").lower()
     before = said.split(subject, 1)[0] if subject and subject in said else said

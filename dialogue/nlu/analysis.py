@@ -653,24 +653,70 @@ def analyse(text: str, *, plain: bool = False) -> list[Token]:
     for nc in doc.noun_chunks:
         for k in range(nc.start, nc.end):
             chunk[k] = "B" if k == nc.start else "I"
-    return _repair_noun_can(
-        [
-            Token(
-                i=t.i,
-                text=t.text,
-                lower=t.lower_,
-                lemma=t.lemma_.lower() if t.lemma_ else t.lower_,
-                pos=t.pos_,
-                tag=t.tag_,
-                dep=t.dep_,
-                head=t.head.i,
-                idx=t.idx,
-                whitespace=t.whitespace_,
-                chunk=chunk[t.i],
-            )
-            for t in doc
-        ]
+    return _repair_turn(
+        _repair_noun_can(
+            [
+                Token(
+                    i=t.i,
+                    text=t.text,
+                    lower=t.lower_,
+                    lemma=t.lemma_.lower() if t.lemma_ else t.lower_,
+                    pos=t.pos_,
+                    tag=t.tag_,
+                    dep=t.dep_,
+                    head=t.head.i,
+                    idx=t.idx,
+                    whitespace=t.whitespace_,
+                    chunk=chunk[t.i],
+                )
+                for t in doc
+            ]
+        )
     )
+
+
+#: what may come after an imperative "turn"; words before it that make it a noun ("the next turn left")
+_TURN_WAYS = frozenset(["left", "right", "around", "back"])
+_NOUN_TURN_BEFORE = frozenset(["DT", "PRP$", "JJ", "JJR", "JJS", "POS", "CD"])
+#: relations of a verb that heads its own clause
+_CLAUSE_HEAD_DEPS = frozenset(["ROOT", "conj", "xcomp", "ccomp", "advcl", "dep"])
+
+
+def _repair_turn(tokens: list[Token]) -> list[Token]:
+    """ "turn left" at the start of a command, where spaCy's small model reads "left" as the verb
+    *leave* and "turn" as a noun or the subject of the next verb ("robot turn left": Placing, "turn
+    left 90 degrees": Placing with the Theme "90 degrees", "turn left then go to the kitchen": turn
+    as the subject of go). "turn" becomes the clause's verb and root, "left" its adverb; a verb
+    that was the root becomes its conjunct. Parses that already have the verb are kept as they
+    are, and so is a noun "turn" after a determiner or an adjective ("take the next turn left")."""
+    for k, tok in enumerate(tokens[:-1]):
+        way = tokens[k + 1]
+        if tok.lower != "turn" or way.lower not in _TURN_WAYS:
+            continue
+        if k > 0 and tokens[k - 1].tag in _NOUN_TURN_BEFORE:
+            continue
+        if tok.tag.startswith("VB") and tok.dep in _CLAUSE_HEAD_DEPS:
+            continue
+        fixed = list(tokens)
+        root = next((t.i for t in tokens if t.head == t.i), k)
+        head, dep = (k, "ROOT") if root in (k, k + 1) else (tok.head, tok.dep)
+        if tok.dep not in _CLAUSE_HEAD_DEPS:
+            head, dep = k, "ROOT"
+            if root not in (k, k + 1):  # "turn left then go ...": go is the turn's conjunct
+                fixed[root] = fixed[root]._replace(head=k, dep="conj")
+        fixed[k] = tok._replace(lemma="turn", pos="VERB", tag="VB", head=head, dep=dep)
+        if way.tag.startswith("VB") or way.head != k:
+            tag, pos = ("RP", "ADP") if way.lower == "around" else ("RB", "ADV")
+            fixed[k + 1] = way._replace(lemma=way.lower, pos=pos, tag=tag, head=k, dep="advmod")
+        for t in tokens:
+            if t.i in (k, k + 1) or (fixed[t.i].head == k and fixed[t.i].dep == "conj"):
+                continue
+            if t.head == k + 1:  # what hung on "left" hangs on the verb
+                fixed[t.i] = fixed[t.i]._replace(head=k)
+            elif t.head == k and t.i < k and t.tag.startswith("NN"):  # "robot turn left"
+                fixed[t.i] = fixed[t.i]._replace(dep="nsubj")
+        tokens = fixed
+    return tokens
 
 
 #: Penn tags a noun phrase is made of before its head noun ("the", "tomato", "red", "my", "two")

@@ -823,6 +823,7 @@ def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     if runtime.backend.holding is not None:  # hands free first
         command(client, "put it down")
         wait_done()
+    assert command(client, "what are you holding?")["reply"] == "I am not holding anything."
     body = command(client, "take the banana and tell me what is on the kitchen counter")
     planned = body["actions"][-1]["text"]
     assert planned == (
@@ -835,6 +836,7 @@ def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     assert said[-1] == (
         "On the kitchen counter there are the water bottle, the cracker box, the tomato soup can and the coffee can."
     )
+    assert command(client, "robot, what do you have in your hand")["reply"] == "I am holding the banana."
     # what stands next to the coffee machine on the counter is not on it
     assert command(client, "what is on the coffee machine")["actions"][-1]["text"] == (
         "I know of nothing on the coffee machine."

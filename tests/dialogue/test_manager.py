@@ -1,5 +1,5 @@
 from dialogue.frames import CommandFrame
-from dialogue.manager import DialogueManager, be_for, describe, is_stop
+from dialogue.manager import DialogueManager, asks_about_robot, asks_what_is_held, be_for, describe, is_stop
 
 
 def test_confirms_a_complete_command_in_second_person():
@@ -66,6 +66,24 @@ def test_yes_takes_the_suggestion_and_no_drops_the_question():
     manager.respond("bring me", [CommandFrame("Bringing", {"Beneficiary": "me"})])
     turn = manager.respond("yes", [])  # nothing was suggested: the question again
     assert turn.kind == "ask" and turn.reply == "What should I bring?" and manager.pending is not None
+
+
+def test_what_is_here_asks_about_the_place_however_it_is_parsed():
+    manager = DialogueManager()
+    turn = manager.respond("what is here", [CommandFrame("Being_located", {"Theme": "what"})])
+    assert turn.frames[0].get("Location") == "here" and turn.reply == "I will tell you what is here."
+    turn = manager.respond(
+        "what's there", [CommandFrame("Being_located", {"Theme": "what", "Location": "there"})]
+    )
+    assert turn.frames[0].mood != "statement" and turn.reply == "I will tell you what is there."
+
+
+def test_questions_about_the_robot_itself():
+    assert asks_what_is_held("What are you holding?") and asks_what_is_held("what's in your hand")
+    assert not asks_what_is_held("what is on the table") and not asks_what_is_held("hold the mug")
+    assert asks_about_robot(CommandFrame("Being_located", {"Theme": "the robot"}))
+    assert not asks_about_robot(CommandFrame("Being_located", {"Theme": "the robot vacuum"}))
+    assert describe(CommandFrame("Being_located", {"Theme": "the robot"})) == "tell you where I am"
 
 
 def test_a_beneficiary_said_with_for_is_brought_to():
