@@ -92,6 +92,8 @@ class TaskExecutor:
         self._will_be: tuple[float, float, float] | None = None
         # whether an earlier frame of the command being planned drives the robot somewhere
         self._driven = False
+        # the furniture each object was on when a plan picked it up: where "put it back" puts it
+        self._taken_from: dict[str, str] = {}
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -207,7 +209,9 @@ class TaskExecutor:
                 plan.problem = 'I do not know which place you mean by "there"'  # none named before it
             elif not self._holds(theme) and not any(n in _text(theme).lower() for n in held_names):
                 self._fetch(plan, theme)
-            if plan.problem is None and goal is None and frame.get("Area"):  # "put it down": here
+            if plan.problem is None and goal is None and (frame.get("Area") or "").strip().lower() == "back":
+                self._put_back(plan, theme)  # "put it back": where it was taken from
+            elif plan.problem is None and goal is None and frame.get("Area"):  # "put it down": here
                 plan.steps.append(Step("put it down here", PutDown(on=None)))
             elif plan.problem is None:
                 self._put(plan, goal)
@@ -646,7 +650,21 @@ class TaskExecutor:
                 return
         if self._go(plan, theme, "go to") is None:
             return
+        on = self._world.locate(entity).near
+        if on is not None:
+            self._taken_from[entity.id] = on
         plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
+
+    def _put_back(self, plan: Plan, theme: Grounding | None) -> None:
+        """ "put it back": onto the furniture the object was on when the console picked it up."""
+        held = self._will_hold if self._will_hold is not None else _entity(theme)
+        origin = None if held is None else self._taken_from.get(held.id)
+        place = next((e for e in self._world.entities() if e.id == f"furniture:{origin}"), None)
+        if held is None or place is None:
+            what = "it" if held is None else f"the {held.names()[0]}"
+            plan.problem = f"I do not know where {what} was"
+            return
+        self._put(plan, Grounding("Goal", f"on the {origin}", "grounded", place, 1.0))
 
     def _colours_said(self, said: str) -> list[str]:
         """The colour terms said among a noun phrase's own words ("the blue mug" -> ["blue"];

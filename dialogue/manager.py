@@ -266,6 +266,8 @@ def describe(frame: CommandFrame) -> str:
         src = e.get("Source")
         return f"take {theme}" + (f" from {_strip_prep(src)}" if src else "")
     if name == "Placing":
+        if not e.get("Goal") and (e.get("Area") or "").strip().lower() == "back":
+            return f"put {theme} back"  # where it was taken from
         return f"put {theme} {_with_prep(e.get('Goal', 'down'), 'on')}"
     if name == "Releasing":
         return f"release {theme}"

@@ -837,6 +837,10 @@ def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
         "On the kitchen counter there are the water bottle, the cracker box, the tomato soup can and the coffee can."
     )
     assert command(client, "robot, what do you have in your hand")["reply"] == "I am holding the banana."
+    body = command(client, "put it back")  # where the console took it from
+    assert body["reply"] == "I will put it back."
+    assert body["actions"][-1] == {"step": "put it on the kitchen counter", "command": "PutDown"}
+    feature.executor.cancel()
     # what stands next to the coffee machine on the counter is not on it
     assert command(client, "what is on the coffee machine")["actions"][-1]["text"] == (
         "I know of nothing on the coffee machine."
