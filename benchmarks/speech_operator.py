@@ -54,7 +54,30 @@ UTTERANCES: list[tuple[str, bool]] = [
     ("where did you put the banana", False),
     ("what is on the dining table", False),
     ("go to the dining table and look around", False),
+    # answers to the robot's questions ("Which can do you mean: ...?", "Do you mean the water bottle?")
+    ("yes", True),
+    ("never mind", True),
+    ("the coffee can", True),
+    ("the red one", True),
+    ("what are you holding", True),
+    ("put it back", True),
+    ("yes please robot", False),
+    ("the yellow one please", False),
+    ("what do you have in your hand", False),
+    ("no forget it", False),
 ]
+#: utterances that answer a question of the robot's: understood with one open
+ANSWERS = frozenset(
+    [
+        "yes",
+        "never mind",
+        "the coffee can",
+        "the red one",
+        "yes please robot",
+        "the yellow one please",
+        "no forget it",
+    ]
+)
 
 
 def main() -> None:
@@ -64,7 +87,7 @@ def main() -> None:
     from dialogue.asr.domain import normalize_text
     from dialogue.asr.metrics import score as wer_score
     from dialogue.asr.pocketsphinx_engine import PocketsphinxConfig, PocketsphinxEngine
-    from dialogue.manager import DialogueManager
+    from dialogue.manager import DialogueManager, asks_what_is_held
     from dialogue.nlu.parser import FrameParser
 
     runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
@@ -81,10 +104,18 @@ def main() -> None:
         ),
     }
 
-    def understood(text: str) -> bool:
-        return DialogueManager().respond(text, parser.parse(text).frames).kind != "not_understood"
+    from dialogue.frames import CommandFrame
 
-    gold_understood = sum(understood(t) for t in texts)
+    def understood(text: str, answer: bool = False) -> bool:
+        if asks_what_is_held(text):  # the console answers it before the parser (from the hand)
+            return True
+        manager = DialogueManager()
+        if answer:  # "I know of no can of beans. Which can do you mean: ...?" is open
+            asked = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the can of beans"})
+            manager.ask(asked, "Theme", suggestion="the tomato soup can")
+        return manager.respond(text, parser.parse(text).frames).kind != "not_understood"
+
+    gold_understood = sum(understood(t, t in ANSWERS) for t in texts)
     rows: list[dict[str, Any]] = []
     for lm, engine in engines.items():
         for vname, clips in audio.items():
@@ -100,7 +131,7 @@ def main() -> None:
                         "n": len(idx),
                         "wer": round(counts.wer, 4),
                         "ser": round(counts.ser, 4),
-                        "understood": sum(understood(hyps[i]) for i in idx),
+                        "understood": sum(understood(hyps[i], texts[i] in ANSWERS) for i in idx),
                         "examples": [[refs[i], hyps[i]] for i in idx if refs[i] != hyps[i]][:4],
                     }
                 )
@@ -129,7 +160,8 @@ def main() -> None:
         "",
         f"{len(texts)} utterances ({sum(listed for _, listed in UTTERANCES)} listed in the LM's operator phrases, "
         f"the rest variants it does not hold), {len(VOICES)} espeak-ng voices, the simulated home's names in the LM. "
-        f"Understood from the text itself: {gold_understood} of {len(texts)}.",
+        f"Understood from the text itself: {gold_understood} of {len(texts)}. The {len(ANSWERS)} answers to the "
+        'robot\'s questions ("yes", "the red one", ...) are understood with a question open.',
         "",
         "| LM | listed WER | listed understood | variants WER | variants understood |",
         "|---|---|---|---|---|",

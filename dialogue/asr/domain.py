@@ -74,6 +74,7 @@ OPERATOR_TEMPLATES: tuple[str, ...] = (
     "go to the {name} and tell me what is there",
     "go to the {name} and then to the {place}",
     "where did you put the {name}",
+    "the {name}",  # the answer to "Which can do you mean: ...?"
 )
 
 #: Whole utterances operators say to the console that HuRIC has no sentence for.
@@ -84,6 +85,11 @@ OPERATOR_PHRASES: tuple[str, ...] = (
     "look left", "look right", "look to the left", "look to the right", "look behind you",
     "look around", "what do you see", "what is here", "where are you", "who is in the room",
     "is this the kitchen", "how many chairs are there",
+    "what are you holding", "put it back",
+    # answers to the robot's questions ("Do you mean the water bottle?", "Which can do you mean?")
+    "yes", "yes please", "no", "no thanks", "never mind", "nothing", "forget it",
+    "the red one", "the blue one", "the yellow one", "the green one", "the white one", "the black one",
+    "the grey one", "the big one", "the small one", "the first one", "the other one",
 )  # fmt: skip
 
 #: How numbers are said to the robot (angles, distances, counts); "{n}" is a spelled number.

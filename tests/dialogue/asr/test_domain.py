@@ -101,6 +101,7 @@ def test_operator_phrases_huric_lacks_are_in_the_lm_unless_turned_off() -> None:
     lm = build_domain_model(["banana"])
     assert {"look left", "what time is it", "who are you"} <= set(lm.sentences)
     assert "tell me where the banana is" in lm.sentences  # an operator template with a map name
+    assert {"yes", "never mind", "the banana", "the red one", "what are you holding"} <= set(lm.sentences)
     assert {"tell", "time", "many"} <= set(lm.words)
     plain = build_domain_model(["banana"], operator_phrases=False)
     assert "look left" not in plain.sentences and "tell me where the banana is" not in plain.sentences
