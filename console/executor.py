@@ -399,17 +399,42 @@ class TaskExecutor:
         return None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
 
     def _what_is_at(self, where: Grounding) -> str:
-        """ "what is on the dining table": the objects the map has there."""
+        """ "what is on the dining table": the objects the map has there ("what is on the table"
+        with two tables: on each)."""
         place = _entity(where)
         if place is None:
             return f"I do not know where {_text(where, bare=True)} {be_for(_text(where, bare=True))}."
-        things = [e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, place)]
-        phrase = self._at_phrase(where, place)
-        if not things:
-            return f"I know of nothing {phrase}."
-        names = [f"the {e.names()[0]}" for e in things]
-        listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-        return f"{_capital(phrase)} there {'is' if len(names) == 1 else 'are'} {listed}."
+        tied = self._tied_places(where)
+        answers, empty = [], []
+        for each in tied or [place]:
+            things = [
+                e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, each)
+            ]
+            if not things:
+                empty.append(each)
+                continue
+            phrase = self._at_phrase(replace(where, text=_name_of(each)) if tied else where, each)
+            names = [f"the {e.names()[0]}" for e in things]
+            listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+            answers.append(f"{_capital(phrase)} there {'is' if len(names) == 1 else 'are'} {listed}.")
+        if empty:  # "what is on the chair": "I know of nothing on chair 1, chair 2, chair 3 or chair 4."
+            said = replace(where, text=_either(empty)) if tied else where
+            answers.append(f"I know of nothing {self._at_phrase(said, empty[0])}.")
+        return " ".join(answers)
+
+    def _tied_places(self, grounding: Grounding | None) -> list[Entity]:
+        """The different places an ambiguous place phrase names equally well ("the table": the
+        dining table and the coffee table), each as its furniture where it is a piece of it (a
+        piece and its standing place are one place); [] unless there are two or more."""
+        if grounding is None or grounding.entity is not None or grounding.status != "ambiguous":
+            return []
+        found: dict[str, Entity] = {}
+        for entity, _ in grounding.candidates:
+            if ":" not in entity.id or entity.id.startswith(("object:", "person:")):
+                continue  # things are asked about by _tied_objects
+            entity = self._as_furniture(entity)
+            found.setdefault(entity.id, entity)
+        return list(found.values()) if len(found) > 1 else []
 
     def _where_is(self, said: Grounding | None, entity: Entity, asked: Grounding | None) -> str:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
@@ -495,6 +520,12 @@ class TaskExecutor:
             and grounding.text.strip().lower() in ("here", "over here")
         ):
             entity = USER  # "come here": where the command was given
+        tied = self._tied_places(grounding)
+        stands = {None if (at := self._world.locate(e).place) is None else at.name for e in tied}
+        if len(stands) > 1 and grounding is not None:  # "go to the table" with two tables: ask
+            plan.problem = f"Which {_head_noun(grounding.text)} do you mean: {_either(tied)}?"
+            plan.ask = grounding.element
+            return None
         if entity is None:
             what = _text(grounding, bare=True)
             if what.lower() in ("there", "it", "that"):  # "go there" with no place named before
@@ -1024,6 +1055,24 @@ def _bare_noun_phrase(said: str) -> str:
     """ "the bottle of wine" -> "bottle of wine", "your favourite mug" -> "favourite mug": after
     "I know of no"."""
     return re.sub(r"^(?:the|a|an|my|your|his|her|our|their|this|that|some|any)\s+", "", said, flags=re.I)
+
+
+def _name_of(entity: Entity) -> str:
+    """ "the dining table", "chair 1" (a numbered piece takes no article)."""
+    name = entity.names()[0]
+    return name if name[-1].isdigit() else f"the {name}"
+
+
+def _either(entities: Sequence[Entity]) -> str:
+    """ "the dining table or the coffee table", "chair 1, chair 2 or chair 3"."""
+    names = [_name_of(e) for e in entities]
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+
+
+def _head_noun(said: str) -> str:
+    """The noun an ambiguous phrase ends its own words with: "to the table" -> "table"."""
+    words = re.findall(r"[a-z]+", _POSTMODIFIER.split(_RELATION.sub("", said.strip().lower()))[0])
+    return words[-1] if words else "one"
 
 
 def _tied_objects(grounding: Grounding | None) -> list[Entity]:

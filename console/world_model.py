@@ -46,8 +46,12 @@ class ConsoleWorldModel:
         out: list[Entity] = [USER]
         plan = self.floor_plan
         if plan is not None:
+            aliases = _place_aliases(plan)
             for place in plan.places:
-                out.append(Entity(f"place:{place.name}", "place", (place.name,), (place.x_m, place.y_m, 0.0)))
+                if place.name in aliases:
+                    continue  # "table" where the dining table's place is: a name of the dining table
+                names = (place.name, *(a for a, of in aliases.items() if of == place.name))
+                out.append(Entity(f"place:{place.name}", "place", names, (place.x_m, place.y_m, 0.0)))
             for area in plan.areas:
                 cx = sum(p[0] for p in area.polygon_m) / len(area.polygon_m)
                 cy = sum(p[1] for p in area.polygon_m) / len(area.polygon_m)
@@ -55,7 +59,8 @@ class ConsoleWorldModel:
                 names = (area.name,) if area.name.endswith("room") else (area.name, f"{area.name} area")
                 out.append(Entity(f"area:{area.name}", "room", names, (cx, cy, 0.0)))
             for box in plan.furniture:
-                out.append(Entity(f"furniture:{box.name}", box.semantic_class, (box.name,), box.center_m))
+                names = (box.name, *(a for a, of in aliases.items() if of == box.name))
+                out.append(Entity(f"furniture:{box.name}", box.semantic_class, names, box.center_m))
         objects = getattr(self._backend, "objects", None)
         if callable(objects):
             for obj in objects():
@@ -181,8 +186,32 @@ def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | 
     return None if best is None else best[1]
 
 
+def _place_aliases(plan: FloorPlan) -> dict[str, str]:
+    """Standing places that are another name of a piece of furniture: a place at the very pose
+    of the place named after the furniture ("table" where "dining table" stands, in the
+    simulated home: there "the table" is the dining table) -> that furniture's name."""
+    furniture = {b.name for b in plan.furniture}
+    own = {p.name: p for p in plan.places if p.name in furniture}
+    aliases = {}
+    for place in plan.places:
+        if place.name in own:
+            continue
+        for name, of in own.items():
+            if (
+                math.hypot(place.x_m - of.x_m, place.y_m - of.y_m) < 0.01
+                and abs(math.remainder(place.yaw_rad - of.yaw_rad, math.tau)) < 0.01
+            ):
+                aliases[place.name] = name
+                break
+    return aliases
+
+
 def _nearest_place(plan: FloorPlan, x: float, y: float) -> Place | None:
     """The standing place nearest to (x, y), ignoring the areas' centre places."""
     areas = {a.name for a in plan.areas}
-    candidates = [p for p in plan.places if p.name not in areas and p.name != "door"] or list(plan.places)
+    aliases = _place_aliases(plan)
+    candidates = [
+        p for p in plan.places if p.name not in areas and p.name != "door" and p.name not in aliases
+    ]
+    candidates = candidates or list(plan.places)
     return min(candidates, key=lambda p: math.hypot(p.x_m - x, p.y_m - y), default=None)

@@ -226,9 +226,14 @@ def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tupl
     """How well a span (words, semantic head) names an entity, in [0, 1]."""
     best = 0.0
     phrase = " ".join(words)
-    names = (*entity.names(), entity.type.replace("_", " ").lower())
+    own = entity.names()
+    kind = entity.type.replace("_", " ").lower()
+    names = (*own, kind)
     synonyms_of = tuple(syn for n in names for syn in synonyms.get(n, ()) if syn not in names)
-    for weight, name in (*((1.0, n) for n in names), *((0.9, n) for n in synonyms_of)):
+    # a name outranks a mere type: where a home calls its dining table "the table", "the table"
+    # is that one, not the coffee table as well (a type that is also a name counts as a name)
+    typed = 1.0 if kind in own else 0.99
+    for weight, name in (*((1.0, n) for n in own), (typed, kind), *((0.9, n) for n in synonyms_of)):
         ref = _words(name)
         if not ref:
             continue

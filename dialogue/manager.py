@@ -497,11 +497,16 @@ class DialogueManager:
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
         said = re.sub(r"[.!?]+$", "", answer)
-        asked = re.findall(
-            r"[a-z]+", _NOUN_PHRASE_END.split((elements.get(self.pending_element) or "").lower())[0]
+        asked = re.findall(  # of "the can", "to the chair"
+            r"[a-z]+",
+            _NOUN_PHRASE_END.split(_strip_prep((elements.get(self.pending_element) or "").lower()))[0],
         )
         if asked and asked[-1] not in _NOT_AN_OBJECT and re.search(r"\bones?\b", said, re.IGNORECASE):
             said = re.sub(r"\bones?\b", asked[-1], said, flags=re.IGNORECASE)
+        before = (elements.get(self.pending_element) or "").split()
+        first = (said.split() or [""])[0].lower()
+        if before and f"{before[0].lower()} " in _PREPOSITIONS and f"{first} " not in _PREPOSITIONS:
+            said = f"{before[0]} {said}"  # "on the table" - "the coffee table": on the coffee table
         elements[self.pending_element] = said
         return self.pending.with_elements(elements)
 

@@ -127,6 +127,37 @@ def test_a_thing_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert feature.manager.pending is None
 
 
+def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, monkeypatch):
+    """The sim's four chairs: "go to the chair" asks which (each is reached from its own side of
+    the table), the answer keeps the Goal's preposition, and a question about them answers for
+    each. "the table" is the dining table: the home's place "table" stands where it does (the
+    coffee table is only a table by type), so its things are listed, not "nothing"."""
+    _, feature, client = console
+    feature.executor.cancel()
+    feature.manager.clear()
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: None)  # plan only
+    body = command(client, "go to the chair")
+    assert body["dialogue_state"] == "ask" and body["actions"] == []
+    assert body["reply"] == "Which chair do you mean: chair 1, chair 2, chair 3 or chair 4?"
+    assert feature.manager.pending_element == "Goal"
+    body = command(client, "chair 3")
+    assert body["cfr"] == 'MOTION(goal:"to chair 3")' and body["reply"] == "I will go to chair 3."
+    assert [a["command"] for a in body["actions"]] == ["GoTo"]
+    body = command(client, "take the mug and put it on the chair")  # asked before anything is done
+    assert body["dialogue_state"] == "ask" and body["actions"] == []
+    body = command(client, "chair 1")
+    assert body["cfr"].endswith('PLACING(theme:"it",goal:"on chair 1")')
+    # chair 1 is reached from where the mug is picked up: no second drive
+    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "PutDown"]
+    answer = command(client, "what is on the chair")["actions"][-1]["text"]
+    assert answer == "I know of nothing on chair 1, chair 2, chair 3 or chair 4."
+    answer = command(client, "what is on the table")["actions"][-1]["text"]
+    assert answer == "On the table there are the coffee mug and the mustard bottle."
+    body = command(client, "go to the table")
+    assert body["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
+    assert not any(e.id == "place:table" for e in feature.world.entities())
+
+
 def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):
     """HuRIC marks "take the book on the shelf" with the place inside the Theme: the thing is the
     book (not the shelf), taken where the words put it; a place that does not hold it, or that
@@ -763,7 +794,7 @@ def test_an_object_put_down_is_fetched_from_there_by_a_later_step():
             body = command(client, "bring the coffee mug to the kitchen and then bring it to the living room")
             steps = [a["step"] for a in body["actions"]]
             assert steps == [
-                "go to table",
+                "go to dining table",
                 "pick up the coffee mug",
                 "go to kitchen counter",
                 "put it on the kitchen counter in the kitchen",

@@ -37,3 +37,16 @@ def test_sim_objects_are_named_by_their_colour_too():
     assert world.colour_of(things["book"]) == "blue"
     furniture = next(e for e in world.entities() if e.id.startswith("furniture:"))
     assert world.colour_of(furniture) is None  # only objects the backend knows the colour of
+
+
+def test_a_place_where_a_piece_of_furniture_stands_is_another_name_of_it():
+    """The sim's place "table" is where the dining table is reached from: not a place of its
+    own (where nothing would ever be "on the table"), a name of the dining table."""
+    world = ConsoleWorldModel(SimBackend())
+    by_id = {e.id: e for e in world.entities()}
+    assert "place:table" not in by_id
+    assert "table" in by_id["furniture:dining table"].names()
+    assert "table" in by_id["place:dining table"].names()
+    assert "table" not in by_id["furniture:coffee table"].names()
+    mug = next(e for e in by_id.values() if e.names()[0] == "coffee mug")
+    assert world.locate(mug).place.name == "dining table"  # its place, not the alias

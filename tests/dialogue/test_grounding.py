@@ -96,6 +96,19 @@ def test_synonyms_modifiers_and_ambiguity() -> None:
     assert {e.id for e, _ in anyt.candidates} == {"table_1", "table_2"}
 
 
+def test_a_name_outranks_a_type() -> None:
+    """A home whose dining table is called "the table": that one, not the coffee table, which
+    is a table only by its type; two things named alike stay ambiguous."""
+    home = [
+        Entity("furniture:dining table", "table", ("dining table", "table")),
+        Entity("furniture:coffee table", "table", ("coffee table",)),
+    ]
+    table = ground_element("Goal", "to the table", home)
+    assert table.status == "grounded" and table.entity == home[0]
+    assert ground_element("Goal", "to the coffee table", home).entity == home[1]
+    assert ground_element("Goal", "to the table", home[1:]).entity == home[1]  # a type still names
+
+
 def test_unknown_words_are_reported_not_guessed() -> None:
     g = ground_element("Theme", "the flux capacitor", HOME, head="capacitor")
     assert g.status == "unresolved" and g.entity is None
