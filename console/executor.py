@@ -230,7 +230,15 @@ class TaskExecutor:
         elif name == "Inspecting" and not frame.get("Desired_state"):
             # "check the kitchen": go there and say what the map has there
             ground = by_element.get("Ground")
-            if self._go(plan, ground, "go to") is not None and ground is not None:
+            thing = _entity(ground)
+            if (thing is not None and thing.id.startswith("object:")) or len(_tied_objects(ground)) > 1:
+                # "check the box behind the tv": the thing (asked which, or where the words put
+                # it), gone to, and where the map has it
+                found = self._find(plan, ground, carry=False)
+                if found is not None and self._go(plan, found[1], "go to") is not None:
+                    seen, checked = found
+                    plan.answer_from_map(lambda: self._where_is(checked, seen, None))
+            elif self._go(plan, ground, "go to") is not None and ground is not None:
                 plan.answer_from_map(lambda: self._what_is_at(ground))
         elif name == "Perception_active" and by_element.get("Phenomenon") is None:
             # "look around": what the map has where the robot is
@@ -402,8 +410,11 @@ class TaskExecutor:
         """ "what is on the dining table": the objects the map has there ("what is on the table"
         with two tables: on each)."""
         place = _entity(where)
+        bare = _text(where, bare=True)
+        if place is None and bare.lower() == "there":  # "what is in there" with no place named before
+            return 'I do not know which place you mean by "there".'
         if place is None:
-            return f"I do not know where {_text(where, bare=True)} {be_for(_text(where, bare=True))}."
+            return f"I do not know where {bare} {be_for(bare)}."
         tied = self._tied_places(where)
         answers, empty = [], []
         for each in tied or [place]:
@@ -433,6 +444,8 @@ class TaskExecutor:
             if ":" not in entity.id or entity.id.startswith(("object:", "person:")):
                 continue  # things are asked about by _tied_objects
             entity = self._as_furniture(entity)
+            if entity.id.startswith("place:") and self._is_area(entity):  # the kitchen's place is the kitchen
+                entity = replace(entity, id=f"area:{entity.id.removeprefix('place:')}")
             found.setdefault(entity.id, entity)
         return list(found.values()) if len(found) > 1 else []
 
@@ -444,12 +457,25 @@ class TaskExecutor:
             nearest = f"the {entity.names()[0]} is {self._world.describe_location(entity)}"
             return f"I know of no {_bare_noun_phrase(_LOCATIVE.split(subject)[0])}. {_capital(nearest)}."
         tied = _tied_objects(said)
-        if asked is None and len({self._world.describe_location(e) for e in tied}) > 1:
+        things = tied if len(tied) > 1 else [entity]
+        verdicts = set() if asked is None else {self._is_at(e, _entity(asked)) for e in things}
+        verdict = None if None in verdicts or not verdicts else True in verdicts
+        wheres = {self._world.describe_location(e) for e in things}
+        if len(wheres) > 1:
             # "where is the coffee": the coffee mug and the coffee can, each where it is
-            parts = [f"the {e.names()[0]} is {self._world.describe_location(e)}" for e in tied]
-            return _capital("; ".join(parts)) + "."
-        where = f"{_capital(subject)} {be_for(subject)} {self._world.describe_location(entity)}."
-        verdict = None if asked is None else self._is_at(entity, _entity(asked))
+            where = _capital(
+                "; ".join(f"the {e.names()[0]} is {self._world.describe_location(e)}" for e in things)
+            )
+            where += "."
+        else:
+            if len(things) > 1:  # "is there a can in the kitchen": both are, on the kitchen counter
+                subject = " and ".join(f"the {e.names()[0]}" for e in things)
+            elif re.match(r"(?:a|an|any|some)\s", subject, re.IGNORECASE):
+                subject = (
+                    f"the {entity.names()[0]}"  # "is there a mug in the kitchen": "No. The coffee mug is ..."
+                )
+            be = "are" if len(things) > 1 else be_for(subject)
+            where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
 
     def _at_phrase(self, where: Grounding, place: Entity) -> str:
@@ -619,23 +645,29 @@ class TaskExecutor:
             return self._is_at(entity, place)
         return box.footprint_contains(entity.position_m[0], entity.position_m[1], 0.3)
 
-    def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
+    def _find(
+        self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None, carry: bool = True
+    ) -> tuple[Entity, Grounding] | None:
+        """The object a phrase asks for, with its grounding as resolved (a colour said picks among
+        things alike), where it is one the robot may go to; None with `plan.problem` set where it
+        is vague, unknown, one of several alike (asked which), not where the words put it, or
+        (`carry`) more than one to carry."""
         entity = _entity(theme)
         said = _text(theme)
         if entity is None and said.lower() in _VAGUE:  # "can you get me some", "bring it" out of the blue
             plan.problem = f'I do not know what you mean by "{said}"'
-            return
+            return None
         theme, conflict = self._resolve_colour(theme)
         if conflict is not None:
             plan.problem = conflict
-            return
+            return None
         entity = _entity(theme) or entity
         tied = _tied_objects(theme)
         if entity is None or not (entity.id.startswith("object:") or tied):
             plan.problem = f"I cannot find {said}"
-            return
+            return None
         asked = _count_asked(said)
-        if asked is not None:
+        if asked is not None and carry:
             # "bring me two mugs": the robot carries one thing, and should not say it brings two
             known = sum(
                 1 for e in self._world.entities() if e.id.startswith("object:") and e.type == entity.type
@@ -646,7 +678,7 @@ class TaskExecutor:
                 plan.problem = f"I know of only {number_to_words(known)} {what}"
             else:
                 plan.problem = "I can carry only one thing at a time: ask me for them one by one"
-            return
+            return None
         thing = _LOCATIVE.split(said)[0]  # "the mug", of "the mug on the table in the living room"
         unknown = _unknown_words(theme)
         none_such = f"I know of no {_bare_noun_phrase(thing)}. " if unknown else ""
@@ -655,12 +687,12 @@ class TaskExecutor:
             names = [f"the {e.names()[0]}" for e in tied]
             plan.problem = f"{none_such}Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
             plan.ask = theme.element
-            return
+            return None
         if unknown and theme is not None:  # "bring me the bottle of wine": not the water bottle unasked
             plan.suggestion = f"the {entity.names()[0]}"
             plan.problem = f"{none_such}Do you mean {plan.suggestion}?"
             plan.ask = theme.element
-            return
+            return None
         for said_where in self._wheres(theme, [] if source is None else [source], self._world.entities()):
             where = replace(
                 said_where, text=re.sub(r"^(?:from|out of|off(?: of)?)\s+", "", _text(said_where), flags=re.I)
@@ -669,7 +701,7 @@ class TaskExecutor:
             if not places:  # "take the mug on the bed" in a home without one: not fetched from elsewhere
                 bare = _text(said_where, bare=True)
                 plan.problem = f"I do not know where {bare} {be_for(bare)}"
-                return
+                return None
             if all(self._on_or_in(entity, p) is False for p in places):
                 # "bring me the mug from the living room" with the only mug in the dining area: say
                 # so rather than fetch it from elsewhere as if it were what was asked
@@ -678,7 +710,15 @@ class TaskExecutor:
                     f"{thing} {be} not {self._at_phrase(where, places[0])}: "
                     f"{'they' if be == 'are' else 'it'} {be} {self._world.describe_location(entity)}"
                 )
-                return
+                return None
+        assert theme is not None
+        return entity, theme
+
+    def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
+        found = self._find(plan, theme, source=source)
+        if found is None:
+            return
+        entity, theme = found
         if self._go(plan, theme, "go to") is None:
             return
         on = self._world.locate(entity).near

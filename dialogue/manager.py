@@ -541,6 +541,12 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         if here and (frame.get("Theme") or "").strip().lower() in ("what", "who"):
             # "what is here" with the place left out of the parse: what is at the robot's place
             return frame.with_elements([*frame.items, ("Location", here.group(1))])
+    bare = (frame.get("Location") or "").strip().lower()
+    if frame.frame == "Being_located" and f"{bare} " in _PREPOSITIONS:
+        # "what is in here" with "here" left out of the Location ("in"): the place it names
+        m = re.search(rf"\b{re.escape(bare)}\s+(here|there)\b", text.lower())
+        if m:
+            return frame.with_elements([(k, m.group(0) if k == "Location" else v) for k, v in frame.items])
     if frame.frame == "Being_located" and (frame.get("Location") or "").strip().lower() in ("there", "here"):
         # "is there a banana in the kitchen": "there" is the expletive; the place follows the Theme
         said = " ".join(text.lower().split())

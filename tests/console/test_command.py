@@ -158,6 +158,44 @@ def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert not any(e.id == "place:table" for e in feature.world.entities())
 
 
+def test_questions_about_things_alike_and_checks_of_a_thing(console, monkeypatch):
+    """Questions name every thing a phrase fits ("the can": both cans, where they are), an
+    indefinite subject is answered by the thing's name, "in here" keeps its "here", and
+    "check X" of a thing goes to it and says where it is (a place the home lacks is said)."""
+    _, feature, client = console
+    feature.executor.cancel()
+    feature.manager.clear()
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: None)  # plan only
+    answer = command(client, "is there a can in the kitchen")["actions"][-1]["text"]
+    assert (
+        answer
+        == "Yes. The tomato soup can and the coffee can are on the kitchen counter, in the kitchen area."
+    )
+    answer = command(client, "is there a mug in the kitchen")["actions"][-1]["text"]
+    assert answer == "No. The coffee mug is on the dining table, in the dining area."
+    answer = command(client, "is the coffee in the kitchen")["actions"][-1]["text"]
+    assert answer.startswith(
+        "Yes. The coffee mug is on the dining table, in the dining area; the coffee can is"
+    )
+    body = command(client, "what is in here")
+    assert body["cfr"] == 'BEING_LOCATED(theme:"what",location:"in here")'
+    assert body["actions"][-1]["text"].startswith("In the ")  # the area the robot is in
+    answer = command(client, "what is in there")["actions"][-1]["text"]
+    assert answer == 'I do not know which place you mean by "there".'
+    answer = command(client, "go to the kitchen and tell me what is in there")["actions"][-1]["text"]
+    assert (
+        answer.startswith("In the kitchen there are the water bottle") and answer.count("In the kitchen") == 1
+    )
+    body = command(client, "check the cracker box")
+    assert [a["step"] for a in body["actions"]] == ["go to sink", "answer"]  # where it is reached from
+    assert body["actions"][-1]["text"] == "The cracker box is on the kitchen counter, in the kitchen area."
+    assert command(client, "check the box behind the tv")["reply"] == "Sorry, I do not know where the tv is."
+    body = command(client, "inspect the can")
+    assert body["reply"] == "Which can do you mean: the tomato soup can or the coffee can?"
+    body = command(client, "the coffee can")
+    assert body["actions"][-1]["text"] == "The coffee can is on the kitchen counter, in the kitchen area."
+
+
 def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):
     """HuRIC marks "take the book on the shelf" with the place inside the Theme: the thing is the
     book (not the shelf), taken where the words put it; a place that does not hold it, or that
