@@ -101,7 +101,7 @@ class CommandFeature(Feature):
             entities = self.world.entities()
             result = self._parser.parse(text, entities)  # the map settles "take X on Y" (goal or not)
             groundings = ground_result(result, entities)
-            turn = self.manager.respond(text, result.frames)
+            turn = self.manager.respond(text, result.frames, unknown_verbs=result.unknown_verbs)
             actions: list[dict[str, str]] = []
             reply = turn.reply
             kind = turn.kind

@@ -9,6 +9,7 @@ console executes the frames it releases and reports back.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import TYPE_CHECKING, Literal
@@ -70,6 +71,10 @@ _PERSON_SWAP = {"me": "you", "my": "your", "mine": "yours", "i": "you", "myself"
 
 TurnKind = Literal["execute", "ask", "not_understood", "social"]
 
+_CAN_DO = (
+    "I can go to places, find, bring, take and put down objects, follow people, turn, and tell you "
+    "where things are. Try: bring me the coffee mug."
+)
 # Greetings and thanks are not commands, but "Sorry, I did not understand" is the wrong answer.
 _SOCIAL: tuple[tuple[re.Pattern[str], str], ...] = tuple(
     (re.compile(rf"^(?:(?:hey|ok|okay|oh)\W*\s*)?(?:{pattern})(?:\W+(?:robot|there|again|so much|a lot))*\W*$", re.I), reply)
@@ -78,8 +83,7 @@ _SOCIAL: tuple[tuple[re.Pattern[str], str], ...] = tuple(
         (r"thanks?(?: you)?|thank you very much|cheers", "You are welcome."),
         (r"(?:good)?bye|see you(?: later)?|good night", "Goodbye!"),
         (r"how are you", "I am fine, thank you. What can I do for you?"),
-        (r"what can you do|help", "I can go to places, find, bring, take and put down objects, follow people, "
-         "turn, and tell you where things are. Try: bring me the coffee mug."),
+        (r"what can you do|help", _CAN_DO),
         (r"who are you|what(?: i|')s your name|what are you", "I am the service robot of this home."),
         (r"what time is it|what(?: i|')s the time", "It is {time}."),
     )
@@ -414,8 +418,15 @@ class DialogueManager:
     pending_question: str = ""
     history: list[tuple[str, str]] = field(default_factory=list)
 
-    def respond(self, text: str, frames: tuple[CommandFrame, ...] | list[CommandFrame]) -> DialogueTurn:
-        """Answer an utterance given the frames the parser found in it."""
+    def respond(
+        self,
+        text: str,
+        frames: tuple[CommandFrame, ...] | list[CommandFrame],
+        *,
+        unknown_verbs: Sequence[str] = (),
+    ) -> DialogueTurn:
+        """Answer an utterance given the frames the parser found in it (and, where it found
+        none, the verbs it did not know: "Sorry, I do not know how to throw.")."""
         frames = tuple(frames)
         look = look_turn(text)  # the whole utterance is "look <direction>": no other reading
         if look is not None:
@@ -444,6 +455,12 @@ class DialogueManager:
             before, after = self.pending_before, self.pending_after  # already read as said
         elif frames:
             self.clear()
+        if not frames and unknown_verbs:  # "throw away the banana": say what was not understood
+            verbs = list(dict.fromkeys(v.lower() for v in unknown_verbs))
+            said = verbs[0] if len(verbs) == 1 else f"{', '.join(verbs[:-1])} or {verbs[-1]}"
+            turn = DialogueTurn("not_understood", f"Sorry, I do not know how to {said}. {_CAN_DO}")
+            self.history.append((text, turn.reply))
+            return turn
         if not frames:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))

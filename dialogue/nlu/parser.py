@@ -154,6 +154,7 @@ class ParseResult:
     reason: str | None = None
     parsed: tuple[ParsedFrame, ...] = field(default=(), repr=False)
     truncated: bool = False
+    unknown_verbs: tuple[str, ...] = ()  # "throw" of "throw away the banana", when nothing was understood
 
     @property
     def cfr(self) -> str:
@@ -328,7 +329,9 @@ class FrameParser:
                 why += f" (unknown verb: {', '.join(repr(u) for u in unknown)})"
             if note:
                 why += f"; {note}"
-            return ParseResult(text=clean, tokens=words, reason=why, truncated=truncated)
+            return ParseResult(
+                text=clean, tokens=words, reason=why, truncated=truncated, unknown_verbs=tuple(unknown)
+            )
         return ParseResult(
             text=clean,
             frames=tuple(p.to_command_frame() for p in parsed),

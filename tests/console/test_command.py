@@ -180,6 +180,9 @@ def test_questions_about_things_alike_and_checks_of_a_thing(console, monkeypatch
     body = command(client, "what is in here")
     assert body["cfr"] == 'BEING_LOCATED(theme:"what",location:"in here")'
     assert body["actions"][-1]["text"].startswith("In the ")  # the area the robot is in
+    body = command(client, "throw away the banana")  # the parser's unknown verb, named
+    assert body["dialogue_state"] == "not_understood" and body["actions"] == []
+    assert body["reply"].startswith("Sorry, I do not know how to throw.")
     answer = command(client, "what is in there")["actions"][-1]["text"]
     assert answer == 'I do not know which place you mean by "there".'
     answer = command(client, "go to the kitchen and tell me what is in there")["actions"][-1]["text"]

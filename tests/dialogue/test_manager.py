@@ -123,6 +123,12 @@ def test_a_new_command_replaces_the_open_question():
 def test_says_when_it_did_not_understand():
     turn = DialogueManager().respond("blah", [])
     assert turn.kind == "not_understood" and "did not understand" in turn.reply
+    # a verb the parser does not know is named, with what the robot can do instead
+    turn = DialogueManager().respond("throw away the banana", [], unknown_verbs=["throw"])
+    assert turn.kind == "not_understood"
+    assert turn.reply.startswith("Sorry, I do not know how to throw. I can go to places")
+    turn = DialogueManager().respond("wash and dry it", [], unknown_verbs=["Wash", "dry", "wash"])
+    assert turn.reply.startswith("Sorry, I do not know how to wash or dry.")
 
 
 def test_multi_frame_plans_read_in_order():

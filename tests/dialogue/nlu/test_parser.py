@@ -66,6 +66,8 @@ def test_binary_and_non_str_input(parser: FrameParser) -> None:
 def test_unknown_verb_is_named(parser: FrameParser) -> None:
     r = parser.parse("please defenestrate the television")
     assert r.frames == () and r.reason is not None and "defenestrate" in r.reason
+    assert r.unknown_verbs == ("defenestrate",)
+    assert parser.parse("bring me the mug").unknown_verbs == ()
 
 
 def test_long_input_is_cut_and_said(parser: FrameParser) -> None:
