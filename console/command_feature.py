@@ -76,10 +76,11 @@ class CommandFeature(Feature):
 
     def _load_parser(self) -> None:
         try:
-            from dialogue.nlu.parser import FrameParser
+            from dialogue.nlu.parser import FrameParser, is_english_word
 
             self._parser = FrameParser.load()
             self._parser.parse("go to the kitchen")  # warm up spaCy
+            is_english_word("go")  # and the word list unknown verbs are checked against
         except Exception as exc:
             self._parser_error = f"the command parser could not be loaded: {exc}"
             log.error(self._parser_error)

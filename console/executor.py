@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
-from dialogue.grounding import Entity, Grounding, ground_element, ground_frame
+from dialogue.grounding import Entity, Grounding, after_relation, ground_element, ground_frame
 from dialogue.manager import asks_about_robot, asks_colour, be_for, describe, guides, second_person
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
@@ -198,7 +198,12 @@ class TaskExecutor:
             held = getattr(self._runtime.backend, "holding", None)
             held_names = () if held is None else (held.name.lower(), held.semantic_class.lower())
             goal_said = _text(goal, bare=True) if goal is not None else ""
-            if theme is not None and theme.status == "unresolved" and self._will_hold is None:
+            if (
+                theme is not None
+                and theme.status == "unresolved"
+                and not theme.unknown_words  # "put the plate on the counter": "I cannot find the plate"
+                and self._will_hold is None
+            ):
                 plan.problem = "I am not holding anything"  # "put it down" with nothing in hand
             elif (
                 goal is not None and goal.status == "unresolved" and goal_said.lower() not in _ADVERBIAL_GOALS
@@ -548,8 +553,17 @@ class TaskExecutor:
             entity = USER  # "come here": where the command was given
         tied = self._tied_places(grounding)
         stands = {None if (at := self._world.locate(e).place) is None else at.name for e in tied}
+        unknown = _unknown_words(grounding)
+        said = _RELATION.sub("", _text(grounding, bare=True))  # "to the laundry room" -> "the laundry room"
+        none_such = f"I know of no {_bare_noun_phrase(said)}. " if unknown else ""
         if len(stands) > 1 and grounding is not None:  # "go to the table" with two tables: ask
-            plan.problem = f"Which {_head_noun(grounding.text)} do you mean: {_either(tied)}?"
+            plan.problem = f"{none_such}Which {_head_noun(grounding.text)} do you mean: {_either(tied)}?"
+            plan.ask = grounding.element
+            return None
+        if unknown and entity is not None and grounding is not None:
+            # "go to the dinner table": not the dining table unasked
+            plan.suggestion = _name_of(self._as_furniture(entity))
+            plan.problem = f"{none_such}Do you mean {plan.suggestion}?"
             plan.ask = grounding.element
             return None
         if entity is None:
@@ -1087,7 +1101,10 @@ def _unknown_words(grounding: Grounding | None) -> list[str]:
     is or what it has)."""
     if grounding is None:
         return []
-    own = set(re.findall(r"[a-z]+", _WHAT_ENDS.split(grounding.text.lower())[0]))
+    said = after_relation(
+        _RELATION.sub("", grounding.text.strip().lower())
+    )  # "to the head of the table": the table's
+    own = set(re.findall(r"[a-z]+", _WHAT_ENDS.split(said)[0]))
     return [w for w in grounding.unknown_words if w in own or w.rstrip("s") in own]
 
 
@@ -1098,8 +1115,10 @@ def _bare_noun_phrase(said: str) -> str:
 
 
 def _name_of(entity: Entity) -> str:
-    """ "the dining table", "chair 1" (a numbered piece takes no article)."""
+    """ "the dining table", "the dining area", "chair 1" (a numbered piece takes no article)."""
     name = entity.names()[0]
+    if entity.id.startswith("area:"):
+        return area_phrase(entity.id.removeprefix("area:"))
     return name if name[-1].isdigit() else f"the {name}"
 
 

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Literal
@@ -185,7 +186,7 @@ class PerceptionRecorder(Feature):
     def __init__(self, runtime: ConsoleRuntime, *, rate_hz: float = 2.0) -> None:
         self.runtime = runtime
         self.period_s = 1.0 / rate_hz
-        self._last = 0.0
+        self._last = -math.inf  # the first observation is sampled, however early after boot
         self.written = 0
 
     def process(self, observation: Observation) -> None:

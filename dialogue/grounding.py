@@ -10,6 +10,7 @@ a confidence in [0, 1]. Nothing is guessed silently: a span whose head matches n
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
@@ -220,6 +221,16 @@ def phrase_head(text: str) -> str | None:
         if word not in _STOP and not (lead_in and words[k + 1] in _POSTMODIFIERS):
             head = word
     return head
+
+
+def after_relation(text: str) -> str:
+    """The part of a phrase after its relational or part noun's "of", where the thing it names
+    begins ("to the head of the table" -> "the table", "the left side of the couch" -> "the
+    couch"); `text` as it is when it has none."""
+    from .nlu.analysis import RELATIONAL_NOUNS
+
+    nouns = "|".join(sorted(RELATIONAL_NOUNS | _PART_NOUNS))
+    return re.sub(rf"^.*?\b(?:{nouns})\s+of\s+(?=\S)", "", text, count=1, flags=re.IGNORECASE)
 
 
 def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tuple[str, ...]]) -> float:

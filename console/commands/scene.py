@@ -52,6 +52,7 @@ def _progress(enabled: bool = True) -> Iterator[Callable[[str, int, int], None]]
 
 
 def _plain_progress(write: Callable[[str], Any], every_s: float = 30.0) -> Callable[[str, int, int], None]:
+    import math
     import time
 
     started: dict[str, tuple[float, int]] = {}
@@ -61,7 +62,7 @@ def _plain_progress(write: Callable[[str], Any], every_s: float = 30.0) -> Calla
         now = time.monotonic()
         if stage not in started:
             started[stage] = (now, max(done - 1, 0))
-            last[stage] = 0.0
+            last[stage] = -math.inf  # the first call always reports (time.monotonic() may be small)
         if done < total and now - last[stage] < every_s:
             return
         last[stage] = now

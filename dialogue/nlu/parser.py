@@ -169,6 +169,18 @@ class ParseResult:
         return out
 
 
+def is_english_word(word: str) -> bool:
+    """Whether `word` is in the English pronouncing dictionary pocketsphinx ships (CMUdict, 126k
+    words): "throw" is, "está" and "portami" are not. False where it cannot be read. Loaded once
+    (about 1 s), on first use."""
+    try:
+        from ..asr.domain import load_dictionary
+
+        return word.lower() in load_dictionary()
+    except Exception:  # without the dictionary, no verb is named rather than a foreign word
+        return False
+
+
 def _clean(text: object) -> tuple[str, bool, str | None]:
     """Printable text (control characters dropped), whether it was cut, and a rejection reason."""
     if isinstance(text, bytes):
@@ -329,9 +341,8 @@ class FrameParser:
                 why += f" (unknown verb: {', '.join(repr(u) for u in unknown)})"
             if note:
                 why += f"; {note}"
-            return ParseResult(
-                text=clean, tokens=words, reason=why, truncated=truncated, unknown_verbs=tuple(unknown)
-            )
+            verbs = tuple(u for u in unknown if is_english_word(u))  # not "está" of "¿Dónde está la cocina?"
+            return ParseResult(text=clean, tokens=words, reason=why, truncated=truncated, unknown_verbs=verbs)
         return ParseResult(
             text=clean,
             frames=tuple(p.to_command_frame() for p in parsed),

@@ -156,6 +156,20 @@ def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, mon
     body = command(client, "go to the table")
     assert body["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
     assert not any(e.id == "place:table" for e in feature.world.entities())
+    # a word of a place the map does not know is asked about, not dropped
+    body = command(client, "go to the laundry room")
+    assert body["dialogue_state"] == "ask" and body["reply"] == (
+        "I know of no laundry room. Which room do you mean: the kitchen area, the dining area or the living room?"
+    )
+    body = command(client, "go to the dinner table")
+    assert body["reply"] == "I know of no dinner table. Do you mean the dining table?"
+    body = command(client, "yes")
+    assert body["cfr"] == 'MOTION(goal:"to the dining table")'
+    assert body["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
+    for said in ("go to the far end of the table", "go to the head of the table"):  # a relation's words
+        assert command(client, said)["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
+    # a thing the map does not know is not "nothing in hand"
+    assert command(client, "put the plate on the counter")["reply"] == "Sorry, I cannot find the plate."
 
 
 def test_questions_about_things_alike_and_checks_of_a_thing(console, monkeypatch):

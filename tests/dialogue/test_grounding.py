@@ -96,6 +96,15 @@ def test_synonyms_modifiers_and_ambiguity() -> None:
     assert {e.id for e, _ in anyt.candidates} == {"table_1", "table_2"}
 
 
+def test_after_relation() -> None:
+    from dialogue.grounding import after_relation
+
+    assert after_relation("the head of the table") == "the table"
+    assert after_relation("to the left side of the couch") == "the couch"
+    assert after_relation("the bottle of wine") == "the bottle of wine"  # "bottle" relates nothing
+    assert after_relation("the side table") == "the side table"
+
+
 def test_a_name_outranks_a_type() -> None:
     """A home whose dining table is called "the table": that one, not the coffee table, which
     is a table only by its type; two things named alike stay ambiguous."""

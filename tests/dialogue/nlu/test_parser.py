@@ -66,8 +66,10 @@ def test_binary_and_non_str_input(parser: FrameParser) -> None:
 def test_unknown_verb_is_named(parser: FrameParser) -> None:
     r = parser.parse("please defenestrate the television")
     assert r.frames == () and r.reason is not None and "defenestrate" in r.reason
-    assert r.unknown_verbs == ("defenestrate",)
+    assert r.unknown_verbs == ()  # not in CMUdict: not named to the user (the reason has it)
+    assert parser.parse("please juggle the oranges").unknown_verbs == ("juggle",)
     assert parser.parse("bring me the mug").unknown_verbs == ()
+    assert parser.parse("¿Dónde está la cocina?").unknown_verbs == ()  # a foreign verb is not English
 
 
 def test_long_input_is_cut_and_said(parser: FrameParser) -> None:
