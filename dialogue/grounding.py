@@ -134,7 +134,15 @@ class Grounding:
         }
 
 
+#: Words ending in "s" that are not plurals ("this" was read as "thi", an unknown word)
+_NOT_PLURAL = frozenset(
+    ["this", "does", "thus", "always", "perhaps", "towards", "upstairs", "downstairs", "news"]
+)
+
+
 def _singular(word: str) -> str:
+    if word in _NOT_PLURAL or word in _STOP:
+        return word
     if len(word) > 4 and word.endswith("ies"):
         return word[:-3] + "y"
     if len(word) > 3 and word.endswith(("ses", "xes", "ches", "shes")):
@@ -144,8 +152,18 @@ def _singular(word: str) -> str:
     return word
 
 
+#: "the second chair" is chair 2: an ordinal is read as the number a name may carry
+_ORDINALS = {
+    w: str(k)
+    for k, w in enumerate(
+        ["first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth", "ninth", "tenth"], 1
+    )
+}
+
+
 def _words(text: str) -> list[str]:
-    return [_singular(w) for w in "".join(c if c.isalnum() else " " for c in text.lower()).split()]
+    words = "".join(c if c.isalnum() else " " for c in text.lower()).split()
+    return [_ORDINALS.get(w) or _singular(w) for w in words]
 
 
 #: Words that begin a noun phrase's modifiers after its head ("the mug | on the table", "the

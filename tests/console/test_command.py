@@ -142,7 +142,11 @@ def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert feature.manager.pending_element == "Goal"
     body = command(client, "chair 3")
     assert body["cfr"] == 'MOTION(goal:"to chair 3")' and body["reply"] == "I will go to chair 3."
-    assert [a["command"] for a in body["actions"]] == ["GoTo"]
+    coffee_machine = [{"step": "go to coffee machine", "command": "GoTo"}]  # where chair 3 is reached from
+    assert body["actions"] == coffee_machine
+    command(client, "go to the chair")
+    assert command(client, "the third one")["actions"] == coffee_machine  # an ordinal is its number
+    assert command(client, "go to the third chair")["actions"] == coffee_machine
     body = command(client, "take the mug and put it on the chair")  # asked before anything is done
     assert body["dialogue_state"] == "ask" and body["actions"] == []
     body = command(client, "chair 1")

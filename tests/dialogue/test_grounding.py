@@ -116,6 +116,10 @@ def test_a_name_outranks_a_type() -> None:
     assert table.status == "grounded" and table.entity == home[0]
     assert ground_element("Goal", "to the coffee table", home).entity == home[1]
     assert ground_element("Goal", "to the table", home[1:]).entity == home[1]  # a type still names
+    chairs = [Entity(f"furniture:chair {k}", "chair", (f"chair {k}",)) for k in (1, 2, 3)]
+    assert ground_element("Goal", "to the second chair", chairs).entity == chairs[1]  # ordinals
+    assert ground_element("Goal", "to the chair", chairs).status == "ambiguous"
+    assert ground_element("Theme", "this plate", home).unknown_words == ("plate",)  # not "thi" as well
 
 
 def test_unknown_words_are_reported_not_guessed() -> None:
