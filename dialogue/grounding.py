@@ -248,7 +248,9 @@ def after_relation(text: str) -> str:
     from .nlu.analysis import RELATIONAL_NOUNS
 
     nouns = "|".join(sorted(RELATIONAL_NOUNS | _PART_NOUNS))
-    return re.sub(rf"^.*?\b(?:{nouns})\s+of\s+(?=\S)", "", text, count=1, flags=re.IGNORECASE)
+    lead = "|".join(sorted(_STOP | {"far", "very"}))  # only where the phrase starts with the relation
+    pattern = rf"^(?:(?:{lead})\s+)*(?:{nouns})\s+of\s+(?=\S)"
+    return re.sub(pattern, "", text, count=1, flags=re.IGNORECASE)
 
 
 def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tuple[str, ...]]) -> float:

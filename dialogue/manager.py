@@ -48,6 +48,10 @@ _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
 _PHRASAL = {"plug": "plug in", "pick": "pick up", "hook": "hook up"}
 # "turn the radio" with no state said (on or off): say both rather than guess
 _NO_STATE = {"switch": "switch on or off", "turn": "turn on or off"}
+#: verbs a Change_operational_state says as "switch on/off X"; another verb is said as it was
+_SWITCH_VERBS = frozenset(
+    ["switch", "turn", "put", "power", "set", "activate", "deactivate", "start", "shut"]
+)
 
 # Words that fill an object slot without naming anything: the slot still needs an answer.
 _NOT_AN_OBJECT = {"me", "you", "us", "him", "her", "something", "anything", "stuff", "things", "one"}
@@ -322,6 +326,9 @@ def describe(frame: CommandFrame) -> str:
     if name == "Change_operational_state":
         state = e.get("Operational_state", "")
         device = e.get("Device", "it")
+        verb = frame.lexical_unit
+        if state and verb and verb not in _SWITCH_VERBS:
+            return f"{verb} {state} {device}"  # "sit on the couch", read as a switching: said as it was
         if state and device.lower() in _PRONOUNS:  # "switch it on", not "switch on it"
             return f"switch {device} {state}"
         if state:

@@ -103,6 +103,9 @@ def test_after_relation() -> None:
     assert after_relation("to the left side of the couch") == "the couch"
     assert after_relation("the bottle of wine") == "the bottle of wine"  # "bottle" relates nothing
     assert after_relation("the side table") == "the side table"
+    assert (
+        after_relation("the box on the left of the desk") == "the box on the left of the desk"
+    )  # not leading
 
 
 def test_a_name_outranks_a_type() -> None:

@@ -120,6 +120,19 @@ def test_a_new_command_replaces_the_open_question():
     assert turn.kind == "execute" and turn.reply == "I will look for your keys."
 
 
+def test_a_switching_read_into_another_verb_is_said_with_that_verb():
+    # spaCy and the CRF read "sit on the couch" as a Change_operational_state ("on"): the robot
+    # says it cannot sit on the couch, not that it cannot switch the couch on
+    sit = CommandFrame(
+        "Change_operational_state", {"Operational_state": "on", "Device": "the couch"}, lexical_unit="sit"
+    )
+    assert describe(sit) == "sit on the couch"
+    tv = CommandFrame(
+        "Change_operational_state", {"Operational_state": "on", "Device": "the tv"}, lexical_unit="turn"
+    )
+    assert describe(tv) == "switch on the tv"
+
+
 def test_says_when_it_did_not_understand():
     turn = DialogueManager().respond("blah", [])
     assert turn.kind == "not_understood" and "did not understand" in turn.reply
