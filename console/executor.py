@@ -468,17 +468,14 @@ class TaskExecutor:
         wheres = {self._world.describe_location(e) for e in things}
         if len(wheres) > 1:
             # "where is the coffee": the coffee mug and the coffee can, each where it is
-            where = _capital(
-                "; ".join(f"the {e.names()[0]} is {self._world.describe_location(e)}" for e in things)
-            )
-            where += "."
+            parts = [f"the {e.names()[0]} is {self._world.describe_location(e)}" for e in things]
+            where = _capital("; ".join(parts)) + "."
         else:
             if len(things) > 1:  # "is there a can in the kitchen": both are, on the kitchen counter
                 subject = " and ".join(f"the {e.names()[0]}" for e in things)
             elif re.match(r"(?:a|an|any|some)\s", subject, re.IGNORECASE):
-                subject = (
-                    f"the {entity.names()[0]}"  # "is there a mug in the kitchen": "No. The coffee mug is ..."
-                )
+                # "is there a mug in the kitchen": "No. The coffee mug is ...", not "A mug is ..."
+                subject = f"the {entity.names()[0]}"
             be = "are" if len(things) > 1 else be_for(subject)
             where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
@@ -1101,9 +1098,8 @@ def _unknown_words(grounding: Grounding | None) -> list[str]:
     is or what it has)."""
     if grounding is None:
         return []
-    said = after_relation(
-        _RELATION.sub("", grounding.text.strip().lower())
-    )  # "to the head of the table": the table's
+    # the thing's own words: "to the head of the table" -> "the table"
+    said = after_relation(_RELATION.sub("", grounding.text.strip().lower()))
     own = set(re.findall(r"[a-z]+", _WHAT_ENDS.split(said)[0]))
     return [w for w in grounding.unknown_words if w in own or w.rstrip("s") in own]
 
