@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
-from dialogue.grounding import Entity, Grounding, after_relation, ground_element, ground_frame
+from dialogue.grounding import Entity, Grounding, after_relation, ground_element, ground_frame, phrase_head
 from dialogue.manager import asks_about_robot, asks_colour, be_for, describe, guides, second_person
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
@@ -583,6 +583,44 @@ class TaskExecutor:
         )
         return place
 
+    def _in_area_said(self, grounding: Grounding, entities: Sequence[Entity]) -> Grounding:
+        """A grounding whose own words name a room its entity is not in, chosen again among the
+        things of its head noun in that room: "the living room table" is the coffee table (the
+        dining table is "the table" by name, in the dining area); where the room holds none, its
+        words are unknown ones ("the kitchen mug": "I know of no kitchen mug. Do you mean ...?");
+        where it holds several, they are tied. A grounding without a room of its own as it is."""
+        chosen, plan = _entity(grounding), self._world.floor_plan
+        head = phrase_head(grounding.text)
+        if chosen is None or plan is None or head is None or chosen.id.startswith(("area:", "person:")):
+            return grounding
+        said = after_relation(_RELATION.sub("", grounding.text.strip().lower()))
+        before_head = re.findall(r"[a-z]+", _WHAT_ENDS.split(said)[0])
+        before_head = before_head[: before_head.index(head)] if head in before_head else []
+        own = _name_words(chosen)
+        area = next(
+            (
+                a.name
+                for a in plan.areas
+                if set(words := re.findall(r"[a-z]+", a.name)) <= set(before_head) and not set(words) <= own
+            ),
+            None,
+        )
+        if area is None:
+            return grounding
+        alike = {  # the things, furniture and places of the head noun, a piece and its place as one
+            (e := self._as_furniture(c)).id: e
+            for c in entities
+            if c.id.startswith(("object:", "furniture:", "place:"))
+            and any(head in _heads(n) for n in (*c.names(), c.type))
+        }
+        there = [e for e in alike.values() if self._world.locate(e).area == area and not self._is_area(e)]
+        if len(there) == 1:
+            return replace(grounding, status="grounded", entity=there[0], candidates=((there[0], 1.0),))
+        if not there:  # "the kitchen mug": no mug in the kitchen
+            room_words = tuple(re.findall(r"[a-z]+", area))
+            return replace(grounding, unknown_words=(*grounding.unknown_words, *room_words))
+        return replace(grounding, status="ambiguous", entity=None, candidates=tuple((e, 1.0) for e in there))
+
     def _theme_at_source(self, groundings: list[Grounding], entities: Sequence[Entity]) -> list[Grounding]:
         """ "bring me the bottle from the dining table", "take the book on the shelf": the Theme is
         a thing at the Source (or at the places its own words name), where the map has one of that
@@ -840,7 +878,7 @@ class TaskExecutor:
         try:
             for frame in (part for f in frames for part in _split_coordination(f, entities)):
                 groundings = [
-                    _resolve_there(_resolve_anaphor(g, antecedent), there)
+                    self._in_area_said(_resolve_there(_resolve_anaphor(g, antecedent), there), entities)
                     for g in ground_frame(frame, entities)
                 ]
                 groundings = self._theme_at_source(groundings, entities)

@@ -172,6 +172,21 @@ def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert body["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
     for said in ("go to the far end of the table", "go to the head of the table"):  # a relation's words
         assert command(client, said)["actions"] == [{"step": "go to dining table", "command": "GoTo"}]
+    # a room in a thing's own words picks among things of that noun there, or is not dropped
+    answer = command(client, "what is on the living room table")["actions"][-1]["text"]
+    assert answer == "On the living room table there is the laptop."  # the coffee table
+    assert command(client, "bring me the mug from the living room table")["reply"] == (
+        "Sorry, the mug is not on the living room table: it is on the dining table, in the dining area."
+    )
+    assert command(client, "go to the kitchen table")["reply"] == (
+        "I know of no kitchen table. Do you mean the dining table?"
+    )
+    feature.manager.clear()
+    assert command(client, "go to the dining room table")["actions"] == [
+        {"step": "go to dining table", "command": "GoTo"}
+    ]
+    assert command(client, "take the kitchen can")["reply"].startswith("Which can do you mean")  # both are
+    feature.manager.clear()
     # a thing the map does not know is not "nothing in hand"
     assert command(client, "put the plate on the counter")["reply"] == "Sorry, I cannot find the plate."
 
