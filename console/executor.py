@@ -732,9 +732,10 @@ class TaskExecutor:
         unknown = _unknown_words(theme)
         none_such = f"I know of no {_bare_noun_phrase(thing)}. " if unknown else ""
         if len(tied) > 1 and theme is not None:  # "bring me the can" with two cans known: ask
-            noun = re.findall(r"[a-z]+", _POSTMODIFIER.split(said.lower())[0]) or ["one"]
             names = [f"the {e.names()[0]}" for e in tied]
-            plan.problem = f"{none_such}Which {noun[-1]} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
+            plan.problem = (
+                f"{none_such}Which {_head_noun(said)} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
+            )
             plan.ask = theme.element
             return None
         if unknown and theme is not None:  # "bring me the bottle of wine": not the water bottle unasked
@@ -1163,9 +1164,9 @@ def _either(entities: Sequence[Entity]) -> str:
 
 
 def _head_noun(said: str) -> str:
-    """The noun an ambiguous phrase ends its own words with: "to the table" -> "table"."""
-    words = re.findall(r"[a-z]+", _POSTMODIFIER.split(_RELATION.sub("", said.strip().lower()))[0])
-    return words[-1] if words else "one"
+    """The noun a question about an ambiguous phrase asks with: its head, singular ("to the
+    table" -> "table", "the beer cans in the kitchen" -> "can")."""
+    return phrase_head(_RELATION.sub("", said.strip())) or "one"
 
 
 def _tied_objects(grounding: Grounding | None) -> list[Entity]:

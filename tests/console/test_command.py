@@ -187,6 +187,10 @@ def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, mon
     ]
     assert command(client, "take the kitchen can")["reply"].startswith("Which can do you mean")  # both are
     feature.manager.clear()
+    assert command(client, "take the beer cans in the kitchen")["reply"] == (  # asked in the singular
+        "I know of no beer cans. Which can do you mean: the tomato soup can or the coffee can?"
+    )
+    feature.manager.clear()
     # a thing the map does not know is not "nothing in hand"
     assert command(client, "put the plate on the counter")["reply"] == "Sorry, I cannot find the plate."
 
