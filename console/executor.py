@@ -372,6 +372,11 @@ class TaskExecutor:
         entity, place = _entity(theme), _entity(where)
         if theme is not None and theme.text.strip().lower() == "you":  # "you are in the bedroom"
             area = self._robot_area()
+            said = _RELATION.sub("", _text(where, bare=True)) if where is not None else ""
+            if area is not None and place is None and where is not None and _unknown_words(where):
+                # "you are in a very big bathroom" in a home without one: not acknowledged as so
+                room = phrase_head(said) or _bare_noun_phrase(said)
+                return f"My map has no {room}: I think I am in {area_phrase(area)}."
             if area is None or place is None or not self._is_area(place) or place.id.endswith(f":{area}"):
                 return None
             return f"I think I am in {area_phrase(area)}."

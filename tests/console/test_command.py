@@ -620,6 +620,8 @@ def test_what_the_user_tells_is_acknowledged_not_checked(console):
     feature.executor.cancel()
     body = command(client, "you are in a very big bathroom")  # "you" is the robot, not an object to ask for
     assert body["dialogue_state"] == "execute" and body["reply"] == "OK, I am in a very big bathroom."
+    answer = next(a for a in body["actions"] if a["step"] == "answer")  # a room the home lacks: said
+    assert re.fullmatch(r"My map has no bathroom: I think I am in the .+\.", answer["text"])
     # a check of where something is is a question, answered from the map
     body = command(client, "check whether the banana is on the dining table")
     assert [f["frame"] for f in body["frames"]] == ["Being_located"]
