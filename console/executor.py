@@ -158,6 +158,8 @@ class TaskExecutor:
             item, category = _text(by_element.get("Item")), frame.get("Category")
             if frame.mood == "statement":
                 pass  # "this is the kitchen", "I am thirsty": the confirmation acknowledged it
+            elif category and category.strip().lower() in (*COLOUR_TERMS, "gray"):  # "is the banana yellow"
+                plan.answer_from_map(lambda: self._has_colour(by_element.get("Item"), category))
             elif category:  # "is this the kitchen?": the room the robot is in, else it does not know
                 plan.answer = self._is_this(item, by_element.get("Category"))
             else:
@@ -343,6 +345,16 @@ class TaskExecutor:
             if asked is None or colour is None:
                 return f"I do not know what colour {said} {be_for(said)}."
             return f"The {asked.names()[0]} is {colour}."
+        thing = None if asked is None else self._as_furniture(asked)
+        if item.strip().lower() == "what":  # "what is the mug": what kind of thing, and where
+            if thing is not None and self._is_area(thing):  # "what is the kitchen"
+                name = thing.id.partition(":")[2]
+                return f"{_capital(area_phrase(name))} is {'a room' if name.endswith('room') else 'an area'} of this home."
+            if thing is None or not thing.id.startswith(("object:", "furniture:")):
+                return f"I do not know what {said} {be_for(said)}."
+            kind = thing.type.replace("_", " ")
+            article = "an" if kind[:1] in "aeiou" else "a"
+            return f"The {thing.names()[0]} is {article} {kind}, {self._world.describe_location(thing)}."
         here = self._robot_area()
         if item.lower() in ("this", "here", "this room", "it") and asked is not None and self._is_area(asked):
             if here is None:
@@ -351,6 +363,15 @@ class TaskExecutor:
                 return f"Yes, this is the {here}."
             return f"No, I think this is {area_phrase(here)}."
         return f"I do not know whether {item} {be_for(item)} {second_person(said)}."
+
+    def _has_colour(self, item: Grounding | None, asked: str) -> str:
+        """ "is the banana yellow": yes or no from the colour the backend gives the thing."""
+        thing, said = _entity(item), _text(item)
+        colour = self._world.colour_of(thing) if thing is not None else None
+        if thing is None or colour is None:
+            return f"I do not know what colour {said} {be_for(said)}."
+        wanted = "grey" if asked.strip().lower() == "gray" else asked.strip().lower()
+        return f"{'Yes' if colour == wanted else 'No'}, the {thing.names()[0]} is {colour}."
 
     def _who_is_here(self) -> str:
         """ "who is in the room": the people tracked now, by name once recognised."""

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from dialogue.grounding import Entity
+from dialogue.manager import BASIC_COLOURS
 from robot_io.backend import RobotBackend
 from robot_io.world import Box, FloorPlan, Place
 
@@ -127,9 +128,7 @@ class ConsoleWorldModel:
 
 
 #: The basic colour terms :func:`colour_name` gives ("gray" is read as "grey").
-COLOUR_TERMS = frozenset(
-    ["black", "white", "grey", "red", "orange", "brown", "yellow", "green", "blue", "purple", "pink"]
-)
+COLOUR_TERMS = BASIC_COLOURS
 
 
 def colour_name(rgb: Sequence[int]) -> str:

@@ -48,6 +48,11 @@ _STANDS_IN: dict[tuple[str, str], tuple[str, ...]] = {
 _PHRASAL = {"plug": "plug in", "pick": "pick up", "hook": "hook up"}
 # "turn the radio" with no state said (on or off): say both rather than guess
 _NO_STATE = {"switch": "switch on or off", "turn": "turn on or off"}
+#: The basic colour terms replies use ("gray" is read as "grey")
+BASIC_COLOURS = frozenset(
+    ["black", "white", "grey", "red", "orange", "brown", "yellow", "green", "blue", "purple", "pink"]
+)
+
 #: verbs a Change_operational_state says as "switch on/off X"; another verb is said as it was
 _SWITCH_VERBS = frozenset(
     ["switch", "turn", "put", "power", "set", "activate", "deactivate", "start", "shut"]
@@ -127,6 +132,42 @@ def look_turn(text: str) -> CommandFrame | None:
     way = m.group("way").lower()
     return CommandFrame("Change_direction", {"Direction": "around" if way.startswith("behind") else way},
                         lexical_unit="turn")  # fmt: skip
+
+
+_YES_NO_COLOUR = re.compile(
+    rf"^(?:robot\W+)?(?:is|are)\s+(?P<item>(?:the|my|your|this|that)\s+.+?)\s+"
+    rf"(?P<colour>{'|'.join(sorted(BASIC_COLOURS | {'gray'}))})\W*$",
+    re.I,
+)
+
+
+_WHAT_IS_IT_AT = re.compile(
+    r"^(?:robot\W+)?what(?:'s|\s+is|\s+are)\s+(?P<theme>(?:the|my|your)\s+.+?)\s+"
+    r"(?:next to|close to|near|on top of|on|under|behind|beside|by|in|inside)\W*$",
+    re.I,
+)
+
+
+def where_question(text: str) -> CommandFrame | None:
+    """ "what is the mug next to?", "what is the banana on?" as the Being_located they ask
+    (where the thing is), else None. The parser reads them as a Being_located of "what" at
+    "next", or a Being_in_category of "what" and "the banana on"."""
+    m = _WHAT_IS_IT_AT.match(" ".join(text.split()))
+    return (
+        None if m is None else CommandFrame("Being_located", {"Theme": m.group("theme")}, lexical_unit="be")
+    )
+
+
+def colour_question(text: str) -> CommandFrame | None:
+    """ "is the banana yellow?" as the Being_in_category it asks (the Item and its colour),
+    else None. The parser reads it as a Being_located of "the banana yellow", a Being_in_category
+    with the thing inside the Category, or nothing at all ("is the coffee can gray": "gray" taken
+    for a verb), so the utterance as a whole settles it."""
+    m = _YES_NO_COLOUR.match(text.strip())
+    if m is None:
+        return None
+    return CommandFrame("Being_in_category", {"Item": m.group("item"), "Category": m.group("colour").lower()},
+                        lexical_unit="be")  # fmt: skip
 
 
 # where one clause of a compound command ends and the next begins: "look left and then go to
@@ -345,6 +386,8 @@ def describe(frame: CommandFrame) -> str:
         item, category = e.get("Item"), e.get("Category")
         if not (item and category):
             return "tell you what it is"
+        if item.strip().lower() == "what":  # "what is the mug"
+            return f"tell you what {category} {be_for(category)}"
         if asks_colour(item):  # "what colour is the mug"
             return f"tell you what colour {category} {be_for(category)}"
         # asked ("is this the kitchen?"); what the user tells is acknowledged instead (told_clause)
@@ -435,7 +478,9 @@ class DialogueManager:
         """Answer an utterance given the frames the parser found in it (and, where it found
         none, the verbs it did not know: "Sorry, I do not know how to throw.")."""
         frames = tuple(frames)
-        look = look_turn(text)  # the whole utterance is "look <direction>": no other reading
+        look = (
+            look_turn(text) or colour_question(text) or where_question(text)
+        )  # the whole utterance settles these
         if look is not None:
             frames = (look,)
         elif frames:
@@ -561,6 +606,12 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
             elements = {k: v for k, v in frame.items if k != "Theme"}
             elements.update(Theme=m.group("theme"), Location=m.group("where"))
             return frame.with_elements(elements)
+        this = re.fullmatch(r"(?:is|are)\s+(this|that|it|here)\s+(.+?)\W*", asked)
+        if this and (frame.get("Theme") or "").strip().lower() in (this.group(1), ""):
+            # "is this the kitchen" with "the kitchen" left out of the parse: the question it asks
+            return CommandFrame(
+                "Being_in_category", {"Item": this.group(1), "Category": this.group(2)}, lexical_unit="be"
+            )
         here = re.fullmatch(r"(?:what|who)(?:'s| is| are)?\s+(?:in\s+)?(here|there)\W*", asked)
         if here and (frame.get("Theme") or "").strip().lower() in ("what", "who"):
             # "what is here" with the place left out of the parse: what is at the robot's place
@@ -622,6 +673,7 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
         m = re.match(r"^(this|that|it|here)\s+(.+)$", (frame.get("Category") or "").strip(), re.I)
         if m:
             return frame.with_elements({"Item": m.group(1), "Category": m.group(2)})
+
     if frame.frame == "Change_direction" and not frame.get("Angle"):
         # "rotate 90 degrees" with the angle labelled as another element
         angle = next((k for k, v in frame.items if _DEGREES.search(v)), None)

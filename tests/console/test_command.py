@@ -236,6 +236,29 @@ def test_questions_about_things_alike_and_checks_of_a_thing(console, monkeypatch
     assert body["actions"][-1]["text"] == "The coffee can is on the kitchen counter, in the kitchen area."
 
 
+def test_yes_no_colour_what_is_it_and_what_is_it_on(console):
+    """Questions the parser reads wrongly on its own are settled by the utterance as a whole:
+    "is the banana yellow" (a Being_located of "the banana yellow" before), "is this the
+    kitchen" (a Being_located of "this"), "what is the banana on"; and "what is the mug"."""
+    _, feature, client = console
+    feature.executor.cancel()
+    feature.manager.clear()
+
+    def answer(text):
+        return command(client, text)["actions"][-1]["text"]
+
+    assert answer("is the banana yellow") == "Yes, the banana is yellow."
+    assert answer("is the mug blue?") == "No, the coffee mug is red."
+    assert answer("is the coffee can gray") == "Yes, the coffee can is grey."  # "gray" is no verb here
+    assert answer("is the kitchen red") == "I do not know what colour the kitchen is."
+    assert re.fullmatch(r"(Yes, this is|No, I think this is) the .+\.", answer("is this the kitchen"))
+    assert answer("what is the banana on") == "The banana is on the kitchen counter, in the kitchen area."
+    assert answer("what is the mug next to") == "The mug is on the dining table, in the dining area."
+    assert answer("what is the mug") == "The coffee mug is a mug, on the dining table, in the dining area."
+    assert answer("what is the living room") == "The living room is a room of this home."
+    assert answer("what is the flux capacitor") == "I do not know what the flux capacitor is."
+
+
 def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):
     """HuRIC marks "take the book on the shelf" with the place inside the Theme: the thing is the
     book (not the shelf), taken where the words put it; a place that does not hold it, or that

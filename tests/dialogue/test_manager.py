@@ -133,6 +133,22 @@ def test_a_switching_read_into_another_verb_is_said_with_that_verb():
     assert describe(tv) == "switch on the tv"
 
 
+def test_whole_utterance_questions():
+    from dialogue.manager import colour_question, where_question
+
+    assert colour_question("is the banana yellow?") == CommandFrame(
+        "Being_in_category", {"Item": "the banana", "Category": "yellow"}
+    )
+    assert colour_question("is the mug on the table") is None
+    assert colour_question("the banana is yellow") is None  # told, not asked
+    assert where_question("what is the mug next to?") == CommandFrame("Being_located", {"Theme": "the mug"})
+    assert where_question("what is on the table") is None
+    turn = DialogueManager().respond(
+        "is the mug blue", [CommandFrame("Being_located", {"Theme": "the mug blue"})]
+    )
+    assert turn.reply == "I will tell you whether the mug is blue."
+
+
 def test_says_when_it_did_not_understand():
     turn = DialogueManager().respond("blah", [])
     assert turn.kind == "not_understood" and "did not understand" in turn.reply
