@@ -448,9 +448,12 @@ class TaskExecutor:
             return f"I do not know where {bare} {be_for(bare)}."
         tied = self._tied_places(where)
         answers, empty = [], []
+        near = re.match(r"(?:near|next to|close to|beside|by)\s", _text(where), re.IGNORECASE) is not None
         for each in tied or [place]:
             things = [
-                e for e in self._world.entities() if e.id.startswith("object:") and self._is_at(e, each)
+                e
+                for e in self._world.entities()
+                if e.id.startswith("object:") and (self._is_near(e, each) if near else self._is_at(e, each))
             ]
             if not things:
                 empty.append(each)
@@ -548,6 +551,17 @@ class TaskExecutor:
         if kind in ("furniture", "place"):
             return loc.near == name
         return None
+
+    def _is_near(self, entity: Entity, place: Entity) -> bool | None:
+        """Whether `entity` is on or within 1 m of the footprint of a piece of furniture (or its
+        standing place): "what is near the couch"; in/on `place` for anything else."""
+        plan, furniture = self._world.floor_plan, self._as_furniture(place)
+        box = None
+        if plan is not None and furniture.id.startswith("furniture:"):
+            box = next((b for b in plan.furniture if f"furniture:{b.name}" == furniture.id), None)
+        if box is None or entity.position_m is None:
+            return self._is_at(entity, place)
+        return box.footprint_contains(entity.position_m[0], entity.position_m[1], 1.0)
 
     def _is_area(self, place: Entity) -> bool:
         """Whether a place entity is a room or area (or its standing place), not furniture."""

@@ -257,6 +257,9 @@ def test_yes_no_colour_what_is_it_and_what_is_it_on(console):
     assert answer("what is the mug") == "The coffee mug is a mug, on the dining table, in the dining area."
     assert answer("what is the living room") == "The living room is a room of this home."
     assert answer("what is the flux capacitor") == "I do not know what the flux capacitor is."
+    # "near" is within 1 m of the furniture, not on it: the laptop on the coffee table by the couch
+    assert answer("what is near the couch") == "Near the couch there is the laptop."
+    assert answer("what is on the couch") == "I know of nothing on the couch."
 
 
 def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):
