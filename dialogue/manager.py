@@ -124,6 +124,20 @@ _LOOK_RE = re.compile(
 )
 
 
+#: What may come before the verb of a command: "hey robot, please", "could you"
+_COMMAND_START = re.compile(
+    r"^(?:(?:hey|ok|okay|please|robot|now|then|so|and)\W+|(?:can|could|would|will)\s+you\s+)*", re.I
+)
+
+
+def _starts_with(text: str, verb: str) -> bool:
+    """Whether `verb` is the first word of the command in `text` ("please throw the ball",
+    "could you juggle"), not a word of a question or a statement ("what do you know about")."""
+    start = _COMMAND_START.match(text.strip())
+    rest = text.strip()[start.end() if start else 0 :]
+    return rest.lower().split()[:1] == [verb.lower()]
+
+
 def look_turn(text: str) -> CommandFrame | None:
     """ "look left" as the turn it asks for (``Change_direction``), else None."""
     m = _LOOK_RE.match(text.strip())
@@ -507,7 +521,8 @@ class DialogueManager:
             before, after = self.pending_before, self.pending_after  # already read as said
         elif frames:
             self.clear()
-        if not frames and unknown_verbs:  # "throw away the banana": say what was not understood
+        # "throw away the banana": say what was not understood, where a command starts with it
+        if not frames and any(_starts_with(text, v) for v in unknown_verbs):
             verbs = list(dict.fromkeys(v.lower() for v in unknown_verbs))
             said = verbs[0] if len(verbs) == 1 else f"{', '.join(verbs[:-1])} or {verbs[-1]}"
             turn = DialogueTurn("not_understood", f"Sorry, I do not know how to {said}. {_CAN_DO}")

@@ -158,6 +158,11 @@ def test_says_when_it_did_not_understand():
     assert turn.reply.startswith("Sorry, I do not know how to throw. I can go to places")
     turn = DialogueManager().respond("wash and dry it", [], unknown_verbs=["Wash", "dry", "wash"])
     assert turn.reply.startswith("Sorry, I do not know how to wash or dry.")
+    turn = DialogueManager().respond("could you please juggle", [], unknown_verbs=["juggle"])
+    assert turn.reply.startswith("Sorry, I do not know how to juggle.")
+    # a verb inside a question or a statement is not a command the robot lacks
+    turn = DialogueManager().respond("what do you know about", [], unknown_verbs=["know"])
+    assert turn.reply == "Sorry, I did not understand. Could you say it again?"
 
 
 def test_multi_frame_plans_read_in_order():
