@@ -18,7 +18,15 @@ from dataclasses import dataclass, field, replace
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity, Grounding, after_relation, ground_element, ground_frame, phrase_head
-from dialogue.manager import asks_about_robot, asks_colour, be_for, describe, guides, second_person
+from dialogue.manager import (
+    asks_about_robot,
+    asks_colour,
+    asks_if_seen,
+    be_for,
+    describe,
+    guides,
+    second_person,
+)
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
 from robot_io.world import Place
 
@@ -234,6 +242,8 @@ class TaskExecutor:
                 plan.problem = f"I cannot see {_text(by_element.get('Cotheme'), bare=True)}"
             else:
                 plan.steps.append(Step(f"follow {who}", Say(text=f"I am following {who}."), follow=person.id))
+        elif asks_if_seen(frame):  # "do you see the mug": answered from the map, where the robot is
+            self._answer_if_seen(plan, by_element.get("Ground"))
         elif name == "Inspecting" and not frame.get("Desired_state"):
             # "check the kitchen": go there and say what the map has there
             ground = by_element.get("Ground")
@@ -363,6 +373,24 @@ class TaskExecutor:
                 return f"Yes, this is the {here}."
             return f"No, I think this is {area_phrase(here)}."
         return f"I do not know whether {item} {be_for(item)} {second_person(said)}."
+
+    def _answer_if_seen(self, plan: Plan, asked: Grounding | None) -> None:
+        """ "do you see the mug": where the map has it (the map, not a claim of sight); "can you
+        see the kitchen": whether the robot is in it."""
+        known = _entity(asked)
+        if known is None:
+            plan.problem = f"I do not know where {_text(asked)} {be_for(_text(asked))}"
+        elif self._is_area(known):
+            plan.answer_from_map(lambda: self._in_area(known))
+        else:
+            plan.answer_from_map(lambda: f"My map has {_text(asked)} {self._world.describe_location(known)}.")
+
+    def _in_area(self, area: Entity) -> str:
+        """Whether the robot is in `area` (a room or its place): "Yes, I am in the kitchen area"."""
+        here, name = self._robot_area(), area.id.partition(":")[2]
+        if here is None:
+            return "I do not know which room I am in."
+        return f"Yes, I am in {area_phrase(here)}." if here == name else f"No, I am in {area_phrase(here)}."
 
     def _has_colour(self, item: Grounding | None, asked: str) -> str:
         """ "is the banana yellow": yes or no from the colour the backend gives the thing."""

@@ -138,6 +138,17 @@ def _starts_with(text: str, verb: str) -> bool:
     return rest.lower().split()[:1] == [verb.lower()]
 
 
+def asks_if_seen(frame: CommandFrame) -> bool:
+    """ "do you see the mug", "can you see the banana": an Inspecting whose inspector is the robot,
+    by a verb of seeing, about a thing: asked of the map where the robot is, not a trip to it."""
+    return (
+        frame.frame == "Inspecting"
+        and frame.lexical_unit in ("see", "notice", "spot")
+        and (frame.get("Inspector") or "").strip().lower() == "you"
+        and not frame.get("Desired_state")
+    )
+
+
 def look_turn(text: str) -> CommandFrame | None:
     """ "look left" as the turn it asks for (``Change_direction``), else None."""
     m = _LOOK_RE.match(text.strip())
@@ -377,6 +388,8 @@ def describe(frame: CommandFrame) -> str:
             return f"check whether {ground} {verb}{state}"
         if ground.split()[:1] and ground.split()[0].lower() in ("on", "in", "at", "inside", "under"):
             return f"tell you what is {ground}"  # "what can you see on the dining table"
+        if asks_if_seen(frame):  # "do you see the mug"
+            return f"tell you where {ground} {be_for(ground)}"
         return f"inspect {ground}"
     if name == "Change_operational_state":
         state = e.get("Operational_state", "")

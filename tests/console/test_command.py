@@ -260,6 +260,12 @@ def test_yes_no_colour_what_is_it_and_what_is_it_on(console):
     # "near" is within 1 m of the furniture, not on it: the laptop on the coffee table by the couch
     assert answer("what is near the couch") == "Near the couch there is the laptop."
     assert answer("what is on the couch") == "I know of nothing on the couch."
+    # "do you see the mug" is asked of the map where the robot is: no trip to the mug
+    body = command(client, "do you see the mug")
+    assert body["reply"] == "I will tell you where the mug is."
+    assert [a["step"] for a in body["actions"]] == ["answer"]
+    assert body["actions"][-1]["text"] == "My map has the mug on the dining table, in the dining area."
+    assert re.fullmatch(r"(Yes|No), I am in the .+\.", answer("can you see the kitchen"))
 
 
 def test_a_thing_is_fetched_from_where_its_own_words_put_it(console, monkeypatch):

@@ -46,6 +46,7 @@ CASES = [
     ("look around", ["Perception_active"]),
     ("what do you see", ["Perception_active"]),
     ("check the kitchen", ["Inspecting"]),
+    ("do you see the mug", ["Inspecting"]),
     ("close the door", ["Closure"]),
     ("turn on the tv", ["Change_operational_state"]),
 ]
