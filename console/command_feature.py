@@ -153,20 +153,22 @@ class CommandFeature(Feature):
             }
             if result.reason:
                 body["reason"] = result.reason
-            self.log.append({"source": source, "text": text, "cfr": body["cfr"], "reply": reply})
-            del self.log[:-50]
-            self._runtime.events.add("dialogue", f"operator ({source}): {text}")
+            self._record(text, source, reply, cfr=body["cfr"])
             if body["cfr"]:
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
+
+    def _record(self, text: str, source: str, reply: str, *, cfr: str = "", event: str | None = None) -> None:
+        """One exchange into the dialogue log (the last 50) and the console's events."""
+        self.log.append({"source": source, "text": text, "cfr": cfr, "reply": reply})
+        del self.log[:-50]
+        self._runtime.events.add("dialogue", event or f"operator ({source}): {text}")
 
     def _tell_what_is_held(self, text: str, source: str) -> dict[str, Any]:
         held = getattr(self._runtime.backend, "holding", None)
         reply = "I am not holding anything." if held is None else f"I am holding the {held.name}."
         self._runtime.send(Say(text=reply), source="executor")
-        self.log.append({"source": source, "text": text, "cfr": "", "reply": reply})
-        del self.log[:-50]
-        self._runtime.events.add("dialogue", f"operator ({source}): {text}")
+        self._record(text, source, reply)
         return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "social",
                 "actions": [{"step": "answer", "command": "Say", "text": reply}], "groundings": []}  # fmt: skip
 
@@ -180,9 +182,7 @@ class CommandFeature(Feature):
         self._runtime.send(Stop(reason=f"operator said {text.strip()!r}"), source="executor")
         reply = "Stopping."
         self._runtime.send(Say(text=reply), source="executor")
-        self.log.append({"source": source, "text": text, "cfr": "", "reply": reply})
-        del self.log[:-50]
-        self._runtime.events.add("dialogue", f"operator ({source}): {text} -> stop")
+        self._record(text, source, reply, event=f"operator ({source}): {text} -> stop")
         return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "execute",
                 "actions": [{"step": "stop", "command": "Stop"}], "groundings": []}  # fmt: skip
 

@@ -351,10 +351,7 @@ class TaskExecutor:
         is the mug": the colour the backend gives the thing."""
         asked, said = _entity(category), _text(category)
         if asks_colour(item):
-            colour = self._world.colour_of(asked) if asked is not None else None
-            if asked is None or colour is None:
-                return f"I do not know what colour {said} {be_for(said)}."
-            return f"The {asked.names()[0]} is {colour}."
+            return self._has_colour(category, None)
         thing = None if asked is None else self._as_furniture(asked)
         if item.strip().lower() == "what":  # "what is the mug": what kind of thing, and where
             if thing is not None and self._is_area(thing):  # "what is the kitchen"
@@ -392,12 +389,15 @@ class TaskExecutor:
             return "I do not know which room I am in."
         return f"Yes, I am in {area_phrase(here)}." if here == name else f"No, I am in {area_phrase(here)}."
 
-    def _has_colour(self, item: Grounding | None, asked: str) -> str:
-        """ "is the banana yellow": yes or no from the colour the backend gives the thing."""
+    def _has_colour(self, item: Grounding | None, asked: str | None) -> str:
+        """ "what colour is the mug" (`asked` None): the colour the backend gives the thing; "is
+        the banana yellow": yes or no before it."""
         thing, said = _entity(item), _text(item)
         colour = self._world.colour_of(thing) if thing is not None else None
         if thing is None or colour is None:
             return f"I do not know what colour {said} {be_for(said)}."
+        if asked is None:
+            return f"The {thing.names()[0]} is {colour}."
         wanted = "grey" if asked.strip().lower() == "gray" else asked.strip().lower()
         return f"{'Yes' if colour == wanted else 'No'}, the {thing.names()[0]} is {colour}."
 
@@ -800,10 +800,7 @@ class TaskExecutor:
         unknown = _unknown_words(theme)
         none_such = f"I know of no {_bare_noun_phrase(thing)}. " if unknown else ""
         if len(tied) > 1 and theme is not None:  # "bring me the can" with two cans known: ask
-            names = [f"the {e.names()[0]}" for e in tied]
-            plan.problem = (
-                f"{none_such}Which {_head_noun(said)} do you mean: {', '.join(names[:-1])} or {names[-1]}?"
-            )
+            plan.problem = f"{none_such}Which {_head_noun(said)} do you mean: {_either(tied)}?"
             plan.ask = theme.element
             return None
         if unknown and theme is not None:  # "bring me the bottle of wine": not the water bottle unasked

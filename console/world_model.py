@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import colorsys
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from types import MappingProxyType
 
 from dialogue.grounding import Entity
 from dialogue.manager import BASIC_COLOURS
@@ -185,13 +187,15 @@ def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | 
     return None if best is None else best[1]
 
 
-def _place_aliases(plan: FloorPlan) -> dict[str, str]:
+@lru_cache(maxsize=8)
+def _place_aliases(plan: FloorPlan) -> Mapping[str, str]:
     """Standing places that are another name of a piece of furniture: a place at the very pose
     of the place named after the furniture ("table" where "dining table" stands, in the
-    simulated home: there "the table" is the dining table) -> that furniture's name."""
+    simulated home: there "the table" is the dining table) -> that furniture's name. Computed
+    once per floor plan (it is asked for each entity located)."""
     furniture = {b.name for b in plan.furniture}
     own = {p.name: p for p in plan.places if p.name in furniture}
-    aliases = {}
+    aliases: dict[str, str] = {}
     for place in plan.places:
         if place.name in own:
             continue
@@ -202,7 +206,7 @@ def _place_aliases(plan: FloorPlan) -> dict[str, str]:
             ):
                 aliases[place.name] = name
                 break
-    return aliases
+    return MappingProxyType(aliases)
 
 
 def _nearest_place(plan: FloorPlan, x: float, y: float) -> Place | None:

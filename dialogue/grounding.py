@@ -13,6 +13,7 @@ import difflib
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
 from .frames import CommandFrame
@@ -245,12 +246,17 @@ def after_relation(text: str) -> str:
     """The part of a phrase after its relational or part noun's "of", where the thing it names
     begins ("to the head of the table" -> "the table", "the left side of the couch" -> "the
     couch"); `text` as it is when it has none."""
-    from .nlu.analysis import RELATIONAL_NOUNS
+    return _relation_prefix().sub("", text, count=1)
+
+
+@lru_cache(maxsize=1)
+def _relation_prefix() -> re.Pattern[str]:
+    """A phrase's leading relation up to its "of" ("to the far end of "), compiled once."""
+    from .nlu.analysis import RELATIONAL_NOUNS  # here: dialogue.nlu imports this module
 
     nouns = "|".join(sorted(RELATIONAL_NOUNS | _PART_NOUNS))
     lead = "|".join(sorted(_STOP | {"far", "very"}))  # only where the phrase starts with the relation
-    pattern = rf"^(?:(?:{lead})\s+)*(?:{nouns})\s+of\s+(?=\S)"
-    return re.sub(pattern, "", text, count=1, flags=re.IGNORECASE)
+    return re.compile(rf"^(?:(?:{lead})\s+)*(?:{nouns})\s+of\s+(?=\S)", re.IGNORECASE)
 
 
 def _score(words: list[str], head: str, entity: Entity, synonyms: dict[str, tuple[str, ...]]) -> float:

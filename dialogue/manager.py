@@ -362,9 +362,8 @@ def describe(frame: CommandFrame) -> str:
         if where and theme.strip().lower() in ("what", "which", "anything", "something"):
             return f"tell you what is {where}"  # "what is on the table"
         # "is the mug in the kitchen" / "there is a cup on the table": check it in the map
-        if theme.lower() == "me" or asks_about_robot(
-            frame
-        ):  # "where are you" (persons swapped), "where is the robot"
+        # "where are you" (persons swapped), "where is the robot"
+        if theme.lower() == "me" or asks_about_robot(frame):
             return "tell you where I am"
         if theme.lower() in ("who", "anybody", "anyone"):  # "who is in the room"
             return f"tell you who is {where}" if where else "tell you who is here"
@@ -505,9 +504,8 @@ class DialogueManager:
         """Answer an utterance given the frames the parser found in it (and, where it found
         none, the verbs it did not know: "Sorry, I do not know how to throw.")."""
         frames = tuple(frames)
-        look = (
-            look_turn(text) or colour_question(text) or where_question(text)
-        )  # the whole utterance settles these
+        # the whole utterance settles these: "look left", "is the banana yellow", "what is the mug on"
+        look = look_turn(text) or colour_question(text) or where_question(text)
         if look is not None:
             frames = (look,)
         elif frames:
@@ -594,13 +592,11 @@ class DialogueManager:
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
         said = re.sub(r"[.!?]+$", "", answer)
-        asked = re.findall(  # of "the can", "to the chair"
-            r"[a-z]+",
-            _NOUN_PHRASE_END.split(_strip_prep((elements.get(self.pending_element) or "").lower()))[0],
-        )
+        was = elements.get(self.pending_element) or ""  # "the can", "to the chair"
+        asked = re.findall(r"[a-z]+", _NOUN_PHRASE_END.split(_strip_prep(was.lower()))[0])
         if asked and asked[-1] not in _NOT_AN_OBJECT and re.search(r"\bones?\b", said, re.IGNORECASE):
             said = re.sub(r"\bones?\b", asked[-1], said, flags=re.IGNORECASE)
-        before = (elements.get(self.pending_element) or "").split()
+        before = was.split()
         first = (said.split() or [""])[0].lower()
         if before and f"{before[0].lower()} " in _PREPOSITIONS and f"{first} " not in _PREPOSITIONS:
             said = f"{before[0]} {said}"  # "on the table" - "the coffee table": on the coffee table
