@@ -124,7 +124,9 @@ class CommandFeature(Feature):
                     )
                     kind, reply, plans = "ask", str(asked.problem), []
                     self._runtime.send(Say(text=reply), source="executor")
-                elif problems:
+                elif any(p.chosen for p in plans):  # "something to drink": the reply names it
+                    reply = confirmation([p.frame for p in plans])
+                if problems and element is None:
                     reply = f"Sorry, {problems[0]}."
                     done = confirmation([p.frame for p in plans[:first]])
                     if any(p.frame.mood != "statement" for p in plans[:first]):  # done before the problem

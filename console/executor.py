@@ -76,6 +76,9 @@ class Plan:
     # and what a "yes" to it stands for ("Do you mean the water bottle?": "the water bottle")
     ask: str | None = None
     suggestion: str | None = None
+    # the thing chosen for a kind said ("something to drink": the water bottle, the one drink
+    # known); `frame` names it, and so does the reply
+    chosen: Entity | None = None
     # asks the map again when the answer is due: what is said after the steps before it
     recheck: Callable[[], str] | None = field(default=None, repr=False)
 
@@ -194,7 +197,7 @@ class TaskExecutor:
             elif self._will_hold is not None and not self._holds(theme):
                 plan.problem = self._hand_full()
             elif not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
-                self._fetch(plan, theme, source=by_element.get("Source"))
+                theme = self._fetch(plan, theme, source=by_element.get("Source")) or theme
             if plan.problem is None:
                 self._deliver(plan, target, theme)
         elif name == "Taking":
@@ -529,8 +532,10 @@ class TaskExecutor:
             where = _capital("; ".join(parts)) + "."
         else:
             if len(things) > 1:  # "is there a can in the kitchen": both are, on the kitchen counter
-                subject = " and ".join(f"the {e.names()[0]}" for e in things)
-            elif re.match(r"(?:a|an|any|some)\s", subject, re.IGNORECASE):
+                subject = _either(things).replace(" or ", " and ")
+            elif (said is not None and said.category is not None) or re.match(
+                r"(?:a|an|any|some)\s", subject, re.IGNORECASE
+            ):
                 # "is there a mug in the kitchen": "No. The coffee mug is ...", not "A mug is ..."
                 subject = f"the {entity.names()[0]}"
             be = "are" if len(things) > 1 else be_for(subject)
@@ -799,10 +804,21 @@ class TaskExecutor:
         thing = _LOCATIVE.split(said)[0]  # "the mug", of "the mug on the table in the living room"
         unknown = _unknown_words(theme)
         none_such = f"I know of no {_bare_noun_phrase(thing)}. " if unknown else ""
+        if len(tied) > 1 and theme is not None and theme.category is not None:
+            plan.problem = f"Which would you like: {_either(tied)}?"  # "something to eat"
+            plan.ask = theme.element
+            return None
         if len(tied) > 1 and theme is not None:  # "bring me the can" with two cans known: ask
             plan.problem = f"{none_such}Which {_head_noun(said)} do you mean: {_either(tied)}?"
             plan.ask = theme.element
             return None
+        if theme is not None and theme.category is not None:
+            # "something to drink", the one drink known: named from now on ("pick up the water bottle")
+            theme = replace(theme, text=_name_of(entity))
+            plan.frame = plan.frame.with_elements(
+                [(k, theme.text if k == theme.element else v) for k, v in plan.frame.items]
+            )
+            plan.chosen = entity
         if unknown and theme is not None:  # "bring me the bottle of wine": not the water bottle unasked
             plan.suggestion = f"the {entity.names()[0]}"
             plan.problem = f"{none_such}Do you mean {plan.suggestion}?"
@@ -829,17 +845,22 @@ class TaskExecutor:
         assert theme is not None
         return entity, theme
 
-    def _fetch(self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None) -> None:
+    def _fetch(
+        self, plan: Plan, theme: Grounding | None, *, source: Grounding | None = None
+    ) -> Grounding | None:
+        """Steps to go to the thing a phrase asks for and pick it up; its grounding as resolved
+        (None with `plan.problem` set where it cannot be had)."""
         found = self._find(plan, theme, source=source)
         if found is None:
-            return
+            return None
         entity, theme = found
         if self._go(plan, theme, "go to") is None:
-            return
+            return None
         on = self._world.locate(entity).near
         if on is not None:
             self._taken_from[entity.id] = on
         plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
+        return theme
 
     def _put_back(self, plan: Plan, theme: Grounding | None) -> None:
         """ "put it back": onto the furniture the object was on when the console picked it up."""

@@ -4,7 +4,9 @@ Each argument span ("the coffee mug on the table") is linked to the map entity i
 head names (mug -> the entity whose lexical references include "mug" or "coffee mug"), with
 a confidence in [0, 1]. Nothing is guessed silently: a span whose head matches no entity is
 `unresolved` and its content words are listed as `unknown_words`; a tie between entities is
-`ambiguous` with its candidates; pronouns, directions and manners are `not_a_reference`.
+`ambiguous` with its candidates; pronouns, directions and manners are `not_a_reference`. A kind
+of thing said without a name ("something to drink", "a fruit") grounds on the things of that
+kind (:data:`CATEGORIES`), tied where there are several.
 """
 
 from __future__ import annotations
@@ -27,11 +29,14 @@ __all__ = [
     "Grounding",
     "StaticWorld",
     "WorldModel",
+    "category_of",
     "entities_from_huric",
     "ground_element",
     "ground_frame",
     "ground_result",
+    "members_of",
     "phrase_head",
+    "something_to",
 ]
 
 Status = Literal["grounded", "ambiguous", "unresolved", "not_a_reference"]
@@ -121,6 +126,7 @@ class Grounding:
     confidence: float = 0.0
     candidates: tuple[tuple[Entity, float], ...] = ()
     unknown_words: tuple[str, ...] = ()
+    category: str | None = None  # the kind asked for without a name ("something to drink": drink)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready summary (entity id, not the whole entity)."""
@@ -132,6 +138,7 @@ class Grounding:
             "confidence": round(self.confidence, 3),
             "candidates": [e.id for e, _ in self.candidates],
             "unknown_words": list(self.unknown_words),
+            "category": self.category,
         }
 
 
@@ -313,6 +320,64 @@ for _group in (
         SYNONYMS[_word] = tuple(w for w in _group if w != _word)
 
 
+#: Kinds of household things a user asks for without naming one ("a drink", "something to eat",
+#: "a fruit"), each with the words that name its members: a thing is of the kind when all the
+#: words of one member are among its names ("tomato soup can" has "soup": food). Coffee (the
+#: tin of ground coffee) and the mug are not drinks; the mustard bottle is not food.
+CATEGORIES: dict[str, tuple[str, ...]] = {
+    "drink": ("water", "juice", "milk", "soda", "coke", "cola", "lemonade", "beer", "wine", "tea"),
+    "food": ("banana", "apple", "orange", "pear", "peach", "plum", "lemon", "strawberry", "cracker",
+             "soup", "cereal", "cookie", "cookies", "biscuit", "bread", "sandwich", "chip", "pringle", "chocolate"),
+    "fruit": ("banana", "apple", "orange", "pear", "peach", "plum", "lemon", "strawberry", "grape"),
+    "snack": ("banana", "apple", "cracker", "cookie", "cookies", "biscuit", "chip", "pringle", "chocolate"),
+    "reading": ("book", "magazine", "newspaper"),
+}  # fmt: skip
+#: The words that name each kind, as the head of a phrase ("bring me a drink")
+_CATEGORY_NOUNS = {
+    "drink": "drink",
+    "beverage": "drink",
+    "refreshment": "drink",
+    "food": "food",
+    "meal": "food",
+    "fruit": "fruit",
+    "snack": "snack",
+}
+#: "something to drink", "anything I can eat", "something nice to read"
+_SOMETHING_TO = re.compile(
+    r"\b(?:something|anything)\s+(?:(?:nice|good|cold|else)\s+)?(?:to|i\s+can|i\s+could)\s+(drink|eat|read)\b"
+)
+_VERB_CATEGORY = {"drink": "drink", "eat": "food", "read": "reading"}
+
+
+def something_to(text: str) -> str | None:
+    """The phrase of `text` that asks for a kind of thing by what it is for ("could you bring me
+    something to drink please": "something to drink"), or None."""
+    m = _SOMETHING_TO.search(" ".join(text.lower().split()))
+    return m.group(0) if m else None
+
+
+def category_of(text: str) -> str | None:
+    """The kind of thing a phrase asks for without naming one ("something to eat": food, "a
+    cold drink": drink), or None where it names a thing ("the water bottle")."""
+    said = " ".join(text.lower().split())
+    m = _SOMETHING_TO.search(said)
+    if m:
+        return _VERB_CATEGORY[m.group(1)]
+    head = phrase_head(said)
+    return _CATEGORY_NOUNS.get(head) if head else None
+
+
+def members_of(category: str, entities: Sequence[Entity]) -> list[Entity]:
+    """The entities of a kind (see :data:`CATEGORIES`), in map order."""
+    members = [set(_words(m)) for m in CATEGORIES[category]]
+    out = []
+    for entity in entities:
+        words = {w for n in (*entity.names(), entity.type.replace("_", " ")) for w in _words(n)}
+        if any(m <= words for m in members):
+            out.append(entity)
+    return out
+
+
 def ground_element(
     element: str,
     text: str,
@@ -348,6 +413,20 @@ def ground_element(
         for w in _words(m)
     }
     unknown = tuple(w for w in content if w not in known)
+    category = category_of(text) if element not in ("Goal", "Source", "Location", "Area", "Path") else None
+    if category is not None and (not scored or scored[0][0] < 0.9):
+        # "a drink": the things of that kind, not the sink its sound is close to; tied where several
+        members = members_of(category, entities)
+        if not members:
+            return Grounding(element, text, "unresolved", category=category)
+        if len(members) > 1:
+            tied_members = tuple((e, 0.85) for e in members)
+            return Grounding(
+                element, text, "ambiguous", None, 0.85 / len(members), tied_members, category=category
+            )
+        return Grounding(
+            element, text, "grounded", members[0], 0.85, ((members[0], 0.85),), category=category
+        )
     if not scored:
         return Grounding(element, text, "unresolved", unknown_words=unknown or (h,))
     top = scored[0][0]

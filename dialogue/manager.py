@@ -15,6 +15,7 @@ from datetime import datetime
 from typing import TYPE_CHECKING, Literal
 
 from .frames import CommandFrame
+from .grounding import something_to
 
 if TYPE_CHECKING:
     from .nlu.analysis import Token
@@ -122,6 +123,39 @@ _LOOK_RE = re.compile(
     r"look\s+(?:to\s+(?:the|your)\s+)?(?P<way>left|right|back|behind(?: you)?)(?:\s+please)?\W*$",
     re.IGNORECASE,
 )
+
+
+# "I am thirsty": not a command, but the robot can offer what would help ("Shall I bring you
+# something to drink?"); a "yes" brings it, as "bring me something to drink" would
+_NEED_RE = re.compile(
+    r"^(?:(?:hey|oh|robot|well)\W*\s*)*(?:i\s+am|i'm|im)\s+(?:(?:so|very|really|quite|a\s+(?:bit|little)|getting)\s+)*"
+    r"(?P<need>thirsty|hungry|starving|peckish|bored)(?:\s+(?:now|robot))*\W*$",
+    re.IGNORECASE,
+)
+_OFFERS = {"thirsty": "something to drink", "hungry": "something to eat", "starving": "something to eat",
+           "peckish": "something to eat", "bored": "something to read"}  # fmt: skip
+# "I would like a drink", "can I have the banana": a request for a thing, which the parser finds
+# no frame in; what is wanted starts with a determiner ("I want to go" is not one)
+_WANT_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please)\W*\s*)*"
+    r"(?:i(?:\s+would|'d)\s+(?:like|love)|i\s+(?:want|need|fancy)|(?:can|could|may)\s+i\s+(?:have|get|please\s+have))"
+    r"\s+(?P<thing>(?:a|an|the|some|my|something|anything)\b.*?)(?:\W+please)?\W*$",
+    re.IGNORECASE,
+)
+
+
+def offer_for(text: str) -> str | None:
+    """What the robot offers when the whole utterance says the user needs it ("I am hungry":
+    "something to eat"), else None."""
+    m = _NEED_RE.match(text.strip())
+    return _OFFERS[m.group("need").lower()] if m else None
+
+
+def wanted_thing(text: str) -> str | None:
+    """The thing an utterance asks for by saying it is wanted ("I would like a drink": "a
+    drink"), else None."""
+    m = _WANT_RE.match(text.strip())
+    return m.group("thing") if m else None
 
 
 #: What may come before the verb of a command: "hey robot, please", "could you"
@@ -514,6 +548,17 @@ class DialogueManager:
         if social is not None:  # "hello", "thank you": answered, and an open question stays open
             self.history.append((text, social))
             return DialogueTurn("social", social)
+        offer = offer_for(text)
+        if offer is not None:  # "I am thirsty": "Shall I bring you something to drink?"
+            question = f"Shall I bring you {offer}?"
+            self.ask(_BRING_ME, "Theme", suggestion=offer, question=question)
+            self.history.append((text, question))
+            return DialogueTurn("ask", question, missing=("Theme",))
+        wanted = wanted_thing(text)
+        if wanted is not None and self.pending is not None:
+            text, frames = wanted, ()  # "Which would you like: ...?" - "I would like the banana"
+        elif wanted is not None and not frames:  # "can I have something to eat"
+            frames = (_BRING_ME.with_elements({"Beneficiary": "me", "Theme": wanted}),)
         before: tuple[CommandFrame, ...] = ()
         after: tuple[CommandFrame, ...] = ()
         if not frames and self.pending is not None and _NO.match(text.strip()):
@@ -591,7 +636,8 @@ class DialogueManager:
         answer to "which can" stands for the can ("the red one" -> "the red can")."""
         assert self.pending is not None and self.pending_element is not None
         elements = dict(self.pending.items)
-        said = re.sub(r"[.!?]+$", "", answer)
+        said = re.sub(r"(?:\W+(?:please|thanks|thank you))+\W*$|[.!?]+$", "", answer, flags=re.IGNORECASE)
+        said = re.sub(r"^(?:please|ok|okay|well)\W+", "", said, flags=re.IGNORECASE) or said
         was = elements.get(self.pending_element) or ""  # "the can", "to the chair"
         asked = re.findall(r"[a-z]+", _NOUN_PHRASE_END.split(_strip_prep(was.lower()))[0])
         if asked and asked[-1] not in _NOT_AN_OBJECT and re.search(r"\bones?\b", said, re.IGNORECASE):
@@ -602,6 +648,10 @@ class DialogueManager:
             said = f"{before[0]} {said}"  # "on the table" - "the coffee table": on the coffee table
         elements[self.pending_element] = said
         return self.pending.with_elements(elements)
+
+
+#: what an offer or a wish brings ("Shall I bring you something to drink?" - "yes")
+_BRING_ME = CommandFrame("Bringing", {"Beneficiary": "me"}, lexical_unit="bring")
 
 
 def _filled(frame: CommandFrame, element: str) -> bool:
@@ -623,6 +673,16 @@ def _normalise(frame: CommandFrame, text: str = "") -> CommandFrame:
     with the place inside the Theme (it is the Location asked about); "what is there", "how
     many chairs are there", "where did you put the book", "what do you see" and "look around"
     read as the question they ask of the map. Each case is commented where it is handled."""
+    wanted, slot = something_to(text), "Sought_entity" if frame.frame == "Locating" else "Theme"
+    if (
+        frame.frame in ("Bringing", "Taking", "Giving", "Locating", "Being_located")
+        and wanted
+        and (frame.get(slot) or "").strip().lower() in ("something", "anything")
+    ):  # "bring me something to drink" with "to drink" read as the Goal, or left out: the kind
+        # of thing asked for (and then what the rest of the sentence says of it)
+        elements = {k: v for k, v in frame.items if not (k != slot and _inside(v.lower(), wanted))}
+        elements[slot] = wanted
+        return _normalise(frame.with_elements(elements), text)
     if frame.frame == "Being_located" and not frame.get("Location"):
         asked = re.sub(r"^(?:robot|please|\W)+", "", text.strip().lower())
         m = _WHERE_ASKED.match(frame.get("Theme") or "")

@@ -127,6 +127,38 @@ def test_a_thing_named_as_well_as_another_is_asked_about_not_picked(console, mon
     assert feature.manager.pending is None
 
 
+def test_a_kind_of_thing_asked_for_is_the_one_known_or_asked_which(console, monkeypatch):
+    """ "something to drink" is the water bottle, named in the reply and the steps; "something to
+    eat" asks which of three; "I am thirsty" gets an offer that a "yes" carries out."""
+    _, feature, client = console
+    feature.executor.cancel()
+    feature.manager.clear()
+    started = []
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: started.append(plans))
+    water = next(e.id for e in feature.world.entities() if e.names()[0] == "water bottle")
+    body = command(client, "could you bring me something to drink please")
+    assert body["reply"] == "I will bring the water bottle to you."
+    assert [a["step"] for a in body["actions"]][1:] == [
+        "pick up the water bottle", "come back to you", "hand over the water bottle"
+    ]  # fmt: skip
+    assert [s.command.target for p in started[-1] for s in p.steps if isinstance(s.command, PickUp)] == [
+        water.removeprefix("object:")
+    ]
+    body = command(client, "can I have something to eat")
+    assert body["dialogue_state"] == "ask" and body["actions"] == []
+    assert body["reply"] == "Which would you like: the banana, the cracker box or the tomato soup can?"
+    body = command(client, "the banana please")
+    assert (
+        body["reply"] == "I will bring the banana to you."
+        and body["actions"][1]["step"] == "pick up the banana"
+    )
+    body = command(client, "I am thirsty")
+    assert (body["dialogue_state"], body["reply"]) == ("ask", "Shall I bring you something to drink?")
+    assert command(client, "yes")["actions"][1]["step"] == "pick up the water bottle"
+    answer = command(client, "where can I find something to drink")["actions"][-1]["text"]
+    assert answer == "The water bottle is on the kitchen counter, in the kitchen area."
+
+
 def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, monkeypatch):
     """The sim's four chairs: "go to the chair" asks which (each is reached from its own side of
     the table), the answer keeps the Goal's preposition, and a question about them answers for

@@ -9,10 +9,12 @@ from dialogue.grounding import (
     Entity,
     StaticWorld,
     WorldModel,
+    category_of,
     entities_from_huric,
     ground_element,
     ground_frame,
     phrase_head,
+    something_to,
 )
 from dialogue.huric import read_corpus, read_hrc
 
@@ -152,3 +154,48 @@ def test_ground_a_parse(parser) -> None:  # type: ignore[no-untyped-def]
     by_type = {g.element: g for g in frame_groundings}
     assert by_type["Theme"].entity == HOME[0]
     assert by_type["Goal"].entity is not None and by_type["Goal"].entity.id == "table_1"
+
+
+PANTRY = [
+    Entity("object:water", "bottle", ("water bottle",)),
+    Entity("object:mustard", "mustard bottle", ("mustard bottle",)),
+    Entity("object:banana", "banana", ("banana",)),
+    Entity("object:soup", "soup can", ("tomato soup can",)),
+    Entity("object:coffee", "coffee can", ("coffee can",)),
+    Entity("furniture:sink", "sink", ("sink",)),
+    Entity("object:book", "book", ("book",)),
+]
+
+
+def test_a_kind_of_thing_grounds_on_the_things_of_that_kind() -> None:
+    """ "something to drink" is the one drink (not the mustard bottle, not the coffee tin);
+    "something to eat" ties the banana and the soup; "a drink" is not the sink its sound is
+    close to; a thing named is grounded by its name as before."""
+    drink = ground_element("Theme", "something to drink", PANTRY)
+    assert (drink.status, drink.entity and drink.entity.id, drink.category) == (
+        "grounded",
+        "object:water",
+        "drink",
+    )
+    assert drink.unknown_words == () and drink.to_dict()["category"] == "drink"
+    food = ground_element("Theme", "something to eat", PANTRY)
+    assert food.status == "ambiguous" and [e.id for e, _ in food.candidates] == [
+        "object:banana",
+        "object:soup",
+    ]
+    assert ground_element("Theme", "a drink", PANTRY).entity.id == "object:water"  # type: ignore[union-attr]
+    assert ground_element("Theme", "the fruit", PANTRY).entity.id == "object:banana"  # type: ignore[union-attr]
+    assert ground_element("Theme", "anything to read", PANTRY).entity.id == "object:book"  # type: ignore[union-attr]
+    named = ground_element("Theme", "the water bottle", PANTRY)
+    assert named.entity is not None and named.entity.id == "object:water" and named.category is None
+    none_such = ground_element("Theme", "a snack", PANTRY[:2])  # no snack in this map
+    assert (none_such.status, none_such.unknown_words, none_such.category) == ("unresolved", (), "snack")
+    assert ground_element("Goal", "to drink", PANTRY).category is None  # places are not kinds of things
+
+
+def test_the_phrase_that_asks_for_a_kind() -> None:
+    assert something_to("could you bring me something to drink please") == "something to drink"
+    assert something_to("is there anything I can eat") == "anything i can eat"
+    assert something_to("bring me something") is None
+    assert category_of("some food") == "food" and category_of("two cold drinks") == "drink"
+    assert category_of("the fruit bowl") is None and category_of("the mug") is None

@@ -1,5 +1,14 @@
 from dialogue.frames import CommandFrame
-from dialogue.manager import DialogueManager, asks_about_robot, asks_what_is_held, be_for, describe, is_stop
+from dialogue.manager import (
+    DialogueManager,
+    asks_about_robot,
+    asks_what_is_held,
+    be_for,
+    describe,
+    is_stop,
+    offer_for,
+    wanted_thing,
+)
 
 
 def test_confirms_a_complete_command_in_second_person():
@@ -566,3 +575,45 @@ def test_describes_a_colour_question_and_an_errand_here():
     assert describe(CommandFrame("Bringing", {"Theme": "the banana", "Goal": "to the kitchen"})) == (
         "bring the banana to the kitchen"
     )
+
+
+def test_a_need_said_gets_an_offer_and_a_yes_brings_it():
+    """ "I am thirsty" is not a command, but the robot offers: "yes" brings something to drink,
+    an answer naming a thing brings that (its "please" dropped), "no" drops the offer."""
+    manager = DialogueManager()
+    turn = manager.respond("I am so thirsty", [])
+    assert (turn.kind, turn.reply) == ("ask", "Shall I bring you something to drink?")
+    turn = manager.respond("yes please", [])
+    assert turn.kind == "execute" and turn.frames[0].frame == "Bringing"
+    assert dict(turn.frames[0].items) == {"Beneficiary": "me", "Theme": "something to drink"}
+    hungry = CommandFrame("Being_in_category", {"Item": "I", "Category": "hungry"})
+    assert manager.respond("I'm hungry", [hungry]).reply == "Shall I bring you something to eat?"
+    assert manager.respond("the banana please", []).frames[0].get("Theme") == "the banana"
+    assert manager.respond("I am bored", []).reply == "Shall I bring you something to read?"
+    assert manager.respond("no", []).reply == "OK, I will not do it." and manager.pending is None
+    assert offer_for("I am thirsty, bring me the water") is None  # that one says what it wants
+
+
+def test_a_wish_for_a_thing_is_a_request_to_bring_it():
+    manager = DialogueManager()
+    turn = manager.respond("I would like something to drink, please", [])
+    assert turn.kind == "execute" and dict(turn.frames[0].items) == {
+        "Beneficiary": "me",
+        "Theme": "something to drink",
+    }
+    assert wanted_thing("can I have the banana") == "the banana"
+    assert wanted_thing("I want to go to the kitchen") is None  # a command the parser reads itself
+    manager.respond("I'm hungry", [])
+    turn = manager.respond("I'd like the cracker box", [])  # answers the open offer
+    assert turn.kind == "execute" and turn.frames[0].get("Theme") == "the cracker box"
+
+
+def test_something_to_drink_is_the_thing_asked_for_not_a_goal():
+    said = "bring me something to drink"
+    frame = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "something", "Goal": "to drink"})
+    turn = DialogueManager().respond(said, [frame])
+    assert dict(turn.frames[0].items) == {"Beneficiary": "me", "Theme": "something to drink"}
+    said = "is there something to eat in the kitchen"
+    frame = CommandFrame("Being_located", {"Theme": "something", "Location": "there"})
+    turn = DialogueManager().respond(said, [frame])
+    assert dict(turn.frames[0].items) == {"Theme": "something to eat", "Location": "in the kitchen"}

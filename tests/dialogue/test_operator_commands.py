@@ -11,6 +11,10 @@ CASES = [
     ("go to the kitchen", ["Motion"]),
     ("bring me the coffee mug", ["Bringing"]),
     ("bring me the soup can", ["Bringing"]),
+    ("bring me something to drink", ["Bringing"]),
+    ("could you bring me something to drink please", ["Bringing"]),
+    ("I would like something to eat", ["Bringing"]),
+    ("find something to eat", ["Locating"]),
     ("go to the kitchen and bring me the banana", ["Motion", "Bringing"]),
     ("take the book on the shelf", ["Taking"]),
     ("pick up the banana", ["Taking"]),
@@ -67,3 +71,6 @@ def test_key_elements_of_the_questions(parser) -> None:  # type: ignore[no-untyp
     assert frames("is the banana yellow") == [{"Item": "the banana", "Category": "yellow"}]
     assert frames("what is in here") == [{"Theme": "what", "Location": "in here"}]
     assert frames("bring me the soup can")[0]["Theme"] == "the soup can"
+    for said in ("bring me something to drink", "could you bring me something to drink please"):
+        assert frames(said)[0]["Theme"] == "something to drink"
+    assert frames("find something to eat") == [{"Sought_entity": "something to eat"}]
