@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_result
-from dialogue.manager import DialogueManager, asks_what_is_held, confirmation, is_stop
+from dialogue.manager import DialogueManager, asks_what_is_held, confirmation, inventory_question, is_stop
 from robot_io.messages import Say
 
 from .executor import TaskExecutor
@@ -94,7 +94,15 @@ class CommandFeature(Feature):
         if not self._parser_ready.wait(timeout=60):
             return {"frames": [], "cfr": "", "reply": "I am still starting up.", "actions": []}
         if asks_what_is_held(text):  # the robot's hand, not the map: the parse has no frame for it
-            return self._tell_what_is_held(text, source)
+            held = getattr(self._runtime.backend, "holding", None)
+            return self._tell(
+                text,
+                source,
+                "I am not holding anything." if held is None else f"I am holding the {held.name}.",
+            )
+        kind = inventory_question(text)
+        if kind is not None:  # "what rooms are there": the map as a whole
+            return self._tell(text, source, self.executor.inventory(kind))
         if self._parser is None:
             return {"frames": [], "cfr": "", "reply": "I cannot understand commands right now.",
                     "actions": [], "error": self._parser_error}  # fmt: skip
@@ -166,9 +174,8 @@ class CommandFeature(Feature):
         del self.log[:-50]
         self._runtime.events.add("dialogue", event or f"operator ({source}): {text}")
 
-    def _tell_what_is_held(self, text: str, source: str) -> dict[str, Any]:
-        held = getattr(self._runtime.backend, "holding", None)
-        reply = "I am not holding anything." if held is None else f"I am holding the {held.name}."
+    def _tell(self, text: str, source: str, reply: str) -> dict[str, Any]:
+        """Answer a question the parse has no frame for ("what are you holding")."""
         self._runtime.send(Say(text=reply), source="executor")
         self._record(text, source, reply)
         return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "social",

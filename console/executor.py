@@ -328,6 +328,38 @@ class TaskExecutor:
             return "I am somewhere I cannot name."
         return f"I am in {area_phrase(loc.area)}" + (f", near the {loc.near}." if loc.near else ".")
 
+    def inventory(self, kind: str) -> str:
+        """What the map holds, listed: "areas" ("I know 3 rooms: ..."), "furniture", "places"
+        (both), "things" ("My map has 9 things: ..."), "bring" (the things, as what can be brought)."""
+        prefixes = {"areas": ("area:",), "furniture": ("furniture:",), "places": ("area:", "furniture:")}
+        entities = self._world.entities()
+        known = [e for e in entities if e.id.startswith(prefixes.get(kind, ("object:",)))]
+        if kind == "places":  # and the places to go to that are neither ("the door")
+            named = {n for e in known for n in e.names()}
+            known += [e for e in entities if e.id.startswith("place:") and not set(e.names()) & named]
+        listed = _either(known).replace(" or ", " and ")
+        n = len(known)
+        if kind == "areas":
+            return (
+                f"I know {number_to_words(n)} {'room' if n == 1 else 'rooms'}: {listed}."
+                if n
+                else ("I do not know any rooms yet.")
+            )
+        if kind in ("furniture", "places"):
+            what = "piece of furniture" if kind == "furniture" else "place"
+            plural = "pieces of furniture" if kind == "furniture" else "places"
+            return (
+                f"I know {number_to_words(n)} {what if n == 1 else plural}: {listed}."
+                if n
+                else (f"I do not know any {plural} yet.")
+            )
+        if not n:
+            return "My map has no things in it yet."
+        things = f"{number_to_words(n)} {'thing' if n == 1 else 'things'}"
+        if kind == "bring":
+            return f"I can bring you any of the {things} my map has: {listed}."
+        return f"My map has {things}: {listed}."
+
     def _robot_area(self) -> str | None:
         """The area the robot stands in now, if the floor plan names one."""
         odom = self._runtime.backend.latest_odometry
@@ -518,6 +550,9 @@ class TaskExecutor:
         """ "where is the mug": where the map has it; "is the mug in the kitchen?" (`asked`) gets
         a yes or a no before that."""
         subject = _text(said)
+        area = self._area_named(entity)
+        if area is not None and asked is None:  # "where is the kitchen": what is there, and the robot
+            return self._where_area(area)
         if _unknown_words(said):  # "where is the bottle of wine": not the water bottle as if it were one
             nearest = f"the {entity.names()[0]} is {self._world.describe_location(entity)}"
             return f"I know of no {_bare_noun_phrase(_LOCATIVE.split(subject)[0])}. {_capital(nearest)}."
@@ -541,6 +576,35 @@ class TaskExecutor:
             be = "are" if len(things) > 1 else be_for(subject)
             where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
+
+    def _area_named(self, entity: Entity) -> str | None:
+        """The area an entity is (an area, or the place to stand in one), else None."""
+        floor = self._world.floor_plan
+        name = entity.id.partition(":")[2]
+        if entity.id.startswith("area:") or (
+            entity.id.startswith("place:") and floor is not None and any(a.name == name for a in floor.areas)
+        ):
+            return name
+        return None
+
+    def _where_area(self, area: str) -> str:
+        """ "The kitchen area is where the kitchen counter, the sink and the coffee machine are.
+        I am in the living room." """
+        furniture = [
+            e
+            for e in self._world.entities()
+            if e.id.startswith("furniture:") and self._world.locate(e).area == area
+        ]
+        name = _capital(area_phrase(area))
+        if furniture:
+            be = "are" if len(furniture) > 1 else "is"
+            where = f"{name} is where {_either(furniture).replace(' or ', ' and ')} {be}."
+        else:
+            where = f"{name} is one of the rooms I know."
+        here = self._robot_area()
+        if here == area:
+            return f"{where} I am there now."
+        return f"{where} I am in {area_phrase(here)}." if here else where
 
     def _at_phrase(self, where: Grounding, place: Entity) -> str:
         """Where, said as a place things are at: "in the kitchen", "on the dining table" (also

@@ -324,6 +324,34 @@ def asks_what_is_held(text: str) -> bool:
     return bool(_HOLDING_RE.match(" ".join(text.split())))
 
 
+# "what rooms are there", "which things do you know", "what can you bring me": asked of what the
+# map holds as a whole (the parser reads them as a Being_in_category of "there", or not at all)
+_INVENTORY_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please|so|and)\W*\s*)*(?:(?:can|could) you (?:tell me|say) )?"
+    r"(?:(?:what|which) (?P<kind>rooms?|areas?|places?|furniture|pieces of furniture|objects?|things?) "
+    r"(?:are there|are (?:there )?in (?:the|this|your|my) (?:house|home|flat|apartment|map)"
+    r"|(?:do|can) you (?:know(?: of| about)?|see|find)|(?:are|is) (?:on|in) your map"
+    r"|does (?:the|your) map (?:have|know)|have you (?:seen|found|mapped)|exist)"
+    r"|what (?:things |objects )?(?P<bring>can you (?:bring|get|fetch|give)(?: me| to me| for me)?))"
+    r"(?:\s+(?:now|here|robot))*\W*$",
+    re.IGNORECASE,
+)
+_INVENTORY_KINDS = {"room": "areas", "area": "areas", "place": "places", "furniture": "furniture",
+                    "pieces of furniture": "furniture", "object": "things", "thing": "things"}  # fmt: skip
+
+
+def inventory_question(text: str) -> str | None:
+    """What kind of thing an utterance asks the map to list ("which rooms do you know": "areas";
+    "places", "furniture", "things"; "what can you bring me": "bring"), else None."""
+    m = _INVENTORY_RE.match(" ".join(text.split()))
+    if m is None:
+        return None
+    if m.group("bring"):
+        return "bring"
+    kind = m.group("kind").lower()
+    return _INVENTORY_KINDS.get(kind) or _INVENTORY_KINDS[kind.removesuffix("s")]
+
+
 def is_stop(text: str) -> bool:
     """Whether an utterance only tells the robot to stop what it is doing."""
     return bool(_STOP_RE.match(" ".join(text.split())))

@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 from console.api import create_api
 from console.command_feature import CommandFeature
 from console.runtime import ConsoleRuntime
+from console.world_model import area_phrase
 from dialogue.frames import CommandFrame
 from dialogue.grounding import Entity
 from dialogue.manager import DialogueManager
@@ -157,6 +158,26 @@ def test_a_kind_of_thing_asked_for_is_the_one_known_or_asked_which(console, monk
     assert command(client, "yes")["actions"][1]["step"] == "pick up the water bottle"
     answer = command(client, "where can I find something to drink")["actions"][-1]["text"]
     assert answer == "The water bottle is on the kitchen counter, in the kitchen area."
+
+
+def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console):
+    """ "what rooms are there" was "I do not know whether what rooms are there"; "where is the
+    kitchen" was "The kitchen is in the kitchen area"."""
+    runtime, feature, client = console
+    body = command(client, "what rooms are there?")
+    assert body["reply"] == "I know three rooms: the kitchen area, the dining area and the living room."
+    assert body["actions"] == [{"step": "answer", "command": "Say", "text": body["reply"]}]
+    things = command(client, "what can you bring me")["reply"]
+    assert things.startswith("I can bring you any of the nine things my map has: the coffee mug, ")
+    assert things.endswith(" and the coffee can.")
+    assert command(client, "which places do you know")["reply"].endswith(" the bookshelf and the door.")
+    answer = command(client, "where is the kitchen")["actions"][-1]["text"]
+    assert answer.startswith(
+        "The kitchen area is where the kitchen counter, the sink and the coffee machine are. "
+    )
+    pose = runtime.backend.latest_odometry.pose
+    here = feature.world.floor_plan.area_at(pose.x_m, pose.y_m)
+    assert answer.endswith("I am there now." if here == "kitchen" else f"I am in {area_phrase(here)}.")
 
 
 def test_a_place_named_as_well_as_another_is_asked_about_not_picked(console, monkeypatch):

@@ -5,6 +5,7 @@ from dialogue.manager import (
     asks_what_is_held,
     be_for,
     describe,
+    inventory_question,
     is_stop,
     offer_for,
     wanted_thing,
@@ -617,3 +618,15 @@ def test_something_to_drink_is_the_thing_asked_for_not_a_goal():
     frame = CommandFrame("Being_located", {"Theme": "something", "Location": "there"})
     turn = DialogueManager().respond(said, [frame])
     assert dict(turn.frames[0].items) == {"Theme": "something to eat", "Location": "in the kitchen"}
+
+
+def test_questions_about_the_map_as_a_whole():
+    assert inventory_question("what rooms are there?") == "areas"
+    assert inventory_question("Robot, which rooms do you know") == "areas"
+    assert inventory_question("what objects are on your map") == "things"
+    assert inventory_question("what things are in the house") == "things"
+    assert inventory_question("which pieces of furniture do you know") == "furniture"
+    assert inventory_question("which places do you know") == "places"
+    assert inventory_question("what can you bring me") == "bring"
+    assert inventory_question("what is in the kitchen") is None  # a place asked about: the parser's
+    assert inventory_question("what rooms are there in the kitchen") is None
