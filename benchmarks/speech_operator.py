@@ -65,6 +65,17 @@ UTTERANCES: list[tuple[str, bool]] = [
     ("the yellow one please", False),
     ("what do you have in your hand", False),
     ("no forget it", False),
+    # needs, kinds of things and the map as a whole (session 15)
+    ("i am thirsty", True),
+    ("bring me something to drink", True),
+    ("what rooms are there", True),
+    ("what can you bring me", True),
+    ("i would like the banana", True),
+    ("i am so hungry", False),
+    ("could you bring me something to eat please", False),
+    ("which things do you know", False),
+    ("i would like a drink please", False),
+    ("can i have the coffee mug please", False),
 ]
 #: utterances that answer a question of the robot's: understood with one open
 ANSWERS = frozenset(
@@ -87,7 +98,7 @@ def main() -> None:
     from dialogue.asr.domain import normalize_text
     from dialogue.asr.metrics import score as wer_score
     from dialogue.asr.pocketsphinx_engine import PocketsphinxConfig, PocketsphinxEngine
-    from dialogue.manager import DialogueManager, asks_what_is_held
+    from dialogue.manager import DialogueManager, asks_what_is_held, inventory_question
     from dialogue.nlu.parser import FrameParser
 
     runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
@@ -107,7 +118,7 @@ def main() -> None:
     from dialogue.frames import CommandFrame
 
     def understood(text: str, answer: bool = False) -> bool:
-        if asks_what_is_held(text):  # the console answers it before the parser (from the hand)
+        if asks_what_is_held(text) or inventory_question(text):  # the console answers these itself
             return True
         manager = DialogueManager()
         if answer:  # "I know of no can of beans. Which can do you mean: ...?" is open
@@ -133,9 +144,11 @@ def main() -> None:
                         "ser": round(counts.ser, 4),
                         "understood": sum(understood(hyps[i], texts[i] in ANSWERS) for i in idx),
                         "examples": [[refs[i], hyps[i]] for i in idx if refs[i] != hyps[i]][:4],
+                        "transcripts": [[refs[i], hyps[i]] for i in idx],  # every one, for a closer look
                     }
                 )
-                print(json.dumps({k: v for k, v in rows[-1].items() if k != "examples"}), flush=True)
+                shown = {k: v for k, v in rows[-1].items() if k not in ("examples", "transcripts")}
+                print(json.dumps(shown), flush=True)
     runtime.stop()
 
     def pooled(lm: str, group: str) -> dict[str, float]:

@@ -75,6 +75,8 @@ OPERATOR_TEMPLATES: tuple[str, ...] = (
     "go to the {name} and then to the {place}",
     "where did you put the {name}",
     "the {name}",  # the answer to "Which can do you mean: ...?"
+    "i would like the {name}",
+    "can i have the {name}",
 )
 
 #: Whole utterances operators say to the console that HuRIC has no sentence for.
@@ -86,6 +88,13 @@ OPERATOR_PHRASES: tuple[str, ...] = (
     "look around", "what do you see", "what is here", "where are you", "who is in the room",
     "is this the kitchen", "how many chairs are there",
     "what are you holding", "put it back",
+    # needs and wishes, and kinds of things ("Shall I bring you something to drink?")
+    "i am thirsty", "i am hungry", "i am bored", "bring me something to drink", "bring me something to eat",
+    "bring me something to read", "i would like something to drink", "can i have something to eat",
+    "i am so thirsty", "i am very hungry", "i would like a drink", "i would like a snack",
+    # the map as a whole
+    "what rooms are there", "which rooms do you know", "which places do you know", "what objects do you know",
+    "what things do you know", "what can you bring me", "what can you get me",
     # answers to the robot's questions ("Do you mean the water bottle?", "Which can do you mean?")
     "yes", "yes please", "no", "no thanks", "never mind", "nothing", "forget it",
     "the red one", "the blue one", "the yellow one", "the green one", "the white one", "the black one",
