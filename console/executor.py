@@ -45,6 +45,9 @@ _UNITS_M = {"meter": 1.0, "metre": 1.0, "m": 1.0, "centimeter": 0.01, "centimetr
 #: Elements that name the object a command is about: a later "it" refers to the last of them.
 OBJECT_ELEMENTS = ("Theme", "Sought_entity", "Entity", "Item", "Device", "Containing_object")
 _ANAPHORS = {"it", "them", "this", "that", "one", "these", "those"}
+_PERSONAL_PRONOUNS = frozenset(["it", "them"])
+#: elements an "it" may stand in ("what colour is it": the Category)
+_ANAPHOR_ELEMENTS = (*OBJECT_ELEMENTS, "Category")
 #: object words that name nothing by themselves
 _VAGUE = _ANAPHORS | {"some", "any", "one of them", "something", "anything"}
 #: elements that name a place: a later "there" refers to the last of them
@@ -76,8 +79,9 @@ class Plan:
     # and what a "yes" to it stands for ("Do you mean the water bottle?": "the water bottle")
     ask: str | None = None
     suggestion: str | None = None
-    # the thing chosen for a kind said ("something to drink": the water bottle, the one drink
-    # known); `frame` names it, and so does the reply
+    # the thing a kind said stood for ("something to drink": the water bottle, the one drink
+    # known), or an "it" that a command before this one named; `frame` names it, and so does
+    # the reply
     chosen: Entity | None = None
     # asks the map again when the answer is due: what is said after the steps before it
     recheck: Callable[[], str] | None = field(default=None, repr=False)
@@ -105,6 +109,10 @@ class TaskExecutor:
         self._driven = False
         # the furniture each object was on when a plan picked it up: where "put it back" puts it
         self._taken_from: dict[str, str] = {}
+        # the last thing and place the commands so far named: "where is the banana" - "bring it
+        # to me"; "go to the kitchen" - "what is there"
+        self._last_thing: Grounding | None = None
+        self._last_place: Grounding | None = None
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -327,6 +335,10 @@ class TaskExecutor:
         if loc.area is None:
             return "I am somewhere I cannot name."
         return f"I am in {area_phrase(loc.area)}" + (f", near the {loc.near}." if loc.near else ".")
+
+    def forget(self) -> None:
+        """Forget the thing and place the commands so far named (a later "it" names nothing)."""
+        self._last_thing = self._last_place = None
 
     def inventory(self, kind: str) -> str:
         """What the map holds, listed: "areas" ("I know 3 rooms: ..."), "furniture", "places"
@@ -1019,21 +1031,53 @@ class TaskExecutor:
                 f"object:{held.id}", held.semantic_class, (held.name, held.semantic_class), None
             )
             entities = [*entities, self._will_hold]
-        # "put it on the sofa" with the mug in hand: "it" is the mug
+        # "put it on the sofa" with the mug in hand: "it" is the mug; else what was named last
+        earlier = _recalled(self._last_thing, entities)  # of a command before this one
         antecedent = (
             None
             if self._will_hold is None
             else Grounding("Theme", f"the {self._will_hold.names()[0]}", "grounded", self._will_hold, 1.0)
         )
-        there: Grounding | None = None  # the last place named: "go to the kitchen and wait there"
+        # the last place named: "go to the kitchen and wait there" (or in a command before)
+        there = recalled_place = _recalled(self._last_place, entities)
         try:
             for frame in (part for f in frames for part in _split_coordination(f, entities)):
+                said = ground_frame(frame, entities)
+                # "where is the banana" - "bring it to me": an "it" with nothing named before it in
+                # this command is the thing named last ("this" is not: "is this the kitchen")
+                # ("put it down" with nothing in hand is not a trip to fetch it)
+                before = None if _is_putting_down(frame) else earlier
+                resolved = [
+                    _resolve_anaphor(g, antecedent)
+                    if antecedent is not None
+                    else _resolve_anaphor(g, before, pronouns=_PERSONAL_PRONOUNS)
+                    for g in said
+                ]
+                recalled = [
+                    (g.element, g.entity)
+                    for g, was in zip(resolved, said, strict=True)
+                    if antecedent is None and g is not was and g.entity is not None
+                ]
+                # "how many chairs are there": the "there" that says something exists names no place
+                # (in a command of its own; "go to the kitchen and tell me how many chairs are there" counts there)
+                counted = (frame.get("Theme") or "").lower().startswith("how many ")
+                place = None if counted and there is recalled_place else there
+                # ("over there" after a command before points somewhere: it is not the place named then)
+                said_there = (
+                    ("there", "in there") if place is recalled_place else ("there", "over there", "in there")
+                )
                 groundings = [
-                    self._in_area_said(_resolve_there(_resolve_anaphor(g, antecedent), there), entities)
-                    for g in ground_frame(frame, entities)
+                    self._in_area_said(_resolve_there(g, place, words=said_there), entities) for g in resolved
                 ]
                 groundings = self._theme_at_source(groundings, entities)
+                if recalled:  # named in the reply: "I will bring the banana to you"
+                    element, entity = recalled[0]
+                    frame = frame.with_elements(
+                        [(k, _name_of(entity) if k == element else v) for k, v in frame.items]
+                    )
                 plan = self.plan(frame, groundings)
+                if recalled and plan.problem is None:
+                    plan.chosen = recalled[0][1]
                 plans.append(plan)
                 theme = next((g for g in groundings if g.element == "Theme"), None)
                 moved: dict[str, tuple[float, float, float]] = {}  # object id -> where it is put down
@@ -1058,6 +1102,14 @@ class TaskExecutor:
                 )
                 places = [g for g in groundings if g.element in _PLACE_ELEMENTS and _entity(g) is not None]
                 there = places[-1] if places else there
+                if (
+                    antecedent is not None
+                    and antecedent.status == "grounded"
+                    and antecedent.entity is not None
+                ):
+                    self._last_thing = antecedent
+                if there is not None and _entity(there) is not None:
+                    self._last_place = there
                 if moved:
                     # "bring the mug to the kitchen and then bring it to the living room": later
                     # frames fetch it from where this one puts it down (by the robot), not where it was
@@ -1180,22 +1232,47 @@ class TaskExecutor:
         return False
 
 
-def _resolve_anaphor(grounding: Grounding, antecedent: Grounding | None) -> Grounding:
-    """ "it" / "them" in a later frame of the same command is the object named before it
-    ("take the mug and put it on the sofa"): that grounding, under this element's name."""
+def _resolve_anaphor(
+    grounding: Grounding, antecedent: Grounding | None, *, pronouns: frozenset[str] | set[str] = _ANAPHORS
+) -> Grounding:
+    """ "it" / "them" (`pronouns`) in a later frame of the same command is the object named
+    before it ("take the mug and put it on the sofa"): that grounding, under this element's
+    name; "what colour is it" asks of it as the Category."""
     words = grounding.text.lower().split()
-    if antecedent is None or grounding.status != "unresolved" or not words or words[-1] not in _ANAPHORS:
+    if antecedent is None or grounding.status != "unresolved" or not words or words[-1] not in pronouns:
         return grounding
-    if grounding.element not in OBJECT_ELEMENTS or len(words) > 2:
+    if grounding.element not in _ANAPHOR_ELEMENTS or len(words) > 2:
         return grounding
     return replace(antecedent, element=grounding.element)
 
 
-def _resolve_there(grounding: Grounding, place: Grounding | None) -> Grounding:
-    """ "there" as a place element is the place named before it in the same command."""
+def _is_putting_down(frame: CommandFrame) -> bool:
+    """ "put it down", "put it back", "release it": a Placing with no Goal, or a Releasing."""
+    return frame.frame == "Releasing" or (frame.frame == "Placing" and not frame.get("Goal"))
+
+
+def _recalled(memory: Grounding | None, entities: Sequence[Entity]) -> Grounding | None:
+    """A grounding of an earlier command with its entity as the map has it now (it may have
+    moved); None where the map no longer has it."""
+    if memory is None:
+        return None
+    known = {e.id: e for e in entities}
+    if memory.entity is None:  # "the kitchen": the place to stand in it and the area, as one
+        return memory if memory.candidates and all(e.id in known for e, _ in memory.candidates) else None
+    now = known.get(memory.entity.id)
+    return None if now is None else replace(memory, entity=now)
+
+
+def _resolve_there(
+    grounding: Grounding,
+    place: Grounding | None,
+    *,
+    words: tuple[str, ...] = ("there", "over there", "in there"),
+) -> Grounding:
+    """ "there" (`words`) as a place element is the place named before it in the same command."""
     if place is None or grounding.element not in _PLACE_ELEMENTS or grounding.entity is not None:
         return grounding
-    if grounding.text.strip().lower() not in ("there", "over there", "in there"):
+    if grounding.text.strip().lower() not in words:
         return grounding
     return replace(place, element=grounding.element)
 

@@ -160,6 +160,34 @@ def test_a_kind_of_thing_asked_for_is_the_one_known_or_asked_which(console, monk
     assert answer == "The water bottle is on the kitchen counter, in the kitchen area."
 
 
+def test_it_and_there_name_what_a_command_before_named(console, monkeypatch):
+    """ "where is the banana" - "bring it to me" brings the banana (it was "I do not know what
+    you mean by 'it'"); "there" is the place named last; "this", "over there", the "there" of
+    "how many chairs are there" and "put it down" with nothing in hand are not taken for them."""
+    _, feature, client = console
+    feature.executor.cancel()
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: None)  # plan only
+    feature.executor.forget()
+    assert command(client, "bring it to me")["reply"] == 'Sorry, I do not know what you mean by "it".'
+    command(client, "where is the banana")
+    body = command(client, "bring it to me")
+    assert body["reply"] == "I will bring the banana to you."
+    assert [a["step"] for a in body["actions"]][1:] == [
+        "pick up the banana",
+        "come back to you",
+        "hand over the banana",
+    ]
+    assert command(client, "put it down")["reply"] == "Sorry, I am not holding anything."
+    command(client, "where is the book")
+    assert command(client, "what colour is it")["actions"][-1]["text"] == "The book is blue."
+    assert command(client, "is this the kitchen")["reply"] == "I will tell you whether this is the kitchen."
+    command(client, "go to the dining table")
+    assert command(client, "what is there")["actions"][-1]["text"].startswith("On the dining table there")
+    assert command(client, "how many chairs are there")["actions"][-1]["text"] == "My map has 4 chairs."
+    body = command(client, "bring the mug over there")
+    assert body["reply"] == 'Sorry, I do not know which place you mean by "there".'
+
+
 def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console):
     """ "what rooms are there" was "I do not know whether what rooms are there"; "where is the
     kitchen" was "The kitchen is in the kitchen area"."""
@@ -274,6 +302,9 @@ def test_questions_about_things_alike_and_checks_of_a_thing(console, monkeypatch
     assert body["dialogue_state"] == "not_understood" and body["actions"] == []
     assert body["reply"].startswith("Sorry, I do not know how to throw.")
     answer = command(client, "what is in there")["actions"][-1]["text"]
+    assert answer.startswith("In the kitchen there are ")  # the place named in a command before
+    feature.executor.forget()  # as a console just started: no place named yet
+    answer = command(client, "what is in there")["actions"][-1]["text"]
     assert answer == 'I do not know which place you mean by "there".'
     answer = command(client, "go to the kitchen and tell me what is in there")["actions"][-1]["text"]
     assert (
@@ -382,6 +413,7 @@ def test_a_thing_the_map_does_not_know_is_asked_about_not_swapped(console, monke
 def test_a_delivery_to_a_place_the_home_lacks_is_refused(console):
     """Not fetched and handed back to the user as if the bedroom were there."""
     _, feature, client = console
+    feature.executor.forget()  # no place named before: the tests before this one named some
     body = command(client, "bring the banana to the bedroom")
     assert body["reply"] == "Sorry, I do not know where the bedroom is."
     assert body["actions"] == []
@@ -731,6 +763,9 @@ def test_places_said_with_a_relation_and_guiding_the_user(console):
     ]
     plans = feature.executor.plan_all(frames)
     assert plans[1].problem is None and plans[1].steps[-1].command.on == "couch"
+    (plan,) = feature.executor.plan_all([CommandFrame("Motion", {"Goal": "there"})])
+    assert plan.steps[-1].description == "go to couch"  # the place the command before named
+    feature.executor.forget()
     (plan,) = feature.executor.plan_all([CommandFrame("Motion", {"Goal": "there"})])
     assert plan.problem == 'I do not know which place you mean by "there"'
     # "it" / "some" with nothing named before: asked about, not searched for
