@@ -18,7 +18,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
-from dialogue.grounding import ground_result
+from dialogue.grounding import ground_element, ground_result
 from dialogue.manager import DialogueManager, asks_what_is_held, confirmation, inventory_question, is_stop
 from robot_io.messages import Say
 
@@ -59,7 +59,7 @@ class CommandFeature(Feature):
         self.world = ConsoleWorldModel(
             runtime.backend, sources=[lambda: [e for f in runtime.features for e in f.entities()]]
         )
-        self.manager = DialogueManager()
+        self.manager = DialogueManager(is_place=self._is_place)
         self.executor = TaskExecutor(runtime, self.world)
         self._parser = parser
         self._parser_ready = threading.Event()
@@ -167,6 +167,13 @@ class CommandFeature(Feature):
             if body["cfr"]:
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
+
+    def _is_place(self, phrase: str) -> bool:
+        """Whether a phrase names a place of the map (a room, a piece of furniture) rather than
+        a thing: "and the living room" after "is the mug in the kitchen" asks of the place."""
+        grounding = ground_element("Goal", phrase, self.world.entities())
+        entity = grounding.entity or next((e for e, _ in grounding.candidates), None)
+        return entity is not None and entity.id.startswith(("area:", "furniture:", "place:"))
 
     def _record(self, text: str, source: str, reply: str, *, cfr: str = "", event: str | None = None) -> None:
         """One exchange into the dialogue log (the last 50) and the console's events."""

@@ -9,7 +9,7 @@ console executes the frames it releases and reports back.
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import TYPE_CHECKING, Literal
@@ -519,6 +519,59 @@ def _with_prep(text: str, default: str) -> str:
     return f"{default} {text}"
 
 
+# "bring me the mug" - "and the banana": the command before, again, with what is added in place
+# of what it named ("what about the book?", "the book too", "and then to the kitchen")
+_ALSO_RE = re.compile(
+    r"^(?:(?:and|also|plus)\s+(?:also\s+|then\s+)?|(?:what|how)\s+about\s+)(?P<a>.+?)(?:\s+(?:too|as well|also))?"
+    r"(?:\W+please)?\W*$|^(?P<b>.+?)\s+(?:too|as well)(?:\W+please)?\W*$",
+    re.IGNORECASE,
+)
+_PLACE_SLOTS = ("Goal", "Location", "Place", "Source", "Area")
+
+
+def also_phrase(text: str) -> str | None:
+    """What an utterance adds to the command before ("and the banana": "the banana"), else None."""
+    m = _ALSO_RE.match(" ".join(text.split()))
+    what = None if m is None else (m.group("a") or m.group("b"))
+    if not what or what.lower() in _NOT_AN_OBJECT or what.lower() in _PRONOUNS:
+        return None  # "me too", "and it"
+    return what
+
+
+def again_with(
+    frames: Sequence[CommandFrame], what: str, *, is_place: Callable[[str], bool] | None = None
+) -> tuple[CommandFrame, ...]:
+    """`frames` again with `what` in place of the thing they named first ("bring me the mug" +
+    "the banana": bring me the banana; "take the mug and bring it to me": "it" stays, and is the
+    banana), or of their last place where they named no thing or `what` starts with a
+    preposition or names a place (`is_place`, which a map answers: "is the mug in the kitchen"
+    + "the living room": is the mug in the living room); () where they named neither."""
+    said_prep = f"{what.lower().split()[0]} " in _PREPOSITIONS
+    place = said_prep or (is_place is not None and is_place(what))
+    named = [
+        v
+        for f in frames
+        for k, v in f.items
+        if k in _OBJECT_SLOTS
+        and v.strip().lower() not in _NOT_AN_OBJECT
+        and v.strip().lower() not in _PRONOUNS
+        and not _WH.match(v.strip().lower())
+    ]
+    if named and not place:
+        return tuple(f.with_elements([(k, what if v == named[0] else v) for k, v in f.items]) for f in frames)
+    slots = [(i, k) for i, f in enumerate(frames) for k, v in f.items if k in _PLACE_SLOTS and v.strip()]
+    if not slots:
+        return ()
+    i, slot = slots[-1]
+    old = frames[i].get(slot) or ""
+    prep = old.split()[0] if f"{old.lower().split()[0]} " in _PREPOSITIONS else ""
+    new = what if said_prep or not prep else f"{prep} {what}"
+    return tuple(
+        f.with_elements([(k, new if (j, k) == (i, slot) else v) for k, v in f.items]) if j == i else f
+        for j, f in enumerate(frames)
+    )
+
+
 def asks_about_robot(frame: CommandFrame) -> bool:
     """ "where are you", "where is the robot": the robot is the Theme asked about (not an object
     still to be named)."""
@@ -555,6 +608,10 @@ class DialogueManager:
     pending_suggestion: str | None = None  # what a "yes" answers ("Do you mean the water bottle?")
     pending_question: str = ""
     history: list[tuple[str, str]] = field(default_factory=list)
+    # the frames of the last command carried out: "and the banana" says it again, of the banana
+    last_frames: tuple[CommandFrame, ...] = ()
+    # whether a phrase names a place rather than a thing (the console's map answers it)
+    is_place: Callable[[str], bool] | None = field(default=None, repr=False)
 
     def respond(
         self,
@@ -587,6 +644,9 @@ class DialogueManager:
             text, frames = wanted, ()  # "Which would you like: ...?" - "I would like the banana"
         elif wanted is not None and not frames:  # "can I have something to eat"
             frames = (_BRING_ME.with_elements({"Beneficiary": "me", "Theme": wanted}),)
+        also = also_phrase(text) if not frames and self.pending is None and self.last_frames else None
+        if also is not None:  # "bring me the mug" - "and the banana"
+            frames = again_with(self.last_frames, also, is_place=self.is_place)
         before: tuple[CommandFrame, ...] = ()
         after: tuple[CommandFrame, ...] = ()
         if not frames and self.pending is not None and _NO.match(text.strip()):
@@ -616,9 +676,10 @@ class DialogueManager:
             turn = DialogueTurn("not_understood", "Sorry, I did not understand. Could you say it again?")
             self.history.append((text, turn.reply))
             return turn
-        frames = _elided(tuple(_normalise(f, text) for f in _fold(frames)))
-        frames = pro_form_antecedents(text, frames)  # "i need a mug, bring me one"
-        frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
+        if also is None:  # (a command said again was read so when it was first said)
+            frames = _elided(tuple(_normalise(f, text) for f in _fold(frames)))
+            frames = pro_form_antecedents(text, frames)  # "i need a mug, bring me one"
+            frames = tuple(f.with_mood("statement") if _is_statement(f, text) else f for f in frames)
         frames = (*before, *frames, *after)
         for k, frame in enumerate(frames):
             if frame.mood == "statement" or guides(frame) or asks_about_robot(frame):
@@ -633,6 +694,7 @@ class DialogueManager:
                 self.history.append((text, turn.reply))
                 return turn
         self.clear()
+        self.last_frames = frames
         turn = DialogueTurn("execute", confirmation(frames), frames=frames)
         self.history.append((text, turn.reply))
         return turn

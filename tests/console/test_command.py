@@ -186,6 +186,17 @@ def test_it_and_there_name_what_a_command_before_named(console, monkeypatch):
     assert command(client, "how many chairs are there")["actions"][-1]["text"] == "My map has 4 chairs."
     body = command(client, "bring the mug over there")
     assert body["reply"] == 'Sorry, I do not know which place you mean by "there".'
+    # "and X" / "what about X": the command before, of X (a place where the map has X as one)
+    command(client, "is the mug in the kitchen")
+    body = command(client, "what about the living room?")
+    assert body["cfr"] == 'BEING_LOCATED(theme:"the mug",location:"in the living room")'
+    assert body["actions"][-1]["text"] == "No. The mug is on the dining table, in the dining area."
+    command(client, "bring me the book")
+    body = command(client, "and the banana too")
+    assert (
+        body["reply"] == "I will bring the banana to you."
+        and body["actions"][1]["step"] == "pick up the banana"
+    )
 
 
 def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console):

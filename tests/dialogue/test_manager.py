@@ -1,6 +1,8 @@
 from dialogue.frames import CommandFrame
 from dialogue.manager import (
     DialogueManager,
+    again_with,
+    also_phrase,
     asks_about_robot,
     asks_what_is_held,
     be_for,
@@ -630,3 +632,38 @@ def test_questions_about_the_map_as_a_whole():
     assert inventory_question("what can you bring me") == "bring"
     assert inventory_question("what is in the kitchen") is None  # a place asked about: the parser's
     assert inventory_question("what rooms are there in the kitchen") is None
+
+
+def test_and_the_banana_says_the_command_before_again_of_it():
+    manager = DialogueManager()
+    bring = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the mug"})
+    manager.respond("bring me the mug", [bring])
+    turn = manager.respond("and the banana", [])
+    assert turn.kind == "execute" and dict(turn.frames[0].items) == {
+        "Beneficiary": "me",
+        "Theme": "the banana",
+    }
+    assert turn.reply == "I will bring the banana to you."
+    asked = CommandFrame("Being_located", {"Theme": "what", "Location": "on the dining table"})
+    manager.respond("what is on the dining table", [asked])
+    turn = manager.respond("and the coffee table?", [])  # a question still, of the other table
+    assert turn.frames[0].get("Location") == "on the coffee table" and turn.frames[0].mood != "statement"
+    assert also_phrase("the book too") == "the book" and also_phrase("what about the book?") == "the book"
+    assert also_phrase("me too") is None and also_phrase("bring me the book") is None
+    take = (
+        CommandFrame("Taking", {"Theme": "the book"}),
+        CommandFrame("Bringing", {"Theme": "it", "Beneficiary": "to me"}),
+    )
+    again = again_with(take, "the banana")
+    assert [dict(f.items) for f in again] == [
+        {"Theme": "the banana"},
+        {"Theme": "it", "Beneficiary": "to me"},
+    ]
+    check = (CommandFrame("Being_located", {"Theme": "the mug", "Location": "in the kitchen"}),)
+    assert again_with(check, "the living room", is_place=lambda p: "room" in p)[0].get("Location") == (
+        "in the living room"
+    )
+    assert again_with((CommandFrame("Motion", {"Goal": "to the kitchen"}),), "the couch")[0].get("Goal") == (
+        "to the couch"
+    )
+    assert DialogueManager().respond("and the banana", []).kind == "not_understood"  # nothing said before
