@@ -322,16 +322,34 @@ for _group in (
 
 #: Kinds of household things a user asks for without naming one ("a drink", "something to eat",
 #: "a fruit"), each with the words that name its members: a thing is of the kind when all the
-#: words of one member are among its names ("tomato soup can" has "soup": food). Coffee (the
-#: tin of ground coffee) and the mug are not drinks; the mustard bottle is not food.
+#: words of one member are among its names ("tomato soup can" has "soup": food), and none of
+#: :data:`NOT_OF_KIND`'s ("mustard bottle" is a bottle, not a drink). The coffee tin and the mug
+#: are not drinks. The COCO classes a detector gives a real robot's map are among the members.
 CATEGORIES: dict[str, tuple[str, ...]] = {
-    "drink": ("water", "juice", "milk", "soda", "coke", "cola", "lemonade", "beer", "wine", "tea"),
+    "drink": ("water", "juice", "milk", "soda", "coke", "cola", "lemonade", "beer", "wine", "tea", "bottle"),
     "food": ("banana", "apple", "orange", "pear", "peach", "plum", "lemon", "strawberry", "cracker",
-             "soup", "cereal", "cookie", "cookies", "biscuit", "bread", "sandwich", "chip", "pringle", "chocolate"),
+             "soup", "cereal", "cookie", "cookies", "biscuit", "bread", "sandwich", "chip", "pringle", "chocolate",
+             "cake", "pizza", "donut", "hot dog", "carrot", "broccoli", "cheese", "meat", "tuna", "pudding"),
     "fruit": ("banana", "apple", "orange", "pear", "peach", "plum", "lemon", "strawberry", "grape"),
-    "snack": ("banana", "apple", "cracker", "cookie", "cookies", "biscuit", "chip", "pringle", "chocolate"),
+    "snack": ("banana", "apple", "cracker", "cookie", "cookies", "biscuit", "chip", "pringle", "chocolate",
+              "donut", "cake", "pudding"),
     "reading": ("book", "magazine", "newspaper"),
 }  # fmt: skip
+#: Words that keep a thing out of a kind its other words put it in
+NOT_OF_KIND: dict[str, tuple[str, ...]] = {
+    "drink": (
+        "mustard",
+        "ketchup",
+        "sauce",
+        "oil",
+        "vinegar",
+        "soap",
+        "shampoo",
+        "bleach",
+        "detergent",
+        "medicine",
+    ),
+}
 #: The words that name each kind, as the head of a phrase ("bring me a drink")
 _CATEGORY_NOUNS = {
     "drink": "drink",
@@ -370,10 +388,11 @@ def category_of(text: str) -> str | None:
 def members_of(category: str, entities: Sequence[Entity]) -> list[Entity]:
     """The entities of a kind (see :data:`CATEGORIES`), in map order."""
     members = [set(_words(m)) for m in CATEGORIES[category]]
+    excluded = {w for m in NOT_OF_KIND.get(category, ()) for w in _words(m)}
     out = []
     for entity in entities:
         words = {w for n in (*entity.names(), entity.type.replace("_", " ")) for w in _words(n)}
-        if any(m <= words for m in members):
+        if any(m <= words for m in members) and not words & excluded:
             out.append(entity)
     return out
 

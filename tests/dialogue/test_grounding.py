@@ -191,6 +191,13 @@ def test_a_kind_of_thing_grounds_on_the_things_of_that_kind() -> None:
     none_such = ground_element("Theme", "a snack", PANTRY[:2])  # no snack in this map
     assert (none_such.status, none_such.unknown_words, none_such.category) == ("unresolved", (), "snack")
     assert ground_element("Goal", "to drink", PANTRY).category is None  # places are not kinds of things
+    coco = [
+        Entity("obj_3", "bottle"),
+        Entity("obj_4", "cake"),
+        Entity("obj_5", "cup"),
+    ]  # a detector's classes
+    assert ground_element("Theme", "a drink", coco).entity == coco[0]
+    assert ground_element("Theme", "something to eat", coco).entity == coco[1]
 
 
 def test_the_phrase_that_asks_for_a_kind() -> None:
