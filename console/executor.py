@@ -349,22 +349,14 @@ class TaskExecutor:
         if kind == "places":  # and the places to go to that are neither ("the door")
             named = {n for e in known for n in e.names()}
             known += [e for e in entities if e.id.startswith("place:") and not set(e.names()) & named]
-        listed = _either(known).replace(" or ", " and ")
         n = len(known)
-        if kind == "areas":
-            return (
-                f"I know {number_to_words(n)} {'room' if n == 1 else 'rooms'}: {listed}."
-                if n
-                else ("I do not know any rooms yet.")
-            )
-        if kind in ("furniture", "places"):
-            what = "piece of furniture" if kind == "furniture" else "place"
-            plural = "pieces of furniture" if kind == "furniture" else "places"
-            return (
-                f"I know {number_to_words(n)} {what if n == 1 else plural}: {listed}."
-                if n
-                else (f"I do not know any {plural} yet.")
-            )
+        listed = _either(known).replace(" or ", " and ") if known else ""
+        if kind in ("areas", "furniture", "places"):
+            one, many = {"areas": ("room", "rooms"), "furniture": ("piece of furniture", "pieces of furniture"),
+                         "places": ("place", "places")}[kind]  # fmt: skip
+            if not n:
+                return f"I do not know any {many} yet."
+            return f"I know {number_to_words(n)} {one if n == 1 else many}: {listed}."
         if not n:
             return "My map has no things in it yet."
         things = f"{number_to_words(n)} {'thing' if n == 1 else 'things'}"

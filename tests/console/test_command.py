@@ -199,7 +199,7 @@ def test_it_and_there_name_what_a_command_before_named(console, monkeypatch):
     )
 
 
-def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console):
+def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console, monkeypatch):
     """ "what rooms are there" was "I do not know whether what rooms are there"; "where is the
     kitchen" was "The kitchen is in the kitchen area"."""
     runtime, feature, client = console
@@ -210,6 +210,10 @@ def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console):
     assert things.startswith("I can bring you any of the nine things my map has: the coffee mug, ")
     assert things.endswith(" and the coffee can.")
     assert command(client, "which places do you know")["reply"].endswith(" the bookshelf and the door.")
+    with monkeypatch.context() as empty:  # a map with nothing in it yet (a replay without one)
+        empty.setattr(feature.world, "entities", lambda: [])
+        assert command(client, "what rooms are there")["reply"] == "I do not know any rooms yet."
+        assert command(client, "what can you bring me")["reply"] == "My map has no things in it yet."
     answer = command(client, "where is the kitchen")["actions"][-1]["text"]
     assert answer.startswith(
         "The kitchen area is where the kitchen counter, the sink and the coffee machine are. "
