@@ -107,6 +107,9 @@ class TaskExecutor:
         self._will_be: tuple[float, float, float] | None = None
         # whether an earlier frame of the command being planned drives the robot somewhere
         self._driven = False
+        # whether the frame planned last hands the user what the robot holds then (and whether
+        # the one being planned does)
+        self._handed_over = self._handing = False
         # the furniture each object was on when a plan picked it up: where "put it back" puts it
         self._taken_from: dict[str, str] = {}
         # the last thing and place the commands so far named: "where is the banana" - "bring it
@@ -202,6 +205,11 @@ class TaskExecutor:
             ):
                 # "bring the banana to the bedroom" in a home without one: not back to the user
                 plan.problem = f"I do not know where {said} {be_for(said)}"
+            elif self._will_hold is not None and not self._holds(theme) and self._handed_over:
+                # "bring me the mug and the banana": the mug, handed over, is put down by the user
+                # (who asked for both at once), and then the banana is fetched
+                plan.steps.append(Step(f"put the {self._will_hold.names()[0]} down here", PutDown(on=None)))
+                theme = self._fetch(plan, theme, source=by_element.get("Source")) or theme
             elif self._will_hold is not None and not self._holds(theme):
                 plan.problem = self._hand_full()
             elif not self._holds(theme):  # "take the mug and bring it to me": it is in hand already
@@ -977,6 +985,7 @@ class TaskExecutor:
                 Step("come back to you", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
             )
             # Handing over: the robot holds it out; "release it" puts it down.
+            self._handing = True
             plan.steps.append(
                 Step(f"hand over {_text(theme)}", Say(text=f"Here is {_text(theme)}. Please take it."))
             )
@@ -1009,6 +1018,7 @@ class TaskExecutor:
         odom = self._runtime.backend.latest_odometry
         self._will_be = None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
         self._driven = False
+        self._handed_over = False  # a hand-over of a command before: the hand is full
         if odom is not None:
             self._world.user_place = Place(
                 name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
@@ -1067,7 +1077,16 @@ class TaskExecutor:
                     frame = frame.with_elements(
                         [(k, _name_of(entity) if k == element else v) for k, v in frame.items]
                     )
+                self._handing = False
                 plan = self.plan(frame, groundings)
+                if self._handed_over and plan.steps and isinstance(plan.steps[0].command, PutDown):
+                    # the hand-over before it is put down at once: not "Please take it"
+                    handed = plans[-1].steps[-1]
+                    words = handed.command.text if isinstance(handed.command, Say) else ""
+                    plans[-1].steps[-1] = replace(
+                        handed, command=Say(text=words.replace("Please take it.", "I will put it down here."))
+                    )
+                self._handed_over = self._handing  # for the next frame
                 if recalled and plan.problem is None:
                     plan.chosen = recalled[0][1]
                 plans.append(plan)

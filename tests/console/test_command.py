@@ -681,11 +681,21 @@ def test_several_objects_one_at_a_time(console):
         "pick up the book",
     ]
     feature.executor.cancel()
-    # handed over, the banana stays in hand: the book cannot be fetched as well, and the reply says so
+    # both asked for at once: the banana, handed over, is put down by the user, then the book
+    # fetched (it was "I can carry one thing at a time": a hand-over keeps the thing in hand)
     body = command(client, "bring me the banana and the book")
-    assert [a["command"] for a in body["actions"]] == ["GoTo", "PickUp", "GoTo", "Say"]
-    assert body["reply"] == (
-        "I will bring the banana to you. But sorry, I can carry one thing at a time, and I will be holding the banana."
+    fetch = ["GoTo", "PickUp", "GoTo", "Say"]
+    assert [a["command"] for a in body["actions"]] == [*fetch, "PutDown", *fetch]
+    assert body["reply"] == "I will bring the banana and the book to you."
+    feature.executor.cancel()
+    first, second = feature.executor.plan_all(
+        [CommandFrame("Bringing", {"Beneficiary": "me", "Theme": t}) for t in ("the banana", "the book")]
+    )
+    assert first.steps[-1].command.text == "Here is the banana. I will put it down here."
+    assert second.steps[-1].command.text == "Here is the book. Please take it."
+    body = command(client, "take the banana and the book")  # nothing handed over: one at a time
+    assert body["reply"].endswith(
+        "But sorry, I can carry one thing at a time, and I will be holding the banana."
     )
     feature.executor.cancel()
 
