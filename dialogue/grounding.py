@@ -14,7 +14,7 @@ from __future__ import annotations
 import difflib
 import re
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
@@ -397,6 +397,13 @@ def members_of(category: str, entities: Sequence[Entity]) -> list[Entity]:
     return out
 
 
+#: "a glass of water", "a cup of tea": a container named for what it holds
+_CONTAINER_OF = re.compile(
+    r"^(?:(?:a|an|the|some|one|my|your)\s+)?(?:glass|cup|mug|bottle|can|box|bowl|plate|jar|pack|packet|bag"
+    r"|carton|piece|slice|bit)\s+of\s+(.+)$"
+)
+
+
 def ground_element(
     element: str,
     text: str,
@@ -446,6 +453,15 @@ def ground_element(
         return Grounding(
             element, text, "grounded", members[0], 0.85, ((members[0], 0.85),), category=category
         )
+    contents = _CONTAINER_OF.match(" ".join(words)) if not scored else None
+    if contents is not None:
+        # "a glass of water" in a home with no glass: what it holds, as a weaker match (the water
+        # bottle), the container's word still unknown so that the robot asks before bringing it
+        held = ground_element(element, contents.group(1), entities, threshold=threshold, synonyms=synonyms)
+        if held.status in ("grounded", "ambiguous"):
+            weaker = tuple((e, 0.8 * c) for e, c in held.candidates)
+            return replace(held, text=text, confidence=0.8 * held.confidence, candidates=weaker,
+                           unknown_words=unknown or (h,))  # fmt: skip
     if not scored:
         return Grounding(element, text, "unresolved", unknown_words=unknown or (h,))
     top = scored[0][0]

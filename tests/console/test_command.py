@@ -156,6 +156,9 @@ def test_a_kind_of_thing_asked_for_is_the_one_known_or_asked_which(console, monk
     body = command(client, "I am thirsty")
     assert (body["dialogue_state"], body["reply"]) == ("ask", "Shall I bring you something to drink?")
     assert command(client, "yes")["actions"][1]["step"] == "pick up the water bottle"
+    body = command(client, "bring me a glass of water")  # no glass: asked before the bottle is brought
+    assert body["reply"] == "I know of no glass of water. Do you mean the water bottle?"
+    assert command(client, "yes")["actions"][1]["step"] == "pick up the water bottle"
     answer = command(client, "where can I find something to drink")["actions"][-1]["text"]
     assert answer == "The water bottle is on the kitchen counter, in the kitchen area."
 

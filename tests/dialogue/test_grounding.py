@@ -206,3 +206,14 @@ def test_the_phrase_that_asks_for_a_kind() -> None:
     assert something_to("bring me something") is None
     assert category_of("some food") == "food" and category_of("two cold drinks") == "drink"
     assert category_of("the fruit bowl") is None and category_of("the mug") is None
+
+
+def test_a_container_the_map_lacks_is_grounded_by_what_it_holds() -> None:
+    """ "a glass of water" with no glass: the water bottle, weaker, with "glass" unknown (the
+    console asks "Do you mean the water bottle?"); with nothing of it either, unresolved."""
+    water = ground_element("Theme", "a glass of water", PANTRY)
+    assert (
+        water.entity is not None and water.entity.id == "object:water" and water.unknown_words == ("glass",)
+    )
+    assert water.confidence < ground_element("Theme", "the water", PANTRY).confidence
+    assert ground_element("Theme", "a glass of milk", PANTRY).status == "unresolved"
