@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import logging
+import re
 import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -19,7 +20,15 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from dialogue.frames import format_cfr
 from dialogue.grounding import ground_element, ground_result
-from dialogue.manager import DialogueManager, asks_what_is_held, confirmation, inventory_question, is_stop
+from dialogue.manager import (
+    DialogueManager,
+    asks_to_repeat,
+    asks_what_doing,
+    asks_what_is_held,
+    confirmation,
+    inventory_question,
+    is_stop,
+)
 from robot_io.messages import Say
 
 from .executor import TaskExecutor
@@ -100,6 +109,13 @@ class CommandFeature(Feature):
                 source,
                 "I am not holding anything." if held is None else f"I am holding the {held.name}.",
             )
+        if asks_what_doing(text):  # the robot's task
+            m = re.search(r"\b(?:are you (busy)|are you (?:done|finished)|have you finished)\b", text, re.I)
+            yes_no = None if m is None else ("busy" if m.group(1) else "done")
+            return self._tell(text, source, self.executor.doing(asked=yes_no))
+        if asks_to_repeat(text):  # "what did you say": the last reply, again
+            said = next((e["reply"] for e in reversed(self.log) if e["reply"]), None)
+            return self._tell(text, source, said or "I have not said anything yet.")
         kind = inventory_question(text)
         if kind is not None:  # "what rooms are there": the map as a whole
             return self._tell(text, source, self.executor.inventory(kind))

@@ -25,6 +25,7 @@ from dialogue.manager import (
     be_for,
     describe,
     guides,
+    progressive,
     second_person,
 )
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
@@ -119,6 +120,7 @@ class TaskExecutor:
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
+        self.task: list[str] = []  # what the running task does, a describe() fragment per frame
 
     # --- planning ------------------------------------------------------------------------
 
@@ -1146,10 +1148,26 @@ class TaskExecutor:
         self._cancel.clear()
         self.last_result = None
         self.current = "starting"
+        self.task = [describe(p.frame) for p in plans if p.steps and not p.problem]
         self._thread = threading.Thread(
             target=self._execute, args=(plans, announce), name="executor", daemon=True
         )
         self._thread.start()
+
+    def doing(self, *, asked: str | None = None) -> str:
+        """ "what are you doing": the running task ("I am bringing the mug to you."), else that
+        the robot waits (and how its last task ended, where it did not end well). `asked` "busy"
+        ("are you busy": "Yes. I am ...") or "done" ("are you done": "No. I am ...") answers yes
+        or no first."""
+        busy, idle = {"busy": ("Yes. ", "No."), "done": ("No. ", "Yes.")}.get(
+            asked or "", ("", "Nothing at the moment.")
+        )
+        if self.current is not None:
+            doing = [progressive(t) for t in self.task] or ["answering your question"]
+            return f"{busy}I am {_either_words(doing, 'and then')}."
+        ended = self.last_result
+        stopped = f" My last task stopped: {ended}." if ended and ended != "done" else ""
+        return f"{idle}{stopped} What can I do for you?"
 
     def cancel(self) -> None:
         self._cancel.set()
@@ -1395,10 +1413,14 @@ def _name_of(entity: Entity) -> str:
     return name if name[-1].isdigit() else f"the {name}"
 
 
+def _either_words(parts: Sequence[str], last: str = "or") -> str:
+    """ "a, b or c" ("and then" for steps: "bringing the mug to you and then going to the kitchen")."""
+    return parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} {last} {parts[-1]}"
+
+
 def _either(entities: Sequence[Entity]) -> str:
     """ "the dining table or the coffee table", "chair 1, chair 2 or chair 3"."""
-    names = [_name_of(e) for e in entities]
-    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+    return _either_words([_name_of(e) for e in entities])
 
 
 def _head_noun(said: str) -> str:

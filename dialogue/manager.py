@@ -352,6 +352,48 @@ def inventory_question(text: str) -> str | None:
     return _INVENTORY_KINDS.get(kind) or _INVENTORY_KINDS[kind.removesuffix("s")]
 
 
+# "what are you doing", "are you busy": asked of the robot's task, not the map
+_DOING_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|so|and)\W*\s*)*(?:what are you doing|what are you up to|where are you going"
+    r"|what(?: i|')s going on|are you busy|are you (?:done|finished)|have you finished|what(?: i|')s your task)"
+    r"(?:\s+(?:now|right now|robot))*\W*$",
+    re.IGNORECASE,
+)
+# "what did you say", "pardon?": the robot's last reply, again
+_REPEAT_RE = re.compile(
+    r"^(?:(?:sorry|excuse me|what|robot)\W*\s*)*(?:what did you (?:just )?say|(?:can|could|would) you (?:please )?"
+    r"(?:repeat|say) (?:that|it)(?: again)?|repeat(?: that| it)?|say (?:that|it) again|pardon(?: me)?|come again)"
+    r"(?:\W+please)?\W*$",
+    re.IGNORECASE,
+)
+
+
+def asks_what_doing(text: str) -> bool:
+    """Whether an utterance asks what the robot is doing ("what are you doing", "are you busy")."""
+    return bool(_DOING_RE.match(" ".join(text.split())))
+
+
+def asks_to_repeat(text: str) -> bool:
+    """Whether an utterance asks the robot to say its last reply again ("what did you say")."""
+    return bool(_REPEAT_RE.match(" ".join(text.split())))
+
+
+def progressive(fragment: str) -> str:
+    """ "bring the mug to you" -> "bringing the mug to you" (a :func:`describe` fragment, said
+    of what is being done)."""
+    verb, _, rest = fragment.partition(" ")
+    if verb in _DOUBLED:
+        ing = verb + verb[-1] + "ing"
+    elif verb.endswith("e") and not verb.endswith(("ee", "ye", "oe")) and len(verb) > 2:
+        ing = verb[:-1] + "ing"
+    else:
+        ing = verb + "ing"
+    return f"{ing} {rest}".strip()
+
+
+_DOUBLED = frozenset(["put", "get", "sit", "stop", "run", "set", "cut", "shut", "drop", "grab", "plug"])
+
+
 def is_stop(text: str) -> bool:
     """Whether an utterance only tells the robot to stop what it is doing."""
     return bool(_STOP_RE.match(" ".join(text.split())))

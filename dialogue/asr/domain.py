@@ -95,6 +95,8 @@ OPERATOR_PHRASES: tuple[str, ...] = (
     # the map as a whole
     "what rooms are there", "which rooms do you know", "which places do you know", "what objects do you know",
     "what things do you know", "what can you bring me", "what can you get me",
+    # the robot's task, and its last reply
+    "what are you doing", "are you busy", "are you done", "what did you say", "pardon", "say that again",
     # answers to the robot's questions ("Do you mean the water bottle?", "Which can do you mean?")
     "yes", "yes please", "no", "no thanks", "never mind", "nothing", "forget it",
     "the red one", "the blue one", "the yellow one", "the green one", "the white one", "the black one",

@@ -202,6 +202,27 @@ def test_it_and_there_name_what_a_command_before_named(console, monkeypatch):
     )
 
 
+def test_what_the_robot_is_doing_and_what_it_said(console):
+    """ "what are you doing" says the running task ("I am bringing the banana to you"), "are you
+    busy" answers yes or no, "what did you say" says the last reply again."""
+    _, feature, client = console
+    feature.executor.cancel()
+    assert command(client, "what are you doing")["reply"].startswith("Nothing at the moment.")
+    assert command(client, "are you busy?")["reply"].startswith("No.")
+    said = command(client, "go to the kitchen and bring me the banana")["reply"]
+    assert said == "I will go to the kitchen and then bring the banana to you."
+    body = command(client, "what are you doing?")
+    assert body["reply"] == "I am going to the kitchen and then bringing the banana to you."
+    assert body["actions"] == [{"step": "answer", "command": "Say", "text": body["reply"]}]
+    assert command(client, "are you done")["reply"].startswith("No. I am going to the kitchen")
+    assert (
+        command(client, "pardon?")["reply"]
+        == "No. I am going to the kitchen and then bringing the banana to you."
+    )
+    command(client, "stop")
+    assert command(client, "what are you doing")["reply"].startswith("Nothing at the moment.")
+
+
 def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console, monkeypatch):
     """ "what rooms are there" was "I do not know whether what rooms are there"; "where is the
     kitchen" was "The kitchen is in the kitchen area"."""

@@ -4,12 +4,15 @@ from dialogue.manager import (
     again_with,
     also_phrase,
     asks_about_robot,
+    asks_to_repeat,
+    asks_what_doing,
     asks_what_is_held,
     be_for,
     describe,
     inventory_question,
     is_stop,
     offer_for,
+    progressive,
     wanted_thing,
 )
 
@@ -667,3 +670,14 @@ def test_and_the_banana_says_the_command_before_again_of_it():
         "to the couch"
     )
     assert DialogueManager().respond("and the banana", []).kind == "not_understood"  # nothing said before
+
+
+def test_questions_of_the_task_and_of_the_last_reply():
+    assert asks_what_doing("what are you doing?") and asks_what_doing("robot, are you busy")
+    assert asks_what_doing("where are you going") and not asks_what_doing("where are you")
+    assert asks_to_repeat("what did you say?") and asks_to_repeat("could you repeat that please")
+    assert asks_to_repeat("pardon?") and not asks_to_repeat("repeat after me")
+    assert progressive("bring the mug to you") == "bringing the mug to you"
+    assert progressive("put the book on the shelf") == "putting the book on the shelf"
+    assert progressive("take the banana") == "taking the banana"
+    assert progressive("see the kitchen") == "seeing the kitchen"
