@@ -76,6 +76,11 @@ UTTERANCES: list[tuple[str, bool]] = [
     ("which things do you know", False),
     ("i would like a drink please", False),
     ("can i have the coffee mug please", False),
+    # the robot's task and its last reply
+    ("what are you doing", True),
+    ("what did you say", True),
+    ("robot what are you doing now", False),
+    ("sorry what did you say", False),
 ]
 #: utterances that answer a question of the robot's: understood with one open
 ANSWERS = frozenset(
@@ -98,7 +103,13 @@ def main() -> None:
     from dialogue.asr.domain import normalize_text
     from dialogue.asr.metrics import score as wer_score
     from dialogue.asr.pocketsphinx_engine import PocketsphinxConfig, PocketsphinxEngine
-    from dialogue.manager import DialogueManager, asks_what_is_held, inventory_question
+    from dialogue.manager import (
+        DialogueManager,
+        asks_to_repeat,
+        asks_what_doing,
+        asks_what_is_held,
+        inventory_question,
+    )
     from dialogue.nlu.parser import FrameParser
 
     runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
@@ -118,8 +129,13 @@ def main() -> None:
     from dialogue.frames import CommandFrame
 
     def understood(text: str, answer: bool = False) -> bool:
-        if asks_what_is_held(text) or inventory_question(text):  # the console answers these itself
-            return True
+        if (
+            asks_what_is_held(text)
+            or inventory_question(text)
+            or asks_what_doing(text)
+            or asks_to_repeat(text)
+        ):
+            return True  # the console answers these itself
         manager = DialogueManager()
         if answer:  # "I know of no can of beans. Which can do you mean: ...?" is open
             asked = CommandFrame("Bringing", {"Beneficiary": "me", "Theme": "the can of beans"})
