@@ -217,6 +217,28 @@ def where_question(text: str) -> CommandFrame | None:
     )
 
 
+# "show me the kitchen", "show me where the banana is": HuRIC has no "show"; the robot leads the
+# user there, or says where it is
+_SHOW_RE = re.compile(
+    r"^(?:(?:hey|ok|okay|robot|please|can you|could you|would you)\W*\s*)*show me\s+"
+    r"(?:where\s+(?P<where>.+?)\s+(?:is|are)|the way to\s+(?P<way>.+?)|(?P<thing>(?:the|my|your|a|an)\s.+?))"
+    r"(?:\W+please)?\W*$",
+    re.IGNORECASE,
+)
+
+
+def show_request(text: str) -> CommandFrame | None:
+    """ "show me the kitchen" as the Bringing that leads the user there ("take me to the
+    kitchen"), "show me where the banana is" as the Being_located it asks; else None."""
+    m = _SHOW_RE.match(" ".join(text.split()))
+    if m is None:
+        return None
+    if m.group("where"):
+        return CommandFrame("Being_located", {"Theme": m.group("where")}, lexical_unit="be")
+    place = m.group("way") or m.group("thing")
+    return CommandFrame("Bringing", {"Theme": "me", "Goal": f"to {place}"}, lexical_unit="take")
+
+
 def colour_question(text: str) -> CommandFrame | None:
     """ "is the banana yellow?" as the Being_in_category it asks (the Item and its colour),
     else None. The parser reads it as a Being_located of "the banana yellow", a Being_in_category
@@ -666,7 +688,7 @@ class DialogueManager:
         none, the verbs it did not know: "Sorry, I do not know how to throw.")."""
         frames = tuple(frames)
         # the whole utterance settles these: "look left", "is the banana yellow", "what is the mug on"
-        look = look_turn(text) or colour_question(text) or where_question(text)
+        look = look_turn(text) or colour_question(text) or where_question(text) or show_request(text)
         if look is not None:
             frames = (look,)
         elif frames:

@@ -223,6 +223,18 @@ def test_what_the_robot_is_doing_and_what_it_said(console):
     assert command(client, "what are you doing")["reply"].startswith("Nothing at the moment.")
 
 
+def test_show_me_takes_the_user_there(console, monkeypatch):
+    _, feature, client = console
+    feature.executor.cancel()
+    monkeypatch.setattr(feature.executor, "start", lambda plans, announce=None: None)  # plan only
+    body = command(client, "can you show me the book")
+    assert body["reply"] == "I will take you to the book."
+    assert [(a["step"], a["command"]) for a in body["actions"]] == [
+        ("take you to bookshelf", "GoTo"), ("answer", "Say")
+    ]  # fmt: skip
+    assert body["actions"][-1]["text"] == "Here is the book."
+
+
 def test_the_map_as_a_whole_is_listed_and_a_room_is_described(console, monkeypatch):
     """ "what rooms are there" was "I do not know whether what rooms are there"; "where is the
     kitchen" was "The kitchen is in the kitchen area"."""

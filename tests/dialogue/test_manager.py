@@ -13,6 +13,7 @@ from dialogue.manager import (
     is_stop,
     offer_for,
     progressive,
+    show_request,
     wanted_thing,
 )
 
@@ -681,3 +682,14 @@ def test_questions_of_the_task_and_of_the_last_reply():
     assert progressive("put the book on the shelf") == "putting the book on the shelf"
     assert progressive("take the banana") == "taking the banana"
     assert progressive("see the kitchen") == "seeing the kitchen"
+
+
+def test_show_me_leads_the_way_or_says_where():
+    turn = DialogueManager().respond("show me the kitchen", [])
+    assert turn.kind == "execute" and dict(turn.frames[0].items) == {"Theme": "me", "Goal": "to the kitchen"}
+    assert turn.reply == "I will take you to the kitchen."
+    assert show_request("can you show me where the banana is") == CommandFrame(
+        "Being_located", {"Theme": "the banana"}, lexical_unit="be"
+    )
+    assert show_request("show me the way to the living room").get("Goal") == "to the living room"  # type: ignore[union-attr]
+    assert show_request("show me") is None and show_request("show me something") is None
