@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import logging
-import re
 import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -109,10 +108,9 @@ class CommandFeature(Feature):
                 source,
                 "I am not holding anything." if held is None else f"I am holding the {held.name}.",
             )
-        if asks_what_doing(text):  # the robot's task
-            m = re.search(r"\b(?:are you (busy)|are you (?:done|finished)|have you finished)\b", text, re.I)
-            yes_no = None if m is None else ("busy" if m.group(1) else "done")
-            return self._tell(text, source, self.executor.doing(asked=yes_no))
+        task = asks_what_doing(text)
+        if task is not None:  # the robot's task ("are you busy": yes or no first)
+            return self._tell(text, source, self.executor.doing(asked=task))
         if asks_to_repeat(text):  # "what did you say": the last reply, again
             said = next((e["reply"] for e in reversed(self.log) if e["reply"]), None)
             return self._tell(text, source, said or "I have not said anything yet.")

@@ -65,6 +65,7 @@ class Step:
     description: str
     command: Command
     follow: str | None = None  # entity id of a tracked person to follow after ``command``
+    handed: str | None = None  # what a hand-over holds out to the user ("the banana")
 
     def to_dict(self) -> dict[str, str]:
         return {"step": self.description, "command": type(self.command).__name__}
@@ -108,9 +109,8 @@ class TaskExecutor:
         self._will_be: tuple[float, float, float] | None = None
         # whether an earlier frame of the command being planned drives the robot somewhere
         self._driven = False
-        # whether the frame planned last hands the user what the robot holds then (and whether
-        # the one being planned does)
-        self._handed_over = self._handing = False
+        # whether the frame planned last hands the user what the robot holds then
+        self._handed_over = False
         # the furniture each object was on when a plan picked it up: where "put it back" puts it
         self._taken_from: dict[str, str] = {}
         # the last thing and place the commands so far named: "where is the banana" - "bring it
@@ -987,9 +987,9 @@ class TaskExecutor:
                 Step("come back to you", GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad))
             )
             # Handing over: the robot holds it out; "release it" puts it down.
-            self._handing = True
+            thing = _text(theme)
             plan.steps.append(
-                Step(f"hand over {_text(theme)}", Say(text=f"Here is {_text(theme)}. Please take it."))
+                Step(f"hand over {thing}", Say(text=f"Here is {thing}. Please take it."), handed=thing)
             )
             return
         self._put(plan, target)
@@ -1020,7 +1020,6 @@ class TaskExecutor:
         odom = self._runtime.backend.latest_odometry
         self._will_be = None if odom is None else (odom.pose.x_m, odom.pose.y_m, odom.pose.yaw_rad)
         self._driven = False
-        self._handed_over = False  # a hand-over of a command before: the hand is full
         if odom is not None:
             self._world.user_place = Place(
                 name="you", x_m=odom.pose.x_m, y_m=odom.pose.y_m, yaw_rad=odom.pose.yaw_rad
@@ -1067,9 +1066,7 @@ class TaskExecutor:
                 counted = (frame.get("Theme") or "").lower().startswith("how many ")
                 place = None if counted and there is recalled_place else there
                 # ("over there" after a command before points somewhere: it is not the place named then)
-                said_there = (
-                    ("there", "in there") if place is recalled_place else ("there", "over there", "in there")
-                )
+                said_there = _THERE if place is recalled_place else _THERE_POINTED
                 groundings = [
                     self._in_area_said(_resolve_there(g, place, words=said_there), entities) for g in resolved
                 ]
@@ -1079,16 +1076,20 @@ class TaskExecutor:
                     frame = frame.with_elements(
                         [(k, _name_of(entity) if k == element else v) for k, v in frame.items]
                     )
-                self._handing = False
+                # whether the frame before ends handing something over, which a Bringing may put
+                # down first (a hand-over of a command before leaves the hand full)
+                last = plans[-1].steps[-1] if plans and plans[-1].steps else None
+                self._handed_over = last is not None and last.handed is not None
                 plan = self.plan(frame, groundings)
-                if self._handed_over and plan.steps and isinstance(plan.steps[0].command, PutDown):
+                if (
+                    last is not None
+                    and last.handed
+                    and plan.steps
+                    and isinstance(plan.steps[0].command, PutDown)
+                ):
                     # the hand-over before it is put down at once: not "Please take it"
-                    handed = plans[-1].steps[-1]
-                    words = handed.command.text if isinstance(handed.command, Say) else ""
-                    plans[-1].steps[-1] = replace(
-                        handed, command=Say(text=words.replace("Please take it.", "I will put it down here."))
-                    )
-                self._handed_over = self._handing  # for the next frame
+                    put = Say(text=f"Here is {last.handed}. I will put it down here.")
+                    plans[-1].steps[-1] = replace(last, command=put)
                 if recalled and plan.problem is None:
                     plan.chosen = recalled[0][1]
                 plans.append(plan)
@@ -1292,11 +1293,14 @@ def _recalled(memory: Grounding | None, entities: Sequence[Entity]) -> Grounding
     return None if now is None else replace(memory, entity=now)
 
 
+#: a "there" that names the place said before it; "over there" points somewhere (a gesture) unless
+#: the place was said in the same command
+_THERE = ("there", "in there")
+_THERE_POINTED = (*_THERE, "over there")
+
+
 def _resolve_there(
-    grounding: Grounding,
-    place: Grounding | None,
-    *,
-    words: tuple[str, ...] = ("there", "over there", "in there"),
+    grounding: Grounding, place: Grounding | None, *, words: tuple[str, ...] = _THERE_POINTED
 ) -> Grounding:
     """ "there" (`words`) as a place element is the place named before it in the same command."""
     if place is None or grounding.element not in _PLACE_ELEMENTS or grounding.entity is not None:

@@ -439,8 +439,11 @@ def ground_element(
         for w in _words(m)
     }
     unknown = tuple(w for w in content if w not in known)
-    category = category_of(text) if element not in ("Goal", "Source", "Location", "Area", "Path") else None
-    if category is not None and (not scored or scored[0][0] < 0.9):
+    weak = not scored or scored[0][0] < 0.9  # a name said outright wins over a kind
+    category = (
+        category_of(text) if weak and element not in ("Goal", "Source", "Location", "Area", "Path") else None
+    )
+    if category is not None:
         # "a drink": the things of that kind, not the sink its sound is close to; tied where several
         members = members_of(category, entities)
         if not members:

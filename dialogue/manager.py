@@ -207,11 +207,16 @@ _WHAT_IS_IT_AT = re.compile(
 )
 
 
+def _whole(pattern: re.Pattern[str], text: str) -> re.Match[str] | None:
+    """`pattern` matched against a whole utterance, its spaces made single."""
+    return pattern.match(" ".join(text.split()))
+
+
 def where_question(text: str) -> CommandFrame | None:
     """ "what is the mug next to?", "what is the banana on?" as the Being_located they ask
     (where the thing is), else None. The parser reads them as a Being_located of "what" at
     "next", or a Being_in_category of "what" and "the banana on"."""
-    m = _WHAT_IS_IT_AT.match(" ".join(text.split()))
+    m = _whole(_WHAT_IS_IT_AT, text)
     return (
         None if m is None else CommandFrame("Being_located", {"Theme": m.group("theme")}, lexical_unit="be")
     )
@@ -230,7 +235,7 @@ _SHOW_RE = re.compile(
 def show_request(text: str) -> CommandFrame | None:
     """ "show me the kitchen" as the Bringing that leads the user there ("take me to the
     kitchen"), "show me where the banana is" as the Being_located it asks; else None."""
-    m = _SHOW_RE.match(" ".join(text.split()))
+    m = _whole(_SHOW_RE, text)
     if m is None:
         return None
     if m.group("where"):
@@ -343,7 +348,7 @@ _HOLDING_RE = re.compile(
 
 def asks_what_is_held(text: str) -> bool:
     """Whether an utterance asks what the robot holds ("what are you holding?")."""
-    return bool(_HOLDING_RE.match(" ".join(text.split())))
+    return _whole(_HOLDING_RE, text) is not None
 
 
 # "what rooms are there", "which things do you know", "what can you bring me": asked of what the
@@ -365,7 +370,7 @@ _INVENTORY_KINDS = {"room": "areas", "area": "areas", "place": "places", "furnit
 def inventory_question(text: str) -> str | None:
     """What kind of thing an utterance asks the map to list ("which rooms do you know": "areas";
     "places", "furniture", "things"; "what can you bring me": "bring"), else None."""
-    m = _INVENTORY_RE.match(" ".join(text.split()))
+    m = _whole(_INVENTORY_RE, text)
     if m is None:
         return None
     if m.group("bring"):
@@ -377,8 +382,8 @@ def inventory_question(text: str) -> str | None:
 # "what are you doing", "are you busy": asked of the robot's task, not the map
 _DOING_RE = re.compile(
     r"^(?:(?:hey|ok|okay|robot|so|and)\W*\s*)*(?:what are you doing|what are you up to|where are you going"
-    r"|what(?: i|')s going on|are you busy|are you (?:done|finished)|have you finished|what(?: i|')s your task)"
-    r"(?:\s+(?:now|right now|robot))*\W*$",
+    r"|what(?: i|')s going on|(?P<busy>are you busy)|(?P<done>are you (?:done|finished)|have you finished)"
+    r"|what(?: i|')s your task)(?:\s+(?:now|right now|robot))*\W*$",
     re.IGNORECASE,
 )
 # "what did you say", "pardon?": the robot's last reply, again
@@ -390,14 +395,18 @@ _REPEAT_RE = re.compile(
 )
 
 
-def asks_what_doing(text: str) -> bool:
-    """Whether an utterance asks what the robot is doing ("what are you doing", "are you busy")."""
-    return bool(_DOING_RE.match(" ".join(text.split())))
+def asks_what_doing(text: str) -> Literal["doing", "busy", "done"] | None:
+    """How an utterance asks what the robot is doing: "doing" ("what are you doing"), "busy"
+    ("are you busy": yes or no), "done" ("are you done": no or yes); None where it does not."""
+    m = _whole(_DOING_RE, text)
+    if m is None:
+        return None
+    return "busy" if m.group("busy") else "done" if m.group("done") else "doing"
 
 
 def asks_to_repeat(text: str) -> bool:
     """Whether an utterance asks the robot to say its last reply again ("what did you say")."""
-    return bool(_REPEAT_RE.match(" ".join(text.split())))
+    return _whole(_REPEAT_RE, text) is not None
 
 
 def progressive(fragment: str) -> str:
@@ -418,7 +427,7 @@ _DOUBLED = frozenset(["put", "get", "sit", "stop", "run", "set", "cut", "shut", 
 
 def is_stop(text: str) -> bool:
     """Whether an utterance only tells the robot to stop what it is doing."""
-    return bool(_STOP_RE.match(" ".join(text.split())))
+    return _whole(_STOP_RE, text) is not None
 
 
 def second_person(text: str) -> str:
@@ -595,7 +604,7 @@ _PLACE_SLOTS = ("Goal", "Location", "Place", "Source", "Area")
 
 def also_phrase(text: str) -> str | None:
     """What an utterance adds to the command before ("and the banana": "the banana"), else None."""
-    m = _ALSO_RE.match(" ".join(text.split()))
+    m = _whole(_ALSO_RE, text)
     what = None if m is None else (m.group("a") or m.group("b"))
     if not what or what.lower() in _NOT_AN_OBJECT or what.lower() in _PRONOUNS:
         return None  # "me too", "and it"
