@@ -59,6 +59,10 @@ class ConsoleOptions:
     rate: float = 1.0
     connect: str | None = None
     namespace: str = "robot1"
+    # speech understanding (issue 3): the push-to-talk recogniser and the frame parser's model
+    asr_engine: str = "pocketsphinx"
+    vosk_model: Path | None = None
+    nlu_model: Path | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
@@ -69,6 +73,32 @@ class ConsoleOptions:
             raise ValueError(f"--map must be detector, rgs, cpc or sliding, got {self.map_method!r}")
         if self.duration_s is not None and self.duration_s <= 0:
             raise ValueError(f"duration_s must be positive, got {self.duration_s}")
+        self._check_speech()
+
+    def _check_speech(self) -> None:
+        """The speech options, checked before anything starts: a typo must not surface only when
+        the operator first holds Talk. Loading the engine itself waits for that first use."""
+        from dialogue.asr.base import AsrUnavailable
+        from dialogue.asr.registry import ENGINES
+        from dialogue.asr.vosk_engine import check_model_dir
+
+        if self.asr_engine not in ENGINES:
+            raise ValueError(f"--asr-engine must be one of {', '.join(ENGINES)}, got {self.asr_engine!r}")
+        if self.asr_engine == "vosk" and self.vosk_model is None:
+            raise ValueError(
+                "--asr-engine vosk needs --vosk-model DIR (an unpacked Vosk model such as "
+                "vosk-model-small-en-us-0.15; see docs/speech.md)"
+            )
+        if self.vosk_model is not None:
+            try:
+                check_model_dir(self.vosk_model)
+            except AsrUnavailable as exc:
+                raise ValueError(f"--vosk-model: {exc}") from None
+        if self.nlu_model is not None and not (self.nlu_model / "model.json").is_file():
+            raise ValueError(
+                f"--nlu-model {self.nlu_model}: not a frame-parser model directory (no model.json; "
+                "'hri nlu train --out DIR' writes one)"
+            )
 
     def backend_options(self) -> dict[str, Any]:
         if self.backend == "sim":

@@ -11,6 +11,7 @@ import base64
 import logging
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,8 +61,16 @@ class CommandFeature(Feature):
     name = "dialogue"
 
     def __init__(
-        self, runtime: ConsoleRuntime, *, parser: FrameParser | None = None, asr_engine: str = "pocketsphinx"
+        self,
+        runtime: ConsoleRuntime,
+        *,
+        parser: FrameParser | None = None,
+        asr_engine: str = "pocketsphinx",
+        vosk_model: Path | None = None,
+        nlu_model: Path | None = None,
     ) -> None:
+        """`asr_engine` / `vosk_model`: the recogniser of push-to-talk (created on first use);
+        `nlu_model`: a frame-parser model directory instead of the shipped one."""
         self._runtime = runtime
         # Features that know things (the semantic map, people) add their entities.
         self.world = ConsoleWorldModel(
@@ -75,6 +84,8 @@ class CommandFeature(Feature):
         self._lock = threading.Lock()
         self._asr: AsrEngine | None = None
         self._asr_engine = asr_engine
+        self._vosk_model = vosk_model
+        self._nlu_model = nlu_model
         self._asr_lock = threading.Lock()
         self.log: list[dict[str, Any]] = []
         if parser is not None:
@@ -86,7 +97,7 @@ class CommandFeature(Feature):
         try:
             from dialogue.nlu.parser import FrameParser, is_english_word
 
-            self._parser = FrameParser.load()
+            self._parser = FrameParser.load(self._nlu_model)
             self._parser.parse("go to the kitchen")  # warm up spaCy
             is_english_word("go")  # and the word list unknown verbs are checked against
         except Exception as exc:
@@ -260,7 +271,7 @@ class CommandFeature(Feature):
                 names = sorted(
                     {n for e in self.world.entities() for n in e.lexical_references if n.isascii()}
                 )
-                self._asr = create_engine(self._asr_engine, extra_names=names)
+                self._asr = create_engine(self._asr_engine, extra_names=names, vosk_model=self._vosk_model)
             result = self._asr.transcribe(samples, sample_rate_hz)
         self._runtime.events.add(
             "dialogue", f"heard ({result.engine}, rtf {result.rtf:.2f}): {result.text!r}"
@@ -270,6 +281,8 @@ class CommandFeature(Feature):
     def status(self) -> dict[str, Any]:
         return {
             "ready": self._parser is not None,
+            "asr_engine": self._asr_engine,
+            "nlu_model": str(self._nlu_model) if self._nlu_model is not None else "shipped",
             "busy": self.executor.current is not None,
             "task": self.executor.current,
             "last_result": self.executor.last_result,

@@ -123,7 +123,14 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .command_feature import CommandFeature
     from .replay_feature import issue8_features
 
-    features: list[Feature] = [CommandFeature(runtime)]
+    features: list[Feature] = [
+        CommandFeature(
+            runtime,
+            asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
+            vosk_model=getattr(options, "vosk_model", None),
+            nlu_model=getattr(options, "nlu_model", None),
+        )
+    ]
     features += issue8_features(runtime, options)  # replay controls, link, perception recording
     from .scene_feature import scene_features
 

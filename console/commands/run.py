@@ -81,6 +81,23 @@ def run(
         str | None, typer.Option(help="--backend zenoh: the robot agent's endpoint, e.g. tcp/HOST:7447.")
     ] = None,
     namespace: Annotated[str, typer.Option(help="--backend zenoh: the robot's namespace.")] = "robot1",
+    asr_engine: Annotated[
+        str,
+        typer.Option(
+            help="Speech recogniser of push-to-talk: pocketsphinx (default, the home's domain LM), "
+            "whisper (tiny.en) or vosk (--vosk-model)."
+        ),
+    ] = "pocketsphinx",
+    vosk_model: Annotated[
+        Path | None,
+        typer.Option(help="--asr-engine vosk: an unpacked Vosk model directory (docs/speech.md)."),
+    ] = None,
+    nlu_model: Annotated[
+        Path | None,
+        typer.Option(
+            help="Frame-parser model directory ('hri nlu train --out DIR'); default: the shipped one."
+        ),
+    ] = None,
 ) -> None:
     """Start the console: the robot backend behind the safety gate, the 3D view and the API.
 
@@ -113,6 +130,9 @@ def run(
             rate=rate,
             connect=connect,
             namespace=namespace,
+            asr_engine=asr_engine,
+            vosk_model=vosk_model,
+            nlu_model=nlu_model,
         )
     except ValueError as exc:
         typer.echo(f"hri run: {exc}", err=True)

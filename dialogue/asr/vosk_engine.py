@@ -36,6 +36,21 @@ class VoskConfig:
             raise ValueError("model_dir is required")
 
 
+def check_model_dir(path: str | Path) -> Path:
+    """`path` (user home expanded) if it looks like an unpacked Vosk model, else AsrUnavailable
+    saying what is wrong. Cheap: nothing is loaded (the console checks its options with it)."""
+    model_dir = Path(path).expanduser()
+    if not model_dir.is_dir():
+        raise AsrUnavailable(
+            f"Vosk model directory not found: {model_dir} (download and unpack a model, e.g. "
+            "vosk-model-small-en-us-0.15, and pass it with --vosk-model DIR; see docs/speech.md)"
+        )
+    missing = [d for d in _REQUIRED if not (model_dir / d).exists()]
+    if missing:
+        raise AsrUnavailable(f"{model_dir} is not a Vosk model directory (missing {', '.join(missing)}/)")
+    return model_dir
+
+
 class _VoskStream(AsrStream):
     def __init__(self, engine: VoskEngine) -> None:
         super().__init__(engine=engine.name, sample_rate_hz=engine.sample_rate_hz)
@@ -87,15 +102,7 @@ class VoskEngine(AsrEngine):
             import vosk
         except ImportError as err:
             raise AsrUnavailable(f"the vosk engine needs 'pip install vosk' ({err})") from None
-        model_dir = Path(config.model_dir).expanduser()
-        if not model_dir.is_dir():
-            raise AsrUnavailable(
-                f"Vosk model directory not found: {model_dir} (download and unpack a model, e.g. "
-                "vosk-model-small-en-us-0.15, and pass it with --vosk-model DIR; see docs/speech.md)"
-            )
-        missing = [d for d in _REQUIRED if not (model_dir / d).exists()]
-        if missing:
-            raise AsrUnavailable(f"{model_dir} is not a Vosk model directory (missing {', '.join(missing)}/)")
+        model_dir = check_model_dir(config.model_dir)
         vosk.SetLogLevel(-1)
         self._vosk: Any = vosk
         try:

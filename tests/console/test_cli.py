@@ -90,3 +90,17 @@ def test_bad_option_values_are_clear_errors(tmp_path):
     assert result.returncode == 2 and "--map must be" in result.stderr
     result = run_hri("run", "--headless", "--duration-s", "-1", env=env)
     assert result.returncode == 2 and "duration_s must be positive" in result.stderr
+
+
+def test_bad_speech_options_are_clear_errors(tmp_path):
+    env = {"HRI_DATA_DIR": str(tmp_path)}
+    result = run_hri("run", "--headless", "--asr-engine", "sphinx3", "--duration-s", "1", env=env)
+    assert (
+        result.returncode == 2 and "--asr-engine must be one of pocketsphinx, whisper, vosk" in result.stderr
+    )
+    result = run_hri("run", "--headless", "--asr-engine", "vosk", "--duration-s", "1", env=env)
+    assert result.returncode == 2 and "needs --vosk-model DIR" in result.stderr
+    result = run_hri("run", "--headless", "--asr-engine", "vosk", "--vosk-model", str(tmp_path), env=env)
+    assert result.returncode == 2 and "is not a Vosk model directory (missing am, conf/)" in result.stderr
+    result = run_hri("run", "--headless", "--nlu-model", str(tmp_path / "nowhere"), env=env)
+    assert result.returncode == 2 and "not a frame-parser model directory" in result.stderr
