@@ -31,6 +31,7 @@ from dialogue.manager import (
 )
 from robot_io.messages import Say
 
+from .annotations import AnnotationError, AnnotationStore
 from .executor import TaskExecutor
 from .features import Feature
 from .world_model import ConsoleWorldModel
@@ -55,6 +56,22 @@ class CommandRequest(BaseModel):
     text: str = Field(max_length=MAX_TEXT_CHARS, description="an English command, e.g. 'bring me the mug'")
 
 
+class AnnotationRequest(BaseModel):
+    """The frames a command should be understood as: a CFR line, or the frames as JSON."""
+
+    model_config = ConfigDict(extra="forbid")
+    text: str = Field(min_length=1, max_length=MAX_TEXT_CHARS, description="the command as said or typed")
+    cfr: str | None = Field(
+        default=None,
+        max_length=4 * MAX_TEXT_CHARS,
+        description='e.g. BRINGING(theme:"the mug",beneficiary:"me"); "" when the sentence is no command',
+    )
+    frames: list[dict[str, Any]] | None = Field(
+        default=None, max_length=20, description='or the frames: [{"frame": "Bringing", "elements": {...}}]'
+    )
+    source: str = Field(default="text", max_length=40, description="text, voice, 3D view, ...")
+
+
 class CommandFeature(Feature):
     """Owns the parser (loaded in the background at start), the dialogue and the executor."""
 
@@ -68,10 +85,13 @@ class CommandFeature(Feature):
         asr_engine: str = "pocketsphinx",
         vosk_model: Path | None = None,
         nlu_model: Path | None = None,
+        annotations_db: Path | None = None,
     ) -> None:
         """`asr_engine` / `vosk_model`: the recogniser of push-to-talk (created on first use);
-        `nlu_model`: a frame-parser model directory instead of the shipped one."""
+        `nlu_model`: a frame-parser model directory instead of the shipped one;
+        `annotations_db`: the SQLite file of command labels (None: kept in memory only)."""
         self._runtime = runtime
+        self.annotations = AnnotationStore(annotations_db if annotations_db is not None else ":memory:")
         # Features that know things (the semantic map, people) add their entities.
         self.world = ConsoleWorldModel(
             runtime.backend, sources=[lambda: [e for f in runtime.features for e in f.entities()]]
@@ -287,10 +307,39 @@ class CommandFeature(Feature):
             "task": self.executor.current,
             "last_result": self.executor.last_result,
             "log": self.log[-5:],
+            "annotations": self.annotations.count(),
         }
 
+    def annotate(self, body: AnnotationRequest) -> dict[str, Any]:
+        """Store what a command should have been understood as (AnnotationError if it does not fit
+        the sentence), with what the parser says of it now and the map it is said in."""
+        from dialogue.frames import CfrSyntaxError, CommandFrame, parse_cfr
+
+        if (body.cfr is None) == (body.frames is None):
+            raise AnnotationError(
+                "give the frames either as 'cfr' (a CFR line) or as 'frames' (JSON), not both"
+            )
+        try:
+            if body.cfr is not None:
+                frames = parse_cfr(body.cfr)
+            else:
+                frames = [CommandFrame.from_dict(d) for d in body.frames or ()]
+        except (CfrSyntaxError, ValueError) as exc:
+            raise AnnotationError(str(exc)) from None
+        entities = list(self.world.entities())
+        parsed: tuple = ()
+        if self._parser is not None:
+            with self._lock:
+                parsed = self._parser.parse(body.text, entities).frames
+        label = self.annotations.add(body.text, frames, parsed=parsed, source=body.source, entities=entities)
+        what = "confirmed" if not label.to_dict()["corrected"] else "corrected"
+        self._runtime.events.add(
+            "dialogue", f"label #{label.id} ({what}): {label.command.text} -> {label.cfr or 'no frame'}"
+        )
+        return label.to_dict()
+
     def router(self, require_token: Callable[..., None]) -> APIRouter:
-        from fastapi import APIRouter, Depends, HTTPException
+        from fastapi import APIRouter, Depends, HTTPException, Query
 
         router = APIRouter()
 
@@ -309,6 +358,40 @@ class CommandFeature(Feature):
             """Parse, ground and execute an English command; returns frames, CFR, reply, actions."""
             return self.handle(body.text)
 
+        @router.post("/api/annotations/commands", dependencies=[Depends(require_token)], status_code=201)
+        def add_label(body: AnnotationRequest) -> dict[str, Any]:
+            """Label a command with the frames it should be understood as (a training example)."""
+            try:
+                return self.annotate(body)
+            except AnnotationError as exc:
+                raise HTTPException(status_code=422, detail=str(exc)) from None
+
+        @router.get("/api/annotations/commands", dependencies=[Depends(require_token)])
+        def list_labels(limit: int = Query(50, ge=1, le=1000)) -> dict[str, Any]:
+            """The newest labels: ``{"count": all of them, "items": [...]}``."""
+            return {
+                "count": self.annotations.count(),
+                "items": [x.to_dict() for x in self.annotations.labels(limit=limit)],
+            }
+
+        @router.get("/api/annotations/commands/export", dependencies=[Depends(require_token)])
+        def export_labels(format: str = Query("jsonl", pattern="^(jsonl|huric)$")) -> Response:
+            """Every label as JSONL (``hri nlu train --corpus F.jsonl``) or a zip of HuRIC files."""
+            if format == "jsonl":
+                return Response(self.annotations.to_jsonl(), media_type="application/x-ndjson",
+                                headers={"Content-Disposition": 'attachment; filename="command-labels.jsonl"'})  # fmt: skip
+            return Response(self.annotations.to_huric_zip(), media_type="application/zip",
+                            headers={"Content-Disposition": 'attachment; filename="command-labels-huric.zip"'})  # fmt: skip
+
+        @router.delete(
+            "/api/annotations/commands/{label_id}", dependencies=[Depends(require_token)], status_code=204
+        )
+        def delete_label(label_id: int) -> Response:
+            """Remove one label."""
+            if not self.annotations.delete(label_id):
+                raise HTTPException(status_code=404, detail=f"no label {label_id}")
+            return Response(status_code=204)
+
         return router
 
     def panel(self, server: viser.ViserServer) -> DialogueLog:
@@ -321,6 +404,7 @@ class CommandFeature(Feature):
         self.executor.cancel()
         if self._asr is not None:
             self._asr.close()
+        self.annotations.close()
 
 
 class CommandBox:

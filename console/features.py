@@ -18,6 +18,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from dialogue.grounding import Entity
@@ -120,6 +121,8 @@ class WorkerThread:
 
 def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     """The console's features for this run (``options`` is the ConsoleOptions)."""
+    from .annotations import DB_NAME as ANNOTATIONS_DB
+    from .auth import default_data_dir
     from .command_feature import CommandFeature
     from .replay_feature import issue8_features
 
@@ -129,6 +132,7 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
             asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
             vosk_model=getattr(options, "vosk_model", None),
             nlu_model=getattr(options, "nlu_model", None),
+            annotations_db=Path(getattr(options, "data_dir", None) or default_data_dir()) / ANNOTATIONS_DB,
         )
     ]
     features += issue8_features(runtime, options)  # replay controls, link, perception recording

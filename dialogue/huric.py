@@ -9,6 +9,8 @@ that link tokens to map entities. Frame elements list their tokens directly::
 
 Token ids are 1-based; dependency heads use 0 for the root. Everything here is a frozen
 dataclass; malformed files raise :class:`HuricFormatError` naming the file.
+:func:`format_hrc` writes an example back in the same layout (``parse_hrc(format_hrc(x))``
+gives `x` again), for commands the operator annotates in the console.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ __all__ = [
     "HuricFrameElement",
     "HuricToken",
     "LexicalGrounding",
+    "format_hrc",
     "iter_hrc_files",
     "read_corpus",
     "read_hrc",
@@ -328,3 +331,68 @@ def iter_hrc_files(*roots: str | Path) -> Iterator[Path]:
 def read_corpus(*roots: str | Path) -> list[HuricExample]:
     """Read every `.hrc` file under the given directories (recursively), in a stable order."""
     return [read_hrc(p) for p in iter_hrc_files(*roots)]
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+def _token_list(parent: ET.Element, tag: str, token_ids: tuple[int, ...], **attrs: str) -> ET.Element:
+    elem = ET.SubElement(parent, tag, attrs)
+    for i in token_ids:
+        ET.SubElement(elem, "token", {"id": str(i)})
+    return elem
+
+
+def _command_xml(parent: ET.Element, cmd: HuricCommand) -> None:
+    elem = ET.SubElement(parent, "command")
+    ET.SubElement(elem, "sentence").text = cmd.sentence
+    tokens = ET.SubElement(elem, "tokens")
+    for t in cmd.tokens:
+        ET.SubElement(
+            tokens, "token", {"id": str(t.id), "lemma": t.lemma, "pos": t.pos, "surface": t.surface}
+        )
+    deps = ET.SubElement(elem, "dependencies")
+    for d in cmd.dependencies:
+        ET.SubElement(deps, "dep", {"from": str(d.head), "to": str(d.dependent), "type": d.type})
+    frames = ET.SubElement(ET.SubElement(elem, "semantics"), "frames")
+    for fr in cmd.frames:
+        frame = ET.SubElement(frames, "frame", {"name": fr.name})
+        _token_list(frame, "lexicalUnit", fr.lexical_unit)
+        elements = ET.SubElement(frame, "frameElements")
+        for fe in fr.elements:
+            head = {"semanticHead": str(fe.semantic_head)} if fe.semantic_head is not None else {}
+            _token_list(elements, "frameElement", fe.token_ids, type=fe.type, **head)
+
+
+def _entity_xml(parent: ET.Element, entity: HuricEntity) -> None:
+    elem = ET.SubElement(parent, "entity", {"atom": entity.atom, "type": entity.type})
+    attributes = ET.SubElement(elem, "attributes")
+    for name, values in (*entity.attributes, ("lexical_references", entity.lexical_references)):
+        attribute = ET.SubElement(attributes, "attribute", {"name": name})
+        for value in values:
+            ET.SubElement(attribute, "value").text = value
+    c = entity.coordinate
+    if c is not None:
+        ET.SubElement(
+            elem,
+            "coordinate",
+            {"angle": _number(c.angle), "x": _number(c.x), "y": _number(c.y), "z": _number(c.z)},
+        )
+
+
+def format_hrc(example: HuricExample) -> str:
+    """The `.hrc` XML text of an example, in the corpus's own layout (UTF-8 declaration, two-space
+    indent); :func:`parse_hrc` reads it back to an equal example (`path` aside)."""
+    root = ET.Element("huricExample", {"id": example.id})
+    commands = ET.SubElement(root, "commands")
+    for cmd in example.commands:
+        _command_xml(commands, cmd)
+    entities = ET.SubElement(ET.SubElement(root, "semanticMap"), "entities")
+    for entity in example.entities:
+        _entity_xml(entities, entity)
+    groundings = ET.SubElement(root, "lexicalGroundings")
+    for g in example.groundings:
+        ET.SubElement(groundings, "lexicalGrounding", {"atom": g.atom, "tokenId": str(g.token_id)})
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -98,16 +98,104 @@ $("command-form").addEventListener("submit", async (e) => {
   if (!text) return;
   $("command-reply").textContent = "…";
   const body = await post("/api/command", { text });
-  showCommandResult(body);
+  showCommandResult(body, text, "text");
   $("command-text").value = "";
 });
 
-function showCommandResult(body) {
+function showCommandResult(body, said, source) {
   if (!body || !("reply" in body)) { $("command-reply").textContent = "command failed"; return; }
   $("command-cfr").textContent = body.cfr || "(no frames)";
   $("command-reply").textContent = `robot: ${body.reply}`;
   if ($("speak").checked) speak(body.reply);
+  const text = body.text || said;
+  if (text) addExchange(text, body.cfr || "", body.reply, source);
 }
+
+// The dialogue log: each exchange can be labelled with the frames it should have had.
+function addExchange(text, cfr, reply, source) {
+  const li = document.createElement("li");
+  const line = (cls, content) => {
+    const p = document.createElement("div");
+    p.className = cls;
+    p.textContent = content;
+    li.append(p);
+    return p;
+  };
+  line("said", `${source === "voice" ? "you (voice)" : "you"}: ${text}`);
+  line("cfr", cfr || "(no frames)");
+  line("reply", `robot: ${reply}`);
+  const form = document.createElement("form");
+  form.className = "label-form";
+  form.hidden = true;
+  const editor = document.createElement("textarea");
+  editor.rows = 3;
+  editor.value = cfr;
+  editor.spellcheck = false;
+  editor.setAttribute("aria-label", "frames as a CFR line");
+  const save = document.createElement("button");
+  save.type = "submit";
+  save.textContent = "Save label";
+  const cancel = document.createElement("button");
+  cancel.type = "button";
+  cancel.textContent = "Cancel";
+  form.append(editor, save, cancel);
+  const bar = document.createElement("div");
+  bar.className = "label-bar";
+  const right = document.createElement("button");
+  right.className = "right";
+  right.textContent = "right";
+  right.title = "The frames are right: keep this as a training example";
+  const correct = document.createElement("button");
+  correct.className = "correct";
+  correct.textContent = "correct";
+  correct.title = 'Write the frames it should have had, e.g. BRINGING(theme:"the mug",beneficiary:"me")';
+  const state = document.createElement("span");
+  state.className = "label-state";
+  bar.append(right, correct, state);
+  li.append(bar, form);
+  const label = async (frames) => {
+    state.textContent = "saving…";
+    const response = await fetch("/api/annotations/commands", {
+      method: "POST",
+      headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+      body: JSON.stringify({ text, cfr: frames, source }),
+    });
+    if (response.status === 401) { askToken(); state.textContent = "not saved: the token is needed"; return; }
+    const body = await response.json().catch(() => ({}));
+    if (response.status !== 201) {
+      const detail = typeof body.detail === "string" ? body.detail : JSON.stringify(body.detail);
+      state.textContent = `not saved: ${detail}`;
+      state.classList.add("error");
+      return;
+    }
+    state.classList.remove("error");
+    state.textContent = `saved as label #${body.id}${body.corrected ? " (corrected)" : ""}`;
+    form.hidden = true;
+    li.querySelector(".cfr").textContent = body.cfr || "(no frames)";
+    $("label-count").textContent = String(Number($("label-count").textContent) + 1);
+  };
+  right.addEventListener("click", () => label(cfr));
+  correct.addEventListener("click", () => { form.hidden = false; editor.focus(); });
+  cancel.addEventListener("click", () => { form.hidden = true; });
+  form.addEventListener("submit", (e) => { e.preventDefault(); label(editor.value.trim()); });
+  const list = $("dialogue");
+  list.prepend(li);
+  while (list.children.length > 30) list.lastChild.remove();
+}
+
+async function download(format) {
+  const response = await fetch(`/api/annotations/commands/export?format=${format}`,
+    { headers: { Authorization: `Bearer ${token}` } });
+  if (response.status === 401) { askToken(); return; }
+  const url = URL.createObjectURL(await response.blob());
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = format === "jsonl" ? "command-labels.jsonl" : "command-labels-huric.zip";
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+$("export-jsonl").addEventListener("click", (e) => { e.preventDefault(); download("jsonl"); });
+$("export-huric").addEventListener("click", (e) => { e.preventDefault(); download("huric"); });
 
 async function speak(text) {
   const response = await fetch("/api/tts", {
@@ -179,6 +267,7 @@ function showStatus(s) {
   $("latency").textContent = s.latency_ms === null ? "latency –" : `latency ${s.latency_ms.toFixed(0)} ms`;
   $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
   $("room").textContent = s.room ? `room: ${s.room}` : "";
+  if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
   $("estop").classList.toggle("engaged", s.estop);
   $("estop").textContent = s.estop ? "E-STOP ENGAGED" : "EMERGENCY STOP";
   $("release").hidden = !s.estop;
@@ -205,7 +294,7 @@ function connect() {
     const data = JSON.parse(msg.data);
     if (data.type === "status") { showStatus(data.status); addEvents(data.events); }
     else if (data.type === "command") {
-      showCommandResult(data);
+      showCommandResult(data, data.heard, "voice");
       if (data.heard !== undefined) $("command-text").placeholder = `heard: ${data.heard || "(nothing)"}`;
     } else if (data.type === "error") { $("command-reply").textContent = `error: ${JSON.stringify(data.detail)}`; }
   };

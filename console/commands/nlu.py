@@ -11,6 +11,8 @@ import typer
 if TYPE_CHECKING:
     from dialogue.nlu import FrameParser
 
+    from ..annotations import AnnotationStore
+
 app = typer.Typer(
     help="Natural-language understanding: sentences -> HuRIC command frames (CRF over spaCy).",
     no_args_is_help=True,
@@ -211,3 +213,119 @@ def evaluate(
         typer.echo(json.dumps(report.to_dict()))
     else:
         typer.echo(report.format_table())
+
+
+annotations_app = typer.Typer(
+    help="Commands the operator labelled with the frames they should have had (the console's "
+    "dialogue log): list, add, delete, and export them for 'hri nlu train --corpus'.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(annotations_app, name="annotations")
+
+DbOpt = Annotated[
+    Path | None,
+    typer.Option(help="The labels' database (default: annotations.sqlite in the console's data dir)."),
+]
+
+
+def _store(db: Path | None, *, create: bool = False) -> AnnotationStore:
+    from ..annotations import DB_NAME, AnnotationError, AnnotationStore
+    from ..auth import default_data_dir
+
+    path = db if db is not None else default_data_dir() / DB_NAME
+    if not create and not path.is_file():
+        typer.echo(
+            f"no annotations database at {path} (the console creates it when a command is first labelled)",
+            err=True,
+        )
+        raise typer.Exit(1)
+    try:
+        return AnnotationStore(path)
+    except AnnotationError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(1) from None
+
+
+@annotations_app.command("list")
+def list_annotations(
+    db: DbOpt = None,
+    limit: Annotated[int, typer.Option(min=1, help="Show the N newest.")] = 50,
+    json_output: Annotated[bool, typer.Option("--json", help="Print one JSON array of the labels.")] = False,
+) -> None:
+    """The newest labels: sentence, the frames it should have, and what the parser had said."""
+    with _store(db) as store:
+        labels = store.labels(limit=limit)
+        total = store.count()
+    if json_output:
+        typer.echo(json.dumps([lab.to_dict() for lab in labels]))
+        return
+    for lab in labels:
+        typer.echo(f"#{lab.id} [{lab.source}] {lab.command.text}")
+        typer.echo(f"    label:  {lab.cfr or '(no frame)'}")
+        if lab.cfr != lab.parsed_cfr:
+            typer.echo(f"    parser: {lab.parsed_cfr or '(no frame)'}")
+    typer.echo(f"{len(labels)} of {total} labels shown")
+
+
+@annotations_app.command("add")
+def add_annotation(
+    text: Annotated[str, typer.Argument(help='The command, e.g. "veer to the left".')],
+    cfr: Annotated[
+        str,
+        typer.Argument(
+            help='Its frames as a CFR line, e.g. CHANGE_DIRECTION(direction:"to the left"); "" for none.'
+        ),
+    ],
+    db: DbOpt = None,
+) -> None:
+    """Label one command from the command line (the console's dialogue log does the same)."""
+    from dialogue.frames import CfrSyntaxError, parse_cfr
+
+    from ..annotations import AnnotationError
+
+    try:
+        frames = parse_cfr(cfr)
+    except CfrSyntaxError as exc:
+        raise typer.BadParameter(str(exc), param_hint="CFR") from None
+    parsed = _load_parser(None).parse(text).frames
+    with _store(db, create=True) as store:
+        try:
+            label = store.add(text, frames, parsed=parsed, source="cli")
+        except AnnotationError as exc:
+            typer.echo(f"not stored: {exc}", err=True)
+            raise typer.Exit(1) from None
+    typer.echo(
+        f"#{label.id} {label.cfr or '(no frame)'}"
+        + ("" if label.cfr == label.parsed_cfr else f"  (parser: {label.parsed_cfr or 'no frame'})")
+    )
+
+
+@annotations_app.command("delete")
+def delete_annotation(
+    label_id: Annotated[int, typer.Argument(help="The label's id (see list).")], db: DbOpt = None
+) -> None:
+    """Remove one label."""
+    with _store(db) as store:
+        if not store.delete(label_id):
+            typer.echo(f"no label {label_id}", err=True)
+            raise typer.Exit(1)
+    typer.echo(f"deleted #{label_id}")
+
+
+@annotations_app.command("export")
+def export_annotations(
+    out: Annotated[Path, typer.Option(help="A .jsonl file, or a directory for HuRIC .hrc files.")],
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", help="jsonl or huric (default: jsonl for a .jsonl path, else huric)."),
+    ] = None,
+    db: DbOpt = None,
+) -> None:
+    """Write every label for training: 'hri nlu train --corpus OUT' reads either format."""
+    fmt = fmt or ("jsonl" if out.suffix == ".jsonl" else "huric")
+    if fmt not in ("jsonl", "huric"):
+        raise typer.BadParameter("choose jsonl or huric", param_hint="--format")
+    with _store(db) as store:
+        n = store.export(out, fmt=fmt)
+    typer.echo(f"{n} labels written to {out} ({fmt})")

@@ -13,10 +13,25 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..frames import CommandFrame
+from ..frames import FRAME_ELEMENTS, FRAME_NAMES, CommandFrame
 from ..grounding import Entity, entities_from_huric
-from ..huric import HuricExample, iter_hrc_files, read_hrc
+from ..huric import (
+    Coordinate,
+    Dependency,
+    HuricCommand,
+    HuricEntity,
+    HuricExample,
+    HuricFrame,
+    HuricFrameElement,
+    HuricToken,
+    iter_hrc_files,
+    read_hrc,
+)
+
+if TYPE_CHECKING:
+    from .analysis import Token
 
 __all__ = [
     "FRAMENET_EXEMPLARS_PATH",
@@ -24,11 +39,15 @@ __all__ = [
     "AnnotatedCommand",
     "AnnotatedElement",
     "AnnotatedFrame",
+    "annotate",
     "from_huric",
+    "from_json_object",
     "load_annotated",
     "read_json_list",
     "read_jsonl",
     "supplement_commands",
+    "to_huric",
+    "to_json_object",
 ]
 
 
@@ -119,7 +138,9 @@ def _locate(text: str, span: str, after: int = 0) -> tuple[int | None, int | Non
     return (found.start(), found.end()) if found else (None, None)
 
 
-def _from_json(obj: object, where: str) -> AnnotatedCommand:
+def from_json_object(obj: object, where: str) -> AnnotatedCommand:
+    """One ``{"text", "frames", "group"?}`` object (a JSONL line) as a command; `where` names it
+    in the ValueError raised when it is malformed."""
     if not isinstance(obj, dict) or not isinstance(obj.get("text"), str):
         raise ValueError(f"{where}: expected an object with a 'text' string")
     text: str = obj["text"]
@@ -154,7 +175,7 @@ def read_jsonl(path: str | Path) -> list[AnnotatedCommand]:
             obj = json.loads(line)
         except json.JSONDecodeError as err:
             raise ValueError(f"{where}: not JSON: {err}") from None
-        out.append(_from_json(obj, where))
+        out.append(from_json_object(obj, where))
     return out
 
 
@@ -167,7 +188,7 @@ def read_json_list(path: str | Path) -> list[AnnotatedCommand]:
         raise ValueError(f"{path}: cannot read JSON: {err}") from None
     if not isinstance(data, list):
         raise ValueError(f"{path}: expected a JSON list of commands")
-    return [_from_json(obj, f"{path}[{i}]") for i, obj in enumerate(data)]
+    return [from_json_object(obj, f"{path}[{i}]") for i, obj in enumerate(data)]
 
 
 #: Hand-written commands for the frames HuRIC has (almost) no examples of (Manipulation,
@@ -202,3 +223,167 @@ def load_annotated(paths: Iterable[str | Path]) -> list[AnnotatedCommand]:
         else:
             out.extend(from_huric(read_hrc(f)) for f in iter_hrc_files(p))
     return out
+
+
+# --- commands the operator annotates (the console's dialogue log) ---------------------------
+
+#: Words that evoke no frame of their own, skipped when a frame's lexical unit is looked for.
+_NO_CONTENT = frozenset({"DET", "PRON", "PUNCT", "ADP", "CCONJ", "SCONJ", "INTJ", "PART", "SPACE"})
+_NOT_EVOKING = frozenset(
+    {"be", "do", "can", "could", "would", "will", "shall", "should", "may", "might", "must"}
+)
+
+
+def annotate(
+    text: str,
+    frames: Iterable[CommandFrame],
+    *,
+    group: str = "console",
+    source: str = "",
+    entities: Iterable[Entity] = (),
+) -> AnnotatedCommand:
+    """A gold command from a sentence and the frames an operator says it has (the CFR line of
+    the dialogue log, corrected). Raises ValueError saying what is wrong: a frame or element
+    name HuRIC does not have, or a span that is not words of the sentence.
+
+    Each frame's lexical unit is the word of its `lexical_unit` lemma ("bring" finds
+    "brought"), else the verb nearest before its first element that none of its elements
+    holds; each span is its first whole-word occurrence after that word (else anywhere), as
+    :func:`read_jsonl` locates them. A frame without elements and without a verb has no lexical
+    unit (HuRIC allows an empty one). `frames` may be empty: "no command here" is a label too."""
+    from .analysis import analyse
+
+    clean = " ".join(str(text).split())
+    if not clean:
+        raise ValueError("the sentence is empty")
+    frames = list(frames)
+    tokens = analyse(clean)
+    out = []
+    for frame in frames:
+        if frame.frame not in FRAME_NAMES:
+            raise ValueError(f"unknown frame {frame.frame!r}; HuRIC's frames are {', '.join(FRAME_NAMES)}")
+        located = []
+        for etype, span in frame.items:
+            if etype not in FRAME_ELEMENTS:
+                raise ValueError(f"{frame.frame}: unknown frame element {etype!r}")
+            start, end = _locate(clean, span)
+            if start is None or end is None:
+                raise ValueError(f'{frame.frame}.{etype}: "{span}" is not words of the sentence')
+            located.append((etype, span, start))
+        lu = _lexical_unit(tokens, frame, located)
+        after = lu[0][1] if lu else 0
+        elements = []
+        for etype, span, _ in located:
+            start, end = _locate(clean, span, after if span.lower() != "you" else 0)
+            elements.append(AnnotatedElement(etype, clean[start:end], start, end))
+        out.append(AnnotatedFrame(frame.frame, tuple(elements), lu))
+    return AnnotatedCommand(clean, tuple(out), source=source, group=group, entities=tuple(entities))
+
+
+def _lexical_unit(
+    tokens: list, frame: CommandFrame, located: list[tuple[str, str, int]]
+) -> tuple[tuple[int, int], ...]:
+    """The character spans of the words that evoke `frame` (see :func:`annotate`): a verb and
+    its particle ("pick ... up", "turn on"); () when none."""
+    t = _evoking_token(tokens, frame, located)
+    if t is None:
+        return ()
+    taken = {i for _, span, start in located for i in range(start, start + len(span))}
+    words = [t] + [p for p in tokens if p.head == t.i and p.dep == "prt" and p.idx not in taken]
+    return tuple((w.idx, w.idx + len(w.text)) for w in sorted(words, key=lambda w: w.i))
+
+
+def _evoking_token(
+    tokens: list[Token], frame: CommandFrame, located: list[tuple[str, str, int]]
+) -> Token | None:
+    """The token that evokes `frame`, or None."""
+    inside: set[int] = set()
+    for _, span, start in located:
+        inside.update(range(start, start + len(span)))
+    free = [t for t in tokens if t.idx not in inside]
+    if frame.lexical_unit:
+        named = [t for t in free if frame.lexical_unit in (t.lemma, t.lower)]
+        if named:
+            first = min((start for *_, start in located), default=named[0].idx)
+            before = [t for t in named if t.idx < first]
+            return before[-1] if before else named[0]
+    verbs = [t for t in free if t.pos in ("VERB", "AUX") and t.lemma not in _NOT_EVOKING]
+    verbs = verbs or [t for t in free if t.pos in ("VERB", "AUX")]
+    # a verb the tagger took for a noun ("veer to the left"): the content word before the elements
+    verbs = verbs or [t for t in free if t.pos not in _NO_CONTENT and t.lower not in ("please", "robot")]
+    if not verbs:
+        return None
+    first = min((start for *_, start in located), default=verbs[0].idx)
+    before = [t for t in verbs if t.idx < first]
+    return before[-1] if before else verbs[0]
+
+
+def _semantic_head(tokens: list[Token], ids: tuple[int, ...]) -> int:
+    """The 1-based id of a span's semantic head as HuRIC marks it: the span's syntactic head,
+    and for a prepositional phrase its object ("kitchen" of "to the kitchen")."""
+    inside = {i - 1 for i in ids}
+    tops = [i for i in sorted(inside) if tokens[i].head == i or tokens[i].head not in inside]
+    head = tops[0] if tops else max(inside)
+    while tokens[head].pos == "ADP":
+        objects = [t.i for t in tokens if t.i in inside and t.head == head and t.dep == "pobj"]
+        if not objects:
+            break
+        head = objects[0]
+    return head + 1
+
+
+def to_json_object(command: AnnotatedCommand) -> dict[str, object]:
+    """A command as one line of the JSONL format :func:`read_jsonl` reads (the lexical unit as
+    its words of the sentence)."""
+    frames = []
+    for fr in command.frames:
+        obj: dict[str, object] = {"frame": fr.name, "elements": {e.type: e.text for e in fr.elements}}
+        if fr.lexical_unit:  # "turn on"; of "pick the mug up" the verb (JSONL has one phrase)
+            whole = command.text[fr.lexical_unit[0][0] : fr.lexical_unit[-1][1]]
+            words = " ".join(command.text[s:e] for s, e in fr.lexical_unit)
+            obj["lexical_unit"] = whole if whole == words else words.split()[0]
+        frames.append(obj)
+    out: dict[str, object] = {"text": command.text, "frames": frames}
+    if command.group:
+        out["group"] = command.group
+    return out
+
+
+def to_huric(command: AnnotatedCommand, example_id: str) -> HuricExample:
+    """A command as a HuRIC example: spaCy's tokens (Penn tags, lemmas) and dependencies, each
+    frame element's tokens with its syntactic head as the semantic head, the lexical unit's
+    tokens, and the map the command was given in. Spans without offsets cannot be written:
+    ValueError."""
+    from .analysis import analyse
+
+    tokens = analyse(command.text)
+    huric_tokens = tuple(HuricToken(t.i + 1, t.text, t.lemma, t.tag) for t in tokens)
+    deps = tuple(
+        Dependency(0 if t.head == t.i else t.head + 1, t.i + 1, "root" if t.head == t.i else t.dep.lower())
+        for t in tokens
+    )
+
+    def ids_of(start: int, end: int) -> tuple[int, ...]:
+        return tuple(t.i + 1 for t in tokens if t.idx < end and t.idx + len(t.text) > start)
+
+    frames = []
+    for fr in command.frames:
+        elements = []
+        for e in fr.elements:
+            if e.start is None or e.end is None:
+                raise ValueError(f'{fr.name}.{e.type}: "{e.text}" has no place in the sentence')
+            ids = ids_of(e.start, e.end)
+            elements.append(HuricFrameElement(e.type, ids, _semantic_head(tokens, ids)))
+        lu = tuple(i for s, e in fr.lexical_unit for i in ids_of(s, e))
+        frames.append(HuricFrame(fr.name, lu, tuple(elements)))
+    entities = tuple(
+        HuricEntity(
+            atom=e.id,
+            type=e.type,
+            lexical_references=e.lexical_references,
+            coordinate=Coordinate(*e.position_m, 0.0) if e.position_m is not None else None,
+        )
+        for e in command.entities
+    )
+    cmd = HuricCommand(command.text, huric_tokens, deps, tuple(frames))
+    return HuricExample(example_id, None, (cmd,), entities, ())

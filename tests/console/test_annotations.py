@@ -1,0 +1,239 @@
+"""Command labels: the operator corrects or confirms what the parser understood, the label goes
+to a real SQLite file, is exported as JSONL / HuRIC, and a model trained on it understands the
+command as labelled (in the console, via --nlu-model)."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import sqlite3
+import stat
+import zipfile
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from console import annotations as annotations_mod
+from console.annotations import AnnotationError, AnnotationStore
+from console.api import create_api
+from console.command_feature import CommandFeature
+from console.runtime import ConsoleRuntime
+from dialogue.frames import CommandFrame, parse_cfr
+from dialogue.grounding import Entity
+from dialogue.huric import read_hrc
+from dialogue.nlu.data import from_huric, load_annotated, read_jsonl
+
+TOKEN = "annotations-test-token-0123456789"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+MUG = Entity("mug_1", "Mug", ("coffee mug", "mug"), (1.5, -0.5, 0.8))
+
+
+def test_labels_persist_in_a_wal_file_only_this_user_reads(tmp_path: Path) -> None:
+    path = tmp_path / "annotations.sqlite"
+    with AnnotationStore(path) as store:
+        label = store.add(
+            "could you bring me the mug",
+            parse_cfr('BRINGING(beneficiary:"me",theme:"the mug")'),
+            parsed=parse_cfr('TAKING(theme:"the mug")'),
+            source="voice",
+            entities=[MUG],
+        )
+        assert label.id == 1 and label.to_dict()["corrected"] is True
+        store.add(
+            "go to the kitchen",
+            parse_cfr('MOTION(goal:"to the kitchen")'),
+            parsed=parse_cfr('MOTION(goal:"to the kitchen")'),
+        )
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+    with sqlite3.connect(path) as conn:
+        assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    with AnnotationStore(path) as store:  # reopened: nothing acknowledged was lost
+        labels = store.labels()
+        assert [lab.id for lab in labels] == [2, 1]  # newest first
+        first = labels[1]
+        assert first.source == "voice" and first.parsed_cfr == 'TAKING(theme:"the mug")'
+        assert first.cfr == 'BRINGING(beneficiary:"me",theme:"the mug")'
+        assert first.command.entities == (MUG,)  # the map the command was given in
+        assert labels[0].to_dict()["corrected"] is False  # a confirmation
+        assert store.delete(1) and not store.delete(1)
+        assert store.count() == 1
+
+
+def test_frames_that_do_not_fit_the_sentence_are_refused(tmp_path: Path) -> None:
+    with AnnotationStore(tmp_path / "a.sqlite") as store:
+        with pytest.raises(
+            AnnotationError, match=r'Motion\.Goal: "to the bathroom" is not words of the sentence'
+        ):
+            store.add("go to the kitchen", parse_cfr('MOTION(goal:"to the bathroom")'))
+        with pytest.raises(AnnotationError, match="unknown frame 'Flying'"):
+            store.add("go to the kitchen", parse_cfr('FLYING(goal:"to the kitchen")'))
+        with pytest.raises(AnnotationError, match="unknown frame element 'Speedy'"):
+            store.add("go to the kitchen", parse_cfr('MOTION(speedy:"to the kitchen")'))
+        with pytest.raises(AnnotationError, match="empty"):
+            store.add("   ", [])
+        assert store.count() == 0  # nothing half-written
+        label = store.add("hello robot", [])  # "no command here" is a label too
+        assert label.cfr == "" and label.command.frames == ()
+
+
+def test_the_store_is_bounded_and_a_foreign_file_is_a_clear_error(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(annotations_mod, "MAX_LABELS", 2)
+    with AnnotationStore(tmp_path / "a.sqlite") as store:
+        store.add("go to the kitchen", parse_cfr('MOTION(goal:"to the kitchen")'))
+        store.add("go to the bathroom", parse_cfr('MOTION(goal:"to the bathroom")'))
+        with pytest.raises(AnnotationError, match="holds 2 labels already"):
+            store.add("go to the bedroom", parse_cfr('MOTION(goal:"to the bedroom")'))
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"this is not a database" * 100)
+    with pytest.raises(AnnotationError, match="not an annotations database"):
+        AnnotationStore(junk)
+
+
+def test_exports_read_back_as_the_labels(tmp_path: Path) -> None:
+    cases = {
+        "take the box on the table on the couch": 'BRINGING(theme:"the box on the table",goal:"on the couch")',
+        "please pick the mug up": 'TAKING(theme:"the mug")',
+        "go to the kitchen and then bring it to me": 'MOTION(goal:"to the kitchen")#BRINGING(theme:"it",beneficiary:"to me")',
+        "veer to the left": 'CHANGE_DIRECTION(direction:"to the left")',
+    }
+    with AnnotationStore(tmp_path / "a.sqlite") as store:
+        for text, cfr in cases.items():
+            store.add(text, parse_cfr(cfr), entities=[MUG])
+        assert store.export(tmp_path / "labels.jsonl") == 4
+        assert store.export(tmp_path / "hrc", fmt="huric") == 4
+        archive = zipfile.ZipFile(io.BytesIO(store.to_huric_zip()))
+    jsonl = read_jsonl(tmp_path / "labels.jsonl")
+    assert {c.text: c.command_frames() for c in jsonl} == {t: parse_cfr(c) for t, c in cases.items()}
+    assert all(c.group == "console" for c in jsonl)
+    assert (
+        json.loads((tmp_path / "labels.jsonl").read_text().splitlines()[1])["frames"][0]["lexical_unit"]
+        == "pick"
+    )
+    files = sorted((tmp_path / "hrc").glob("*.hrc"))
+    assert [f.name for f in files] == ["console-1.hrc", "console-2.hrc", "console-3.hrc", "console-4.hrc"]
+    assert sorted(archive.namelist()) == [f"console/{f.name}" for f in files]
+    first = read_hrc(files[0])
+    frame = first.command.frames[0]
+    assert first.command.text_of(frame.lexical_unit) == "take"
+    theme = next(e for e in frame.elements if e.type == "Theme")
+    assert first.command.token(theme.semantic_head).surface == "box"  # the head HuRIC would mark
+    goal = next(e for e in frame.elements if e.type == "Goal")
+    assert first.command.token(goal.semantic_head).surface == "couch"  # a PP's head is its object
+    assert first.entities[0].lexical_references == ("coffee mug", "mug")
+    commands = load_annotated([tmp_path / "hrc"])
+    assert {c.text: c.command_frames() for c in commands} == {t: parse_cfr(c) for t, c in cases.items()}
+    second = read_hrc(files[1]).command
+    assert second.text_of(second.frames[0].lexical_unit) == "pick up"  # the verb and its particle
+    assert len(from_huric(read_hrc(files[1])).frames[0].lexical_unit) == 2  # two runs of words
+
+
+@pytest.fixture(scope="module")
+def shared_parser():
+    from dialogue.nlu.parser import FrameParser
+
+    return FrameParser.load()
+
+
+def _console(tmp_path: Path, parser=None, **kwargs):
+    runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
+    feature = CommandFeature(runtime, parser=parser, annotations_db=tmp_path / "annotations.sqlite", **kwargs)
+    runtime.add_feature(feature)
+    return runtime, feature
+
+
+def test_the_api_labels_commands_with_the_token(tmp_path: Path, shared_parser) -> None:
+    runtime, feature = _console(tmp_path, shared_parser)
+    client = TestClient(create_api(runtime, token=TOKEN))
+    body = {"text": "take the mug to the kitchen", "cfr": 'BRINGING(theme:"the mug",goal:"to the kitchen")'}
+    assert client.post("/api/annotations/commands", json=body).status_code == 401
+    assert client.get("/api/annotations/commands").status_code == 401
+    assert client.get("/api/annotations/commands/export").status_code == 401
+    assert client.delete("/api/annotations/commands/1").status_code == 401
+
+    response = client.post("/api/annotations/commands", json=body, headers=AUTH)
+    assert response.status_code == 201, response.text
+    label = response.json()
+    assert label["id"] == 1 and label["cfr"] == body["cfr"] and label["source"] == "text"
+    assert label["parsed_cfr"] == shared_parser.parse(body["text"], feature.world.entities()).cfr
+    as_json = {
+        "text": "where is the mug",
+        "frames": [{"frame": "Being_located", "elements": {"Theme": "the mug"}}],
+    }
+    assert client.post("/api/annotations/commands", json=as_json, headers=AUTH).status_code == 201
+
+    def refused(payload: dict) -> str:
+        r = client.post("/api/annotations/commands", json=payload, headers=AUTH)
+        assert r.status_code == 422, r.text
+        return json.dumps(r.json()["detail"])
+
+    assert "not words of the sentence" in refused({"text": "go to the kitchen", "cfr": 'MOTION(goal:"home")'})
+    assert "expected" in refused({"text": "go to the kitchen", "cfr": "MOTION(goal:kitchen"})
+    assert "either as 'cfr'" in refused({"text": "go home"})
+    assert "either as 'cfr'" in refused({**as_json, "cfr": ""})
+    assert "not a frame object" in refused({"text": "go home", "frames": [{"elements": {}}]})
+    refused({"text": "x" * 5000, "cfr": ""})  # oversized
+    refused({"text": "go", "cfr": "", "extra": 1})  # unknown field
+
+    listed = client.get("/api/annotations/commands", headers=AUTH).json()
+    assert listed["count"] == 2 and [x["id"] for x in listed["items"]] == [2, 1]
+    assert runtime.status()["dialogue"]["annotations"] == 2
+    what = "confirmed" if label["parsed_cfr"] == body["cfr"] else "corrected"
+    assert any(f"label #1 ({what}): take the mug" in e.text for e in runtime.events.since(0)[1])
+
+    exported = client.get("/api/annotations/commands/export?format=jsonl", headers=AUTH)
+    assert exported.headers["content-type"].startswith("application/x-ndjson")
+    lines = [json.loads(x) for x in exported.text.splitlines()]
+    assert [x["text"] for x in lines] == ["take the mug to the kitchen", "where is the mug"]
+    huric = client.get("/api/annotations/commands/export?format=huric", headers=AUTH)
+    assert huric.headers["content-type"] == "application/zip"
+    assert sorted(zipfile.ZipFile(io.BytesIO(huric.content)).namelist()) == [
+        "console/console-1.hrc",
+        "console/console-2.hrc",
+    ]
+    assert client.get("/api/annotations/commands/export?format=xml", headers=AUTH).status_code == 422
+
+    assert client.delete("/api/annotations/commands/1", headers=AUTH).status_code == 204
+    assert client.delete("/api/annotations/commands/1", headers=AUTH).status_code == 404
+    feature.close()
+    with AnnotationStore(tmp_path / "annotations.sqlite") as store:  # on disk, as acknowledged
+        assert [lab.command.text for lab in store.labels()] == ["where is the mug"]
+
+
+def test_a_model_trained_on_the_labels_understands_as_labelled(tmp_path: Path, shared_parser) -> None:
+    """The loop an operator runs: label in the console, export, train, start the console with
+    --nlu-model. A small model on the labels alone, so that the test trains in a second."""
+    from dialogue.nlu import train_parser
+
+    runtime, feature = _console(tmp_path, shared_parser)
+    client = TestClient(create_api(runtime, token=TOKEN))
+    labels = {
+        "veer to the left": 'CHANGE_DIRECTION(direction:"to the left")',
+        "veer to the right": 'CHANGE_DIRECTION(direction:"to the right")',
+        "go to the kitchen": 'MOTION(goal:"to the kitchen")',
+        "go to the bathroom": 'MOTION(goal:"to the bathroom")',
+        "bring me the mug": 'BRINGING(beneficiary:"me",theme:"the mug")',
+        "bring the book to me": 'BRINGING(theme:"the book",beneficiary:"to me")',
+    }
+    for text, cfr in labels.items():
+        assert (
+            client.post(
+                "/api/annotations/commands", json={"text": text, "cfr": cfr}, headers=AUTH
+            ).status_code
+            == 201
+        )
+    (tmp_path / "labels.jsonl").write_text(client.get("/api/annotations/commands/export", headers=AUTH).text)
+    feature.close()
+    model = train_parser([tmp_path / "labels.jsonl"], tmp_path / "model", 0, supplement=False)
+
+    runtime2, feature2 = _console(tmp_path / "second", nlu_model=model)
+    assert feature2._parser_ready.wait(60) and feature2._parser is not None
+    assert feature2.status()["nlu_model"] == str(model)
+    assert feature2._parser.parse("veer to the right").frames == (
+        CommandFrame("Change_direction", {"Direction": "to the right"}),
+    )
+    client2 = TestClient(create_api(runtime2, token=TOKEN))
+    reply = client2.post("/api/command", json={"text": "veer to the left"}, headers=AUTH).json()
+    assert reply["cfr"] == 'CHANGE_DIRECTION(direction:"to the left")'
+    feature2.close()
