@@ -172,6 +172,13 @@ function addExchange(text, cfr, reply, source) {
     state.textContent = `saved as label #${body.id}${body.corrected ? " (corrected)" : ""}`;
     form.hidden = true;
     li.querySelector(".cfr").textContent = body.cfr || "(no frames)";
+    li.querySelector(".was")?.remove();
+    if (body.corrected) {
+      const was = document.createElement("div");
+      was.className = "was";
+      was.textContent = `parser: ${body.parsed_cfr || "(no frames)"}`;
+      li.querySelector(".cfr").after(was);
+    }
     $("label-count").textContent = String(Number($("label-count").textContent) + 1);
   };
   right.addEventListener("click", () => label(cfr));

@@ -208,3 +208,63 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
         assert view.get_by_role("button", name="Forward").count() == 1
         browser.close()
+
+
+def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
+    """The dialogue log: a wrong parse corrected, a refused correction explained, a right one
+    confirmed, and the labels downloaded as JSONL that the trainer reads."""
+    from playwright.sync_api import sync_playwright
+
+    from dialogue.nlu.data import read_jsonl
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        page = browser.new_page(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+        page.goto(f"{console}/?token={TOKEN}")
+        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+        before = int(page.locator("#label-count").text_content())
+
+        def say(text: str):
+            page.locator("#command-text").fill(text)
+            page.locator("#command-form button[type=submit]").click()
+            entry = page.locator("#dialogue li").filter(has_text=f"you: {text}").first
+            entry.wait_for(timeout=60_000)
+            return entry
+
+        entry = say("where is the coffee mug?")
+        assert "BEING_LOCATED" in entry.locator(".cfr").text_content()
+        entry.get_by_role("button", name="correct").click()
+        editor = entry.locator("textarea")
+        assert "BEING_LOCATED" in editor.input_value()  # starts from what the parser said
+        editor.fill('LOCATING(sought_entity:"the moon")')
+        entry.get_by_role("button", name="Save label").click()
+        entry.locator(".label-state.error").wait_for(timeout=15_000)
+        assert "is not words of the sentence" in entry.locator(".label-state").text_content()
+        editor.fill('LOCATING(sought_entity:"the coffee mug")')
+        entry.get_by_role("button", name="Save label").click()
+        page.wait_for_function(
+            "[...document.querySelectorAll('.label-state')].some(e => e.textContent.includes('(corrected)'))",
+            timeout=15_000,
+        )
+        assert entry.locator(".cfr").text_content() == 'LOCATING(sought_entity:"the coffee mug")'
+        assert entry.locator("textarea").is_hidden()
+
+        assert "BEING_LOCATED" in entry.locator(".was").text_content()  # what the parser had said
+        entry = say("where is the book?")
+        entry.get_by_role("button", name="right").click()
+        entry.locator(".label-state").filter(has_text="saved as label").wait_for(timeout=15_000)
+        assert int(page.locator("#label-count").text_content()) == before + 2
+        page.screenshot(path=str(ARTIFACTS / "browser" / "labels.png"))
+
+        with page.expect_download() as download:
+            page.locator("#export-jsonl").click()
+        path = tmp_path / "labels.jsonl"
+        download.value.save_as(path)
+        browser.close()
+    labels = read_jsonl(path)
+    assert [c.text for c in labels][-2:] == ["where is the coffee mug?", "where is the book?"]
+    assert labels[-2].command_frames()[0].frame == "Locating"
+    listed = httpx.get(
+        f"{console}/api/annotations/commands", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=5
+    ).json()
+    assert listed["count"] == before + 2 and listed["items"][0]["corrected"] is False

@@ -77,3 +77,41 @@ def test_missing_file_is_reported(tmp_path: Path) -> None:
         read_hrc(tmp_path / "none.hrc")
     with pytest.raises(FileNotFoundError):
         read_corpus(tmp_path / "nowhere")
+
+
+def test_format_hrc_writes_back_every_corpus_file_exactly(huric_en: Path) -> None:
+    from dialogue.huric import format_hrc
+
+    examples = read_corpus(huric_en)
+    assert len(examples) == 527
+    for ex in examples:
+        text = format_hrc(ex)
+        assert text.startswith('<?xml version="1.0" encoding="UTF-8"?>\n<huricExample')
+        assert parse_hrc(text, path=ex.path) == ex, ex.path
+
+
+def test_annotate_rebuilds_huric_from_a_cfr_line(huric_en: Path) -> None:
+    """What the console stores from an operator's CFR line, against HuRIC's own annotation of
+    the same 527 sentences: the spans are found in the sentence, and the lexical unit and the
+    semantic head (which a CFR line does not give) are mostly HuRIC's."""
+    from dialogue.nlu.data import annotate, from_huric, to_huric
+
+    elements = same_span = same_head = frames = same_lu = 0
+    for ex in read_corpus(huric_en):
+        gold = from_huric(ex)
+        rebuilt = from_huric(to_huric(annotate(gold.text, gold.command_frames()), ex.id))
+        assert rebuilt.command_frames() == gold.command_frames()
+        for g, r in zip(gold.frames, rebuilt.frames, strict=True):
+            frames += 1
+            same_lu += [gold.text[s:e] for s, e in g.lexical_unit] == [
+                rebuilt.text[s:e] for s, e in r.lexical_unit
+            ]
+            # a CFR line holds one span per element type: HuRIC's two Themes of a frame are one
+            for ge, re_ in zip(g.elements, r.elements, strict=False):
+                elements += 1
+                same_span += (ge.start, ge.end) == (re_.start, re_.end)
+                same_head += (ge.start, ge.end, ge.head) == (re_.start, re_.end, re_.head)
+    # measured: 1099 elements, spans 0.992, span + head 0.930; 616 frames, lexical unit 0.909
+    assert same_span / elements > 0.985
+    assert same_head / elements > 0.92
+    assert same_lu / frames > 0.90
