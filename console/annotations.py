@@ -227,32 +227,39 @@ class AnnotationStore:
 
     # --- export: what `hri nlu train --corpus` reads ------------------------------------
 
+    def _hrc_files(self) -> list[tuple[str, str]]:
+        """(file name, HuRIC XML) per label, oldest first: ``console-<id>.hrc``."""
+        files = []
+        for lab in reversed(self.labels()):
+            name = f"console-{lab.id}"
+            files.append((f"{name}.hrc", format_hrc(to_huric(lab.command, name))))
+        return files
+
     def to_jsonl(self) -> str:
         """All labels, oldest first, one ``{"text", "frames", "group"}`` line each."""
         return "".join(json.dumps(to_json_object(lab.command)) + "\n" for lab in reversed(self.labels()))
 
     def to_huric_zip(self) -> bytes:
-        """All labels as HuRIC examples ``console-<id>.hrc`` (with the map each was given in),
-        in a zip archive under ``console/`` (the subcorpus name ``hri nlu eval`` reports)."""
+        """All labels as HuRIC examples (with the map each was given in), in a zip archive under
+        ``console/`` (the subcorpus name ``hri nlu eval`` reports)."""
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-            for lab in reversed(self.labels()):
-                name = f"console-{lab.id}"
-                archive.writestr(f"console/{name}.hrc", format_hrc(to_huric(lab.command, name)))
+            for name, xml in self._hrc_files():
+                archive.writestr(f"console/{name}", xml)
         return buffer.getvalue()
 
     def export(self, out: Path, *, fmt: str = "jsonl") -> int:
         """Write the labels to `out`: a ``.jsonl`` file (fmt "jsonl") or a directory of ``.hrc``
         files (fmt "huric"); returns how many."""
-        labels = list(reversed(self.labels()))
         if fmt == "jsonl":
+            text = self.to_jsonl()
             out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(self.to_jsonl(), encoding="utf-8")
-        elif fmt == "huric":
+            out.write_text(text, encoding="utf-8")
+            return text.count("\n")
+        if fmt == "huric":
+            files = self._hrc_files()
             out.mkdir(parents=True, exist_ok=True)
-            for lab in labels:
-                name = f"console-{lab.id}"
-                (out / f"{name}.hrc").write_text(format_hrc(to_huric(lab.command, name)), encoding="utf-8")
-        else:
-            raise ValueError(f"unknown export format {fmt!r}; choose jsonl or huric")
-        return len(labels)
+            for name, xml in files:
+                (out / name).write_text(xml, encoding="utf-8")
+            return len(files)
+        raise ValueError(f"unknown export format {fmt!r}; choose jsonl or huric")
