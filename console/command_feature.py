@@ -108,6 +108,8 @@ class CommandFeature(Feature):
         self._nlu_model = nlu_model
         self._asr_lock = threading.Lock()
         self.log: list[dict[str, Any]] = []
+        self._log_lock = threading.Lock()
+        self._seq = 0
         if parser is not None:
             self._parser_ready.set()
         else:
@@ -208,7 +210,7 @@ class CommandFeature(Feature):
             }
             if result.reason:
                 body["reason"] = result.reason
-            self._record(text, source, reply, cfr=body["cfr"])
+            body["seq"] = self._record(text, source, reply, cfr=body["cfr"])
             if body["cfr"]:
                 self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
             return body
@@ -220,17 +222,23 @@ class CommandFeature(Feature):
         entity = grounding.entity or next((e for e, _ in grounding.candidates), None)
         return entity is not None and entity.id.startswith(("area:", "furniture:", "place:"))
 
-    def _record(self, text: str, source: str, reply: str, *, cfr: str = "", event: str | None = None) -> None:
-        """One exchange into the dialogue log (the last 50) and the console's events."""
-        self.log.append({"source": source, "text": text, "cfr": cfr, "reply": reply})
-        del self.log[:-50]
+    def _record(self, text: str, source: str, reply: str, *, cfr: str = "", event: str | None = None) -> int:
+        """One exchange into the dialogue log (the last 50) and the console's events; returns its
+        sequence number (`seq`, also in /api/status: a page lists each exchange once, wherever it
+        was said: typed, spoken, in the 3D view or in another tab)."""
+        with self._log_lock:
+            self._seq += 1
+            self.log.append({"seq": self._seq, "source": source, "text": text, "cfr": cfr, "reply": reply})
+            del self.log[:-50]
+            seq = self._seq
         self._runtime.events.add("dialogue", event or f"operator ({source}): {text}")
+        return seq
 
     def _tell(self, text: str, source: str, reply: str) -> dict[str, Any]:
         """Answer a question the parse has no frame for ("what are you holding")."""
         self._runtime.send(Say(text=reply), source="executor")
-        self._record(text, source, reply)
-        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "social",
+        seq = self._record(text, source, reply)
+        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "social", "seq": seq,
                 "actions": [{"step": "answer", "command": "Say", "text": reply}], "groundings": []}  # fmt: skip
 
     def _stop(self, text: str, source: str) -> dict[str, Any]:
@@ -243,8 +251,8 @@ class CommandFeature(Feature):
         self._runtime.send(Stop(reason=f"operator said {text.strip()!r}"), source="executor")
         reply = "Stopping."
         self._runtime.send(Say(text=reply), source="executor")
-        self._record(text, source, reply, event=f"operator ({source}): {text} -> stop")
-        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "execute",
+        seq = self._record(text, source, reply, event=f"operator ({source}): {text} -> stop")
+        return {"text": text, "frames": [], "cfr": "", "reply": reply, "dialogue_state": "execute", "seq": seq,
                 "actions": [{"step": "stop", "command": "Stop"}], "groundings": []}  # fmt: skip
 
     # --- voice: push-to-talk audio from the operator page --------------------------------
@@ -306,7 +314,7 @@ class CommandFeature(Feature):
             "busy": self.executor.current is not None,
             "task": self.executor.current,
             "last_result": self.executor.last_result,
-            "log": self.log[-5:],
+            "log": self.log[-10:],
             "annotations": self.annotations.count(),
         }
 

@@ -108,12 +108,17 @@ function showCommandResult(body, said, source) {
   $("command-reply").textContent = `robot: ${body.reply}`;
   if ($("speak").checked) speak(body.reply);
   const text = body.text || said;
-  if (text) addExchange(text, body.cfr || "", body.reply, source);
+  if (text && body.seq !== undefined) addExchange(body.seq, text, body.cfr || "", body.reply, source);
 }
 
-// The dialogue log: each exchange can be labelled with the frames it should have had.
-function addExchange(text, cfr, reply, source) {
+// The dialogue log: each exchange can be labelled with the frames it should have had. The
+// console numbers them (seq); the status brings the latest, wherever they were said.
+const shownExchanges = new Set();
+function addExchange(seq, text, cfr, reply, source) {
+  if (shownExchanges.has(seq)) return;
+  shownExchanges.add(seq);
   const li = document.createElement("li");
+  li.dataset.seq = String(seq);
   const line = (cls, content) => {
     const p = document.createElement("div");
     p.className = cls;
@@ -121,7 +126,7 @@ function addExchange(text, cfr, reply, source) {
     li.append(p);
     return p;
   };
-  line("said", `${source === "voice" ? "you (voice)" : "you"}: ${text}`);
+  line("said", `${source === "text" ? "you" : `you (${source})`}: ${text}`);
   line("cfr", cfr || "(no frames)");
   line("reply", `robot: ${reply}`);
   const form = document.createElement("form");
@@ -179,14 +184,15 @@ function addExchange(text, cfr, reply, source) {
       was.textContent = `parser: ${body.parsed_cfr || "(no frames)"}`;
       li.querySelector(".cfr").after(was);
     }
-    $("label-count").textContent = String(Number($("label-count").textContent) + 1);
+    // the count comes with the next status (another tab may label too)
   };
   right.addEventListener("click", () => label(cfr));
   correct.addEventListener("click", () => { form.hidden = false; editor.focus(); });
   cancel.addEventListener("click", () => { form.hidden = true; });
   form.addEventListener("submit", (e) => { e.preventDefault(); label(editor.value.trim()); });
   const list = $("dialogue");
-  list.prepend(li);
+  const after = [...list.children].find((other) => Number(other.dataset.seq) < seq);
+  list.insertBefore(li, after || null);  // newest first, whatever order they arrive in
   while (list.children.length > 30) list.lastChild.remove();
 }
 
@@ -275,6 +281,9 @@ function showStatus(s) {
   $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
   $("room").textContent = s.room ? `room: ${s.room}` : "";
   if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
+  for (const e of (s.dialogue && s.dialogue.log) || []) {
+    if (e.seq !== undefined) addExchange(e.seq, e.text, e.cfr, e.reply, e.source);
+  }
   $("estop").classList.toggle("engaged", s.estop);
   $("estop").textContent = s.estop ? "E-STOP ENGAGED" : "EMERGENCY STOP";
   $("release").hidden = !s.estop;

@@ -253,8 +253,16 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
         entry = say("where is the book?")
         entry.get_by_role("button", name="right").click()
         entry.locator(".label-state").filter(has_text="saved as label").wait_for(timeout=15_000)
-        assert int(page.locator("#label-count").text_content()) == before + 2
+        page.wait_for_function(
+            f"document.getElementById('label-count').textContent === '{before + 2}'", timeout=15_000
+        )  # the count comes with the status
         page.screenshot(path=str(ARTIFACTS / "browser" / "labels.png"))
+
+        # A command given elsewhere (another tab, a script, the 3D view's box) is listed too.
+        httpx.post(f"{console}/api/command", json={"text": "where is the banana?"},
+                   headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60)  # fmt: skip
+        page.locator("#dialogue li").filter(has_text="you: where is the banana?").wait_for(timeout=30_000)
+        assert page.locator("#dialogue li").filter(has_text="you: where is the book?").count() == 1  # once
 
         with page.expect_download() as download:
             page.locator("#export-jsonl").click()

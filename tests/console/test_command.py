@@ -44,6 +44,16 @@ def test_command_needs_the_token_and_a_valid_body(console):
     assert client.post("/api/command", json={"text": "x" * 5000}, headers=AUTH).status_code == 422
 
 
+def test_each_exchange_is_numbered_for_the_pages_that_list_it(console):
+    _, feature, client = console
+    first = command(client, "where is the book?")
+    second = command(client, "what are you holding?")  # answered without the parser
+    assert second["seq"] == first["seq"] + 1
+    logged = feature.status()["log"]
+    assert [e["seq"] for e in logged[-2:]] == [first["seq"], second["seq"]]
+    assert logged[-1]["text"] == "what are you holding?" and logged[-1]["reply"] == second["reply"]
+
+
 def test_where_is_answers_from_the_map(console):
     runtime, _, client = console
     body = command(client, "where is the coffee mug?")
