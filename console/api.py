@@ -92,8 +92,14 @@ def create_api(runtime: ConsoleRuntime, *, token: str, viser_port: int | None = 
         return {"status": "ok"}
 
     @app.get("/api/status")
-    def status() -> dict[str, Any]:
-        return runtime.status()
+    def status(authorization: Annotated[str | None, Header()] = None) -> dict[str, Any]:
+        """The robot's state for anyone who may watch; what people said to it (the dialogue
+        log) only with the token."""
+        body = runtime.status()
+        dialogue = body.get("dialogue")
+        if isinstance(dialogue, dict) and "log" in dialogue and not token_matches(token, authorization):
+            body["dialogue"] = {k: v for k, v in dialogue.items() if k != "log"}
+        return body
 
     @app.get("/api/ui-config")
     def ui_config() -> dict[str, Any]:

@@ -52,6 +52,9 @@ def test_each_exchange_is_numbered_for_the_pages_that_list_it(console):
     logged = feature.status()["log"]
     assert [e["seq"] for e in logged[-2:]] == [first["seq"], second["seq"]]
     assert logged[-1]["text"] == "what are you holding?" and logged[-1]["reply"] == second["reply"]
+    # what people said to the robot is not for everyone who may watch it
+    assert "log" not in client.get("/api/status").json()["dialogue"]
+    assert client.get("/api/status", headers=AUTH).json()["dialogue"]["log"][-1]["seq"] == second["seq"]
 
 
 def test_where_is_answers_from_the_map(console):
