@@ -10,7 +10,7 @@ from __future__ import annotations
 import base64
 import logging
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,8 +18,8 @@ import numpy as np
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from dialogue.frames import format_cfr
-from dialogue.grounding import ground_element, ground_result
+from dialogue.frames import CommandFrame, format_cfr
+from dialogue.grounding import Grounding, ground_element, ground_frame, ground_result
 from dialogue.manager import (
     DialogueManager,
     asks_to_repeat,
@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from fastapi import APIRouter
 
     from dialogue.asr.base import AsrEngine
-    from dialogue.nlu.parser import FrameParser
+    from dialogue.nlu.parser import FrameParser, ParseResult
 
     from .runtime import ConsoleRuntime
 
@@ -54,6 +54,14 @@ MAX_UTTERANCE_S = 30
 class CommandRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     text: str = Field(max_length=MAX_TEXT_CHARS, description="an English command, e.g. 'bring me the mug'")
+
+
+class CommandBody(CommandRequest):
+    cfr: str | None = Field(
+        default=None,
+        max_length=4 * MAX_TEXT_CHARS,
+        description="what the text means, as a CFR line, acted on instead of the parse (a corrected label)",
+    )
 
 
 class AnnotationRequest(BaseModel):
@@ -128,10 +136,33 @@ class CommandFeature(Feature):
         finally:
             self._parser_ready.set()
 
-    def handle(self, text: str, *, source: str = "text") -> dict[str, Any]:
-        """Understand and act on one utterance; the JSON body of POST /api/command."""
+    def handle(
+        self, text: str, *, source: str = "text", frames: Sequence[CommandFrame] | None = None
+    ) -> dict[str, Any]:
+        """Understand and act on one utterance; the JSON body of POST /api/command. `frames`:
+        what it means, as the operator says (a corrected label), acted on instead of a parse."""
         if is_stop(text):  # before anything that may wait: the parser may still be loading
             return self._stop(text, source)
+        if frames is None:
+            answered = self._answer_unparsed(text, source)
+            if answered is not None:
+                return answered
+        with self._lock:
+            entities = self.world.entities()
+            if frames is None:
+                assert self._parser is not None  # _answer_unparsed said why otherwise
+                result = self._parser.parse(text, entities)  # the map settles "take X on Y" (goal or not)
+                groundings = ground_result(result, entities)
+            else:
+                from dialogue.nlu.parser import ParseResult
+
+                result = ParseResult(text=text, frames=tuple(frames))
+                groundings = [ground_frame(f, entities) for f in frames]
+            return self._act(text, source, result, groundings)
+
+    def _answer_unparsed(self, text: str, source: str) -> dict[str, Any] | None:
+        """The answer to what the parse has no frame for (the hand, the task, a repeat, the map as
+        a whole), or to a parser that is not there; None when the text is for the parser."""
         if not self._parser_ready.wait(timeout=60):
             return {"frames": [], "cfr": "", "reply": "I am still starting up.", "actions": []}
         if asks_what_is_held(text):  # the robot's hand, not the map: the parse has no frame for it
@@ -153,67 +184,69 @@ class CommandFeature(Feature):
         if self._parser is None:
             return {"frames": [], "cfr": "", "reply": "I cannot understand commands right now.",
                     "actions": [], "error": self._parser_error}  # fmt: skip
-        with self._lock:
-            entities = self.world.entities()
-            result = self._parser.parse(text, entities)  # the map settles "take X on Y" (goal or not)
-            groundings = ground_result(result, entities)
-            turn = self.manager.respond(text, result.frames, unknown_verbs=result.unknown_verbs)
-            actions: list[dict[str, str]] = []
-            reply = turn.reply
-            kind = turn.kind
-            if turn.kind == "execute":
-                plans = self.executor.plan_all(list(turn.frames))
-                problems = [p.problem for p in plans if p.problem]
-                first = next((k for k, p in enumerate(plans) if p.problem), None)
-                element = None if first is None else plans[first].ask
-                if first is not None and element is not None:
-                    # "Which can do you mean: ...?": nothing is done until the answer names one
-                    asked = plans[first]
-                    self.manager.ask(
-                        asked.frame,
-                        element,
-                        before=tuple(p.frame for p in plans[:first]),
-                        after=tuple(p.frame for p in plans[first + 1 :]),
-                        suggestion=asked.suggestion,
-                        question=str(asked.problem),
-                    )
-                    kind, reply, plans = "ask", str(asked.problem), []
-                    self._runtime.send(Say(text=reply), source="executor")
-                elif any(p.chosen for p in plans):  # "something to drink": the reply names it
-                    reply = confirmation([p.frame for p in plans])
-                if problems and element is None:
-                    reply = f"Sorry, {problems[0]}."
-                    done = confirmation([p.frame for p in plans[:first]])
-                    if any(p.frame.mood != "statement" for p in plans[:first]):  # done before the problem
-                        reply = f"{done} But sorry, {problems[0]}."
-                    elif done:  # only acknowledged: "OK, a book is on the shelf. Sorry, ..."
-                        reply = f"{done} {reply}"
-                if plans:
-                    self.executor.start(plans, announce=None if problems else reply)
-                for plan in plans:
-                    if plan.problem:  # the robot stops there: what follows is not done
-                        break
-                    actions += [s.to_dict() for s in plan.steps]
-                    if plan.answer:
-                        actions.append({"step": "answer", "command": "Say", "text": plan.answer})
-            else:
+        return None
+
+    def _act(
+        self, text: str, source: str, result: ParseResult, groundings: list[list[Grounding]]
+    ) -> dict[str, Any]:
+        """The dialogue's turn on a parse, and the robot's part in it (called with the lock held)."""
+        turn = self.manager.respond(text, result.frames, unknown_verbs=result.unknown_verbs)
+        actions: list[dict[str, str]] = []
+        reply = turn.reply
+        kind = turn.kind
+        if turn.kind == "execute":
+            plans = self.executor.plan_all(list(turn.frames))
+            problems = [p.problem for p in plans if p.problem]
+            first = next((k for k, p in enumerate(plans) if p.problem), None)
+            element = None if first is None else plans[first].ask
+            if first is not None and element is not None:
+                # "Which can do you mean: ...?": nothing is done until the answer names one
+                asked = plans[first]
+                self.manager.ask(
+                    asked.frame,
+                    element,
+                    before=tuple(p.frame for p in plans[:first]),
+                    after=tuple(p.frame for p in plans[first + 1 :]),
+                    suggestion=asked.suggestion,
+                    question=str(asked.problem),
+                )
+                kind, reply, plans = "ask", str(asked.problem), []
                 self._runtime.send(Say(text=reply), source="executor")
-            frames = turn.frames or result.frames
-            body: dict[str, Any] = {
-                "text": text,
-                "frames": [f.to_dict() for f in frames],
-                "cfr": format_cfr(frames),
-                "reply": reply,
-                "actions": actions,
-                "dialogue_state": kind,
-                "groundings": [[g.to_dict() for g in frame] for frame in groundings],
-            }
-            if result.reason:
-                body["reason"] = result.reason
-            body["seq"] = self._record(text, source, reply, cfr=body["cfr"])
-            if body["cfr"]:
-                self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
-            return body
+            elif any(p.chosen for p in plans):  # "something to drink": the reply names it
+                reply = confirmation([p.frame for p in plans])
+            if problems and element is None:
+                reply = f"Sorry, {problems[0]}."
+                done = confirmation([p.frame for p in plans[:first]])
+                if any(p.frame.mood != "statement" for p in plans[:first]):  # done before the problem
+                    reply = f"{done} But sorry, {problems[0]}."
+                elif done:  # only acknowledged: "OK, a book is on the shelf. Sorry, ..."
+                    reply = f"{done} {reply}"
+            if plans:
+                self.executor.start(plans, announce=None if problems else reply)
+            for plan in plans:
+                if plan.problem:  # the robot stops there: what follows is not done
+                    break
+                actions += [s.to_dict() for s in plan.steps]
+                if plan.answer:
+                    actions.append({"step": "answer", "command": "Say", "text": plan.answer})
+        else:
+            self._runtime.send(Say(text=reply), source="executor")
+        frames = turn.frames or result.frames
+        body: dict[str, Any] = {
+            "text": text,
+            "frames": [f.to_dict() for f in frames],
+            "cfr": format_cfr(frames),
+            "reply": reply,
+            "actions": actions,
+            "dialogue_state": kind,
+            "groundings": [[g.to_dict() for g in frame] for frame in groundings],
+        }
+        if result.reason:
+            body["reason"] = result.reason
+        body["seq"] = self._record(text, source, reply, cfr=body["cfr"])
+        if body["cfr"]:
+            self._runtime.events.add("dialogue", f"understood: {body['cfr']}")
+        return body
 
     def _is_place(self, phrase: str) -> bool:
         """Whether a phrase names a place of the map (a room, a piece of furniture) rather than
@@ -318,6 +351,29 @@ class CommandFeature(Feature):
             "annotations": self.annotations.count(),
         }
 
+    @staticmethod
+    def frames_as_said(text: str, cfr: str) -> list[CommandFrame]:
+        """The frames of a CFR line, checked against the text (AnnotationError if they are not its
+        words), each with the word that evokes it as its lexical unit (the replies use it)."""
+        from dialogue.frames import CfrSyntaxError, parse_cfr
+        from dialogue.nlu.data import annotate
+
+        try:
+            frames = parse_cfr(cfr)
+            command = annotate(text, frames)
+        except (CfrSyntaxError, ValueError) as exc:
+            raise AnnotationError(str(exc)) from None
+        return [
+            CommandFrame(
+                f.frame,
+                f.items,
+                lexical_unit=command.text[a.lexical_unit[0][0] : a.lexical_unit[0][1]]
+                if a.lexical_unit
+                else "",
+            )
+            for f, a in zip(frames, command.frames, strict=True)
+        ]
+
     def annotate(self, body: AnnotationRequest) -> dict[str, Any]:
         """Store what a command should have been understood as (AnnotationError if it does not fit
         the sentence), with what the parser says of it now and the map it is said in."""
@@ -362,9 +418,17 @@ class CommandFeature(Feature):
                 raise HTTPException(status_code=422, detail=str(exc)) from exc
 
         @router.post("/api/command", dependencies=[Depends(require_token)])
-        def command(body: CommandRequest) -> dict[str, Any]:
-            """Parse, ground and execute an English command; returns frames, CFR, reply, actions."""
-            return self.handle(body.text)
+        def command(body: CommandBody) -> dict[str, Any]:
+            """Parse, ground and execute an English command; returns frames, CFR, reply, actions.
+            With ``cfr``, the frames given are acted on instead of the parse (they must be words of
+            the text)."""
+            if body.cfr is None:
+                return self.handle(body.text)
+            try:
+                frames = self.frames_as_said(body.text, body.cfr)
+            except AnnotationError as exc:
+                raise HTTPException(status_code=422, detail=str(exc)) from None
+            return self.handle(body.text, frames=frames)
 
         @router.post("/api/annotations/commands", dependencies=[Depends(require_token)], status_code=201)
         def add_label(body: AnnotationRequest) -> dict[str, Any]:

@@ -140,10 +140,14 @@ function addExchange(seq, text, cfr, reply, source) {
   const save = document.createElement("button");
   save.type = "submit";
   save.textContent = "Save label";
+  const act = document.createElement("button");
+  act.type = "button";
+  act.textContent = "Save and do";
+  act.title = "Save the label, and have the robot act on these frames now";
   const cancel = document.createElement("button");
   cancel.type = "button";
   cancel.textContent = "Cancel";
-  form.append(editor, save, cancel);
+  form.append(editor, save, act, cancel);
   const bar = document.createElement("div");
   bar.className = "label-bar";
   const right = document.createElement("button");
@@ -165,13 +169,13 @@ function addExchange(seq, text, cfr, reply, source) {
       headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
       body: JSON.stringify({ text, cfr: frames, source }),
     });
-    if (response.status === 401) { askToken(); state.textContent = "not saved: the token is needed"; return; }
+    if (response.status === 401) { askToken(); state.textContent = "not saved: the token is needed"; return false; }
     const body = await response.json().catch(() => ({}));
     if (response.status !== 201) {
       const detail = typeof body.detail === "string" ? body.detail : JSON.stringify(body.detail);
       state.textContent = `not saved: ${detail}`;
       state.classList.add("error");
-      return;
+      return false;
     }
     state.classList.remove("error");
     state.textContent = `saved as label #${body.id}${body.corrected ? " (corrected)" : ""}`;
@@ -184,11 +188,18 @@ function addExchange(seq, text, cfr, reply, source) {
       was.textContent = `parser: ${body.parsed_cfr || "(no frames)"}`;
       li.querySelector(".cfr").after(was);
     }
+    return true;
     // the count comes with the next status (another tab may label too)
   };
   right.addEventListener("click", () => label(cfr));
   correct.addEventListener("click", () => { form.hidden = false; editor.focus(); });
   cancel.addEventListener("click", () => { form.hidden = true; });
+  act.addEventListener("click", async () => {
+    const frames = editor.value.trim();
+    if (!(await label(frames))) return;
+    $("command-reply").textContent = "…";
+    showCommandResult(await post("/api/command", { text, cfr: frames }), text, source);
+  });
   form.addEventListener("submit", (e) => { e.preventDefault(); label(editor.value.trim()); });
   const list = $("dialogue");
   const after = [...list.children].find((other) => Number(other.dataset.seq) < seq);

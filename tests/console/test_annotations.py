@@ -237,3 +237,32 @@ def test_a_model_trained_on_the_labels_understands_as_labelled(tmp_path: Path, s
     reply = client2.post("/api/command", json={"text": "veer to the left"}, headers=AUTH).json()
     assert reply["cfr"] == 'CHANGE_DIRECTION(direction:"to the left")'
     feature2.close()
+
+
+def test_a_command_can_be_acted_on_as_labelled(tmp_path: Path, shared_parser) -> None:
+    """POST /api/command with "cfr": the operator's frames instead of the parse ("Save and do")."""
+    runtime, feature = _console(tmp_path, shared_parser)
+    runtime.start()
+    try:
+        client = TestClient(create_api(runtime, token=TOKEN))
+        text = "could you fetch the book for me"
+        body = client.post(
+            "/api/command", json={"text": text, "cfr": 'BEING_LOCATED(theme:"the book")'}, headers=AUTH
+        ).json()
+        assert body["cfr"] == 'BEING_LOCATED(theme:"the book")'
+        answer = next(a for a in body["actions"] if a["step"] == "answer")
+        assert answer["text"].startswith("The book is on the bookshelf")
+        refused = client.post(
+            "/api/command", json={"text": text, "cfr": 'BRINGING(theme:"the mug")'}, headers=AUTH
+        )
+        assert refused.status_code == 422 and "is not words of the sentence" in refused.json()["detail"]
+        assert (
+            client.post("/api/command", json={"text": text, "cfr": "BRINGING("}, headers=AUTH).status_code
+            == 422
+        )
+        assert client.post("/api/tts", json={"text": "hello", "cfr": ""}, headers=AUTH).status_code == 422
+        frames = feature.frames_as_said("please open the fridge", 'CLOSURE(container_portal:"the fridge")')
+        assert frames[0].lexical_unit == "open"  # the replies say "I will open the fridge"
+    finally:
+        feature.close()
+        runtime.stop()

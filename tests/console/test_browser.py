@@ -229,7 +229,7 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
             page.locator("#command-form button[type=submit]").click()
             entry = page.locator("#dialogue li").filter(has_text=f"you: {text}").first
             entry.wait_for(timeout=60_000)
-            return entry
+            return page.locator(f'#dialogue li[data-seq="{entry.get_attribute("data-seq")}"]')  # this one
 
         entry = say("where is the coffee mug?")
         assert "BEING_LOCATED" in entry.locator(".cfr").text_content()
@@ -241,13 +241,17 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
         entry.locator(".label-state.error").wait_for(timeout=15_000)
         assert "is not words of the sentence" in entry.locator(".label-state").text_content()
         editor.fill('LOCATING(sought_entity:"the coffee mug")')
-        entry.get_by_role("button", name="Save label").click()
+        entry.get_by_role("button", name="Save and do").click()  # the robot acts on the label
         page.wait_for_function(
             "[...document.querySelectorAll('.label-state')].some(e => e.textContent.includes('(corrected)'))",
             timeout=15_000,
         )
         assert entry.locator(".cfr").text_content() == 'LOCATING(sought_entity:"the coffee mug")'
         assert entry.locator("textarea").is_hidden()
+        page.wait_for_function(
+            "document.getElementById('command-cfr').textContent.startsWith('LOCATING(')", timeout=30_000
+        )
+        assert "coffee mug" in page.locator("#command-reply").text_content()
 
         assert "BEING_LOCATED" in entry.locator(".was").text_content()  # what the parser had said
         entry = say("where is the book?")
