@@ -44,7 +44,8 @@ CREATE TABLE IF NOT EXISTS command_labels (
     frames TEXT NOT NULL,        -- JSON: [{"frame", "elements", "lexical_unit"?}], the operator's
     parsed_cfr TEXT NOT NULL,    -- what the parser said when the label was made
     source TEXT NOT NULL,        -- "text", "voice", "3D view", "cli"
-    entities TEXT NOT NULL       -- JSON: the semantic map then, [{"id", "type", "names", "position_m"}]
+    entities TEXT NOT NULL,      -- JSON: the semantic map then, [{"id", "type", "names", "position_m"}]
+    heard TEXT                   -- what the recogniser heard, where the operator corrected the text
 );
 """
 
@@ -62,6 +63,9 @@ class CommandLabel:
     command: AnnotatedCommand
     parsed_cfr: str
     source: str
+    heard: str | None = None
+    """What speech recognition heard, where the operator corrected the sentence (an ASR error:
+    `parsed_cfr` is then the parse of the corrected sentence)."""
 
     @property
     def cfr(self) -> str:
@@ -77,6 +81,7 @@ class CommandLabel:
             "parsed_cfr": self.parsed_cfr,
             "corrected": self.cfr != self.parsed_cfr,
             "source": self.source,
+            "heard": self.heard,
             "created_s": self.created_s,
         }
 
@@ -137,10 +142,12 @@ class AnnotationStore:
         parsed: Sequence[CommandFrame] = (),
         source: str = "text",
         entities: Iterable[Entity] = (),
+        heard: str | None = None,
     ) -> CommandLabel:
-        """Store the frames `text` should be understood as; `parsed`: what the parser said (its
-        frames lend their lexical units to same-named corrected ones). AnnotationError when the
-        frames do not fit the sentence."""
+        """Store the frames `text` should be understood as; `parsed`: what the parser says of it
+        (its frames lend their lexical units to same-named corrected ones); `heard`: what speech
+        recognition heard, where `text` corrects it. AnnotationError when the frames do not fit
+        the sentence."""
         lemmas = {p.frame: p.lexical_unit for p in reversed(parsed) if p.lexical_unit}
         frames = [
             f
@@ -154,6 +161,7 @@ class AnnotationStore:
         except ValueError as exc:
             raise AnnotationError(str(exc)) from None
         created = time.time()
+        heard = " ".join(heard.split()) if heard else None
         row = (
             created,
             command.text,
@@ -161,14 +169,15 @@ class AnnotationStore:
             format_cfr(parsed),
             source,
             json.dumps([_entity_json(e) for e in entities]),
+            heard if heard != command.text else None,
         )
         with self._lock:
             (count,) = self._conn.execute("SELECT COUNT(*) FROM command_labels").fetchone()
             if count >= MAX_LABELS:
                 raise AnnotationError(f"the annotations database holds {MAX_LABELS} labels already")
             cur = self._conn.execute(
-                "INSERT INTO command_labels (created_s, text, frames, parsed_cfr, source, entities) "
-                "VALUES (?, ?, ?, ?, ?, ?)",
+                "INSERT INTO command_labels (created_s, text, frames, parsed_cfr, source, entities, heard) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
                 row,
             )
         label_id = cur.lastrowid
@@ -179,6 +188,7 @@ class AnnotationStore:
             command=self._command(label_id, row[1], row[2], row[5]),
             parsed_cfr=row[3],
             source=source,
+            heard=row[6],
         )
 
     def _command(self, label_id: int, text: str, frames_json: str, entities_json: str) -> AnnotatedCommand:
@@ -198,7 +208,10 @@ class AnnotationStore:
 
     def labels(self, *, limit: int | None = None) -> list[CommandLabel]:
         """The labels, newest first (all, or the `limit` newest)."""
-        sql = "SELECT id, created_s, text, frames, parsed_cfr, source, entities FROM command_labels ORDER BY id DESC"
+        sql = (
+            "SELECT id, created_s, text, frames, parsed_cfr, source, entities, heard "
+            "FROM command_labels ORDER BY id DESC"
+        )
         with self._lock:
             rows = self._conn.execute(
                 sql + (" LIMIT ?" if limit else ""), (limit,) if limit else ()
@@ -210,6 +223,7 @@ class AnnotationStore:
                 command=self._command(r[0], r[2], r[3], r[6]),
                 parsed_cfr=r[4],
                 source=r[5],
+                heard=r[7],
             )
             for r in rows
         ]

@@ -78,6 +78,11 @@ class AnnotationRequest(BaseModel):
         default=None, max_length=20, description='or the frames: [{"frame": "Bringing", "elements": {...}}]'
     )
     source: str = Field(default="text", max_length=40, description="text, voice, 3D view, ...")
+    heard: str | None = Field(
+        default=None,
+        max_length=MAX_TEXT_CHARS,
+        description="what speech recognition heard, where `text` corrects it",
+    )
 
 
 class CommandFeature(Feature):
@@ -395,7 +400,9 @@ class CommandFeature(Feature):
         if self._parser is not None:
             with self._lock:
                 parsed = self._parser.parse(body.text, entities).frames
-        label = self.annotations.add(body.text, frames, parsed=parsed, source=body.source, entities=entities)
+        label = self.annotations.add(
+            body.text, frames, parsed=parsed, source=body.source, entities=entities, heard=body.heard
+        )
         what = "confirmed" if not label.to_dict()["corrected"] else "corrected"
         self._runtime.events.add(
             "dialogue", f"label #{label.id} ({what}): {label.command.text} -> {label.cfr or 'no frame'}"

@@ -126,7 +126,8 @@ function addExchange(seq, text, cfr, reply, source) {
     li.append(p);
     return p;
   };
-  line("said", `${source === "text" ? "you" : `you (${source})`}: ${text}`);
+  const who = source === "text" ? "you" : `you (${source})`;
+  const saidLine = line("said", `${who}: ${text}`);
   line("cfr", cfr || "(no frames)");
   line("reply", `robot: ${reply}`);
   const form = document.createElement("form");
@@ -147,7 +148,12 @@ function addExchange(seq, text, cfr, reply, source) {
   const cancel = document.createElement("button");
   cancel.type = "button";
   cancel.textContent = "Cancel";
-  form.append(editor, save, act, cancel);
+  const sentence = document.createElement("input");
+  sentence.className = "label-text";
+  sentence.value = text;
+  sentence.maxLength = 2000;
+  sentence.setAttribute("aria-label", "the sentence (correct what was misheard)");
+  form.append(sentence, editor, save, act, cancel);
   const bar = document.createElement("div");
   bar.className = "label-bar";
   const right = document.createElement("button");
@@ -167,7 +173,8 @@ function addExchange(seq, text, cfr, reply, source) {
     const response = await fetch("/api/annotations/commands", {
       method: "POST",
       headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
-      body: JSON.stringify({ text, cfr: frames, source }),
+      body: JSON.stringify({ text: sentence.value.trim(), cfr: frames, source,
+                             heard: sentence.value.trim() !== text ? text : null }),
     });
     if (response.status === 401) { askToken(); state.textContent = "not saved: the token is needed"; return false; }
     const body = await response.json().catch(() => ({}));
@@ -181,7 +188,14 @@ function addExchange(seq, text, cfr, reply, source) {
     state.textContent = `saved as label #${body.id}${body.corrected ? " (corrected)" : ""}`;
     form.hidden = true;
     li.querySelector(".cfr").textContent = body.cfr || "(no frames)";
-    li.querySelector(".was")?.remove();
+    li.querySelectorAll(".was").forEach((e) => e.remove());
+    saidLine.textContent = `${who}: ${body.text}`;
+    if (body.heard) {
+      const misheard = document.createElement("div");
+      misheard.className = "was";
+      misheard.textContent = `heard: ${body.heard}`;
+      saidLine.after(misheard);
+    }
     if (body.corrected) {
       const was = document.createElement("div");
       was.className = "was";
@@ -198,7 +212,8 @@ function addExchange(seq, text, cfr, reply, source) {
     const frames = editor.value.trim();
     if (!(await label(frames))) return;
     $("command-reply").textContent = "…";
-    showCommandResult(await post("/api/command", { text, cfr: frames }), text, source);
+    const corrected = sentence.value.trim();
+    showCommandResult(await post("/api/command", { text: corrected, cfr: frames }), corrected, source);
   });
   form.addEventListener("submit", (e) => { e.preventDefault(); label(editor.value.trim()); });
   const list = $("dialogue");

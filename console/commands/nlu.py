@@ -262,6 +262,8 @@ def list_annotations(
         return
     for lab in labels:
         typer.echo(f"#{lab.id} [{lab.source}] {lab.command.text}")
+        if lab.heard:
+            typer.echo(f"    heard:  {lab.heard}")
         typer.echo(f"    label:  {lab.cfr or '(no frame)'}")
         if lab.cfr != lab.parsed_cfr:
             typer.echo(f"    parser: {lab.parsed_cfr or '(no frame)'}")

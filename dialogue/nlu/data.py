@@ -261,11 +261,14 @@ def annotate(
     out = []
     for frame in frames:
         if frame.frame not in FRAME_NAMES:
-            raise ValueError(f"unknown frame {frame.frame!r}; HuRIC's frames are {', '.join(FRAME_NAMES)}")
+            raise ValueError(f"unknown frame {frame.frame!r}{_did_you_mean(frame.frame, FRAME_NAMES)}; "
+                             f"HuRIC's frames are {', '.join(FRAME_NAMES)}")  # fmt: skip
         located = []
         for etype, span in frame.items:
             if etype not in FRAME_ELEMENTS:
-                raise ValueError(f"{frame.frame}: unknown frame element {etype!r}")
+                raise ValueError(
+                    f"{frame.frame}: unknown frame element {etype!r}{_did_you_mean(etype, FRAME_ELEMENTS)}"
+                )
             start, end = _locate(clean, span)
             if start is None or end is None:
                 raise ValueError(f'{frame.frame}.{etype}: "{span}" is not words of the sentence')
@@ -278,6 +281,15 @@ def annotate(
             elements.append(AnnotatedElement(etype, clean[start:end], start, end))
         out.append(AnnotatedFrame(frame.frame, tuple(elements), lu))
     return AnnotatedCommand(clean, tuple(out), source=source, group=group, entities=tuple(entities))
+
+
+def _did_you_mean(name: str, known: Iterable[str]) -> str:
+    """' (did you mean Bringing?)' for a near miss ("Bringin", "Sough_entity"), else ''."""
+    import difflib
+
+    close = difflib.get_close_matches(name.lower(), [k.lower() for k in known], n=1, cutoff=0.75)
+    by_lower = {k.lower(): k for k in known}
+    return f" (did you mean {by_lower[close[0]]}?)" if close else ""
 
 
 def _lexical_unit(

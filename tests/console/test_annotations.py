@@ -57,12 +57,17 @@ def test_labels_persist_in_a_wal_file_only_this_user_reads(tmp_path: Path) -> No
         assert first.cfr == 'BRINGING(beneficiary:"me",theme:"the mug")'
         assert first.command.entities == (MUG,)  # the map the command was given in
         assert labels[0].to_dict()["corrected"] is False  # a confirmation
+        assert labels[0].heard is None and labels[1].heard is None
         assert store.delete(1) and not store.delete(1)
         assert store.count() == 1
 
 
 def test_frames_that_do_not_fit_the_sentence_are_refused(tmp_path: Path) -> None:
     with AnnotationStore(tmp_path / "a.sqlite") as store:
+        with pytest.raises(AnnotationError, match=r"unknown frame 'Bringin' \(did you mean Bringing\?\)"):
+            store.add("bring the mug", parse_cfr('BRINGIN(theme:"the mug")'))
+        with pytest.raises(AnnotationError, match=r"'Sough_entity' \(did you mean Sought_entity\?\)"):
+            store.add("find the mug", parse_cfr('LOCATING(sough_entity:"the mug")'))
         with pytest.raises(
             AnnotationError, match=r'Motion\.Goal: "to the bathroom" is not words of the sentence'
         ):
@@ -175,6 +180,12 @@ def test_the_api_labels_commands_with_the_token(tmp_path: Path, shared_parser) -
     assert "not a frame object" in refused({"text": "go home", "frames": [{"elements": {}}]})
     refused({"text": "x" * 5000, "cfr": ""})  # oversized
     refused({"text": "go", "cfr": "", "extra": 1})  # unknown field
+
+    misheard = {"text": "bring me the cup", "cfr": 'BRINGING(beneficiary:"me",theme:"the cup")', "source": "voice",
+                "heard": "bring me the cop"}  # fmt: skip
+    label3 = client.post("/api/annotations/commands", json=misheard, headers=AUTH).json()
+    assert label3["heard"] == "bring me the cop" and label3["text"] == "bring me the cup"
+    assert client.delete(f"/api/annotations/commands/{label3['id']}", headers=AUTH).status_code == 204
 
     listed = client.get("/api/annotations/commands", headers=AUTH).json()
     assert listed["count"] == 2 and [x["id"] for x in listed["items"]] == [2, 1]

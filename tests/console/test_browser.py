@@ -236,6 +236,7 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
         entry.get_by_role("button", name="correct").click()
         editor = entry.locator("textarea")
         assert "BEING_LOCATED" in editor.input_value()  # starts from what the parser said
+        assert entry.locator(".label-text").input_value() == "where is the coffee mug?"  # for a misheard word
         editor.fill('LOCATING(sought_entity:"the moon")')
         entry.get_by_role("button", name="Save label").click()
         entry.locator(".label-state.error").wait_for(timeout=15_000)
