@@ -81,6 +81,11 @@ UTTERANCES: list[tuple[str, bool]] = [
     ("what did you say", True),
     ("robot what are you doing now", False),
     ("sorry what did you say", False),
+    # "show me ..." (session 16)
+    ("show me the kitchen", True),
+    ("show me where the book is", True),
+    ("can you show me the living room", False),
+    ("please show me where the coffee mug is", False),
 ]
 #: utterances that answer a question of the robot's: understood with one open
 ANSWERS = frozenset(

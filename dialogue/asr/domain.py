@@ -77,6 +77,8 @@ OPERATOR_TEMPLATES: tuple[str, ...] = (
     "the {name}",  # the answer to "Which can do you mean: ...?"
     "i would like the {name}",
     "can i have the {name}",
+    "show me the {name}",  # leads the user there (dialogue.manager.show_request)
+    "show me where the {name} is",
 )
 
 #: Whole utterances operators say to the console that HuRIC has no sentence for.
