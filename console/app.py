@@ -63,6 +63,7 @@ class ConsoleOptions:
     asr_engine: str = "pocketsphinx"
     vosk_model: Path | None = None
     nlu_model: Path | None = None
+    nlu_corpus: tuple[Path, ...] = ()  # what POST /api/nlu/retrain trains on, with the labels
 
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
@@ -94,6 +95,9 @@ class ConsoleOptions:
                 check_model_dir(self.vosk_model)
             except AsrUnavailable as exc:
                 raise ValueError(f"--vosk-model: {exc}") from None
+        missing = [str(c) for c in self.nlu_corpus if not c.exists()]
+        if missing:
+            raise ValueError(f"--nlu-corpus: no such HuRIC directory or JSONL file: {', '.join(missing)}")
         if self.nlu_model is not None and not (self.nlu_model / "model.json").is_file():
             raise ValueError(
                 f"--nlu-model {self.nlu_model}: not a frame-parser model directory (no model.json; "

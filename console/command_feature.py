@@ -9,7 +9,13 @@ from __future__ import annotations
 
 import base64
 import logging
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,7 +37,8 @@ from dialogue.manager import (
 )
 from robot_io.messages import Say
 
-from .annotations import AnnotationError, AnnotationStore
+from .annotations import DB_NAME as ANNOTATIONS_DB
+from .annotations import AnnotationError, AnnotationStore, CommandLabel
 from .executor import TaskExecutor
 from .features import Feature
 from .world_model import ConsoleWorldModel
@@ -54,6 +61,10 @@ MAX_UTTERANCE_S = 30
 class CommandRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     text: str = Field(max_length=MAX_TEXT_CHARS, description="an English command, e.g. 'bring me the mug'")
+
+
+class RetrainError(RuntimeError):
+    """Retraining cannot start: no corpus was given, or a training is running."""
 
 
 class CommandBody(CommandRequest):
@@ -98,13 +109,21 @@ class CommandFeature(Feature):
         asr_engine: str = "pocketsphinx",
         vosk_model: Path | None = None,
         nlu_model: Path | None = None,
-        annotations_db: Path | None = None,
+        data_dir: Path | None = None,
+        nlu_corpus: Sequence[Path] = (),
     ) -> None:
         """`asr_engine` / `vosk_model`: the recogniser of push-to-talk (created on first use);
-        `nlu_model`: a frame-parser model directory instead of the shipped one;
-        `annotations_db`: the SQLite file of command labels (None: kept in memory only)."""
+        `nlu_model`: a frame-parser model directory instead of the shipped one; `data_dir`: where
+        the command labels (annotations.sqlite) and a retrained parser (nlu-model/) are kept
+        (None: labels in memory only, the retrained parser in a temporary directory);
+        `nlu_corpus`: HuRIC directories / JSONL files the parser is retrained on, with the labels."""
         self._runtime = runtime
-        self.annotations = AnnotationStore(annotations_db if annotations_db is not None else ":memory:")
+        self._data_dir = data_dir
+        self.annotations = AnnotationStore(data_dir / ANNOTATIONS_DB if data_dir is not None else ":memory:")
+        self._nlu_corpus = tuple(nlu_corpus)
+        self._retrain_lock = threading.Lock()
+        self.retraining: dict[str, Any] = {"state": "idle" if nlu_corpus else "unavailable"}
+        self._scratch: tempfile.TemporaryDirectory[str] | None = None
         # Features that know things (the semantic map, people) add their entities.
         self.world = ConsoleWorldModel(
             runtime.backend, sources=[lambda: [e for f in runtime.features for e in f.entities()]]
@@ -354,7 +373,95 @@ class CommandFeature(Feature):
             "last_result": self.executor.last_result,
             "log": self.log[-10:],
             "annotations": self.annotations.count(),
+            "retrain": dict(self.retraining),
         }
+
+    # --- retraining the parser on the labels ----------------------------------------------
+
+    RETRAIN_TIMEOUT_S = 1800
+
+    def retrain(self) -> dict[str, Any]:
+        """Start training a parser on the corpus (`nlu_corpus`), the packaged supplement and every
+        label; the console uses it once it is trained (see :meth:`_retrain`). RetrainError when
+        there is no corpus to train on or a training is running."""
+        if not self._nlu_corpus:
+            raise RetrainError(
+                "the console was started without a corpus to retrain on: hri run --nlu-corpus "
+                "../shared/data/huric/en (or export the labels and run hri nlu train)"
+            )
+        with self._retrain_lock:
+            if self.retraining["state"] == "training":
+                raise RetrainError("the parser is being retrained already")
+            labels = self.annotations.labels()
+            self.retraining = {"state": "training", "labels": len(labels), "started_s": time.time()}
+        threading.Thread(target=self._retrain, args=(labels,), name="nlu-retrain", daemon=True).start()
+        self._runtime.events.add("dialogue", f"retraining the parser with {len(labels)} labels")
+        return dict(self.retraining)
+
+    def _retrain(self, labels: list[CommandLabel]) -> None:
+        """Train in a child process (CRF training holds the GIL for seconds, which here would
+        starve the teleop watchdog), under nice; then load the model, check it on the labels
+        (how many it now parses as labelled: a fit, not an accuracy), swap it in, and keep it in
+        ``<data dir>/nlu-model``."""
+        from dialogue.nlu.parser import FrameParser
+
+        started = time.monotonic()
+        root = self._model_root()
+        new_dir, final = root / "nlu-model.new", root / "nlu-model"
+        try:
+            shutil.rmtree(new_dir, ignore_errors=True)
+            labels_file = root / "nlu-labels.jsonl"
+            labels_file.write_text(self.annotations.to_jsonl(), encoding="utf-8")
+            corpus = [str(c) for c in self._nlu_corpus] + ([str(labels_file)] if labels else [])
+            args = ["nlu", "train", "--out", str(new_dir)] + [a for c in corpus for a in ("--corpus", c)]
+            done = subprocess.run(
+                [sys.executable, "-c", "from console.cli import main; main()", *args],
+                capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S, preexec_fn=lambda: os.nice(10),
+            )  # fmt: skip
+            if done.returncode != 0:
+                tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
+                raise RuntimeError(f"hri nlu train exited {done.returncode}: {' / '.join(tail)}")
+            parser = FrameParser.load(new_dir)
+            before = self._fits(self._parser, labels)
+            after = self._fits(parser, labels)
+            with self._lock:  # no command is half-parsed by the old one and acted on by the new
+                if final.exists():
+                    shutil.rmtree(final)
+                new_dir.rename(final)
+                self._parser = FrameParser.load(final)
+                self._nlu_model = final
+            seconds = round(time.monotonic() - started, 1)
+            self.retraining = {"state": "done", "labels": len(labels), "seconds": seconds,
+                               "labels_fit_before": before, "labels_fit_after": after, "model": str(final)}  # fmt: skip
+            self._runtime.events.add(
+                "dialogue",
+                f"parser retrained in {seconds} s with {len(labels)} labels, now in use: it parses {after} of "
+                f"them as labelled (the previous one {before}); kept in {final} (hri run --nlu-model {final})",
+            )
+        except Exception as exc:  # the old parser stays in use
+            shutil.rmtree(new_dir, ignore_errors=True)
+            self.retraining = {"state": "failed", "labels": len(labels), "detail": str(exc)}
+            self._runtime.events.add("dialogue", f"retraining the parser failed: {exc}")
+            log.warning("retraining the parser failed: %s", exc)
+
+    def _model_root(self) -> Path:
+        if self._data_dir is not None:
+            self._data_dir.mkdir(parents=True, exist_ok=True)
+            return self._data_dir
+        if self._scratch is None:
+            self._scratch = tempfile.TemporaryDirectory(prefix="hri-nlu-")
+        return Path(self._scratch.name)
+
+    @staticmethod
+    def _fits(parser: FrameParser | None, labels: list[CommandLabel]) -> int:
+        """How many labels `parser` parses exactly as labelled (their frames, in the map given)."""
+        if parser is None:
+            return 0
+        return sum(
+            list(parser.parse(lab.command.text, list(lab.command.entities)).frames)
+            == lab.command.command_frames()
+            for lab in labels
+        )
 
     @staticmethod
     def frames_as_said(text: str, cfr: str) -> list[CommandFrame]:
@@ -445,6 +552,15 @@ class CommandFeature(Feature):
             except AnnotationError as exc:
                 raise HTTPException(status_code=422, detail=str(exc)) from None
 
+        @router.post("/api/nlu/retrain", dependencies=[Depends(require_token)], status_code=202)
+        def retrain() -> dict[str, Any]:
+            """Retrain the parser on the corpus and the labels; /api/status's ``dialogue.retrain``
+            says how it goes (training, done with how many labels it fits, or failed: why)."""
+            try:
+                return self.retrain()
+            except RetrainError as exc:
+                raise HTTPException(status_code=409, detail=str(exc)) from None
+
         @router.get("/api/annotations/commands", dependencies=[Depends(require_token)])
         def list_labels(limit: int = Query(50, ge=1, le=1000)) -> dict[str, Any]:
             """The newest labels: ``{"count": all of them, "items": [...]}``."""
@@ -484,6 +600,8 @@ class CommandFeature(Feature):
         if self._asr is not None:
             self._asr.close()
         self.annotations.close()
+        if self._scratch is not None:
+            self._scratch.cleanup()
 
 
 class CommandBox:

@@ -121,7 +121,6 @@ class WorkerThread:
 
 def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     """The console's features for this run (``options`` is the ConsoleOptions)."""
-    from .annotations import DB_NAME as ANNOTATIONS_DB
     from .auth import default_data_dir
     from .command_feature import CommandFeature
     from .replay_feature import issue8_features
@@ -132,7 +131,8 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
             asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
             vosk_model=getattr(options, "vosk_model", None),
             nlu_model=getattr(options, "nlu_model", None),
-            annotations_db=Path(getattr(options, "data_dir", None) or default_data_dir()) / ANNOTATIONS_DB,
+            data_dir=Path(getattr(options, "data_dir", None) or default_data_dir()),
+            nlu_corpus=tuple(getattr(options, "nlu_corpus", ())),
         )
     ]
     features += issue8_features(runtime, options)  # replay controls, link, perception recording

@@ -233,6 +233,24 @@ async function download(format) {
   a.click();
   setTimeout(() => URL.revokeObjectURL(url), 1000);
 }
+$("retrain").addEventListener("click", async () => {
+  const response = await fetch("/api/nlu/retrain", { method: "POST", headers: { Authorization: `Bearer ${token}` } });
+  if (response.status === 401) { askToken(); return; }
+  const body = await response.json().catch(() => ({}));
+  if (response.status !== 202) $("retrain-state").textContent = `not retrained: ${body.detail}`;
+  else showRetrain(body);
+});
+
+function showRetrain(r) {
+  if (!r || r.state === "idle" || r.state === "unavailable") return;
+  const text = {
+    training: `retraining the parser with ${r.labels} labels…`,
+    done: `retrained in ${r.seconds} s: it parses ${r.labels_fit_after} of ${r.labels} labels as labelled (before: ${r.labels_fit_before})`,
+    failed: `retraining failed: ${r.detail}`,
+  }[r.state];
+  if (text) $("retrain-state").textContent = text;
+  $("retrain").disabled = r.state === "training";
+}
 $("export-jsonl").addEventListener("click", (e) => { e.preventDefault(); download("jsonl"); });
 $("export-huric").addEventListener("click", (e) => { e.preventDefault(); download("huric"); });
 
@@ -307,6 +325,7 @@ function showStatus(s) {
   $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
   $("room").textContent = s.room ? `room: ${s.room}` : "";
   if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
+  if (s.dialogue) showRetrain(s.dialogue.retrain);
   for (const e of (s.dialogue && s.dialogue.log) || []) {
     if (e.seq !== undefined) addExchange(e.seq, e.text, e.cfr, e.reply, e.source);
   }

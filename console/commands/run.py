@@ -98,6 +98,13 @@ def run(
             help="Frame-parser model directory ('hri nlu train --out DIR'); default: the shipped one."
         ),
     ] = None,
+    nlu_corpus: Annotated[
+        list[Path] | None,
+        typer.Option(
+            help="HuRIC directory or JSONL file (repeatable) that the Dialogue log's Retrain trains the "
+            "parser on, with the operators' labels; e.g. ../shared/data/huric/en."
+        ),
+    ] = None,
 ) -> None:
     """Start the console: the robot backend behind the safety gate, the 3D view and the API.
 
@@ -133,6 +140,7 @@ def run(
             asr_engine=asr_engine,
             vosk_model=vosk_model,
             nlu_model=nlu_model,
+            nlu_corpus=tuple(nlu_corpus or ()),
         )
     except ValueError as exc:
         typer.echo(f"hri run: {exc}", err=True)

@@ -143,7 +143,7 @@ def shared_parser():
 
 def _console(tmp_path: Path, parser=None, **kwargs):
     runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=3)
-    feature = CommandFeature(runtime, parser=parser, annotations_db=tmp_path / "annotations.sqlite", **kwargs)
+    feature = CommandFeature(runtime, parser=parser, data_dir=tmp_path, **kwargs)
     runtime.add_feature(feature)
     return runtime, feature
 
@@ -277,3 +277,76 @@ def test_a_command_can_be_acted_on_as_labelled(tmp_path: Path, shared_parser) ->
     finally:
         feature.close()
         runtime.stop()
+
+
+def _wait_retrained(feature: CommandFeature, timeout_s: float = 240) -> dict:
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while feature.retraining["state"] == "training" and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return feature.retraining
+
+
+def test_retrain_in_the_console_swaps_in_a_parser_that_learnt_the_labels(
+    tmp_path: Path, shared_parser
+) -> None:
+    """The Dialogue log's Retrain: the corpus given with --nlu-corpus, the supplement and the
+    labels, trained in a child process; the new parser is in use and kept in the data dir."""
+    corpus = tmp_path / "corpus.jsonl"
+    corpus.write_text(
+        "".join(
+            json.dumps({"text": t, "frames": [{"frame": f, "elements": e}]}) + "\n"
+            for t, f, e in [
+                ("go to the kitchen", "Motion", {"Goal": "to the kitchen"}),
+                ("bring me the mug", "Bringing", {"Beneficiary": "me", "Theme": "the mug"}),
+            ]
+        )
+    )
+    runtime, feature = _console(tmp_path / "data", shared_parser, nlu_corpus=[corpus])
+    client = TestClient(create_api(runtime, token=TOKEN))
+    assert client.post("/api/nlu/retrain").status_code == 401
+    for text in ("veer to the left", "veer to the right", "veer to your left"):
+        cfr = f'CHANGE_DIRECTION(direction:"{text.removeprefix("veer ")}")'
+        assert (
+            client.post(
+                "/api/annotations/commands", json={"text": text, "cfr": cfr}, headers=AUTH
+            ).status_code
+            == 201
+        )
+    started = client.post("/api/nlu/retrain", headers=AUTH)
+    assert (
+        started.status_code == 202 and started.json()["state"] == "training" and started.json()["labels"] == 3
+    )
+    again = client.post("/api/nlu/retrain", headers=AUTH)
+    assert again.status_code == 409 and "already" in again.json()["detail"]
+    state = _wait_retrained(feature)
+    assert state["state"] == "done", state
+    assert state["labels_fit_after"] == 3 and state["labels_fit_before"] <= 3
+    assert runtime.status()["dialogue"]["retrain"]["state"] == "done"
+    kept = tmp_path / "data" / "nlu-model"
+    assert state["model"] == str(kept) and (kept / "model.json").is_file()
+    assert feature.status()["nlu_model"] == str(kept)
+    assert feature._parser is not shared_parser
+    assert feature._parser.parse("veer to the left").frames == (
+        CommandFrame("Change_direction", {"Direction": "to the left"}),
+    )
+    assert any("parser retrained in" in e.text for e in runtime.events.since(0)[1])
+    feature.close()
+
+
+def test_retrain_without_a_corpus_or_with_a_bad_one_says_why(tmp_path: Path, shared_parser) -> None:
+    runtime, feature = _console(tmp_path / "a", shared_parser)
+    client = TestClient(create_api(runtime, token=TOKEN))
+    refused = client.post("/api/nlu/retrain", headers=AUTH)
+    assert refused.status_code == 409 and "--nlu-corpus" in refused.json()["detail"]
+    feature.close()
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("this is not JSON\n")
+    runtime, feature = _console(tmp_path / "b", shared_parser, nlu_corpus=[bad])
+    assert feature.retrain()["state"] == "training"
+    state = _wait_retrained(feature)
+    assert state["state"] == "failed" and "not JSON" in state["detail"], state
+    assert feature._parser is shared_parser  # the old parser stays in use
+    assert not (tmp_path / "b" / "nlu-model").exists()
+    feature.close()

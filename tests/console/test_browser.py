@@ -269,6 +269,12 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
         page.locator("#dialogue li").filter(has_text="you: where is the banana?").wait_for(timeout=30_000)
         assert page.locator("#dialogue li").filter(has_text="you: where is the book?").count() == 1  # once
 
+        # Retrain needs the corpus this console was not started with: it says so
+        page.locator("#retrain").click()
+        page.wait_for_function(
+            "document.getElementById('retrain-state').textContent.includes('--nlu-corpus')", timeout=15_000
+        )
+
         with page.expect_download() as download:
             page.locator("#export-jsonl").click()
         path = tmp_path / "labels.jsonl"

@@ -104,3 +104,5 @@ def test_bad_speech_options_are_clear_errors(tmp_path):
     assert result.returncode == 2 and "is not a Vosk model directory (missing am, conf/)" in result.stderr
     result = run_hri("run", "--headless", "--nlu-model", str(tmp_path / "nowhere"), env=env)
     assert result.returncode == 2 and "not a frame-parser model directory" in result.stderr
+    result = run_hri("run", "--headless", "--nlu-corpus", str(tmp_path / "nowhere"), env=env)
+    assert result.returncode == 2 and "--nlu-corpus: no such HuRIC directory or JSONL file" in result.stderr
