@@ -403,7 +403,7 @@ class CommandFeature(Feature):
         starve the teleop watchdog), under nice; then load the model, check it on the labels
         (how many it now parses as labelled: a fit, not an accuracy), swap it in, and keep it in
         ``<data dir>/nlu-model``."""
-        from dialogue.nlu.parser import FrameParser
+        from dialogue.nlu.parser import DEFAULT_MODEL_DIR, FrameParser
 
         started = time.monotonic()
         root = self._model_root()
@@ -413,7 +413,9 @@ class CommandFeature(Feature):
             labels_file = root / "nlu-labels.jsonl"
             labels_file.write_text(self.annotations.to_jsonl(), encoding="utf-8")
             corpus = [str(c) for c in self._nlu_corpus] + ([str(labels_file)] if labels else [])
-            args = ["nlu", "train", "--out", str(new_dir)] + [a for c in corpus for a in ("--corpus", c)]
+            like = self._nlu_model if self._nlu_model is not None else DEFAULT_MODEL_DIR  # its settings
+            args = ["nlu", "train", "--out", str(new_dir), "--like", str(like)]
+            args += [a for c in corpus for a in ("--corpus", c)]
             done = subprocess.run(
                 [sys.executable, "-c", "from console.cli import main; main()", *args],
                 capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S, preexec_fn=lambda: os.nice(10),

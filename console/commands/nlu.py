@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 if TYPE_CHECKING:
     from dialogue.nlu import FrameParser
+    from dialogue.nlu.training import TrainingConfig
 
     from ..annotations import AnnotationStore
 
@@ -82,6 +83,13 @@ def train(
             "model (with --tune: together with the regularisation)."
         ),
     ] = False,
+    like: Annotated[
+        Path | None,
+        typer.Option(
+            help="Take the CRF settings and parse-time options of this model directory (e.g. the "
+            "shipped one, which --tune-decoding chose) instead of the defaults; not with --tune*."
+        ),
+    ] = None,
 ) -> None:
     """Train the frame parser on a corpus, reproducibly, and write the model directory."""
     from dialogue.nlu import train_parser
@@ -89,6 +97,10 @@ def train(
 
     config = None
     decoding = None
+    if like is not None:
+        if tune or tune_decoding:
+            raise typer.BadParameter("either take the settings of a model or tune them", param_hint="--like")
+        config, decoding = _settings_of(like)
     if tune or tune_decoding:
         from dialogue.nlu import evaluate as ev
         from dialogue.nlu.data import supplement_commands
@@ -114,6 +126,23 @@ def train(
     )
     size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     typer.echo(f"model written to {path} ({size / 1024:.0f} KiB)")
+
+
+def _settings_of(model: Path) -> tuple[TrainingConfig, dict[str, Any] | None]:
+    """The training configuration and the stored parse-time options of a model directory."""
+    import dataclasses
+
+    from dialogue.nlu.training import META_FILE, TrainingConfig
+
+    try:
+        meta = json.loads((model / META_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise typer.BadParameter(
+            f"not a frame-parser model directory: {model} ({err})", param_hint="--like"
+        ) from None
+    known = {f.name for f in dataclasses.fields(TrainingConfig)}
+    config = TrainingConfig(**{k: v for k, v in (meta.get("config") or {}).items() if k in known})
+    return config, meta.get("decoding")
 
 
 @app.command("eval")

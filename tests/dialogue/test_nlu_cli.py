@@ -64,6 +64,26 @@ def test_train_and_eval_folds(tmp_path: Path) -> None:
     assert res["n"] == 41 and set(res["groups"]) == {"fold1", "fold2"}
 
 
+def test_train_like_a_model_takes_its_settings(tmp_path: Path) -> None:
+    """`--like`: the retrained parser decodes as the model it replaces (the shipped one's options
+    were chosen by --tune-decoding), not with the defaults."""
+    from dialogue.nlu.parser import DEFAULT_MODEL_DIR
+    from tests.dialogue.conftest import HURIC_EN
+
+    shipped = json.loads((DEFAULT_MODEL_DIR / "model.json").read_text())
+    assert shipped["decoding"]  # else this test shows nothing
+    out = tmp_path / "model"
+    args = ["nlu", "train", "--corpus", str(HURIC_EN / "Simpleset"), "--out", str(out), "--no-supplement"]
+    r = runner.invoke(app, [*args, "--like", str(DEFAULT_MODEL_DIR)])
+    assert r.exit_code == 0, r.output
+    meta = json.loads((out / "model.json").read_text())
+    assert meta["decoding"] == shipped["decoding"] and meta["config"] == shipped["config"]
+    r = runner.invoke(app, [*args, "--like", str(tmp_path / "nowhere")])
+    assert r.exit_code == 2 and "not a frame-parser model directory" in r.output
+    r = runner.invoke(app, [*args, "--like", str(DEFAULT_MODEL_DIR), "--tune-decoding"])
+    assert r.exit_code == 2 and "either take the settings" in r.output
+
+
 def test_help_texts() -> None:
     r = runner.invoke(app, ["nlu", "--help"])
     assert r.exit_code == 0 and "parse" in r.stdout and "eval" in r.stdout and "train" in r.stdout
