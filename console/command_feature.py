@@ -410,16 +410,21 @@ class CommandFeature(Feature):
         new_dir, final = root / "nlu-model.new", root / "nlu-model"
         try:
             shutil.rmtree(new_dir, ignore_errors=True)
-            labels_file = root / "nlu-labels.jsonl"
-            labels_file.write_text(self.annotations.to_jsonl(), encoding="utf-8")
+            # the operators' words: a file only this user reads (mkstemp), gone after the training
+            fd, name = tempfile.mkstemp(prefix="nlu-labels-", suffix=".jsonl", dir=root)
+            labels_file = Path(name)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(self.annotations.to_jsonl())
             corpus = [str(c) for c in self._nlu_corpus] + ([str(labels_file)] if labels else [])
             like = self._nlu_model if self._nlu_model is not None else DEFAULT_MODEL_DIR  # its settings
             args = ["nlu", "train", "--out", str(new_dir), "--like", str(like)]
             args += [a for c in corpus for a in ("--corpus", c)]
+            # nice in the child itself: preexec_fn is not safe in a process with threads
             done = subprocess.run(
-                [sys.executable, "-c", "from console.cli import main; main()", *args],
-                capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S, preexec_fn=lambda: os.nice(10),
+                [sys.executable, "-c", "import os; os.nice(10); from console.cli import main; main()", *args],
+                capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S,
             )  # fmt: skip
+            labels_file.unlink()
             if done.returncode != 0:
                 tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
                 raise RuntimeError(f"hri nlu train exited {done.returncode}: {' / '.join(tail)}")
@@ -442,6 +447,8 @@ class CommandFeature(Feature):
             )
         except Exception as exc:  # the old parser stays in use
             shutil.rmtree(new_dir, ignore_errors=True)
+            for leftover in root.glob("nlu-labels-*.jsonl"):
+                leftover.unlink(missing_ok=True)
             self.retraining = {"state": "failed", "labels": len(labels), "detail": str(exc)}
             self._runtime.events.add("dialogue", f"retraining the parser failed: {exc}")
             log.warning("retraining the parser failed: %s", exc)

@@ -226,6 +226,7 @@ async function download(format) {
   const response = await fetch(`/api/annotations/commands/export?format=${format}`,
     { headers: { Authorization: `Bearer ${token}` } });
   if (response.status === 401) { askToken(); return; }
+  if (!response.ok) { $("retrain-state").textContent = `export failed: HTTP ${response.status}`; return; }
   const url = URL.createObjectURL(await response.blob());
   const a = document.createElement("a");
   a.href = url;

@@ -332,6 +332,7 @@ def test_retrain_in_the_console_swaps_in_a_parser_that_learnt_the_labels(
         CommandFrame("Change_direction", {"Direction": "to the left"}),
     )
     assert any("parser retrained in" in e.text for e in runtime.events.since(0)[1])
+    assert not list((tmp_path / "data").glob("nlu-labels-*"))  # the labels' words are not left lying about
     feature.close()
 
 
