@@ -117,6 +117,7 @@ class TaskExecutor:
         # to me"; "go to the kitchen" - "what is there"
         self._last_thing: Grounding | None = None
         self._last_place: Grounding | None = None
+        self._named_at_s = 0.0  # when a command last named them (time.monotonic)
         self._thread: threading.Thread | None = None
         self.current: str | None = None
         self.last_result: str | None = None
@@ -345,6 +346,10 @@ class TaskExecutor:
         if loc.area is None:
             return "I am somewhere I cannot name."
         return f"I am in {area_phrase(loc.area)}" + (f", near the {loc.near}." if loc.near else ".")
+
+    #: how long the thing and place a command named stay what a later "it" / "there" means: a
+    #: conversation's reach, not the console's life ("bring it to me" an hour on names nothing)
+    MEMORY_S = 300.0
 
     def forget(self) -> None:
         """Forget the thing and place the commands so far named (a later "it" names nothing)."""
@@ -1034,6 +1039,8 @@ class TaskExecutor:
                 f"object:{held.id}", held.semantic_class, (held.name, held.semantic_class), None
             )
             entities = [*entities, self._will_hold]
+        if time.monotonic() - self._named_at_s > self.MEMORY_S:  # that conversation is over
+            self.forget()
         # "put it on the sofa" with the mug in hand: "it" is the mug; else what was named last
         earlier = _recalled(self._last_thing, entities)  # of a command before this one
         antecedent = (
@@ -1122,8 +1129,10 @@ class TaskExecutor:
                     and antecedent.entity is not None
                 ):
                     self._last_thing = antecedent
+                    self._named_at_s = time.monotonic()
                 if there is not None and _entity(there) is not None:
                     self._last_place = there
+                    self._named_at_s = time.monotonic()
                 if moved:
                     # "bring the mug to the kitchen and then bring it to the living room": later
                     # frames fetch it from where this one puts it down (by the robot), not where it was

@@ -194,6 +194,11 @@ def test_it_and_there_name_what_a_command_before_named(console, monkeypatch):
         "hand over the banana",
     ]
     assert command(client, "put it down")["reply"] == "Sorry, I am not holding anything."
+    # a conversation's reach, not the console's life: after MEMORY_S, "it" names nothing again
+    command(client, "where is the banana")
+    monkeypatch.setattr(feature.executor, "MEMORY_S", 0.0)
+    assert command(client, "bring it to me")["reply"] == 'Sorry, I do not know what you mean by "it".'
+    monkeypatch.setattr(feature.executor, "MEMORY_S", 300.0)
     command(client, "where is the book")
     assert command(client, "what colour is it")["actions"][-1]["text"] == "The book is blue."
     assert command(client, "is this the kitchen")["reply"] == "I will tell you whether this is the kitchen."
