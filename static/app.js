@@ -288,6 +288,7 @@ async function startTalking() {
     const node = context.createScriptProcessor(4096, 1, 1);
     socket.send(JSON.stringify({ type: "audio_start", sample_rate_hz: context.sampleRate }));
     node.onaudioprocess = (e) => {
+      if (capture === null || capture.node !== node) return;  // a buffer queued before the release
       const input = e.inputBuffer.getChannelData(0);
       const pcm = new Int16Array(input.length);
       for (let i = 0; i < input.length; i++) pcm[i] = Math.max(-1, Math.min(1, input[i])) * 0x7fff;
@@ -307,6 +308,7 @@ function stopTalking() {
   if (!capture) return;
   const { stream, context, node } = capture;
   capture = null;
+  node.onaudioprocess = null;  // nothing may follow audio_end
   node.disconnect();
   stream.getTracks().forEach((t) => t.stop());
   context.close();

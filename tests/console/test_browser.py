@@ -287,3 +287,61 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
         f"{console}/api/annotations/commands", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=5
     ).json()
     assert listed["count"] == before + 2 and listed["items"][0]["corrected"] is False
+
+
+def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
+    """Hold Talk: the page's WebAudio capture (Chromium's fake microphone playing an espeak-ng
+    WAV), 16 kHz int16 chunks over the WebSocket, recognised and acted on; the reply is shown."""
+    from playwright.sync_api import sync_playwright
+
+    from dialogue.audio import Audio, write_wav
+    from dialogue.tts import EspeakTts
+
+    speech = EspeakTts().synthesize("where is the book", sample_rate_hz=16000)
+    # Chromium's fake microphone plays the file in a loop from a phase of its own: held for a
+    # loop and a half, the capture holds the words once whole (and maybe a word of the loop's edge)
+    rate = speech.sample_rate_hz
+    words = np.asarray(speech.samples, dtype=np.int16)
+    samples = np.concatenate([np.zeros(rate // 4, np.int16), words, np.zeros(3 * rate, np.int16)])
+    wav = tmp_path / "where_is_the_book.wav"
+    write_wav(wav, Audio(samples, speech.sample_rate_hz))
+    args = [*CHROMIUM_ARGS, "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+            f"--use-file-for-fake-audio-capture={wav}", "--autoplay-policy=no-user-gesture-required"]  # fmt: skip
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
+        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        context.grant_permissions(["microphone"])
+        # no 3D view: its software WebGL would take the CPU the page's audio capture needs
+        viser_port = httpx.get(f"{console}/api/ui-config", timeout=5).json()["viser_port"]
+        context.route(f"http://127.0.0.1:{viser_port}/**", lambda route: route.abort())
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"{console}/?token={TOKEN}")
+        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+        talk = page.locator("#ptt").bounding_box()
+        assert talk is not None
+        page.mouse.move(talk["x"] + talk["width"] / 2, talk["y"] + talk["height"] / 2)
+        page.mouse.down()
+        page.wait_for_function(
+            "document.getElementById('command-reply').textContent === 'listening…'", timeout=10_000
+        )
+        time.sleep((samples.size + words.size) / rate + 0.3)
+        page.mouse.up()
+        page.wait_for_function(
+            "/^(robot|error):/.test(document.getElementById('command-reply').textContent)", timeout=60_000
+        )
+        heard = page.locator("#command-text").get_attribute("placeholder")
+        reply = page.locator("#command-reply").text_content()
+        entry = page.locator("#dialogue li").filter(has_text="you (voice):").first
+        try:
+            entry.wait_for(timeout=15_000)
+        except Exception:
+            pytest.fail(
+                f"no voice exchange in the log: {page.locator('#dialogue').inner_text()!r}; {heard} {reply}"
+            )
+        cfr = entry.locator(".cfr").text_content()
+        browser.close()
+    assert not errors, errors
+    assert "where is the book" in heard, (heard, reply)
+    assert "the book" in reply and "BEING_LOCATED" in cfr, (heard, reply, cfr)
