@@ -400,9 +400,9 @@ class CommandFeature(Feature):
 
     def _retrain(self, labels: list[CommandLabel]) -> None:
         """Train in a child process under nice (in this process, a 30 s training left a 10 ms
-        ticker thread waiting up to 311 ms: longer than the teleop watchdog's 300 ms); then load the model, check it on the labels
-        (how many it now parses as labelled: a fit, not an accuracy), swap it in, and keep it in
-        ``<data dir>/nlu-model``."""
+        ticker thread waiting up to 311 ms: longer than the teleop watchdog's 300 ms); then load
+        the model, check it on the labels (how many it now parses as labelled: a fit, not an
+        accuracy), swap it in, and keep it in ``<data dir>/nlu-model``."""
         from dialogue.nlu.parser import DEFAULT_MODEL_DIR, FrameParser
 
         started = time.monotonic()
