@@ -249,9 +249,11 @@ class AnnotationStore:
             files.append((f"{name}.hrc", format_hrc(to_huric(lab.command, name))))
         return files
 
-    def to_jsonl(self) -> str:
-        """All labels, oldest first, one ``{"text", "frames", "group"}`` line each."""
-        return "".join(json.dumps(to_json_object(lab.command)) + "\n" for lab in reversed(self.labels()))
+    def to_jsonl(self, labels: Sequence[CommandLabel] | None = None) -> str:
+        """These labels (newest first, as :meth:`labels` gives them; default: all) oldest first,
+        one ``{"text", "frames", "group"}`` line each."""
+        chosen = self.labels() if labels is None else labels
+        return "".join(json.dumps(to_json_object(lab.command)) + "\n" for lab in reversed(chosen))
 
     def to_huric_zip(self) -> bytes:
         """All labels as HuRIC examples (with the map each was given in), in a zip archive under

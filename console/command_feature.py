@@ -63,6 +63,16 @@ class CommandRequest(BaseModel):
     text: str = Field(max_length=MAX_TEXT_CHARS, description="an English command, e.g. 'bring me the mug'")
 
 
+def _cfr_frames(cfr: str) -> list[CommandFrame]:
+    """The frames of an operator's CFR line; AnnotationError saying where it is malformed."""
+    from dialogue.frames import CfrSyntaxError, parse_cfr
+
+    try:
+        return parse_cfr(cfr)
+    except CfrSyntaxError as exc:
+        raise AnnotationError(str(exc)) from None
+
+
 class RetrainError(RuntimeError):
     """Retraining cannot start: no corpus was given, or a training is running."""
 
@@ -413,18 +423,20 @@ class CommandFeature(Feature):
             # the operators' words: a file only this user reads (mkstemp), gone after the training
             fd, name = tempfile.mkstemp(prefix="nlu-labels-", suffix=".jsonl", dir=root)
             labels_file = Path(name)
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(self.annotations.to_jsonl())
-            corpus = [str(c) for c in self._nlu_corpus] + ([str(labels_file)] if labels else [])
-            like = self._nlu_model if self._nlu_model is not None else DEFAULT_MODEL_DIR  # its settings
-            args = ["nlu", "train", "--out", str(new_dir), "--like", str(like)]
-            args += [a for c in corpus for a in ("--corpus", c)]
-            # nice in the child itself: preexec_fn is not safe in a process with threads
-            done = subprocess.run(
-                [sys.executable, "-c", "import os; os.nice(10); from console.cli import main; main()", *args],
-                capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S,
-            )  # fmt: skip
-            labels_file.unlink()
+            try:
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    f.write(self.annotations.to_jsonl(labels))
+                corpus = [str(c) for c in self._nlu_corpus] + ([str(labels_file)] if labels else [])
+                like = self._nlu_model if self._nlu_model is not None else DEFAULT_MODEL_DIR  # its settings
+                args = ["nlu", "train", "--out", str(new_dir), "--like", str(like)]
+                args += [a for c in corpus for a in ("--corpus", c)]
+                # nice in the child itself: preexec_fn is not safe in a process with threads
+                done = subprocess.run(
+                    [sys.executable, "-c", "import os; os.nice(10); from console.cli import main; main()", *args],
+                    capture_output=True, text=True, timeout=self.RETRAIN_TIMEOUT_S,
+                )  # fmt: skip
+            finally:
+                labels_file.unlink(missing_ok=True)
             if done.returncode != 0:
                 tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
                 raise RuntimeError(f"hri nlu train exited {done.returncode}: {' / '.join(tail)}")
@@ -434,8 +446,9 @@ class CommandFeature(Feature):
             with self._lock:  # no command is half-parsed by the old one and acted on by the new
                 if final.exists():
                     shutil.rmtree(final)
-                new_dir.rename(final)
-                self._parser = FrameParser.load(final)
+                new_dir.rename(final)  # the parser has read its files: the directory's name may change
+                parser.model_dir = final
+                self._parser = parser
                 self._nlu_model = final
             seconds = round(time.monotonic() - started, 1)
             self.retraining = {"state": "done", "labels": len(labels), "seconds": seconds,
@@ -447,8 +460,6 @@ class CommandFeature(Feature):
             )
         except Exception as exc:  # the old parser stays in use
             shutil.rmtree(new_dir, ignore_errors=True)
-            for leftover in root.glob("nlu-labels-*.jsonl"):
-                leftover.unlink(missing_ok=True)
             self.retraining = {"state": "failed", "labels": len(labels), "detail": str(exc)}
             self._runtime.events.add("dialogue", f"retraining the parser failed: {exc}")
             log.warning("retraining the parser failed: %s", exc)
@@ -476,13 +487,12 @@ class CommandFeature(Feature):
     def frames_as_said(text: str, cfr: str) -> list[CommandFrame]:
         """The frames of a CFR line, checked against the text (AnnotationError if they are not its
         words), each with the word that evokes it as its lexical unit (the replies use it)."""
-        from dialogue.frames import CfrSyntaxError, parse_cfr
         from dialogue.nlu.data import annotate
 
+        frames = _cfr_frames(cfr)
         try:
-            frames = parse_cfr(cfr)
             command = annotate(text, frames)
-        except (CfrSyntaxError, ValueError) as exc:
+        except ValueError as exc:
             raise AnnotationError(str(exc)) from None
         return [
             CommandFrame(
@@ -498,19 +508,17 @@ class CommandFeature(Feature):
     def annotate(self, body: AnnotationRequest) -> dict[str, Any]:
         """Store what a command should have been understood as (AnnotationError if it does not fit
         the sentence), with what the parser says of it now and the map it is said in."""
-        from dialogue.frames import CfrSyntaxError, CommandFrame, parse_cfr
-
         if (body.cfr is None) == (body.frames is None):
             raise AnnotationError(
                 "give the frames either as 'cfr' (a CFR line) or as 'frames' (JSON), not both"
             )
-        try:
-            if body.cfr is not None:
-                frames = parse_cfr(body.cfr)
-            else:
+        if body.cfr is not None:
+            frames = _cfr_frames(body.cfr)
+        else:
+            try:
                 frames = [CommandFrame.from_dict(d) for d in body.frames or ()]
-        except (CfrSyntaxError, ValueError) as exc:
-            raise AnnotationError(str(exc)) from None
+            except ValueError as exc:
+                raise AnnotationError(str(exc)) from None
         entities = list(self.world.entities())
         parsed: tuple = ()
         if self._parser is not None:

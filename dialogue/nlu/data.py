@@ -293,41 +293,36 @@ def _did_you_mean(name: str, known: Iterable[str]) -> str:
 
 
 def _lexical_unit(
-    tokens: list, frame: CommandFrame, located: list[tuple[str, str, int]]
+    tokens: list[Token], frame: CommandFrame, located: list[tuple[str, str, int]]
 ) -> tuple[tuple[int, int], ...]:
     """The character spans of the words that evoke `frame` (see :func:`annotate`): a verb and
-    its particle ("pick ... up", "turn on"); () when none."""
-    t = _evoking_token(tokens, frame, located)
+    its particle ("pick ... up", "turn on"); () when none. `located`: the frame's elements as
+    (type, span, start)."""
+    inside = {i for _, span, start in located for i in range(start, start + len(span))}
+    free = [t for t in tokens if t.idx not in inside]  # the words no element of the frame holds
+    first = min((start for *_, start in located), default=None)
+    t = _evoking_token(free, frame.lexical_unit, first)
     if t is None:
         return ()
-    taken = {i for _, span, start in located for i in range(start, start + len(span))}
-    words = [t] + [p for p in tokens if p.head == t.i and p.dep == "prt" and p.idx not in taken]
+    words = [t] + [p for p in free if p.head == t.i and p.dep == "prt"]
     return tuple((w.idx, w.idx + len(w.text)) for w in sorted(words, key=lambda w: w.i))
 
 
-def _evoking_token(
-    tokens: list[Token], frame: CommandFrame, located: list[tuple[str, str, int]]
-) -> Token | None:
-    """The token that evokes `frame`, or None."""
-    inside: set[int] = set()
-    for _, span, start in located:
-        inside.update(range(start, start + len(span)))
-    free = [t for t in tokens if t.idx not in inside]
-    if frame.lexical_unit:
-        named = [t for t in free if frame.lexical_unit in (t.lemma, t.lower)]
-        if named:
-            first = min((start for *_, start in located), default=named[0].idx)
-            before = [t for t in named if t.idx < first]
-            return before[-1] if before else named[0]
-    verbs = [t for t in free if t.pos in ("VERB", "AUX") and t.lemma not in _NOT_EVOKING]
-    verbs = verbs or [t for t in free if t.pos in ("VERB", "AUX")]
-    # a verb the tagger took for a noun ("veer to the left"): the content word before the elements
-    verbs = verbs or [t for t in free if t.pos not in _NO_CONTENT and t.lower not in ("please", "robot")]
-    if not verbs:
+def _evoking_token(free: list[Token], lemma: str, first: int | None) -> Token | None:
+    """Of the words no element holds, the one that evokes the frame: the word of its `lemma`,
+    else a verb, else (a verb the tagger took for a noun: "veer to the left") a content word;
+    the last such before the first element (at character `first`), else the first one."""
+    candidates = [t for t in free if lemma in (t.lemma, t.lower)] if lemma else []
+    if not candidates:
+        candidates = [t for t in free if t.pos in ("VERB", "AUX") and t.lemma not in _NOT_EVOKING]
+        candidates = candidates or [t for t in free if t.pos in ("VERB", "AUX")]
+        candidates = candidates or [
+            t for t in free if t.pos not in _NO_CONTENT and t.lower not in ("please", "robot")
+        ]
+    if not candidates:
         return None
-    first = min((start for *_, start in located), default=verbs[0].idx)
-    before = [t for t in verbs if t.idx < first]
-    return before[-1] if before else verbs[0]
+    before = [t for t in candidates if first is not None and t.idx < first]
+    return before[-1] if before else candidates[0]
 
 
 def _semantic_head(tokens: list[Token], ids: tuple[int, ...]) -> int:
