@@ -233,6 +233,22 @@ class AnnotationStore:
             (n,) = self._conn.execute("SELECT COUNT(*) FROM command_labels").fetchone()
         return int(n)
 
+    def revision(self) -> tuple[int, int]:
+        """(how many labels, the newest id): it changes whenever a label is added or deleted,
+        by this console or by ``hri nlu annotations`` on the same file."""
+        with self._lock:
+            n, newest = self._conn.execute("SELECT COUNT(*), MAX(id) FROM command_labels").fetchone()
+        return int(n), int(newest or 0)
+
+    def sentences(self, *, limit: int = 5000) -> list[str]:
+        """The labelled sentences (what was said), each once, newest first, at most `limit`:
+        what the recogniser's domain LM takes from the labels."""
+        with self._lock:
+            rows = self._conn.execute(
+                "SELECT text FROM command_labels GROUP BY text ORDER BY MAX(id) DESC LIMIT ?", (limit,)
+            ).fetchall()
+        return [r[0] for r in rows]
+
     def delete(self, label_id: int) -> bool:
         """Remove one label; False when there was none with that id."""
         with self._lock:

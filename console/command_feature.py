@@ -145,6 +145,8 @@ class CommandFeature(Feature):
         self._parser_error: str | None = None
         self._lock = threading.Lock()
         self._asr: AsrEngine | None = None
+        self._asr_key: tuple[Any, ...] = ()
+        self._asr_lm: dict[str, int] | None = None
         self._asr_engine = asr_engine
         self._vosk_model = vosk_model
         self._nlu_model = nlu_model
@@ -357,26 +359,64 @@ class CommandFeature(Feature):
             return {"type": "command", "heard": heard, **self.handle(heard, source="voice")}
         return None
 
-    def transcribe(self, samples: np.ndarray, sample_rate_hz: int) -> str:
-        """Speech to text with the console's ASR engine (created on first use)."""
-        with self._asr_lock:
-            if self._asr is None:
-                from dialogue.asr.registry import create_engine
+    #: the most labelled sentences the recogniser's LM takes (the newest; HuRIC has 527 commands)
+    ASR_LABEL_SENTENCES = 5000
 
-                names = sorted(
-                    {n for e in self.world.entities() for n in e.lexical_references if n.isascii()}
-                )
-                self._asr = create_engine(self._asr_engine, extra_names=names, vosk_model=self._vosk_model)
-            result = self._asr.transcribe(samples, sample_rate_hz)
+    def transcribe(self, samples: np.ndarray, sample_rate_hz: int) -> str:
+        """Speech to text with the console's ASR engine (see :meth:`_recogniser`)."""
+        with self._asr_lock:
+            result = self._recogniser().transcribe(samples, sample_rate_hz)
         self._runtime.events.add(
             "dialogue", f"heard ({result.engine}, rtf {result.rtf:.2f}): {result.text!r}"
         )
         return result.text.strip()
 
+    def _recogniser(self) -> AsrEngine:
+        """The push-to-talk recogniser, made on first use and, for pocketsphinx, made again when
+        what its domain LM should expect has changed: the map's names (a newly found object) or
+        the labelled sentences (an operator's correction of what it misheard: the same command
+        is expected the next time). Whisper and vosk keep the engine they were made with (a model
+        load; they have no LM to add sentences to). Call with ``_asr_lock`` held."""
+        from dialogue.asr.registry import create_engine
+
+        names = tuple(sorted({n for e in self.world.entities() for n in e.lexical_references if n.isascii()}))
+        adapts = self._asr_engine == "pocketsphinx"
+        key = (names, self.annotations.revision()) if adapts else ()
+        if self._asr is not None and key == self._asr_key:
+            return self._asr
+        sentences = self.annotations.sentences(limit=self.ASR_LABEL_SENTENCES) if adapts else []
+        engine = create_engine(
+            self._asr_engine, extra_names=names, extra_sentences=sentences, vosk_model=self._vosk_model
+        )
+        if self._asr is not None:
+            self._asr.close()
+            self._runtime.events.add(
+                "dialogue", f"recogniser rebuilt: {len(names)} names, {len(sentences)} labelled sentences"
+            )
+        self._asr, self._asr_key = engine, key
+        self._asr_lm = {"names": len(names), "label_sentences": len(sentences)}
+        return engine
+
+    def _refresh_recogniser(self) -> None:
+        """After a label changed: remake a recogniser already in use now, in the background, so the
+        next push-to-talk does not wait for it."""
+
+        def refresh() -> None:
+            with self._asr_lock:
+                if self._asr is not None:
+                    try:
+                        self._recogniser()
+                    except Exception as exc:  # the old engine stays; the next utterance tries again
+                        log.warning("could not rebuild the recogniser: %s", exc)
+
+        if self._asr is not None and self._asr_engine == "pocketsphinx":
+            threading.Thread(target=refresh, name="asr-refresh", daemon=True).start()
+
     def status(self) -> dict[str, Any]:
         return {
             "ready": self._parser is not None,
             "asr_engine": self._asr_engine,
+            "asr_lm": dict(self._asr_lm) if self._asr_lm is not None else None,
             "nlu_model": str(self._nlu_model) if self._nlu_model is not None else "shipped",
             "busy": self.executor.current is not None,
             "task": self.executor.current,
@@ -531,6 +571,7 @@ class CommandFeature(Feature):
         self._runtime.events.add(
             "dialogue", f"label #{label.id} ({what}): {label.command.text} -> {label.cfr or 'no frame'}"
         )
+        self._refresh_recogniser()
         return label.to_dict()
 
     def router(self, require_token: Callable[..., None]) -> APIRouter:
@@ -602,6 +643,7 @@ class CommandFeature(Feature):
             """Remove one label."""
             if not self.annotations.delete(label_id):
                 raise HTTPException(status_code=404, detail=f"no label {label_id}")
+            self._refresh_recogniser()
             return Response(status_code=204)
 
         return router

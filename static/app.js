@@ -320,6 +320,8 @@ function showStatus(s) {
   $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
   $("room").textContent = s.room ? `room: ${s.room}` : "";
   if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
+  const lm = s.dialogue && s.dialogue.asr_lm;
+  $("asr-lm").textContent = lm ? ` (the recogniser expects ${lm.label_sentences} labelled sentence${lm.label_sentences === 1 ? "" : "s"})` : "";
   if (s.dialogue) showRetrain(s.dialogue.retrain);
   for (const e of (s.dialogue && s.dialogue.log) || []) {
     if (e.seq !== undefined) addExchange(e.seq, e.text, e.cfr, e.reply, e.source);

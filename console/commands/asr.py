@@ -28,13 +28,58 @@ NamesOpt = Annotated[
     typer.Option("--name", help="An object or place name of the current map to expect (repeatable)."),
 ]
 
+SentencesOpt = Annotated[
+    list[Path] | None,
+    typer.Option(
+        "--lm-sentences",
+        help="Sentences said in this home for pocketsphinx's domain LM (repeatable): a text file, one "
+        'per line, or the JSONL of `hri nlu annotations export` (its "text").',
+    ),
+]
 
-def make_engine(engine: str, *, vosk_model: Path | None = None, names: list[str] | None = None) -> AsrEngine:
-    """Create the engine or exit 2 with the reason (unknown name, missing package or model)."""
+
+def read_sentences(paths: list[Path]) -> list[str]:
+    """The sentences of text files (one per line) and JSONL files (each object's "text"); exits 2
+    with the reason for a file that cannot be read."""
+    out: list[str] = []
+    for path in paths:
+        try:
+            lines = path.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError) as err:
+            typer.echo(f"error: {path}: {err}", err=True)
+            raise typer.Exit(2) from None
+        for k, line in enumerate(lines, 1):
+            line = line.strip()
+            if path.suffix.lower() in (".jsonl", ".ndjson") and line:
+                try:
+                    obj = json.loads(line)
+                    text = obj["text"]
+                except (ValueError, KeyError, TypeError):
+                    typer.echo(f'error: {path}:{k}: not a JSON object with a "text"', err=True)
+                    raise typer.Exit(2) from None
+                line = str(text).strip()
+            if line:
+                out.append(line)
+    return out
+
+
+def make_engine(
+    engine: str,
+    *,
+    vosk_model: Path | None = None,
+    names: list[str] | None = None,
+    sentences: list[Path] | None = None,
+) -> AsrEngine:
+    """Create the engine or exit 2 with the reason (unknown name, missing package or model, LM
+    sentences for an engine without a domain LM)."""
     from dialogue.asr import AsrError, create_engine
 
+    if sentences and engine != "pocketsphinx":
+        typer.echo(f"error: --lm-sentences needs --engine pocketsphinx ({engine} has no domain LM)", err=True)
+        raise typer.Exit(2)
+    extra = read_sentences(sentences) if sentences else []
     try:
-        return create_engine(engine, extra_names=names or (), vosk_model=vosk_model)
+        return create_engine(engine, extra_names=names or (), extra_sentences=extra, vosk_model=vosk_model)
     except (ValueError, AsrError) as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None
@@ -65,12 +110,13 @@ def transcribe(
     engine: EngineOpt = "pocketsphinx",
     vosk_model: VoskOpt = None,
     names: NamesOpt = None,
+    sentences: SentencesOpt = None,
     json_output: Annotated[
         bool, typer.Option("--json", help='Print one JSON array: {"file","text","engine","rtf"} per file.')
     ] = False,
 ) -> None:
     """Transcribe WAV files. Unreadable files get an error entry (and exit status 1 without --json)."""
-    asr = make_engine(engine, vosk_model=vosk_model, names=names)
+    asr = make_engine(engine, vosk_model=vosk_model, names=names, sentences=sentences)
     entries = transcribe_files(asr, files)
     if json_output:
         typer.echo(json.dumps(entries))
@@ -89,6 +135,7 @@ def listen(
     engine: EngineOpt = "pocketsphinx",
     vosk_model: VoskOpt = None,
     names: NamesOpt = None,
+    sentences: SentencesOpt = None,
     device: Annotated[
         str | None, typer.Option(help="Input device (index or name; default: the system's).")
     ] = None,
@@ -106,7 +153,7 @@ def listen(
     except MicrophoneUnavailable as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None
-    asr = make_engine(engine, vosk_model=vosk_model, names=names)
+    asr = make_engine(engine, vosk_model=vosk_model, names=names, sentences=sentences)
     typer.echo(f"listening on {name} for {seconds:.0f} s (Ctrl-C to stop)", err=True)
     n_chunks = int(seconds * 1000 / 30)
     try:

@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from .asr import EngineOpt, NamesOpt, VoskOpt, make_engine, transcribe_files
+from .asr import EngineOpt, NamesOpt, SentencesOpt, VoskOpt, make_engine, transcribe_files
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")
 
@@ -33,6 +33,7 @@ def fbm3(
     engine: EngineOpt = "pocketsphinx",
     vosk_model: VoskOpt = None,
     names: NamesOpt = None,
+    sentences: SentencesOpt = None,
 ) -> None:
     """Print `file|transcription|CFR` per input (FBM3). Failed files print `file||` and the reason on stderr."""
     if (wav_dir is None) == (text_file is None):
@@ -47,7 +48,7 @@ def fbm3(
         if not files:
             typer.echo(f"error: no audio files (*.wav) in {wav_dir}", err=True)
             raise typer.Exit(2)
-        asr = make_engine(engine, vosk_model=vosk_model, names=names)
+        asr = make_engine(engine, vosk_model=vosk_model, names=names, sentences=sentences)
         for entry in transcribe_files(asr, files):
             name = str(Path(entry["file"]).relative_to(wav_dir))
             if "error" in entry:

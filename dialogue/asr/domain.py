@@ -10,6 +10,8 @@ module builds that expectation from
 - what operators say to the console that HuRIC has no sentence for (:data:`OPERATOR_PHRASES`:
   "hello", "stop", "look left", "what time is it"; with a name: "tell me where the {name} is"),
   which the dialogue manager answers,
+- what was said in this home (``extra_sentences``: the sentences of the console's command labels,
+  so a command an operator labelled once, after it was misheard, is expected the next time),
 
 as an ARPA trigram (``pocketsphinx.lm.ArpaBoLM``, Katz back-off with a fixed discount) and a
 pronunciation dictionary cut down to those words (CMUdict, plus ``models/extra_pronunciations.txt``
@@ -247,6 +249,7 @@ def build_domain_model(
     extra_names: Iterable[str] = (),
     *,
     sentences: Iterable[str] | None = None,
+    extra_sentences: Iterable[str] = (),
     corpus_names: bool = False,
     exclude: Iterable[str] = (),
     dictionary_path: str | None = None,
@@ -259,6 +262,9 @@ def build_domain_model(
     places, e.g. "coffee mug", "living room") are added through :data:`COMMAND_TEMPLATES`, and so
     are the names in HuRIC's semantic maps when `corpus_names` is true;
     `exclude` removes sentences (after normalisation) so a benchmark can hold them out.
+    `extra_sentences` (the console's command labels: what was said in this home) join the LM
+    after `exclude` has applied, so a benchmark can hold a sentence out of the corpus and add it
+    back as a label.
     `operator_phrases`: also :data:`OPERATOR_PHRASES` and :data:`OPERATOR_TEMPLATES` (what
     operators say that HuRIC has no sentence for).
     """
@@ -273,6 +279,7 @@ def build_domain_model(
     if operator_phrases:
         lines.extend(normalize_text(p) for p in OPERATOR_PHRASES)
     lines = [s for s in lines if s not in held_out]  # held out of templates too
+    lines.extend(s for s in (normalize_text(x) for x in extra_sentences) if s)
     if not lines:
         raise ValueError("the domain LM needs at least one sentence")
     dictionary = load_dictionary(dictionary_path)

@@ -42,7 +42,9 @@ class PocketsphinxConfig:
 
     `extra_names`: object/place names of the current map added to the domain LM.
     `phrases`: what the ``"grammar"`` mode accepts. `exclude`: sentences held out of the domain
-    LM (for honest benchmarks). `corpus_names`: add HuRIC's map names to the LM.
+    LM (for honest benchmarks). `extra_sentences`: sentences said in this home (the console's
+    command labels) added to the domain LM, after `exclude`. `corpus_names`: add HuRIC's map
+    names to the LM.
     `operator_phrases`: add what operators say that HuRIC lacks ("look left", "what time is
     it", "tell me where the {name} is"; ``domain.OPERATOR_PHRASES``) to the LM.
     `hmm_dir`: another acoustic model directory (default: the wheel's en-us).
@@ -64,6 +66,7 @@ class PocketsphinxConfig:
     extra_names: tuple[str, ...] = ()
     phrases: tuple[str, ...] = ()
     exclude: tuple[str, ...] = ()
+    extra_sentences: tuple[str, ...] = ()
     corpus_names: bool = False
     operator_phrases: bool = True
     hmm_dir: Path | None = None
@@ -272,6 +275,7 @@ class PocketsphinxEngine(AsrEngine):
             dm = build_domain_model(
                 cfg.extra_names,
                 exclude=cfg.exclude,
+                extra_sentences=cfg.extra_sentences,
                 corpus_names=cfg.corpus_names,
                 operator_phrases=cfg.operator_phrases,
             )

@@ -22,6 +22,7 @@ def create_engine(
     name: str = DEFAULT_ENGINE,
     *,
     extra_names: Sequence[str] = (),
+    extra_sentences: Sequence[str] = (),
     vosk_model: Path | None = None,
     whisper_model: Path | None = None,
     whisper_sha256: str | None = None,
@@ -29,7 +30,8 @@ def create_engine(
     """Create an engine by name.
 
     `extra_names`: the semantic map's object/place names (pocketsphinx's domain LM; a prompt for
-    whisper). `vosk_model`: the Vosk model directory (required for vosk). `whisper_model` /
+    whisper). `extra_sentences`: sentences said in this home, the console's command labels
+    (pocketsphinx's domain LM; the other engines have no LM to add them to). `vosk_model`: the Vosk model directory (required for vosk). `whisper_model` /
     `whisper_sha256`: another CTranslate2 Whisper directory and its ``model.bin`` digest.
     Raises ValueError for an unknown name, AsrUnavailable when a package or model is missing.
     """
@@ -38,7 +40,9 @@ def create_engine(
     if name == "pocketsphinx":
         from .pocketsphinx_engine import PocketsphinxConfig, PocketsphinxEngine
 
-        return PocketsphinxEngine(PocketsphinxConfig(extra_names=tuple(extra_names)))
+        return PocketsphinxEngine(
+            PocketsphinxConfig(extra_names=tuple(extra_names), extra_sentences=tuple(extra_sentences))
+        )
     if name == "whisper":
         from .whisper_engine import WhisperConfig, WhisperEngine
 

@@ -351,3 +351,81 @@ def test_retrain_without_a_corpus_or_with_a_bad_one_says_why(tmp_path: Path, sha
     assert feature._parser is shared_parser  # the old parser stays in use
     assert not (tmp_path / "b" / "nlu-model").exists()
     feature.close()
+
+
+def _push_to_talk(client: TestClient, text: str) -> dict:
+    """Say `text` (espeak-ng) through the operator page's push-to-talk protocol; the reply."""
+    import base64
+
+    import numpy as np
+
+    from dialogue.tts import EspeakTts
+
+    audio = EspeakTts().synthesize(text)
+    pcm = np.asarray(audio.samples, dtype="<i2").tobytes()
+    with client.websocket_connect("/api/events", headers=AUTH) as ws:
+        ws.send_json({"type": "audio_start", "sample_rate_hz": audio.sample_rate_hz})
+        ws.send_json({"type": "audio", "pcm16_b64": base64.b64encode(pcm).decode()})
+        ws.send_json({"type": "audio_end"})
+        for _ in range(100):
+            message = ws.receive_json()
+            if message["type"] in ("command", "error"):
+                return message
+    raise AssertionError("no reply to push-to-talk")
+
+
+def _wait_lm(feature: CommandFeature, label_sentences: int, timeout_s: float = 30) -> dict:
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        lm = feature.status()["asr_lm"]
+        if lm is not None and lm["label_sentences"] == label_sentences:
+            return lm
+        time.sleep(0.05)
+    raise AssertionError(f"the recogniser's LM did not take {label_sentences} labelled sentences")
+
+
+def test_a_labelled_sentence_is_heard_right_the_next_time(tmp_path: Path, shared_parser) -> None:
+    """The recogniser's domain LM takes the labels' sentences: a command misheard, then labelled
+    with what was said, is heard as said the next time; a deleted label leaves the LM again."""
+    said = "bring the banana to granny annie"  # "granny annie" is in neither HuRIC nor the home
+    runtime, feature = _console(tmp_path, shared_parser)
+    runtime.start()
+    try:
+        client = TestClient(create_api(runtime, token=TOKEN))
+        first = _push_to_talk(client, said)
+        assert first["type"] == "command" and first["heard"] != said, first
+        assert _wait_lm(feature, 0)["names"] > 0  # the home's names are in it
+        cfr = 'BRINGING(theme:"the banana",beneficiary:"to granny annie")'
+        body = {"text": said, "cfr": cfr, "source": "voice", "heard": first["heard"]}
+        label = client.post("/api/annotations/commands", json=body, headers=AUTH).json()
+        assert label["heard"] == first["heard"]
+        _wait_lm(feature, 1)  # remade in the background, before anything is said
+        again = _push_to_talk(client, said)
+        assert again["heard"] == said, again
+        assert any("recogniser rebuilt" in e.text for e in runtime.events.since(0)[1])
+        assert client.delete(f"/api/annotations/commands/{label['id']}", headers=AUTH).status_code == 204
+        _wait_lm(feature, 0)
+        assert _push_to_talk(client, said)["heard"] == first["heard"]  # the same LM as before
+    finally:
+        feature.executor.cancel()
+        feature.close()
+        runtime.stop()
+
+
+def test_the_labelled_sentences_and_a_revision_that_follows_every_change(tmp_path: Path) -> None:
+    path = tmp_path / "annotations.sqlite"
+    with AnnotationStore(path) as store:
+        assert store.revision() == (0, 0) and store.sentences() == []
+        store.add("go to the kitchen", parse_cfr('MOTION(goal:"to the kitchen")'))
+        store.add("bring me the mug", parse_cfr('BRINGING(beneficiary:"me",theme:"the mug")'))
+        store.add("go to the kitchen", parse_cfr('MOTION(goal:"to the kitchen")'))  # said again
+        assert store.sentences() == ["go to the kitchen", "bring me the mug"]  # each once, newest first
+        assert store.sentences(limit=1) == ["go to the kitchen"]
+        before = store.revision()
+        with AnnotationStore(path) as other:  # `hri nlu annotations` writing the same file
+            other.add("where is the mug", parse_cfr('BEING_LOCATED(theme:"the mug")'))
+        assert store.revision() != before and store.revision() == (4, 4)
+        assert store.delete(2) and store.revision() == (3, 4)
+        assert store.sentences() == ["where is the mug", "go to the kitchen"]

@@ -341,6 +341,11 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
                 f"no voice exchange in the log: {page.locator('#dialogue').inner_text()!r}; {heard} {reply}"
             )
         cfr = entry.locator(".cfr").text_content()
+        # the labels' line says what the recogniser now expects of them (none labelled yet)
+        page.wait_for_function(
+            "document.getElementById('asr-lm').textContent.includes('expects 0 labelled sentences')",
+            timeout=10_000,
+        )
         browser.close()
     assert not errors, errors
     assert "where is the book" in heard, (heard, reply)

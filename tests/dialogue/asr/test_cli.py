@@ -85,3 +85,30 @@ def test_fbm3_wav_dir(tmp_path: Path, synth: Synth) -> None:
     empty = tmp_path / "empty"
     empty.mkdir()
     assert runner.invoke(app, ["fbm3", "--wav-dir", str(empty)]).exit_code == 2
+
+
+def test_lm_sentences_teach_transcribe_what_this_home_says(tmp_path: Path, synth: Synth) -> None:
+    """--lm-sentences: a text file or the labels' JSONL export; other engines are refused."""
+    said = "welcome the visitor at the door"
+    wav = tmp_path / "dinner.wav"
+    write_wav(wav, Audio(synth(said), 16_000))
+    plain = json.loads(runner.invoke(app, ["asr", "transcribe", str(wav), "--json"]).stdout)
+    assert plain[0]["text"] != said
+    text_file = tmp_path / "said.txt"
+    text_file.write_text(f"\n{said}\n")
+    labels = tmp_path / "labels.jsonl"
+    labels.write_text(json.dumps({"text": said, "frames": []}) + "\n")
+    for source in (text_file, labels):
+        r = runner.invoke(app, ["asr", "transcribe", str(wav), "--lm-sentences", str(source), "--json"])
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.stdout)[0]["text"] == said
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"text": "go"}\n[1, 2]\n')
+    r = runner.invoke(app, ["asr", "transcribe", str(wav), "--lm-sentences", str(bad)])
+    assert r.exit_code == 2 and "bad.jsonl:2" in r.stderr
+    r = runner.invoke(app, ["asr", "transcribe", str(wav), "--lm-sentences", str(tmp_path / "none.txt")])
+    assert r.exit_code == 2 and "none.txt" in r.stderr
+    r = runner.invoke(
+        app, ["asr", "transcribe", str(wav), "--engine", "whisper", "--lm-sentences", str(text_file)]
+    )
+    assert r.exit_code == 2 and "needs --engine pocketsphinx" in r.stderr

@@ -107,3 +107,15 @@ def test_operator_phrases_huric_lacks_are_in_the_lm_unless_turned_off() -> None:
     assert "look left" not in plain.sentences and "tell me where the banana is" not in plain.sentences
     assert "bring me the banana" in plain.sentences  # HuRIC's kinds of command stay
     assert "tell" not in plain.words  # no HuRIC sentence says it
+
+
+def test_sentences_said_in_this_home_join_the_lm_even_when_held_out() -> None:
+    said = "Tell Granny Annie that dinner is ready!"
+    base = build_domain_model()
+    assert "granny" not in base.words and "annie" not in base.words
+    lm = build_domain_model(extra_sentences=[said, "", "  "], exclude=[said, "go to the kitchen"])
+    assert "tell granny annie that dinner is ready" in lm.sentences  # normalised like the rest
+    assert {"granny", "annie", "dinner"} <= set(lm.words)
+    assert "go to the kitchen" not in lm.sentences  # exclude still holds the corpus out
+    odd = build_domain_model(extra_sentences=["bring the zorblax to granny"])
+    assert "zorblax" in odd.unpronounceable and "bring the to granny" in odd.sentences
