@@ -147,6 +147,7 @@ class CommandFeature(Feature):
         self._asr: AsrEngine | None = None
         self._asr_key: tuple[Any, ...] = ()
         self._asr_lm: dict[str, int] | None = None
+        self._asr_refreshing = threading.Lock()  # held while a remake runs
         self._asr_engine = asr_engine
         self._vosk_model = vosk_model
         self._nlu_model = nlu_model
@@ -371,46 +372,69 @@ class CommandFeature(Feature):
         )
         return result.text.strip()
 
-    def _recogniser(self) -> AsrEngine:
-        """The push-to-talk recogniser, made on first use and, for pocketsphinx, made again when
-        what its domain LM should expect has changed: the map's names (a newly found object) or
-        the labelled sentences (an operator's correction of what it misheard: the same command
-        is expected the next time). Whisper and vosk keep the engine they were made with (a model
-        load; they have no LM to add sentences to). Call with ``_asr_lock`` held."""
+    def _expected(self) -> tuple[tuple[Any, ...], tuple[str, ...]]:
+        """What the recogniser should expect now: (a key that changes with it, the map's names).
+        The key is the names and the labels' revision for pocketsphinx; () for whisper and vosk,
+        which keep the engine they were made with (a model load; no LM to add sentences to)."""
+        names = tuple(sorted({n for e in self.world.entities() for n in e.lexical_references if n.isascii()}))
+        if self._asr_engine != "pocketsphinx":
+            return (), names
+        return (names, self.annotations.revision()), names
+
+    def _make_recogniser(self, names: tuple[str, ...]) -> tuple[AsrEngine, dict[str, int]]:
         from dialogue.asr.registry import create_engine
 
-        names = tuple(sorted({n for e in self.world.entities() for n in e.lexical_references if n.isascii()}))
         adapts = self._asr_engine == "pocketsphinx"
-        key = (names, self.annotations.revision()) if adapts else ()
-        if self._asr is not None and key == self._asr_key:
-            return self._asr
         sentences = self.annotations.sentences(limit=self.ASR_LABEL_SENTENCES) if adapts else []
         engine = create_engine(
             self._asr_engine, extra_names=names, extra_sentences=sentences, vosk_model=self._vosk_model
         )
-        if self._asr is not None:
-            self._asr.close()
-            self._runtime.events.add(
-                "dialogue", f"recogniser rebuilt: {len(names)} names, {len(sentences)} labelled sentences"
-            )
-        self._asr, self._asr_key = engine, key
-        self._asr_lm = {"names": len(names), "label_sentences": len(sentences)}
-        return engine
+        return engine, {"names": len(names), "label_sentences": len(sentences)}
+
+    def _recogniser(self) -> AsrEngine:
+        """The push-to-talk recogniser (call with ``_asr_lock`` held). Made on first use; for
+        pocketsphinx, made again when what its domain LM should expect has changed: the map's
+        names (a newly found object) or the labelled sentences (an operator's correction of what
+        it misheard: the same command is expected the next time). The remake runs in the
+        background (:meth:`_refresh_recogniser`, also started when a label is saved), so an
+        utterance never waits for it: the one that notices a change is decoded as before."""
+        if self._asr is None:
+            key, names = self._expected()
+            self._asr, self._asr_lm = self._make_recogniser(names)
+            self._asr_key = key
+        elif self._asr_engine == "pocketsphinx" and self._expected()[0] != self._asr_key:
+            self._refresh_recogniser()
+        return self._asr
 
     def _refresh_recogniser(self) -> None:
-        """After a label changed: remake a recogniser already in use now, in the background, so the
-        next push-to-talk does not wait for it."""
+        """Remake a pocketsphinx recogniser already in use if what it should expect changed, in a
+        thread of its own: built outside ``_asr_lock``, swapped in under it, between utterances."""
+        if self._asr is None or self._asr_engine != "pocketsphinx":
+            return
+        if not self._asr_refreshing.acquire(blocking=False):
+            return  # one is running; it looks again before it ends
 
         def refresh() -> None:
-            with self._asr_lock:
-                if self._asr is not None:
-                    try:
-                        self._recogniser()
-                    except Exception as exc:  # the old engine stays; the next utterance tries again
-                        log.warning("could not rebuild the recogniser: %s", exc)
+            try:
+                while True:  # once more if it changed again while the LM was built
+                    key, names = self._expected()
+                    if key == self._asr_key:
+                        return
+                    engine, lm = self._make_recogniser(names)
+                    with self._asr_lock:
+                        old, self._asr, self._asr_key, self._asr_lm = self._asr, engine, key, lm
+                    if old is not None:
+                        old.close()
+                    self._runtime.events.add(
+                        "dialogue",
+                        f"recogniser rebuilt: {lm['names']} names, {lm['label_sentences']} labelled sentences",
+                    )
+            except Exception as exc:  # the old engine stays; the next utterance tries again
+                log.warning("could not rebuild the recogniser: %s", exc)
+            finally:
+                self._asr_refreshing.release()
 
-        if self._asr is not None and self._asr_engine == "pocketsphinx":
-            threading.Thread(target=refresh, name="asr-refresh", daemon=True).start()
+        threading.Thread(target=refresh, name="asr-refresh", daemon=True).start()
 
     def status(self) -> dict[str, Any]:
         return {

@@ -9,6 +9,7 @@ import json
 import os
 import sqlite3
 import stat
+import time
 import zipfile
 from pathlib import Path
 
@@ -375,8 +376,6 @@ def _push_to_talk(client: TestClient, text: str) -> dict:
 
 
 def _wait_lm(feature: CommandFeature, label_sentences: int, timeout_s: float = 30) -> dict:
-    import time
-
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         lm = feature.status()["asr_lm"]
@@ -429,3 +428,28 @@ def test_the_labelled_sentences_and_a_revision_that_follows_every_change(tmp_pat
         assert store.revision() != before and store.revision() == (4, 4)
         assert store.delete(2) and store.revision() == (3, 4)
         assert store.sentences() == ["where is the mug", "go to the kitchen"]
+
+
+def test_a_name_the_map_learns_is_expected_after_a_remake_in_the_background(
+    tmp_path: Path, shared_parser, monkeypatch
+) -> None:
+    said = "bring me the harmonica"
+    runtime, feature = _console(tmp_path, shared_parser)
+    runtime.start()
+    try:
+        client = TestClient(create_api(runtime, token=TOKEN))
+        assert _push_to_talk(client, said)["heard"] != said  # no harmonica in this home
+        names = feature.status()["asr_lm"]["names"]
+        known = feature.world.entities
+        harmonica = Entity("harmonica_1", "Harmonica", ("harmonica",), (1.0, 1.0, 0.8))
+        monkeypatch.setattr(feature.world, "entities", lambda: [*known(), harmonica])
+        _push_to_talk(client, said)  # decoded as before: it does not wait for the remake it starts
+        deadline = time.monotonic() + 30
+        while feature.status()["asr_lm"]["names"] != names + 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert feature.status()["asr_lm"]["names"] == names + 1
+        assert _push_to_talk(client, said)["heard"] == said
+    finally:
+        feature.executor.cancel()
+        feature.close()
+        runtime.stop()
