@@ -148,6 +148,7 @@ class CommandFeature(Feature):
         self._asr_key: tuple[Any, ...] = ()
         self._asr_lm: dict[str, int] | None = None
         self._asr_refreshing = threading.Lock()  # held while a remake runs
+        self._asr_closed = False
         self._asr_engine = asr_engine
         self._vosk_model = vosk_model
         self._nlu_model = nlu_model
@@ -416,12 +417,15 @@ class CommandFeature(Feature):
 
         def refresh() -> None:
             try:
-                while True:  # once more if it changed again while the LM was built
+                while not self._asr_closed:  # once more if it changed again while the LM was built
                     key, names = self._expected()
                     if key == self._asr_key:
                         return
                     engine, lm = self._make_recogniser(names)
                     with self._asr_lock:
+                        if self._asr_closed:  # the console closed meanwhile
+                            engine.close()
+                            return
                         old, self._asr, self._asr_key, self._asr_lm = self._asr, engine, key, lm
                     if old is not None:
                         old.close()
@@ -430,7 +434,8 @@ class CommandFeature(Feature):
                         f"recogniser rebuilt: {lm['names']} names, {lm['label_sentences']} labelled sentences",
                     )
             except Exception as exc:  # the old engine stays; the next utterance tries again
-                log.warning("could not rebuild the recogniser: %s", exc)
+                if not self._asr_closed:
+                    log.warning("could not rebuild the recogniser: %s", exc)
             finally:
                 self._asr_refreshing.release()
 
@@ -680,8 +685,10 @@ class CommandFeature(Feature):
 
     def close(self) -> None:
         self.executor.cancel()
-        if self._asr is not None:
-            self._asr.close()
+        with self._asr_lock:
+            self._asr_closed = True  # a remake running now is dropped, not swapped in
+            if self._asr is not None:
+                self._asr.close()
         self.annotations.close()
         if self._scratch is not None:
             self._scratch.cleanup()
