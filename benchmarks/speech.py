@@ -36,6 +36,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "dialogue" / "golden" / "commands.jsonl"
+#: the default engine with the decoding it had before session 17
+PREVIOUS = "pocketsphinx-domain (lw 10, discount 0.5)"
 OUT = ROOT / "benchmarks" / "results" / "speech"
 VOICES = [
     ("en-us", 150, None),
@@ -190,6 +192,10 @@ def main() -> None:
     t = time.perf_counter()
     engines["pocketsphinx-domain"] = PocketsphinxEngine(PocketsphinxConfig(exclude=tuple(texts)))
     load_s = {"pocketsphinx-domain": time.perf_counter() - t}
+    # the decoding before session 17 (LM weight 10, discount mass 0.5), for comparison in this run
+    engines[PREVIOUS] = PocketsphinxEngine(
+        PocketsphinxConfig(exclude=tuple(texts), language_weight=10.0, discount_mass=0.5)
+    )
     if not args.quick:
         t = time.perf_counter()
         engines["pocketsphinx-generic"] = PocketsphinxEngine(PocketsphinxConfig(mode="generic"))
@@ -232,7 +238,12 @@ def main() -> None:
     # end of speech -> frames, streamed through the VAD listener in real time (default engine,
     # clean en-us): the early final decode (tail 60 ms) against the old way (decode at the end)
     latency: dict[str, Any] = {}
-    for ename, tail in [("pocketsphinx-domain", 60), ("pocketsphinx-domain", None), ("whisper-tiny.en", 60)]:
+    for ename, tail in [
+        ("pocketsphinx-domain", 60),
+        ("pocketsphinx-domain", None),
+        (PREVIOUS, 60),
+        ("whisper-tiny.en", 60),
+    ]:
         if ename in engines:
             name = ename + ("" if tail is not None else " (decode after the hangover)")
             latency[name] = measure_latency(engines[ename], parser, audio["en-us@150"], texts, tail_ms=tail)

@@ -126,6 +126,9 @@ def main() -> None:
     audio = synthesise(texts, VOICES)
     engines = {
         "domain + operator phrases": PocketsphinxEngine(PocketsphinxConfig(extra_names=names)),
+        "domain + operator phrases, previous decoding (lw 10, discount 0.5)": PocketsphinxEngine(
+            PocketsphinxConfig(extra_names=names, language_weight=10.0, discount_mass=0.5)
+        ),
         "domain (baseline)": PocketsphinxEngine(
             PocketsphinxConfig(extra_names=names, operator_phrases=False)
         ),

@@ -253,7 +253,7 @@ def build_domain_model(
     corpus_names: bool = False,
     exclude: Iterable[str] = (),
     dictionary_path: str | None = None,
-    discount_mass: float = 0.5,
+    discount_mass: float = 0.3,
     operator_phrases: bool = True,
 ) -> DomainModel:
     """Build the trigram LM and dictionary of the robot's domain.

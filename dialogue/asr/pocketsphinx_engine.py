@@ -53,7 +53,11 @@ class PocketsphinxConfig:
     The acoustic model never saw digital silence (synthesised or gated audio): its features
     become extreme there and words are lost; a noise floor at about -50 dBFS fixes that and
     does not harm real recordings (tests on Speech Commands). 0 turns it off.
-    `language_weight`: the LM weight (PocketSphinx ``-lw``).
+    `language_weight`: the LM weight (PocketSphinx ``-lw``) and `discount_mass`: the share of
+    each n-gram context's probability the domain LM keeps back for unseen words after it (Katz
+    back-off). 7.0 and 0.3 were chosen on 60 HuRIC commands held out of the LM (seed 1 of
+    ``benchmarks/speech_huric.py``'s sampling, disjoint from its seed-0 sample), 5 voices: mean WER
+    0.215 against 0.242 for the earlier 10.0 and 0.5 (docs/speech.md).
     `pad_s`: that noise floor alone, decoded before and after each utterance, so audio cut
     tightly around the words (files, push-to-talk) still starts and ends in "silence".
     `partial_results`: also decode a stream as chunks arrive, for `partial()` (costs CPU twice).
@@ -72,7 +76,8 @@ class PocketsphinxConfig:
     hmm_dir: Path | None = None
     lock_timeout_s: float = 5.0
     dither_std: float = 100.0
-    language_weight: float = 10.0
+    language_weight: float = 7.0
+    discount_mass: float = 0.3
     pad_s: float = 0.25
     seed: int = 0
     partial_results: bool = False
@@ -89,6 +94,8 @@ class PocketsphinxConfig:
             raise ValueError(f"dither_std must be in [0, 2000], got {self.dither_std}")
         if self.language_weight <= 0:
             raise ValueError("language_weight must be > 0")
+        if not 0 < self.discount_mass < 1:
+            raise ValueError(f"discount_mass must be in (0, 1), got {self.discount_mass}")
         if not 0 <= self.pad_s <= 2:
             raise ValueError(f"pad_s must be in [0, 2], got {self.pad_s}")
 
@@ -276,6 +283,7 @@ class PocketsphinxEngine(AsrEngine):
                 cfg.extra_names,
                 exclude=cfg.exclude,
                 extra_sentences=cfg.extra_sentences,
+                discount_mass=cfg.discount_mass,
                 corpus_names=cfg.corpus_names,
                 operator_phrases=cfg.operator_phrases,
             )
