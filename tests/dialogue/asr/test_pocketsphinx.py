@@ -95,6 +95,9 @@ def test_config_validation() -> None:
         PocketsphinxConfig(mode="nonsense")  # type: ignore[arg-type]
     with pytest.raises(ValueError):
         PocketsphinxConfig(dither_std=-1)
+    for mass in (0.0, 1.0):
+        with pytest.raises(ValueError, match="discount_mass"):
+            PocketsphinxConfig(discount_mass=mass)
     with pytest.raises(AsrError, match="no pronunciation"):
         PocketsphinxEngine.for_phrases(["go", "blorptastic"])
 
