@@ -150,6 +150,9 @@ class CommandFeature(Feature):
         self._asr_refreshing = threading.Lock()  # held while a remake runs
         self._asr_closed = False
         self._asr_engine = asr_engine
+        # pocketsphinx's domain LM takes the map's names and the labels; whisper and vosk keep the
+        # engine they were made with (a model load; no LM to add sentences to)
+        self._asr_adapts = asr_engine == "pocketsphinx"
         self._vosk_model = vosk_model
         self._nlu_model = nlu_model
         self._asr_lock = threading.Lock()
@@ -375,18 +378,14 @@ class CommandFeature(Feature):
 
     def _expected(self) -> tuple[tuple[Any, ...], tuple[str, ...]]:
         """What the recogniser should expect now: (a key that changes with it, the map's names).
-        The key is the names and the labels' revision for pocketsphinx; () for whisper and vosk,
-        which keep the engine they were made with (a model load; no LM to add sentences to)."""
+        The key is the names and the labels' revision where the engine adapts; () otherwise."""
         names = tuple(sorted({n for e in self.world.entities() for n in e.lexical_references if n.isascii()}))
-        if self._asr_engine != "pocketsphinx":
-            return (), names
-        return (names, self.annotations.revision()), names
+        return ((names, self.annotations.revision()) if self._asr_adapts else ()), names
 
     def _make_recogniser(self, names: tuple[str, ...]) -> tuple[AsrEngine, dict[str, int]]:
         from dialogue.asr.registry import create_engine
 
-        adapts = self._asr_engine == "pocketsphinx"
-        sentences = self.annotations.sentences(limit=self.ASR_LABEL_SENTENCES) if adapts else []
+        sentences = self.annotations.sentences(limit=self.ASR_LABEL_SENTENCES) if self._asr_adapts else []
         engine = create_engine(
             self._asr_engine, extra_names=names, extra_sentences=sentences, vosk_model=self._vosk_model
         )
@@ -403,14 +402,14 @@ class CommandFeature(Feature):
             key, names = self._expected()
             self._asr, self._asr_lm = self._make_recogniser(names)
             self._asr_key = key
-        elif self._asr_engine == "pocketsphinx" and self._expected()[0] != self._asr_key:
+        elif self._asr_adapts and self._expected()[0] != self._asr_key:
             self._refresh_recogniser()
         return self._asr
 
     def _refresh_recogniser(self) -> None:
         """Remake a pocketsphinx recogniser already in use if what it should expect changed, in a
         thread of its own: built outside ``_asr_lock``, swapped in under it, between utterances."""
-        if self._asr is None or self._asr_engine != "pocketsphinx":
+        if self._asr is None or not self._asr_adapts:
             return
         if not self._asr_refreshing.acquire(blocking=False):
             return  # one is running; it looks again before it ends

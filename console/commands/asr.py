@@ -39,27 +39,21 @@ SentencesOpt = Annotated[
 
 
 def read_sentences(paths: list[Path]) -> list[str]:
-    """The sentences of text files (one per line) and JSONL files (each object's "text"); exits 2
-    with the reason for a file that cannot be read."""
+    """The sentences of text files (one per line) and JSONL files (each command's "text", read by
+    ``dialogue.nlu.data.read_jsonl``); exits 2 with the reason for a file that cannot be read."""
+    from dialogue.nlu.data import read_jsonl
+
     out: list[str] = []
     for path in paths:
         try:
-            lines = path.read_text(encoding="utf-8").splitlines()
-        except (OSError, UnicodeDecodeError) as err:
+            if path.suffix.lower() in (".jsonl", ".ndjson"):
+                lines = [c.text for c in read_jsonl(path)]
+            else:
+                lines = path.read_text(encoding="utf-8").splitlines()
+        except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
             typer.echo(f"error: {path}: {err}", err=True)
             raise typer.Exit(2) from None
-        for k, line in enumerate(lines, 1):
-            line = line.strip()
-            if path.suffix.lower() in (".jsonl", ".ndjson") and line:
-                try:
-                    obj = json.loads(line)
-                    text = obj["text"]
-                except (ValueError, KeyError, TypeError):
-                    typer.echo(f'error: {path}:{k}: not a JSON object with a "text"', err=True)
-                    raise typer.Exit(2) from None
-                line = str(text).strip()
-            if line:
-                out.append(line)
+        out += [line.strip() for line in lines if line.strip()]
     return out
 
 
