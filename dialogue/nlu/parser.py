@@ -55,6 +55,11 @@ NO_COMMAND = "no command understood"
 #: frame whose elements fit it best (see FrameParser._signature_p) wins.
 CANDIDATE_MARGINAL = 0.05
 
+#: A particle of the frame's verb that the argument CRF tagged inside an element is given the
+#: element the CRF gives the most probability to start there when that reaches this (see
+#: FrameParser._free_particles); else no element.
+PARTICLE_MARGINAL = 0.2
+
 
 @dataclass(frozen=True, kw_only=True)
 class DecodingOptions:
@@ -244,6 +249,7 @@ class FrameParser:
             k: frozenset(v) for k, v in self.meta.get("frame_elements", {}).items()
         }
         self._frame_labels = [lab for lab in self._predicates.labels() if lab.startswith("B-")]
+        self._argument_starts = [lab for lab in self._arguments.labels() if lab.startswith("B-")]
         lemmas_of: dict[str, set[str]] = {k: set(v) for k, v in FRAME_LEXICON.items()}
         for k, v in self.meta.get("frame_lemmas", {}).items():
             lemmas_of.setdefault(k, set()).update(v)
@@ -433,6 +439,26 @@ class FrameParser:
                 out[i] = best[1]
         return out
 
+    def _free_particles(self, tokens: list[Token], labels: list[str], lu: list[int]) -> list[str]:
+        """`labels` with each particle of the lexical unit's verb taken out of the element it
+        was tagged inside ("switch [the light off in the kitchen]"; call right after tagging
+        the arguments). The element ends before the particle, and the particle is the element
+        that the CRF gives the most probability to start there, if that reaches
+        `PARTICLE_MARGINAL` (here Operational_state, "off"). No HuRIC element holds a particle of
+        a verb outside it after its first word, so this never cuts a span HuRIC would mark."""
+        out = list(labels)
+        for i, tok in enumerate(tokens):
+            if tok.dep != "prt" or tok.head not in lu or not out[i].startswith("I-"):
+                continue
+            inside = out[i]
+            j = i + 1
+            while j < len(out) and out[j] == inside:
+                out[j] = "O"  # what followed the particle in that span is no part of it
+                j += 1
+            m, label = max((self._arguments.marginal(lab, i), lab) for lab in self._argument_starts)
+            out[i] = label if m >= PARTICLE_MARGINAL else "O"
+        return out
+
     def _candidates(
         self, frame: str, start: int, confidence: float, lemmas: set[str]
     ) -> list[tuple[str, float]]:
@@ -493,7 +519,8 @@ class FrameParser:
         repeats: list[ParsedElement] = []
         seen = set()
         allowed = self._allowed.get(frame)
-        for etype, s0, e0 in _spans(self._arguments.tag(feats)):
+        labels = self._free_particles(tokens, self._arguments.tag(feats), lu)
+        for etype, s0, e0 in _spans(labels):
             s, e = _trim(tokens, s0, e0)
             if self.decoding.cut_loose_ends:
                 s, e = _trim(tokens, *_cut_loose_ends(tokens, s, e))

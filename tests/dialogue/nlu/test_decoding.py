@@ -3,6 +3,8 @@ sequence missed, kept in the model."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from dialogue.nlu import FrameParser
 from dialogue.nlu.analysis import analyse
 from dialogue.nlu.parser import DecodingOptions, _cut_loose_ends
@@ -75,3 +77,36 @@ def test_relation_prior_is_smoothed() -> None:
     assert relations["Bringing"]["far"] > 0 and relations["Taking"].get("far", 0) == 0
     assert 0 < parser._relation_p("Taking", "far") < parser._relation_p("Bringing", "far") < 1
     assert parser._relation_p("No_such_frame", "far") == 1 / 3
+
+
+def test_a_particle_of_the_verb_ends_the_element_it_was_tagged_in() -> None:
+    """The CRF tags "switch the light off in the kitchen" as one Device: the particle "off" of
+    "switch" ends it and is the Operational_state the CRF gives it next."""
+    parser = FrameParser.load()
+    for text in ("please switch the light off in the kitchen", "turn the tv on in the living room"):
+        (frame,) = parser.parse(text).frames
+        assert frame.frame == "Change_operational_state"
+        elements = dict(frame.items)
+        assert elements["Device"] in {"the light", "the tv"}
+        assert elements["Operational_state"] in {"off", "on"}
+    # a particle before its object is no part of any element, as before
+    assert parser.parse("please pick up the phone").cfr == 'TAKING(theme:"the phone")'
+
+
+def test_no_huric_element_holds_a_particle_of_a_verb_outside_it(huric_en: Path) -> None:
+    """What FrameParser._free_particles relies on: in HuRIC, a particle (spaCy's prt) of a verb
+    outside an element is never inside it after its first word, so cutting there never cuts
+    a span the corpus would mark."""
+    from dialogue.huric import read_corpus
+    from dialogue.nlu.data import from_huric
+
+    checked = 0
+    for cmd in map(from_huric, read_corpus(huric_en)):
+        tokens = analyse(cmd.text)
+        for frame in cmd.frames:
+            for el in frame.elements:
+                ids = [t.i for t in tokens if el.start is not None and el.start <= t.idx < el.end]
+                for i in ids[1:]:
+                    assert not (tokens[i].dep == "prt" and tokens[i].head not in ids), (cmd.text, el)
+                checked += bool(ids)
+    assert checked > 1000
