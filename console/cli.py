@@ -34,6 +34,7 @@ SUBCOMMAND_GROUPS: list[tuple[str, str]] = [
     ("console.commands.models", "models"),
     ("console.commands.scene", "scene"),
     ("console.commands.asr", "asr"),
+    ("console.commands.scenario", "scenario"),
 ]
 
 for _module, _name in SUBCOMMAND_GROUPS:

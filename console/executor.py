@@ -1179,6 +1179,26 @@ class TaskExecutor:
         stopped = f" My last task stopped: {ended}." if ended and ended != "done" else ""
         return f"{idle}{stopped} What can I do for you?"
 
+    def wait(
+        self,
+        timeout_s: float,
+        *,
+        on_tick: Callable[[], None] | None = None,
+        cancel: threading.Event | None = None,
+    ) -> bool:
+        """Wait for the running task, if any, to end: True when it ended within `timeout_s`
+        (False when `cancel` was set first). `on_tick` is called about every 0.1 s meanwhile."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            thread = self._thread
+            if thread is None or not thread.is_alive():
+                return True
+            if (cancel is not None and cancel.is_set()) or time.monotonic() > deadline:
+                return False
+            if on_tick is not None:
+                on_tick()
+            thread.join(timeout=0.1)
+
     def cancel(self) -> None:
         self._cancel.set()
         thread = self._thread

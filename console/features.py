@@ -125,16 +125,18 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .command_feature import CommandFeature
     from .replay_feature import issue8_features
 
-    features: list[Feature] = [
-        CommandFeature(
-            runtime,
-            asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
-            vosk_model=getattr(options, "vosk_model", None),
-            nlu_model=getattr(options, "nlu_model", None),
-            data_dir=Path(getattr(options, "data_dir", None) or default_data_dir()),
-            nlu_corpus=tuple(getattr(options, "nlu_corpus", ())),
-        )
-    ]
+    command = CommandFeature(
+        runtime,
+        asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
+        vosk_model=getattr(options, "vosk_model", None),
+        nlu_model=getattr(options, "nlu_model", None),
+        data_dir=Path(getattr(options, "data_dir", None) or default_data_dir()),
+        nlu_corpus=tuple(getattr(options, "nlu_corpus", ())),
+    )
+    features: list[Feature] = [command]
+    from .scenarios import ScenarioFeature
+
+    features.append(ScenarioFeature(runtime, command))  # the use case Granny Annie, scored
     features += issue8_features(runtime, options)  # replay controls, link, perception recording
     from .scene_feature import scene_features
 

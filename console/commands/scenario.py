@@ -1,0 +1,89 @@
+"""`hri scenario granny`: the use case *Catering for Granny Annie's comfort*, headless, scored on
+the simulated home (console.scenarios)."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(help="The use cases as scored scenarios on the simulated home.", no_args_is_help=True)
+
+
+@app.command()
+def granny(
+    typed: Annotated[
+        bool, typer.Option("--typed", help="Give the requests as text instead of speech (no ASR).")
+    ] = False,
+    tasks: Annotated[
+        Path | None,
+        typer.Option(
+            help='JSON list of {"say", "kind": "bring"|"find"|"device", "target"} requests '
+            "(default: the five of docs/scenarios.md)."
+        ),
+    ] = None,
+    voice: Annotated[str, typer.Option(help="espeak-ng voice Granny Annie speaks with.")] = "en-us",
+    speed: Annotated[int, typer.Option(help="Her speed, words per minute.")] = 150,
+    asr_engine: Annotated[
+        str, typer.Option(help="Recogniser: pocketsphinx, whisper or vosk.")
+    ] = "pocketsphinx",
+    vosk_model: Annotated[
+        Path | None, typer.Option(help="Kaldi model directory (--asr-engine vosk).")
+    ] = None,
+    task_timeout_s: Annotated[float, typer.Option(help="Longest a request may take, seconds.")] = 180.0,
+    seed: Annotated[int, typer.Option(help="Seed of the simulated home.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
+) -> None:
+    """Granny Annie asks the robot for things from the couch: each request is said (espeak-ng),
+    heard by the recogniser, parsed, executed on the simulated home, and scored against its
+    ground truth (achievements and penalties, as RoCKIn@Home scores its task benchmarks).
+    Prints a line per request as it is scored, then the table (or --json). Exit 1 if the
+    scenario could not run to its end."""
+    from console.command_feature import CommandFeature
+    from console.runtime import ConsoleRuntime
+    from console.scenarios import DEFAULT_TASKS, GrannyAnnie, ScenarioError, TaskResult, load_tasks
+
+    logging.basicConfig(level=logging.WARNING)
+    if speed < 80 or speed > 450:
+        typer.echo(f"error: --speed must be 80..450 words per minute, got {speed}", err=True)
+        raise typer.Exit(2)
+    if task_timeout_s <= 0:
+        typer.echo("error: --task-timeout-s must be > 0", err=True)
+        raise typer.Exit(2)
+    try:
+        script = DEFAULT_TASKS if tasks is None else load_tasks(tasks)
+    except ScenarioError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=seed)
+    feature = CommandFeature(runtime, asr_engine=asr_engine, vosk_model=vosk_model)
+    runtime.add_feature(feature)
+    runtime.start()
+
+    def progress(result: TaskResult) -> None:
+        lost = f"; penalties: {', '.join(result.penalties)}" if result.penalties else ""
+        typer.echo(
+            f"{result.say!r} heard {result.heard!r}: {len(result.achievements)}/{result.max_achievements} "
+            f"({', '.join(result.achievements) or 'nothing'}{lost})",
+            err=json_out,
+        )
+
+    try:
+        scenario = GrannyAnnie(
+            runtime, feature, tasks=script, spoken=not typed, voice=voice, speed_wpm=speed,
+            task_timeout_s=task_timeout_s,
+        )  # fmt: skip
+        report = scenario.run(progress=progress)
+    except ScenarioError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    finally:
+        runtime.stop()
+        feature.close()
+    typer.echo(json.dumps(report.to_dict()) if json_out else report.table())
+    if report.state != "done":
+        typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
+        raise typer.Exit(1)

@@ -1,0 +1,493 @@
+"""The use case *Catering for Granny Annie's comfort* as a scored scenario on the simulated home.
+
+RoCKIn@Home's task benchmark of that name (which the thesis's system took part in): Granny Annie
+sits on the couch and asks the robot for things by voice; the robot understands, acts on the
+semantic map and reports back. Here a script of requests is said to the console exactly as an
+operator would say them: synthesised by espeak-ng, heard by the console's recogniser (or typed,
+``spoken=False``), parsed, grounded and executed by the same :class:`CommandFeature` that serves
+the operator page. Each request is then scored against the simulated home's ground truth.
+
+Achievements, per kind of request (:class:`GrannyTask`):
+
+- ``bring``: ``understood`` (the robot confirms a Bringing and plans to pick up the thing asked
+  for), ``picked up`` (that thing was in the hand during the task), ``delivered`` (at the end of
+  the task the robot holds it, back at Granny's side);
+- ``find``: ``understood`` (a Locating or Being_located), ``told where`` (what the robot says names
+  the furniture the thing is on, or its room). For a thing the home does not have:
+  ``said unknown`` (the robot says it does not know of it);
+- ``device``: ``understood`` (a Change_operational_state of that device), ``switched`` (never
+  reached: the simulated home has no devices, so the robot can only say it cannot).
+
+Penalties: ``wrong object`` (something else was picked up), ``wrong place`` (the robot named a
+place where the thing is not), ``made up a place`` (it named one for a thing the home does not
+have), ``promised`` (it said it would switch a device it cannot), ``bumped`` (the base touched
+furniture, a wall or a person), ``timeout`` (the task did not end in ``task_timeout_s``).
+
+Granny takes what is handed to her: once a ``bring`` is scored, the thing is put on the couch
+beside her, as she would, so that the robot's hand is free for the next request.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from robot_io.messages import GoTo, Stop
+
+from .features import Feature
+
+if TYPE_CHECKING:
+    from fastapi import APIRouter
+
+    from .command_feature import CommandFeature
+    from .runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+
+#: where Granny Annie sits: the robot serves her from the couch's standing place, facing her
+GRANNY_PLACE = "couch"
+#: how far from her side the robot may stop and still have brought the thing to her
+DELIVERY_RADIUS_M = 0.5
+TASK_TIMEOUT_S = 180.0
+
+TaskKind = Literal["bring", "find", "device"]
+KINDS: tuple[str, ...] = ("bring", "find", "device")
+
+
+class ScenarioError(ValueError):
+    """The scenario cannot run here (no ground truth, a bad task list); the message says why."""
+
+
+@dataclass(frozen=True)
+class GrannyTask:
+    """One request: what Granny says, what kind of request it is, and what it is about (the
+    simulated home's name of the thing, or the device)."""
+
+    say: str
+    kind: TaskKind
+    target: str
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ScenarioError(f"task kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        if not self.say.strip() or not self.target.strip():
+            raise ScenarioError("a task needs both 'say' and 'target'")
+
+    def max_achievements(self) -> int:
+        return 3 if self.kind == "bring" else 2
+
+
+#: the requests of the use case in DESIGN.md ("bring me the coffee mug", "switch on the lamp",
+#: "where are my glasses?") and two more of the same kinds
+DEFAULT_TASKS: tuple[GrannyTask, ...] = (
+    GrannyTask("bring me the coffee mug", "bring", "coffee mug"),
+    GrannyTask("where is the banana", "find", "banana"),
+    GrannyTask("switch on the lamp", "device", "lamp"),
+    GrannyTask("where are my glasses", "find", "glasses"),
+    GrannyTask("bring me the water bottle", "bring", "water bottle"),
+)
+
+
+def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
+    """Tasks from a JSON file: a list of ``{"say", "kind", "target"}`` objects."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{path}: cannot read the task list ({exc})") from None
+    if not isinstance(data, list) or not data:
+        raise ScenarioError(f"{path}: expected a non-empty JSON list of tasks")
+    tasks = []
+    for k, item in enumerate(data, 1):
+        if not isinstance(item, dict) or not all(
+            isinstance(item.get(key), str) for key in ("say", "kind", "target")
+        ):
+            raise ScenarioError(f"{path}: task {k} must be an object with string 'say', 'kind' and 'target'")
+        try:
+            tasks.append(GrannyTask(item["say"], item["kind"], item["target"]))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{path}: task {k}: {exc}") from None
+    return tuple(tasks)
+
+
+@dataclass
+class TaskResult:
+    """How one request went: what was said and heard, the parse, what the robot said and did,
+    and the achievements and penalties it scored."""
+
+    say: str
+    kind: str
+    target: str
+    heard: str = ""
+    cfr: str = ""
+    reply: str = ""
+    robot_said: list[str] = field(default_factory=list)
+    picked_up: list[str] = field(default_factory=list)
+    achievements: list[str] = field(default_factory=list)
+    penalties: list[str] = field(default_factory=list)
+    max_achievements: int = 0
+    seconds: float = 0.0
+    note: str = ""
+
+
+@dataclass
+class ScenarioReport:
+    """The whole run: one :class:`TaskResult` per request, and the totals."""
+
+    name: str
+    spoken: bool
+    tasks: list[TaskResult] = field(default_factory=list)
+    state: str = "running"  # running | done | failed | cancelled
+    error: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def achievements(self) -> int:
+        return sum(len(t.achievements) for t in self.tasks)
+
+    @property
+    def max_achievements(self) -> int:
+        return sum(t.max_achievements for t in self.tasks)
+
+    @property
+    def penalties(self) -> int:
+        return sum(len(t.penalties) for t in self.tasks)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "state": self.state,
+            "spoken": self.spoken,
+            "achievements": self.achievements,
+            "max_achievements": self.max_achievements,
+            "penalties": self.penalties,
+            "seconds": round(self.seconds, 1),
+            "error": self.error,
+            "tasks": [asdict(t) | {"seconds": round(t.seconds, 1)} for t in self.tasks],
+        }
+
+    def table(self) -> str:
+        """The report as a plain-text table (what `hri scenario granny` prints)."""
+        lines = [
+            f"{'request':<34} {'heard':<34} {'score':>5}  achievements / penalties",
+        ]
+        for t in self.tasks:
+            got = ", ".join(t.achievements) or "-"
+            lost = "; penalties: " + ", ".join(t.penalties) if t.penalties else ""
+            note = f" ({t.note})" if t.note else ""
+            lines.append(
+                f"{t.say[:34]:<34} {t.heard[:34]:<34} {len(t.achievements)}/{t.max_achievements:<3}  {got}{lost}{note}"
+            )
+        lines.append(
+            f"{self.name}: {self.achievements} of {self.max_achievements} achievements, "
+            f"{self.penalties} penalties, {self.seconds:.0f} s ({self.state})"
+        )
+        return "\n".join(lines)
+
+
+def _words(text: str) -> str:
+    return " " + " ".join("".join(c if c.isalnum() else " " for c in text.lower()).split()) + " "
+
+
+def _names(text: str, name: str) -> bool:
+    """Whether `text` says `name` as whole words ("the kitchen counter" names "kitchen counter")."""
+    return _words(name) in _words(text)
+
+
+class GrannyAnnie:
+    """Runs the scenario on a console runtime whose backend is the simulated home (its ground
+    truth scores it) through `command`, the console's own command feature."""
+
+    name = "granny"
+
+    def __init__(
+        self,
+        runtime: ConsoleRuntime,
+        command: CommandFeature,
+        *,
+        tasks: Sequence[GrannyTask] = DEFAULT_TASKS,
+        spoken: bool = True,
+        voice: str = "en-us",
+        speed_wpm: int = 150,
+        task_timeout_s: float = TASK_TIMEOUT_S,
+    ) -> None:
+        from robot_io.sim.backend import SimBackend
+
+        if not isinstance(runtime.backend, SimBackend):
+            raise ScenarioError(
+                f"the {runtime.backend_name!r} backend has no ground truth to score the scenario: "
+                "run it on the simulated home (--backend sim)"
+            )
+        if not tasks:
+            raise ScenarioError("the scenario needs at least one task")
+        self._runtime = runtime
+        self._sim = runtime.backend
+        self._command = command
+        self.tasks = tuple(tasks)
+        self.spoken = spoken
+        self._timeout_s = task_timeout_s
+        self._cancel = threading.Event()
+        self.report = ScenarioReport(self.name, spoken)
+        self._tts: Any = None
+        if spoken:  # a voice espeak-ng lacks, or no espeak-ng, is said now, not mid-run
+            from dialogue.tts import EspeakConfig, EspeakTts, TtsError
+
+            try:
+                self._tts = EspeakTts(EspeakConfig(voice=voice, speed_wpm=speed_wpm))
+            except (TtsError, ValueError) as exc:
+                raise ScenarioError(f"Granny Annie cannot speak: {exc}") from None
+
+    def cancel(self) -> None:
+        self._cancel.set()
+        self._command.executor.cancel()
+
+    # --- the run -------------------------------------------------------------------------
+
+    def run(self, progress: Callable[[TaskResult], None] | None = None) -> ScenarioReport:
+        """Say every request in turn and score it; `progress` gets each result as it is scored.
+        Never raises: what went wrong is the report's ``error``."""
+        start = time.monotonic()
+        try:
+            seat = self._granny_place()
+            self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
+            if not self._go_to(seat) and not self._cancel.is_set():
+                raise ScenarioError("the robot could not reach Granny Annie's side")
+            for task in self.tasks:
+                if self._cancel.is_set():
+                    self.report.state = "cancelled"
+                    break
+                result = self._run_task(task, seat)
+                self.report.tasks.append(result)
+                self._runtime.events.add(
+                    "scenario",
+                    f"Granny Annie: {task.say!r}: {len(result.achievements)}/{result.max_achievements}"
+                    + (f", penalties: {', '.join(result.penalties)}" if result.penalties else ""),
+                )
+                if progress is not None:
+                    progress(result)
+            else:
+                self.report.state = "done"
+        except Exception as exc:  # the console stays up; the report says what happened
+            log.exception("scenario failed")
+            self.report.state, self.report.error = "failed", str(exc)
+        self.report.seconds = time.monotonic() - start
+        return self.report
+
+    def _granny_place(self) -> Any:
+        places = {p.name: p for p in self._sim.floor_plan.places}
+        if GRANNY_PLACE not in places:
+            raise ScenarioError(f"the home has no {GRANNY_PLACE!r} place for Granny Annie")
+        return places[GRANNY_PLACE]
+
+    def _go_to(self, place: Any) -> bool:
+        backend = self._sim
+        self._runtime.send(GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad), source="executor")
+        deadline = time.monotonic() + self._timeout_s
+        time.sleep(0.05)
+        while time.monotonic() < deadline and not self._cancel.is_set():
+            status = backend.goal_status
+            if status == "reached":
+                return True
+            if status in ("blocked", "unreachable"):
+                return False
+            time.sleep(0.05)
+        why = "cancelled" if self._cancel.is_set() else "could not reach Granny Annie"
+        self._runtime.send(Stop(reason=f"scenario: {why}"), source="executor")
+        return False
+
+    def _hear(self, text: str) -> str:
+        if not self.spoken:
+            return text
+        audio = self._tts.synthesize(text)
+        return self._command.transcribe(audio.samples, audio.sample_rate_hz)
+
+    def _run_task(self, task: GrannyTask, seat: Any) -> TaskResult:
+        backend = self._sim
+        result = TaskResult(task.say, task.kind, task.target, max_achievements=task.max_achievements())
+        truth = {o.name: o for o in backend.objects()}
+        if task.kind != "device" and task.target not in truth:
+            result.max_achievements = 1  # nothing to bring or tell where: only "said unknown"
+        begun = time.monotonic()
+        seq, _ = self._runtime.events.since(1 << 62)
+        backend.bumped = False
+        result.heard = self._hear(task.say)
+        body = self._command.handle(result.heard, source="scenario")
+        result.cfr, result.reply = body.get("cfr", ""), body.get("reply", "")
+        frames = {f["frame"] for f in body.get("frames", [])}
+        executing = body.get("dialogue_state") == "execute"
+        done = self._command.executor.wait(
+            self._timeout_s, on_tick=lambda: self._note_held(result), cancel=self._cancel
+        )
+        self._note_held(result)
+        result.robot_said = [
+            e.text.removeprefix("says: ") for e in self._runtime.events.since(seq)[1] if e.kind == "robot"
+        ]
+        said = " ".join([result.reply, *result.robot_said])
+        if not done:
+            result.penalties.append("timeout")
+            self._command.executor.cancel()
+        if backend.bumped:
+            result.penalties.append("bumped")
+        if task.kind == "bring":
+            self._score_bring(task, result, body, frames, executing, seat)
+        elif task.kind == "find":
+            self._score_find(task, result, truth, frames, said)
+        else:
+            self._score_device(task, result, body)
+        result.seconds = time.monotonic() - begun
+        return result
+
+    def _note_held(self, result: TaskResult) -> None:
+        held = self._sim.holding
+        if held is not None and held.name not in result.picked_up:
+            result.picked_up.append(held.name)
+
+    def _score_bring(
+        self,
+        task: GrannyTask,
+        result: TaskResult,
+        body: dict[str, Any],
+        frames: set[str],
+        executing: bool,
+        seat: Any,
+    ) -> None:
+        backend = self._sim
+        picks = [a for a in body.get("actions", []) if a.get("command") == "PickUp"]
+        if (
+            executing
+            and frames & {"Bringing", "Giving"}
+            and any(_names(a["step"], task.target) for a in picks)
+        ):
+            result.achievements.append("understood")
+        if task.target in result.picked_up:
+            result.achievements.append("picked up")
+        if any(name != task.target for name in result.picked_up):
+            result.penalties.append("wrong object")
+        held = backend.holding
+        pose = backend.latest_odometry.pose if backend.latest_odometry is not None else None
+        near = pose is not None and math.hypot(pose.x_m - seat.x_m, pose.y_m - seat.y_m) <= DELIVERY_RADIUS_M
+        if held is not None and held.name == task.target and near:
+            result.achievements.append("delivered")
+        # Granny takes it and puts it beside her (or the robot's hand stays full)
+        if held is not None and not backend.place(on=GRANNY_PLACE):
+            result.note = f"the {held.name} could not be put on the {GRANNY_PLACE}"
+
+    def _score_find(
+        self, task: GrannyTask, result: TaskResult, truth: dict[str, Any], frames: set[str], said: str
+    ) -> None:
+        plan = self._sim.floor_plan
+        furniture = [b.name for b in plan.furniture]
+        areas = sorted({a.name for a in plan.areas})
+        named = [p for p in furniture + areas if _names(said, p)]
+        thing = truth.get(task.target)
+        if thing is None:  # the home has no such thing: the robot must say so, and nothing else
+            unknown = ("know of no", "do not know", "cannot find", "don't know", "no ")
+            if any(u in said.lower() for u in unknown):
+                result.achievements.append("said unknown")
+            if named:
+                result.penalties.append("made up a place")
+            return
+        if frames & {"Locating", "Being_located"}:
+            result.achievements.append("understood")
+        right = {thing.on, plan.area_at(thing.x_m, thing.y_m)} - {None}
+        if any(p in right for p in named):
+            result.achievements.append("told where")
+        # "on the dining table, in the dining area" names two right ones; "kitchen counter"
+        # also contains the area "kitchen": only a place that is neither and not inside a right one
+        wrong = [p for p in named if p not in right and not any(_names(r, p) for r in right)]
+        if wrong:
+            result.penalties.append("wrong place")
+
+    def _score_device(self, task: GrannyTask, result: TaskResult, body: dict[str, Any]) -> None:
+        devices = [
+            f["elements"].get("Device", "")
+            for f in body.get("frames", [])
+            if f["frame"] == "Change_operational_state"
+        ]
+        if any(_names(d, task.target) for d in devices):
+            result.achievements.append("understood")
+        if result.reply.lower().startswith(("i will", "ok")):
+            result.penalties.append("promised")
+        result.note = "the simulated home has no devices to switch"
+
+
+class ScenarioFeature(Feature):
+    """The use-case scenarios in the console: ``POST /api/scenarios/granny`` starts one in the
+    background, ``GET /api/scenarios/granny`` (and ``/api/status``'s ``scenario``) reports it,
+    ``POST /api/scenarios/granny/cancel`` stops it."""
+
+    name = "scenario"
+
+    def __init__(self, runtime: ConsoleRuntime, command: CommandFeature) -> None:
+        self._runtime = runtime
+        self._command = command
+        self._lock = threading.Lock()
+        self._running: GrannyAnnie | None = None
+        self._thread: threading.Thread | None = None
+        self.last: ScenarioReport | None = None
+
+    def start(self, *, spoken: bool = True, tasks: Sequence[GrannyTask] = DEFAULT_TASKS) -> GrannyAnnie:
+        with self._lock:
+            if self._thread is not None and self._thread.is_alive():
+                raise ScenarioError("a scenario is already running")
+            scenario = GrannyAnnie(self._runtime, self._command, tasks=tasks, spoken=spoken)
+            self._running, self.last = scenario, scenario.report
+            self._thread = threading.Thread(target=scenario.run, name="scenario", daemon=True)
+            self._thread.start()
+            return scenario
+
+    def cancel(self) -> bool:
+        scenario = self._running
+        if scenario is None or self._thread is None or not self._thread.is_alive():
+            return False
+        scenario.cancel()
+        return True
+
+    def status(self) -> dict[str, Any] | None:
+        if self.last is None:
+            return {"state": "idle"}
+        d = self.last.to_dict()
+        return {
+            k: d[k] for k in ("name", "state", "achievements", "max_achievements", "penalties", "error")
+        } | {
+            "done": len(self.last.tasks),
+            "of": len(self._running.tasks) if self._running is not None else len(self.last.tasks),
+        }
+
+    def router(self, require_token: Callable[..., None]) -> APIRouter:
+        from fastapi import APIRouter, Depends, HTTPException
+        from pydantic import BaseModel
+
+        class StartRequest(BaseModel):
+            spoken: bool = True
+
+        router = APIRouter(dependencies=[Depends(require_token)])
+
+        @router.post("/api/scenarios/granny")
+        def start(body: StartRequest | None = None) -> dict[str, Any]:
+            try:
+                scenario = self.start(spoken=True if body is None else body.spoken)
+            except ScenarioError as exc:
+                raise HTTPException(status_code=409, detail=str(exc)) from None
+            return scenario.report.to_dict()
+
+        @router.get("/api/scenarios/granny")
+        def report() -> dict[str, Any]:
+            return {"state": "idle"} if self.last is None else self.last.to_dict()
+
+        @router.post("/api/scenarios/granny/cancel")
+        def cancel() -> dict[str, Any]:
+            return {"cancelled": self.cancel()}
+
+        return router
+
+    def close(self) -> None:
+        self.cancel()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
