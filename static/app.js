@@ -323,6 +323,7 @@ function showStatus(s) {
   const lm = s.dialogue && s.dialogue.asr_lm;
   $("asr-lm").textContent = lm ? ` (the recogniser expects ${lm.label_sentences} labelled sentence${lm.label_sentences === 1 ? "" : "s"})` : "";
   if (s.dialogue) showRetrain(s.dialogue.retrain);
+  showScenario(s.scenario);
   for (const e of (s.dialogue && s.dialogue.log) || []) {
     if (e.seq !== undefined) addExchange(e.seq, e.text, e.cfr, e.reply, e.source);
   }
@@ -332,6 +333,64 @@ function showStatus(s) {
   const link = $("link");
   link.textContent = s.connected ? "robot connected" : "robot DISCONNECTED";
   link.className = `pill ${s.connected ? "up" : "down"}`;
+}
+
+// The use case: started here, followed through the status (scenario), its table fetched when a
+// request has been scored.
+let grannyShown = -1;
+$("granny-start").addEventListener("click", async () => {
+  const response = await fetch("/api/scenarios/granny", {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    body: JSON.stringify({ spoken: $("granny-spoken").checked }),
+  });
+  if (response.status === 401) { askToken(); return; }
+  const body = await response.json().catch(() => ({}));
+  if (!response.ok) { $("granny-state").textContent = `not started: ${body.detail || response.status}`; return; }
+  grannyShown = -1;
+  showScenario({ ...body, done: 0, of: null });
+});
+$("granny-cancel").addEventListener("click", () => post("/api/scenarios/granny/cancel", {}));
+
+function showScenario(sc) {
+  if (!sc || sc.state === "idle") return;
+  const running = sc.state === "running";
+  $("granny-start").disabled = running;
+  $("granny-cancel").hidden = !running;
+  const of = sc.of ? ` of ${sc.of}` : "";
+  const score = `${sc.achievements} of ${sc.max_achievements} achievements, ${sc.penalties} penalt${sc.penalties === 1 ? "y" : "ies"}`;
+  $("granny-state").textContent = {
+    running: `running: ${sc.done}${of} requests scored; ${score}`,
+    done: `done: ${score}`,
+    cancelled: `cancelled after ${sc.done} requests: ${score}`,
+    failed: `failed: ${sc.error}`,
+  }[sc.state] || sc.state;
+  if (sc.done !== grannyShown) { grannyShown = sc.done; showScenarioTasks(); }
+}
+
+async function showScenarioTasks() {
+  const response = await fetch("/api/scenarios/granny", { headers: { Authorization: `Bearer ${token}` } });
+  if (!response.ok) return;
+  const report = await response.json();
+  const list = $("granny-tasks");
+  list.replaceChildren();
+  for (const t of report.tasks || []) {
+    const li = document.createElement("li");
+    const said = document.createElement("span");
+    said.className = "said";
+    said.textContent = `“${t.say}”`;
+    const score = document.createElement("span");
+    score.className = t.penalties.length ? "score lost" : "score";
+    score.textContent = ` ${t.achievements.length}/${t.max_achievements}`;
+    const detail = document.createElement("div");
+    detail.className = "hint";
+    detail.textContent = (t.heard !== t.say ? `heard “${t.heard}”; ` : "")
+      + (t.achievements.join(", ") || "nothing achieved")
+      + (t.penalties.length ? `; penalties: ${t.penalties.join(", ")}` : "")
+      + (t.note ? ` (${t.note})` : "");
+    li.append(said, score, detail);
+    list.append(li);
+  }
 }
 
 function addEvents(events) {

@@ -351,3 +351,40 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
     assert not errors, errors
     assert "where is the book" in heard, (heard, reply)
     assert "the book" in reply and "BEING_LOCATED" in cfr, (heard, reply, cfr)
+
+
+def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
+    """Run Granny Annie (typed, to leave the CPU to the sim): the page follows the run through
+    the status, lists each request with its score as it is scored, and Cancel stops it."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        viser_port = httpx.get(f"{console}/api/ui-config", timeout=5).json()["viser_port"]
+        context.route(f"http://127.0.0.1:{viser_port}/**", lambda route: route.abort())
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"{console}/?token={TOKEN}")
+        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+        page.locator("#granny-spoken").uncheck()
+        page.locator("#granny-start").click()
+        page.wait_for_function(
+            "document.getElementById('granny-state').textContent.startsWith('running')", timeout=20_000
+        )
+        assert page.locator("#granny-start").is_disabled()
+        # the first request, "bring me the coffee mug", is fetched and scored
+        page.wait_for_function("document.querySelectorAll('#granny-tasks li').length >= 1", timeout=180_000)
+        first = page.locator("#granny-tasks li").first.inner_text()
+        assert "bring me the coffee mug" in first and "3/3" in first, first
+        assert "understood, picked up, delivered" in first
+        page.locator("#granny-tasks").screenshot(path=str(ARTIFACTS / "browser" / "granny.png"))
+        page.locator("#granny-cancel").click()
+        page.wait_for_function(
+            "document.getElementById('granny-state').textContent.startsWith('cancelled')", timeout=60_000
+        )
+        assert page.locator("#granny-cancel").is_hidden() and not page.locator("#granny-start").is_disabled()
+        browser.close()
+    assert not errors, errors
+    assert status(console)["scenario"]["state"] == "cancelled"
