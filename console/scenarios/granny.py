@@ -35,19 +35,15 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from robot_io.messages import GoTo, Stop
-
-from .features import Feature
+from .common import ScenarioError, ScenarioReport, drive_to, names, place_named
 
 if TYPE_CHECKING:
-    from fastapi import APIRouter
-
-    from .command_feature import CommandFeature
-    from .runtime import ConsoleRuntime
+    from ..command_feature import CommandFeature
+    from ..runtime import ConsoleRuntime
 
 log = logging.getLogger(__name__)
 
@@ -59,10 +55,6 @@ TASK_TIMEOUT_S = 180.0
 
 TaskKind = Literal["bring", "find", "device"]
 KINDS: tuple[str, ...] = ("bring", "find", "device")
-
-
-class ScenarioError(ValueError):
-    """The scenario cannot run here (no ground truth, a bad task list); the message says why."""
 
 
 @dataclass(frozen=True)
@@ -135,69 +127,8 @@ class TaskResult:
     seconds: float = 0.0
     note: str = ""
 
-
-@dataclass
-class ScenarioReport:
-    """The whole run: one :class:`TaskResult` per request, and the totals."""
-
-    name: str
-    spoken: bool
-    tasks: list[TaskResult] = field(default_factory=list)
-    state: str = "running"  # running | done | failed | cancelled
-    error: str | None = None
-    seconds: float = 0.0
-
-    @property
-    def achievements(self) -> int:
-        return sum(len(t.achievements) for t in self.tasks)
-
-    @property
-    def max_achievements(self) -> int:
-        return sum(t.max_achievements for t in self.tasks)
-
-    @property
-    def penalties(self) -> int:
-        return sum(len(t.penalties) for t in self.tasks)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "state": self.state,
-            "spoken": self.spoken,
-            "achievements": self.achievements,
-            "max_achievements": self.max_achievements,
-            "penalties": self.penalties,
-            "seconds": round(self.seconds, 1),
-            "error": self.error,
-            "tasks": [asdict(t) | {"seconds": round(t.seconds, 1)} for t in self.tasks],
-        }
-
-    def table(self) -> str:
-        """The report as a plain-text table (what `hri scenario granny` prints)."""
-        lines = [
-            f"{'request':<34} {'heard':<34} {'score':>5}  achievements / penalties",
-        ]
-        for t in self.tasks:
-            got = ", ".join(t.achievements) or "-"
-            lost = "; penalties: " + ", ".join(t.penalties) if t.penalties else ""
-            note = f" ({t.note})" if t.note else ""
-            lines.append(
-                f"{t.say[:34]:<34} {t.heard[:34]:<34} {len(t.achievements)}/{t.max_achievements:<3}  {got}{lost}{note}"
-            )
-        lines.append(
-            f"{self.name}: {self.achievements} of {self.max_achievements} achievements, "
-            f"{self.penalties} penalties, {self.seconds:.0f} s ({self.state})"
-        )
-        return "\n".join(lines)
-
-
-def _words(text: str) -> str:
-    return " " + " ".join("".join(c if c.isalnum() else " " for c in text.lower()).split()) + " "
-
-
-def _names(text: str, name: str) -> bool:
-    """Whether `text` says `name` as whole words ("the kitchen counter" names "kitchen counter")."""
-    return _words(name) in _words(text)
+    def row(self) -> tuple[str, str]:
+        return self.say, self.heard
 
 
 class GrannyAnnie:
@@ -254,9 +185,9 @@ class GrannyAnnie:
         Never raises: what went wrong is the report's ``error``."""
         start = time.monotonic()
         try:
-            seat = self._granny_place()
+            seat = place_named(self._runtime, GRANNY_PLACE)
             self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
-            if not self._go_to(seat) and not self._cancel.is_set():
+            if not drive_to(self._runtime, seat, self._timeout_s, self._cancel) and not self._cancel.is_set():
                 raise ScenarioError("the robot could not reach Granny Annie's side")
             for task in self.tasks:
                 if self._cancel.is_set():
@@ -278,28 +209,6 @@ class GrannyAnnie:
             self.report.state, self.report.error = "failed", str(exc)
         self.report.seconds = time.monotonic() - start
         return self.report
-
-    def _granny_place(self) -> Any:
-        places = {p.name: p for p in self._sim.floor_plan.places}
-        if GRANNY_PLACE not in places:
-            raise ScenarioError(f"the home has no {GRANNY_PLACE!r} place for Granny Annie")
-        return places[GRANNY_PLACE]
-
-    def _go_to(self, place: Any) -> bool:
-        backend = self._sim
-        self._runtime.send(GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad), source="executor")
-        deadline = time.monotonic() + self._timeout_s
-        time.sleep(0.05)
-        while time.monotonic() < deadline and not self._cancel.is_set():
-            status = backend.goal_status
-            if status == "reached":
-                return True
-            if status in ("blocked", "unreachable"):
-                return False
-            time.sleep(0.05)
-        why = "cancelled" if self._cancel.is_set() else "could not reach Granny Annie"
-        self._runtime.send(Stop(reason=f"scenario: {why}"), source="executor")
-        return False
 
     def _hear(self, text: str) -> str:
         if not self.spoken:
@@ -362,7 +271,7 @@ class GrannyAnnie:
         if (
             executing
             and frames & {"Bringing", "Giving"}
-            and any(_names(a["step"], task.target) for a in picks)
+            and any(names(a["step"], task.target) for a in picks)
         ):
             result.achievements.append("understood")
         if task.target in result.picked_up:
@@ -384,7 +293,7 @@ class GrannyAnnie:
         plan = self._sim.floor_plan
         furniture = [b.name for b in plan.furniture]
         areas = sorted({a.name for a in plan.areas})
-        named = [p for p in furniture + areas if _names(said, p)]
+        named = [p for p in furniture + areas if names(said, p)]
         thing = truth.get(task.target)
         if thing is None:  # the home has no such thing: the robot must say so, and nothing else
             unknown = ("know of no", "do not know", "cannot find", "don't know", "no ")
@@ -400,7 +309,7 @@ class GrannyAnnie:
             result.achievements.append("told where")
         # "on the dining table, in the dining area" names two right ones; "kitchen counter"
         # also contains the area "kitchen": only a place that is neither and not inside a right one
-        wrong = [p for p in named if p not in right and not any(_names(r, p) for r in right)]
+        wrong = [p for p in named if p not in right and not any(names(r, p) for r in right)]
         if wrong:
             result.penalties.append("wrong place")
 
@@ -410,84 +319,8 @@ class GrannyAnnie:
             for f in body.get("frames", [])
             if f["frame"] == "Change_operational_state"
         ]
-        if any(_names(d, task.target) for d in devices):
+        if any(names(d, task.target) for d in devices):
             result.achievements.append("understood")
         if result.reply.lower().startswith(("i will", "ok")):
             result.penalties.append("promised")
         result.note = "the simulated home has no devices to switch"
-
-
-class ScenarioFeature(Feature):
-    """The use-case scenarios in the console: ``POST /api/scenarios/granny`` starts one in the
-    background, ``GET /api/scenarios/granny`` (and ``/api/status``'s ``scenario``) reports it,
-    ``POST /api/scenarios/granny/cancel`` stops it."""
-
-    name = "scenario"
-
-    def __init__(self, runtime: ConsoleRuntime, command: CommandFeature) -> None:
-        self._runtime = runtime
-        self._command = command
-        self._lock = threading.Lock()
-        self._running: GrannyAnnie | None = None
-        self._thread: threading.Thread | None = None
-        self.last: ScenarioReport | None = None
-
-    def start(self, *, spoken: bool = True, tasks: Sequence[GrannyTask] = DEFAULT_TASKS) -> GrannyAnnie:
-        with self._lock:
-            if self._thread is not None and self._thread.is_alive():
-                raise ScenarioError("a scenario is already running")
-            scenario = GrannyAnnie(self._runtime, self._command, tasks=tasks, spoken=spoken)
-            self._running, self.last = scenario, scenario.report
-            self._thread = threading.Thread(target=scenario.run, name="scenario", daemon=True)
-            self._thread.start()
-            return scenario
-
-    def cancel(self) -> bool:
-        scenario = self._running
-        if scenario is None or self._thread is None or not self._thread.is_alive():
-            return False
-        scenario.cancel()
-        return True
-
-    def status(self) -> dict[str, Any] | None:
-        if self.last is None:
-            return {"state": "idle"}
-        d = self.last.to_dict()
-        return {
-            k: d[k] for k in ("name", "state", "achievements", "max_achievements", "penalties", "error")
-        } | {
-            "done": len(self.last.tasks),
-            "of": len(self._running.tasks) if self._running is not None else len(self.last.tasks),
-        }
-
-    def router(self, require_token: Callable[..., None]) -> APIRouter:
-        from fastapi import APIRouter, Depends, HTTPException
-        from pydantic import BaseModel
-
-        class StartRequest(BaseModel):
-            spoken: bool = True
-
-        router = APIRouter(dependencies=[Depends(require_token)])
-
-        @router.post("/api/scenarios/granny")
-        def start(body: StartRequest | None = None) -> dict[str, Any]:
-            try:
-                scenario = self.start(spoken=True if body is None else body.spoken)
-            except ScenarioError as exc:
-                raise HTTPException(status_code=409, detail=str(exc)) from None
-            return scenario.report.to_dict()
-
-        @router.get("/api/scenarios/granny")
-        def report() -> dict[str, Any]:
-            return {"state": "idle"} if self.last is None else self.last.to_dict()
-
-        @router.post("/api/scenarios/granny/cancel")
-        def cancel() -> dict[str, Any]:
-            return {"cancelled": self.cancel()}
-
-        return router
-
-    def close(self) -> None:
-        self.cancel()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)

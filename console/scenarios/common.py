@@ -1,0 +1,129 @@
+"""What the scenarios share: their report, their errors, and how the robot is driven and heard."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+from robot_io.messages import GoTo, Stop
+
+if TYPE_CHECKING:
+    from robot_io.world import Place
+
+    from ..runtime import ConsoleRuntime
+
+
+class ScenarioError(ValueError):
+    """The scenario cannot run here (no ground truth, a bad task list); the message says why."""
+
+
+class Scored(Protocol):
+    """One scored part of a run (a request, a visitor)."""
+
+    achievements: list[str]
+    penalties: list[str]
+    max_achievements: int
+    seconds: float
+    note: str
+
+    def row(self) -> tuple[str, str]:
+        """Its two columns in the report's table: what it is, and what happened."""
+        ...
+
+
+@dataclass
+class ScenarioReport:
+    """The whole run: one scored part per request or visitor, and the totals."""
+
+    name: str
+    spoken: bool
+    columns: tuple[str, str] = ("request", "heard")
+    tasks: list[Any] = field(default_factory=list)
+    state: str = "running"  # running | done | failed | cancelled
+    error: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def achievements(self) -> int:
+        return sum(len(t.achievements) for t in self.tasks)
+
+    @property
+    def max_achievements(self) -> int:
+        return sum(t.max_achievements for t in self.tasks)
+
+    @property
+    def penalties(self) -> int:
+        return sum(len(t.penalties) for t in self.tasks)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "state": self.state,
+            "spoken": self.spoken,
+            "achievements": self.achievements,
+            "max_achievements": self.max_achievements,
+            "penalties": self.penalties,
+            "seconds": round(self.seconds, 1),
+            "error": self.error,
+            "tasks": [asdict(t) | {"seconds": round(t.seconds, 1)} for t in self.tasks],
+        }
+
+    def table(self) -> str:
+        """The report as a plain-text table (what `hri scenario ...` prints)."""
+        first, second = self.columns
+        lines = [f"{first:<34} {second:<34} {'score':>5}  achievements / penalties"]
+        for t in self.tasks:
+            label, detail = t.row()
+            got = ", ".join(t.achievements) or "-"
+            lost = "; penalties: " + ", ".join(t.penalties) if t.penalties else ""
+            note = f" ({t.note})" if t.note else ""
+            score = f"{len(t.achievements)}/{t.max_achievements}"
+            lines.append(f"{label[:34]:<34} {detail[:34]:<34} {score:<5}  {got}{lost}{note}")
+        lines.append(
+            f"{self.name}: {self.achievements} of {self.max_achievements} achievements, "
+            f"{self.penalties} penalties, {self.seconds:.0f} s ({self.state})"
+        )
+        return "\n".join(lines)
+
+
+def words(text: str) -> str:
+    """`text` lower-cased, letters and digits only, padded with spaces (for whole-word search)."""
+    return " " + " ".join("".join(c if c.isalnum() else " " for c in text.lower()).split()) + " "
+
+
+def names(text: str, name: str) -> bool:
+    """Whether `text` says `name` as whole words ("the kitchen counter" names "kitchen counter")."""
+    return words(name) in words(text)
+
+
+def drive_to(runtime: ConsoleRuntime, place: Place, timeout_s: float, cancel: threading.Event) -> bool:
+    """GoTo `place` through the safety gate and wait: True once reached; False when the way is
+    blocked, the time is up or `cancel` is set (the base is then stopped)."""
+    backend = runtime.backend
+    applied = runtime.send(GoTo(x_m=place.x_m, y_m=place.y_m, yaw_rad=place.yaw_rad), source="executor")
+    if applied.applied is None or isinstance(applied.applied, Stop):
+        return False
+    deadline = time.monotonic() + timeout_s
+    time.sleep(0.05)
+    while time.monotonic() < deadline and not cancel.is_set():
+        if runtime.gate.estop_engaged:
+            return False
+        status = backend.goal_status
+        if status == "reached":
+            return True
+        if status in ("blocked", "unreachable"):
+            return False
+        time.sleep(0.05)
+    why = "cancelled" if cancel.is_set() else f"could not reach the {place.name} in time"
+    runtime.send(Stop(reason=f"scenario: {why}"), source="executor")
+    return False
+
+
+def place_named(runtime: ConsoleRuntime, name: str) -> Place:
+    plan = runtime.backend.floor_plan
+    found = next((p for p in plan.places if p.name == name), None) if plan is not None else None
+    if found is None:
+        raise ScenarioError(f"the home has no {name!r} place")
+    return found
