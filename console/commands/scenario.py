@@ -87,3 +87,72 @@ def granny(
     if report.state != "done":
         typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
         raise typer.Exit(1)
+
+
+@app.command()
+def welcoming(
+    visitors: Annotated[
+        Path | None,
+        typer.Option(
+            help='JSON list of {"role": "doctor"|"postman"|"deli man"|"unknown", "face": 0|1|null, '
+            '"shirt_rgb": [r, g, b]} visitors (default: the four of docs/scenarios.md).'
+        ),
+    ] = None,
+    visit_timeout_s: Annotated[float, typer.Option(help="Longest a visit may take, seconds.")] = 240.0,
+    seed: Annotated[int, typer.Option(help="Seed of the simulated home.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
+) -> None:
+    """The doorbell rings for each visitor in turn: the robot goes to the door, tells who is
+    there from its camera (Dr. Kimble by face, the postman and the deli man by their uniforms)
+    and acts by it; the simulated home plays the visitors and scores each visit against the
+    ground truth. Prints a line per visitor as it is scored, then the table (or --json).
+    Exit 1 if the scenario could not run to its end."""
+    from console.app import VISITOR_CAMERA_PITCH_DEG, VISITOR_IMAGE_SIZE
+    from console.runtime import ConsoleRuntime
+    from console.scenarios import (
+        DEFAULT_VISITORS,
+        ScenarioError,
+        VisitorResult,
+        WelcomingVisitors,
+        load_visitors,
+    )
+
+    logging.basicConfig(level=logging.WARNING)
+    if visit_timeout_s <= 0:
+        typer.echo("error: --visit-timeout-s must be > 0", err=True)
+        raise typer.Exit(2)
+    try:
+        script = DEFAULT_VISITORS if visitors is None else load_visitors(visitors)
+    except ScenarioError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    runtime = ConsoleRuntime.from_name(
+        "sim",
+        image_size=VISITOR_IMAGE_SIZE,
+        camera_pitch_deg=VISITOR_CAMERA_PITCH_DEG,
+        camera_rate_hz=5.0,
+        seed=seed,
+    )
+    runtime.start()
+
+    def progress(result: VisitorResult) -> None:
+        lost = f"; penalties: {', '.join(result.penalties)}" if result.penalties else ""
+        typer.echo(
+            f"the {result.role}, greeted as {result.greeted_as or '-'}: {len(result.achievements)}/"
+            f"{result.max_achievements} ({', '.join(result.achievements) or 'nothing'}{lost})",
+            err=json_out,
+        )
+
+    try:
+        report = WelcomingVisitors(runtime, visitors=script, visit_timeout_s=visit_timeout_s).run(
+            progress=progress
+        )
+    except ScenarioError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    finally:
+        runtime.stop()
+    typer.echo(json.dumps(report.to_dict()) if json_out else report.table())
+    if report.state != "done":
+        typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
+        raise typer.Exit(1)

@@ -4,14 +4,21 @@ Annie's comfort* (:mod:`.granny`) and *Welcoming visitors* (:mod:`.welcoming`)."
 from .common import ScenarioError, ScenarioReport
 from .feature import ScenarioFeature
 from .granny import DEFAULT_TASKS, GrannyAnnie, GrannyTask, TaskResult, load_tasks
+from .welcoming import DEFAULT_VISITORS, Visitor, VisitorResult, Welcomer, WelcomingVisitors, load_visitors
 
 __all__ = [
     "DEFAULT_TASKS",
+    "DEFAULT_VISITORS",
     "GrannyAnnie",
     "GrannyTask",
     "ScenarioError",
     "ScenarioFeature",
     "ScenarioReport",
     "TaskResult",
+    "Visitor",
+    "VisitorResult",
+    "Welcomer",
+    "WelcomingVisitors",
     "load_tasks",
+    "load_visitors",
 ]

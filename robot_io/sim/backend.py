@@ -140,6 +140,7 @@ class SimBackend(RobotBackend):
         self._visible_people: frozenset[int] = frozenset()
         self.spoken: list[tuple[float, str]] = []
         self.bumped = False
+        self.doorbell: list[float] = []  # when visitors rang (sim stamps)
         self._connected = False
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
@@ -243,6 +244,31 @@ class SimBackend(RobotBackend):
         """Every household object (held ones included) in the world frame."""
         with self._lock:
             return [o.state() for o in self._objects]
+
+    # --- visitors (the Welcoming-visitors scenario) ----------------------------------------
+
+    def ring_doorbell(self, *, shirt_rgb: tuple[int, int, int], face: int | None) -> int:
+        """A visitor comes to the door and waits outside it, facing in (and then the robot,
+        once it is there); they walk only where :meth:`visitor_walk_to` sends them. The ring is
+        kept in :attr:`doorbell` (sim stamps). Returns the visitor's person id."""
+        with self._lock:
+            pid = self._people.add_visitor(shirt_rgb=shirt_rgb, face=face)
+            self.doorbell.append(self._stamp())
+            return pid
+
+    def visitor_walk_to(self, pid: int, x_m: float, y_m: float) -> bool:
+        """Send visitor `pid` walking to (x, y); False when they cannot get there (or are gone)."""
+        with self._lock:
+            return self._people.send(pid, (x_m, y_m))
+
+    def visitor_leave(self, pid: int) -> bool:
+        """Visitor `pid` walks out of the door and is gone once outside."""
+        with self._lock:
+            return self._people.send_out(pid)
+
+    def visitor_state(self, pid: int) -> PersonState | None:
+        """Ground truth of visitor `pid`; None once they have left."""
+        return next((p for p in self.people_states() if p.id == pid), None)
 
     def people_states(self) -> list[PersonState]:
         """Ground truth of the scripted people; ``visible`` refers to the latest camera frame."""

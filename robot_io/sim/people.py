@@ -52,6 +52,8 @@ class _Walker:
     visits_left: int = 0
     outside: bool = True
     paused_s: float = 0.0
+    scripted: bool = False  # a visitor: walks only where it is sent (People.send), never wanders
+    leaving: bool = False  # a visitor sent out: removed once outside
 
 
 class People:
@@ -102,9 +104,51 @@ class People:
         if not path:
             w.wait_s = 1.0
 
+    # --- visitors: people the caller moves (the Welcoming-visitors scenario) ---------------
+
+    def add_visitor(self, *, shirt_rgb: tuple[int, int, int], face: int | None) -> int:
+        """A visitor waiting outside the door, facing it; they walk only where :meth:`send`
+        sends them. Returns their instance id."""
+        pid = max((w.id for w in self.walkers), default=PERSON_ID_BASE) + 1
+        x, y = self._outside
+        mesh = person(shirt_rgb, face=face).with_instance(pid)
+        self.walkers.append(_Walker(pid, x, y, math.pi / 2, 0.8, mesh, scripted=True))
+        return pid
+
+    def visitor(self, pid: int) -> _Walker | None:
+        return next((w for w in self.walkers if w.id == pid and w.scripted), None)
+
+    def send(self, pid: int, goal: tuple[float, float]) -> bool:
+        """Walk visitor `pid` to `goal` (A* around furniture); False when there is no path."""
+        w = self.visitor(pid)
+        if w is None:
+            return False
+        path = self._planner.plan((w.x_m, w.y_m), goal)
+        if not path:
+            return False
+        w.path = list(path)
+        return True
+
+    def send_out(self, pid: int) -> bool:
+        """Walk visitor `pid` out of the door; they are gone once outside."""
+        w = self.visitor(pid)
+        if w is None:
+            return False
+        w.leaving = True
+        if math.hypot(w.x_m - self._outside[0], w.y_m - self._outside[1]) < 0.3:
+            self.walkers.remove(w)
+            return True
+        return self.send(pid, self._outside)
+
     def step(self, dt_s: float, robot_xy: tuple[float, float], robot_radius_m: float) -> None:
         """Advance every walker by ``dt_s`` seconds."""
-        for w in self.walkers:
+        for w in list(self.walkers):
+            if w.scripted and not w.path:
+                if w.leaving:
+                    self.walkers.remove(w)
+                else:  # a visitor standing faces the robot (the one who talks to them)
+                    w.yaw_rad = math.atan2(robot_xy[1] - w.y_m, robot_xy[0] - w.x_m)
+                continue
             if w.wait_s > 0:
                 w.wait_s -= dt_s
                 if w.wait_s <= 0:
@@ -129,7 +173,7 @@ class People:
             gap = math.hypot(rx, ry) - robot_radius_m - PERSON_RADIUS_M
             if gap < 0.35 and math.cos(math.atan2(ry, rx) - heading) > 0.3:
                 w.paused_s += dt_s
-                if w.paused_s > _GIVE_WAY_S:  # the robot stays put: go somewhere else
+                if w.paused_s > _GIVE_WAY_S and not w.scripted:  # the robot stays put: go elsewhere
                     w.paused_s = 0.0
                     w.visits_left += 1
                     self._next_leg(w)

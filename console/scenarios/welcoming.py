@@ -1,0 +1,493 @@
+"""The use case *Welcoming visitors* as a scored scenario on the simulated home.
+
+RoCKIn@Home's task benchmark of that name: the doorbell rings; the robot goes to the door, sees
+who is there and acts by who it is:
+
+- **Dr. Kimble**, known by face (the household was given his photo): let in, guided to Granny
+  Annie, and seen out after the visit;
+- **the deli man**, known by his white uniform: let in, guided to the kitchen to leave the
+  breakfast, and seen out;
+- **the postman**, known by his yellow uniform: asked for the parcel, and not let in;
+- **anyone else**: told politely that the robot cannot let them in.
+
+Two sides run at once, and only one of them knows the truth:
+
+- The robot (:class:`Welcomer`) knows what its camera shows, Dr. Kimble's photo and the
+  uniforms' colours. It finds faces with the Haar cascade, identifies them with dlib's
+  embeddings against the photo (:mod:`perception.people.faces`), and matches the clothes
+  under the face against the uniforms (:mod:`perception.people.uniforms`). It drives through the
+  safety gate and speaks with ``Say``.
+- The referee (:class:`WelcomingVisitors`) plays the visitors in the simulated home. A
+  visitor waits outside the door and reacts to what the robot says: "follow me" makes them
+  follow the robot, "go ahead to the door" sends them out to the door, "goodbye" makes them
+  leave. The referee scores each visit against the ground truth.
+
+Achievements per visitor: ``went to the door`` (the robot stood at the door), ``recognised``
+(it greeted them by their role: "Dr. Kimble", "deli man", "postman", or "I do not know you"),
+then by role ``guided to Granny`` / ``guided to the kitchen`` (the visitor came within 1.5 m of
+her place / the kitchen's), ``saw them out`` (the visitor, let in, left through the door),
+``asked for the parcel``, ``not let in`` (the postman or a stranger never entered), and
+``said goodbye`` (it said goodbye and the visitor left). Penalties: ``wrong role`` (greeted as
+another role), ``let a stranger in``, ``visitor stayed`` (still there at the end), ``bumped``,
+``timeout``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from perception.people.uniforms import Uniform, match_uniform
+from robot_io.messages import RgbdFrame, Say
+
+from .common import ScenarioError, ScenarioReport, drive_to, names, place_named
+
+if TYPE_CHECKING:
+    from perception.people.faces import FacePipeline
+
+    from ..runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+
+DOCTOR = "Dr. Kimble"
+ROLES: tuple[str, ...] = ("doctor", "postman", "deli man", "unknown")
+#: what the robot is told before the day (RoCKIn gives teams the doctor's photo and the uniforms)
+UNIFORMS: tuple[Uniform, ...] = (Uniform("postman", (220, 170, 50)), Uniform("deli man", (240, 240, 240)))
+DOOR_PLACE = "door"
+GRANNY_PLACE = "couch"
+KITCHEN_PLACE = "kitchen"
+HOME_PLACE = "living room"  # where the robot waits between visitors
+GUIDED_RADIUS_M = 1.5
+LOOK_S = 8.0  # how long the robot looks at the door for a face
+VISIT_S = 4.0  # how long the doctor stays with Granny, the deli man in the kitchen
+FOLLOW_GAP_M = 1.0
+VISIT_TIMEOUT_S = 240.0
+
+
+def doctor_photo() -> Path:
+    """The photo of Dr. Kimble the household was given: the portrait the simulated doctor's
+    face is painted with (a public-domain photograph of Grace Hopper, robot_io/sim/assets/faces)."""
+    from robot_io.sim.meshes import ASSETS
+
+    return ASSETS / "faces" / "grace_hopper.jpg"
+
+
+@dataclass(frozen=True)
+class Visitor:
+    """A visitor as the referee plays them: their role, the face texture they wear (index into
+    the simulator's faces: 1 is the doctor's portrait, 0 a face the robot does not know), and
+    their shirt's colour."""
+
+    role: str
+    face: int | None
+    shirt_rgb: tuple[int, int, int]
+
+    def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ScenarioError(f"a visitor's role must be one of {', '.join(ROLES)}, got {self.role!r}")
+
+    def max_achievements(self) -> int:
+        return 4 if self.role == "unknown" else 5
+
+
+DEFAULT_VISITORS: tuple[Visitor, ...] = (
+    Visitor("doctor", 1, (60, 120, 200)),
+    Visitor("postman", 0, (220, 170, 50)),
+    Visitor("deli man", 0, (240, 240, 240)),
+    Visitor("unknown", 0, (200, 60, 60)),
+)
+
+
+def load_visitors(path: Path) -> tuple[Visitor, ...]:
+    """Visitors from a JSON file: a list of ``{"role", "face", "shirt_rgb"}`` objects (``face``:
+    0, 1 or null; ``shirt_rgb``: three integers 0-255)."""
+    import json
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{path}: cannot read the visitor list ({exc})") from None
+    if not isinstance(data, list) or not data:
+        raise ScenarioError(f"{path}: expected a non-empty JSON list of visitors")
+    out = []
+    for k, item in enumerate(data, 1):
+        shirt = item.get("shirt_rgb") if isinstance(item, dict) else None
+        face = item.get("face") if isinstance(item, dict) else None
+        if (
+            not isinstance(item, dict)
+            or not isinstance(item.get("role"), str)
+            or not (face is None or (isinstance(face, int) and not isinstance(face, bool) and face in (0, 1)))
+            or not (isinstance(shirt, list) and len(shirt) == 3)
+            or not all(isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 255 for c in shirt)
+        ):
+            raise ScenarioError(
+                f"{path}: visitor {k} must be an object with 'role', 'face' (0, 1 or null) and "
+                "'shirt_rgb' (three integers 0-255)"
+            )
+        try:
+            out.append(Visitor(item["role"], face, (shirt[0], shirt[1], shirt[2])))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{path}: visitor {k}: {exc}") from None
+    return tuple(out)
+
+
+@dataclass
+class Sighting:
+    """What the robot made of the person at the door: the role it decided on, and why (the
+    face's identity and distance to the photo, the clothes' colour and nearest uniform)."""
+
+    role: str = "unknown"
+    face: str | None = None
+    face_distance: float | None = None
+    clothes_rgb: tuple[int, int, int] | None = None
+    uniform: str | None = None
+    frames: int = 0
+
+
+@dataclass
+class VisitorResult:
+    """How one visit went, as the referee scored it."""
+
+    role: str
+    greeted_as: str = ""
+    sighting: dict[str, Any] = field(default_factory=dict)
+    robot_said: list[str] = field(default_factory=list)
+    achievements: list[str] = field(default_factory=list)
+    penalties: list[str] = field(default_factory=list)
+    max_achievements: int = 0
+    seconds: float = 0.0
+    note: str = ""
+
+    def row(self) -> tuple[str, str]:
+        return self.role, f"greeted as {self.greeted_as or '-'}"
+
+
+class Welcomer:
+    """The robot's side: answers the door and acts by who it sees there (module docstring)."""
+
+    def __init__(
+        self,
+        runtime: ConsoleRuntime,
+        faces: FacePipeline,
+        *,
+        uniforms: Sequence[Uniform] = UNIFORMS,
+        timeout_s: float = VISIT_TIMEOUT_S,
+    ) -> None:
+        self._runtime = runtime
+        self._faces = faces
+        self._uniforms = tuple(uniforms)
+        self._timeout_s = timeout_s
+        self._cancel = threading.Event()
+        self.sighting = Sighting()
+
+    def _say(self, text: str) -> None:
+        self._runtime.send(Say(text=text), source="executor")
+
+    def _go(self, name: str) -> bool:
+        return drive_to(self._runtime, place_named(self._runtime, name), self._timeout_s, self._cancel)
+
+    def _wait(self, seconds: float) -> None:
+        self._cancel.wait(seconds)
+
+    def identify(self, look_s: float = LOOK_S) -> Sighting:
+        """Look at the door for up to `look_s`: the largest face of each frame, identified
+        against the photo and with its clothes matched to the uniforms; three frames with a
+        face decide (by vote), none makes the visitor unknown."""
+        backend = self._runtime.backend
+        queue = backend.subscribe(kinds=(RgbdFrame,), maxsize=1)
+        votes: list[tuple[str | None, str | None]] = []
+        sighting = Sighting()
+        deadline = time.monotonic() + look_s
+        try:
+            while time.monotonic() < deadline and len(votes) < 3 and not self._cancel.is_set():
+                frame = queue.get(timeout_s=0.5)
+                if not isinstance(frame, RgbdFrame):
+                    continue
+                sighting.frames += 1
+                found = self._faces.recognise(frame.rgb)
+                if not found:
+                    continue
+                face = max(found, key=lambda f: (f.box.u1 - f.box.u0) * (f.box.v1 - f.box.v0))
+                known = face.identity.name if face.identity.name != "unknown" else None
+                match = match_uniform(frame.rgb, face.box, self._uniforms)
+                votes.append((known, match.role if match is not None else None))
+                sighting.face_distance = round(face.identity.distance, 3)
+                if match is not None:
+                    sighting.clothes_rgb = match.colour_rgb
+        finally:
+            backend.unsubscribe(queue)
+        if votes:
+            sighting.face = Counter(v[0] for v in votes).most_common(1)[0][0]
+            sighting.uniform = Counter(v[1] for v in votes).most_common(1)[0][0]
+        sighting.role = (
+            "doctor" if sighting.face == DOCTOR else sighting.uniform if sighting.uniform else "unknown"
+        )
+        self.sighting = sighting
+        return sighting
+
+    def welcome(self, cancel: threading.Event) -> str:
+        """Answer the door: go there, see who it is, act by it, and go back; the role acted on.
+        Setting `cancel` ends it where it is."""
+        self._cancel = cancel
+        if not self._go(DOOR_PLACE):
+            self.sighting = Sighting()
+            return ""
+        role = self.identify().role
+        if self._cancel.is_set():
+            return role
+        if role == "doctor":
+            self._say(f"Hello {DOCTOR}. Please come in and follow me to Granny Annie.")
+            if self._go(GRANNY_PLACE):
+                self._say(f"Granny Annie, {DOCTOR} is here to see you.")
+                self._wait(VISIT_S)
+            self._say(f"{DOCTOR}, please go ahead to the door.")
+            self._go(DOOR_PLACE)
+            self._say(f"Goodbye {DOCTOR}.")
+        elif role == "deli man":
+            self._say("Hello. You are the deli man: please come in and follow me to the kitchen.")
+            if self._go(KITCHEN_PLACE):
+                self._say("Please leave the breakfast on the kitchen counter.")
+                self._wait(VISIT_S)
+            self._say("Thank you. Please go ahead to the door.")
+            self._go(DOOR_PLACE)
+            self._say("Goodbye.")
+        elif role == "postman":
+            self._say("Hello. You are the postman: please hand me the parcel.")
+            self._wait(2.0)
+            self._say("Thank you. Goodbye.")
+        else:
+            self._say("Hello. I am sorry, I do not know you, so I cannot let you in. Goodbye.")
+        self._wait(1.0)
+        self._go(HOME_PLACE)
+        return role
+
+
+def _greeted_as(said: str) -> str:
+    """The role the robot's words give the visitor ("" when none)."""
+    if names(said, "kimble") or names(said, "doctor"):
+        return "doctor"
+    if names(said, "deli man"):
+        return "deli man"
+    if names(said, "postman"):
+        return "postman"
+    if "do not know you" in said.lower():
+        return "unknown"
+    return ""
+
+
+class WelcomingVisitors:
+    """The referee: rings the doorbell for each visitor, plays them, scores each visit."""
+
+    name = "welcoming"
+
+    def __init__(
+        self,
+        runtime: ConsoleRuntime,
+        *,
+        visitors: Sequence[Visitor] = DEFAULT_VISITORS,
+        visit_timeout_s: float = VISIT_TIMEOUT_S,
+        faces: FacePipeline | None = None,
+    ) -> None:
+        from robot_io.sim.backend import SimBackend
+
+        if not isinstance(runtime.backend, SimBackend):
+            raise ScenarioError(
+                f"the {runtime.backend_name!r} backend has no visitors to play: run it on the "
+                "simulated home (--backend sim)"
+            )
+        cfg = runtime.backend.config
+        if cfg.camera_pitch_deg > 0 or cfg.image_size[0] < 640:
+            raise ScenarioError(
+                f"the camera ({cfg.image_size[0]}x{cfg.image_size[1]}, {cfg.camera_pitch_deg:g} deg down) "
+                "cannot see a visitor's face at the door: start the console with --people N, or "
+                "--width 640 --height 480 --camera-pitch-deg -8"
+            )
+        if not visitors:
+            raise ScenarioError("the scenario needs at least one visitor")
+        self._runtime = runtime
+        self._sim = runtime.backend
+        self.visitors = tuple(visitors)
+        self._timeout_s = visit_timeout_s
+        self._cancel = threading.Event()
+        self._faces = faces
+        self.report = ScenarioReport(self.name, spoken=False, columns=("visitor", "robot's decision"))
+        self.tasks = self.visitors  # what the console's feature counts
+
+    def cancel(self) -> None:
+        self._cancel.set()
+
+    def _face_pipeline(self) -> FacePipeline:
+        if self._faces is None:
+            self._faces = robot_face_pipeline()
+        return self._faces
+
+    def run(self, progress: Callable[[VisitorResult], None] | None = None) -> ScenarioReport:
+        """Each visitor in turn; `progress` gets each result as it is scored. Never raises."""
+        start = time.monotonic()
+        try:
+            welcomer = Welcomer(self._runtime, self._face_pipeline(), timeout_s=self._timeout_s)
+            for visitor in self.visitors:
+                if self._cancel.is_set():
+                    self.report.state = "cancelled"
+                    break
+                result = self._visit(visitor, welcomer)
+                self.report.tasks.append(result)
+                self._runtime.events.add(
+                    "scenario",
+                    f"Welcoming visitors: the {visitor.role}: {len(result.achievements)}/{result.max_achievements}"
+                    + (f", penalties: {', '.join(result.penalties)}" if result.penalties else ""),
+                )
+                if progress is not None:
+                    progress(result)
+            else:
+                self.report.state = "done"
+        except Exception as exc:  # the console stays up; the report says what happened
+            log.exception("scenario failed")
+            self.report.state, self.report.error = "failed", str(exc)
+        self.report.seconds = time.monotonic() - start
+        return self.report
+
+    def _visit(self, visitor: Visitor, welcomer: Welcomer) -> VisitorResult:
+        sim = self._sim
+        result = VisitorResult(visitor.role, max_achievements=visitor.max_achievements())
+        begun = time.monotonic()
+        door = place_named(self._runtime, DOOR_PLACE)
+        targets = {
+            "doctor": place_named(self._runtime, GRANNY_PLACE),
+            "deli man": place_named(self._runtime, KITCHEN_PLACE),
+        }
+        heard = len(sim.spoken)
+        sim.bumped = False
+        pid = sim.ring_doorbell(shirt_rgb=visitor.shirt_rgb, face=visitor.face)
+        self._runtime.events.add("scenario", f"Welcoming visitors: the doorbell rings (the {visitor.role})")
+        decided: list[str] = []
+        stop_robot = threading.Event()
+        robot = threading.Thread(
+            target=lambda: decided.append(welcomer.welcome(stop_robot)), name="welcomer", daemon=True
+        )
+        robot.start()
+        at_door = entered = left = False
+        nearest = math.inf
+        mode, last_sent = "wait", 0.0
+        target = targets.get(visitor.role)
+        deadline = begun + self._timeout_s
+        while (robot.is_alive() or (mode == "leave" and not left)) and time.monotonic() < deadline:
+            if self._cancel.is_set():
+                break
+            for _, text in sim.spoken[heard:]:
+                said = text.lower()
+                result.robot_said.append(text)
+                if "goodbye" in said:
+                    mode = "leave"
+                    sim.visitor_leave(pid)
+                elif "go ahead to the door" in said:
+                    mode = "out"
+                    sim.visitor_walk_to(pid, door.x_m, door.y_m - 1.8)
+                elif "follow me" in said:
+                    mode = "follow"
+            heard = len(sim.spoken)
+            pose = sim.pose
+            at_door = at_door or math.hypot(pose.x_m - door.x_m, pose.y_m - door.y_m) <= 0.5
+            state = sim.visitor_state(pid)
+            if state is None:
+                left = True
+            else:
+                entered = entered or state.in_room
+                if target is not None:
+                    nearest = min(nearest, math.hypot(state.x_m - target.x_m, state.y_m - target.y_m))
+                now = time.monotonic()
+                if mode == "follow" and now - last_sent > 0.5:
+                    gap = math.hypot(pose.x_m - state.x_m, pose.y_m - state.y_m)
+                    if gap > FOLLOW_GAP_M + 0.3:  # to 1 m short of the robot, from their side
+                        k = FOLLOW_GAP_M / gap
+                        sim.visitor_walk_to(
+                            pid, pose.x_m + (state.x_m - pose.x_m) * k, pose.y_m + (state.y_m - pose.y_m) * k
+                        )
+                    last_sent = now
+            time.sleep(0.1)
+        if robot.is_alive():
+            if not self._cancel.is_set():
+                result.penalties.append("timeout")
+            stop_robot.set()  # the robot's side of this visit ends where it is
+            robot.join(timeout=10.0)
+        result.greeted_as = decided[0] if decided else ""
+        result.sighting = dataclasses.asdict(welcomer.sighting)
+        said = " ".join(result.robot_said)
+        self._score(visitor, result, said, at_door=at_door, entered=entered, left=left, nearest_m=nearest)
+        if sim.bumped:
+            result.penalties.append("bumped")
+        if not left:  # the referee sees them out, so the next visitor rings at an empty door
+            sim.visitor_leave(pid)
+            until = time.monotonic() + 20.0
+            while sim.visitor_state(pid) is not None and time.monotonic() < until:
+                time.sleep(0.1)
+        result.seconds = time.monotonic() - begun
+        return result
+
+    @staticmethod
+    def _score(
+        visitor: Visitor,
+        result: VisitorResult,
+        said: str,
+        *,
+        at_door: bool,
+        entered: bool,
+        left: bool,
+        nearest_m: float,
+    ) -> None:
+        got, lost = result.achievements, result.penalties
+        if at_door:
+            got.append("went to the door")
+        greeted = _greeted_as(said)
+        if greeted == visitor.role:
+            got.append("recognised")
+        elif greeted:
+            lost.append("wrong role")
+        if visitor.role in ("doctor", "deli man"):
+            where = "Granny" if visitor.role == "doctor" else "the kitchen"
+            if nearest_m <= GUIDED_RADIUS_M:
+                got.append(f"guided to {where}")
+            if entered and left:
+                got.append("saw them out")
+        else:
+            if visitor.role == "postman" and names(said, "parcel"):
+                got.append("asked for the parcel")
+            if entered:
+                lost.append("let a stranger in")
+            else:
+                got.append("not let in")
+        if names(said, "goodbye") and left:
+            got.append("said goodbye")
+        if not left:
+            lost.append("visitor stayed")
+
+
+def robot_face_pipeline(photo: Path | None = None) -> FacePipeline:
+    """The robot's face recogniser: Dr. Kimble enrolled from his photo, faces found with the
+    settings for a robot's camera."""
+    import cv2
+
+    from perception.people.faces import FaceDetector, FaceEmbedder, FacePipeline, FaceRecognizer
+
+    path = photo or doctor_photo()
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ScenarioError(f"cannot read Dr. Kimble's photo {path}")
+    rgb = np.ascontiguousarray(bgr[:, :, ::-1], dtype=np.uint8)
+    boxes = FaceDetector().detect(rgb)
+    if not boxes:
+        raise ScenarioError(f"no face found in Dr. Kimble's photo {path}")
+    embedder = FaceEmbedder()
+    box = max(boxes, key=lambda b: (b.u1 - b.u0) * (b.v1 - b.v0))
+    recognizer = FaceRecognizer({DOCTOR: [embedder.embed(rgb, box)]})
+    return FacePipeline(recognizer, detector=FaceDetector.for_robot_camera(), embedder=embedder)
