@@ -337,54 +337,63 @@ function showStatus(s) {
 
 // The use case: started here, followed through the status (scenario), its table fetched when a
 // request has been scored.
-let grannyShown = -1;
-$("granny-start").addEventListener("click", async () => {
-  const response = await fetch("/api/scenarios/granny", {
+let scenarioShown = -1;
+let scenarioName = "granny";
+$("scenario-name").addEventListener("change", () => {
+  $("scenario-spoken-label").hidden = $("scenario-name").value !== "granny";  // visitors are not spoken to
+});
+$("scenario-start").addEventListener("click", async () => {
+  scenarioName = $("scenario-name").value;
+  const response = await fetch(`/api/scenarios/${scenarioName}`, {
     method: "POST",
     headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
-    body: JSON.stringify({ spoken: $("granny-spoken").checked }),
+    body: JSON.stringify({ spoken: $("scenario-spoken").checked }),
   });
   if (response.status === 401) { askToken(); return; }
   const body = await response.json().catch(() => ({}));
-  if (!response.ok) { $("granny-state").textContent = `not started: ${body.detail || response.status}`; return; }
-  grannyShown = -1;
+  if (!response.ok) { $("scenario-state").textContent = `not started: ${body.detail || response.status}`; return; }
+  scenarioShown = -1;
   showScenario({ ...body, done: 0, of: null });
 });
-$("granny-cancel").addEventListener("click", () => post("/api/scenarios/granny/cancel", {}));
+$("scenario-cancel").addEventListener("click", () => post(`/api/scenarios/${scenarioName}/cancel`, {}));
 
 function showScenario(sc) {
   if (!sc || sc.state === "idle") return;
+  if (sc.name && sc.name !== scenarioName) { scenarioName = sc.name; scenarioShown = -1; }
   const running = sc.state === "running";
-  $("granny-start").disabled = running;
-  $("granny-cancel").hidden = !running;
+  $("scenario-start").disabled = running;
+  $("scenario-cancel").hidden = !running;
   const of = sc.of ? ` of ${sc.of}` : "";
+  const what = scenarioName === "welcoming" ? "visitors" : "requests";
   const score = `${sc.achievements} of ${sc.max_achievements} achievements, ${sc.penalties} penalt${sc.penalties === 1 ? "y" : "ies"}`;
-  $("granny-state").textContent = {
-    running: `running: ${sc.done}${of} requests scored; ${score}`,
+  $("scenario-state").textContent = {
+    running: `running: ${sc.done}${of} ${what} scored; ${score}`,
     done: `done: ${score}`,
-    cancelled: `cancelled after ${sc.done} requests: ${score}`,
+    cancelled: `cancelled after ${sc.done} ${what}: ${score}`,
     failed: `failed: ${sc.error}`,
   }[sc.state] || sc.state;
-  if (sc.done !== grannyShown) { grannyShown = sc.done; showScenarioTasks(); }
+  if (sc.done !== scenarioShown) { scenarioShown = sc.done; showScenarioTasks(); }
 }
 
 async function showScenarioTasks() {
-  const response = await fetch("/api/scenarios/granny", { headers: { Authorization: `Bearer ${token}` } });
+  const response = await fetch(`/api/scenarios/${scenarioName}`, { headers: { Authorization: `Bearer ${token}` } });
   if (!response.ok) return;
   const report = await response.json();
-  const list = $("granny-tasks");
+  const list = $("scenario-tasks");
   list.replaceChildren();
   for (const t of report.tasks || []) {
     const li = document.createElement("li");
     const said = document.createElement("span");
     said.className = "said";
-    said.textContent = `“${t.say}”`;
+    said.textContent = t.say !== undefined ? `“${t.say}”` : `the ${t.role}`;
     const score = document.createElement("span");
     score.className = t.penalties.length ? "score lost" : "score";
     score.textContent = ` ${t.achievements.length}/${t.max_achievements}`;
     const detail = document.createElement("div");
     detail.className = "hint";
-    detail.textContent = (t.heard !== t.say ? `heard “${t.heard}”; ` : "")
+    const heard = t.say !== undefined && t.heard !== t.say ? `heard “${t.heard}”; ` : "";
+    const greeted = t.role !== undefined ? `greeted as ${t.greeted_as || "nobody"}; ` : "";
+    detail.textContent = heard + greeted
       + (t.achievements.join(", ") || "nothing achieved")
       + (t.penalties.length ? `; penalties: ${t.penalties.join(", ")}` : "")
       + (t.note ? ` (${t.note})` : "");

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from perception.people.uniforms import Uniform, match_uniform
-from robot_io.messages import RgbdFrame, Say
+from robot_io.messages import GoTo, RgbdFrame, Say
 
 from .common import ScenarioError, ScenarioReport, drive_to, names, place_named
 
@@ -202,14 +202,26 @@ class Welcomer:
     def identify(self, look_s: float = LOOK_S) -> Sighting:
         """Look at the door for up to `look_s`: the largest face of each frame, identified
         against the photo and with its clothes matched to the uniforms; three frames with a
-        face decide (by vote), none makes the visitor unknown."""
+        face decide (by vote), none makes the visitor unknown. With no face in the first half,
+        the robot turns a little (0.15 rad) to see from another angle."""
         backend = self._runtime.backend
         queue = backend.subscribe(kinds=(RgbdFrame,), maxsize=1)
         votes: list[tuple[str | None, str | None]] = []
         sighting = Sighting()
-        deadline = time.monotonic() + look_s
+        start = time.monotonic()
+        deadline = start + look_s
+        turned = False
         try:
             while time.monotonic() < deadline and len(votes) < 3 and not self._cancel.is_set():
+                if not votes and not turned and time.monotonic() - start > look_s / 2:
+                    turned = True
+                    pose = backend.latest_odometry.pose if backend.latest_odometry is not None else None
+                    if pose is not None:
+                        self._runtime.send(
+                            GoTo(x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad + 0.15), source="executor"
+                        )
+                        self._wait(1.0)
+                        queue.get_latest(timeout_s=0.5)  # a frame from before the turn
                 frame = queue.get(timeout_s=0.5)
                 if not isinstance(frame, RgbdFrame):
                     continue
@@ -309,8 +321,8 @@ class WelcomingVisitors:
         if cfg.camera_pitch_deg > 0 or cfg.image_size[0] < 640:
             raise ScenarioError(
                 f"the camera ({cfg.image_size[0]}x{cfg.image_size[1]}, {cfg.camera_pitch_deg:g} deg down) "
-                "cannot see a visitor's face at the door: start the console with --people N, or "
-                "--width 640 --height 480 --camera-pitch-deg -8"
+                "cannot see a visitor's face at the door: start the console with --width 640 "
+                "--height 480 --camera-pitch-deg -8 (or --people N, which also brings people who walk about)"
             )
         if not visitors:
             raise ScenarioError("the scenario needs at least one visitor")
@@ -490,4 +502,14 @@ def robot_face_pipeline(photo: Path | None = None) -> FacePipeline:
     embedder = FaceEmbedder()
     box = max(boxes, key=lambda b: (b.u1 - b.u0) * (b.v1 - b.v0))
     recognizer = FaceRecognizer({DOCTOR: [embedder.embed(rgb, box)]})
-    return FacePipeline(recognizer, detector=FaceDetector.for_robot_camera(), embedder=embedder)
+    # the robot camera's settings, at finer scale steps: with the robot still, every frame is
+    # the same, and at 1.1 the cascade missed the face at the door from 4 of 28 poses around
+    # the door's place (5 cm and 0.05 rad apart); at 1.05 from none (~40 ms a frame)
+    detector = FaceDetector(
+        cascade="haarcascade_frontalface_alt2.xml",
+        equalize=False,
+        min_neighbors=3,
+        min_size_px=24,
+        scale_factor=1.05,
+    )
+    return FacePipeline(recognizer, detector=detector, embedder=embedder)

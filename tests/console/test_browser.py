@@ -368,23 +368,34 @@ def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(f"{console}/?token={TOKEN}")
         page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
-        page.locator("#granny-spoken").uncheck()
-        page.locator("#granny-start").click()
+        # this console's camera (160x120, looking down) cannot see faces: the page says why
+        page.locator("#scenario-name").select_option("welcoming")
+        assert page.locator("#scenario-spoken").is_hidden()  # visitors are not spoken to
+        page.locator("#scenario-start").click()
         page.wait_for_function(
-            "document.getElementById('granny-state').textContent.startsWith('running')", timeout=20_000
+            "document.getElementById('scenario-state').textContent.startsWith('not started')", timeout=20_000
         )
-        assert page.locator("#granny-start").is_disabled()
+        assert "--people" in page.locator("#scenario-state").inner_text()
+        page.locator("#scenario-name").select_option("granny")
+        page.locator("#scenario-spoken").uncheck()
+        page.locator("#scenario-start").click()
+        page.wait_for_function(
+            "document.getElementById('scenario-state').textContent.startsWith('running')", timeout=20_000
+        )
+        assert page.locator("#scenario-start").is_disabled()
         # the first request, "bring me the coffee mug", is fetched and scored
-        page.wait_for_function("document.querySelectorAll('#granny-tasks li').length >= 1", timeout=180_000)
-        first = page.locator("#granny-tasks li").first.inner_text()
+        page.wait_for_function("document.querySelectorAll('#scenario-tasks li').length >= 1", timeout=180_000)
+        first = page.locator("#scenario-tasks li").first.inner_text()
         assert "bring me the coffee mug" in first and "3/3" in first, first
         assert "understood, picked up, delivered" in first
-        page.locator("#granny-tasks").screenshot(path=str(ARTIFACTS / "browser" / "granny.png"))
-        page.locator("#granny-cancel").click()
+        page.locator("#scenario-tasks").screenshot(path=str(ARTIFACTS / "browser" / "granny.png"))
+        page.locator("#scenario-cancel").click()
         page.wait_for_function(
-            "document.getElementById('granny-state').textContent.startsWith('cancelled')", timeout=60_000
+            "document.getElementById('scenario-state').textContent.startsWith('cancelled')", timeout=60_000
         )
-        assert page.locator("#granny-cancel").is_hidden() and not page.locator("#granny-start").is_disabled()
+        assert (
+            page.locator("#scenario-cancel").is_hidden() and not page.locator("#scenario-start").is_disabled()
+        )
         browser.close()
     assert not errors, errors
     assert status(console)["scenario"]["state"] == "cancelled"

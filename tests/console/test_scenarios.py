@@ -124,3 +124,136 @@ def test_bad_task_lists_and_voices_are_refused(tmp_path):
     good = tmp_path / "one.json"
     good.write_text('[{"say": "where is the book", "kind": "find", "target": "book"}]')
     assert load_tasks(good) == (GrannyTask("where is the book", "find", "book"),)
+
+
+# --- Welcoming visitors ---------------------------------------------------------------------
+
+
+def test_the_robot_tells_the_visitors_apart_at_the_door():
+    """From its camera alone: Dr. Kimble by his face (the photo), the postman and the deli man by
+    their uniforms, a stranger as unknown; someone in a white shirt passes for the deli man
+    (uniforms are all the robot has to go by), and no face at all is unknown."""
+    from console.scenarios import DEFAULT_VISITORS, Visitor, Welcomer
+    from console.scenarios.welcoming import robot_face_pipeline
+    from robot_io.messages import Pose2D
+
+    runtime = ConsoleRuntime.from_name(
+        "sim", image_size=(640, 480), camera_pitch_deg=-8.0, camera_rate_hz=5.0, seed=0
+    )
+    runtime.start()
+    sim = runtime.backend
+    welcomer = Welcomer(runtime, robot_face_pipeline())
+    decided = {}
+    try:
+        sim.set_pose(Pose2D(x_m=3.15, y_m=0.6, yaw_rad=-1.5708))  # at the door, facing out
+        imposter = Visitor("unknown", 0, (240, 240, 240))
+        faceless = Visitor("unknown", None, (60, 120, 200))
+        for name, visitor in [
+            *((v.role, v) for v in DEFAULT_VISITORS),
+            ("imposter", imposter),
+            ("faceless", faceless),
+        ]:
+            pid = sim.ring_doorbell(shirt_rgb=visitor.shirt_rgb, face=visitor.face)
+            time.sleep(0.5)
+            decided[name] = welcomer.identify(look_s=4.0)
+            sim.visitor_leave(pid)
+            while sim.visitor_state(pid) is not None:
+                time.sleep(0.05)
+    finally:
+        runtime.stop()
+    assert {k: s.role for k, s in decided.items()} == {
+        "doctor": "doctor",
+        "postman": "postman",
+        "deli man": "deli man",
+        "unknown": "unknown",
+        "imposter": "deli man",
+        "faceless": "unknown",
+    }
+    assert decided["doctor"].face == "Dr. Kimble" and decided["doctor"].face_distance < 0.6
+    assert decided["unknown"].face is None and decided["unknown"].face_distance >= 0.6
+    assert decided["faceless"].face_distance is None and decided["faceless"].frames >= 3
+
+
+def test_welcoming_visitors_end_to_end():
+    """`hri scenario welcoming`: Dr. Kimble is let in, guided to Granny and seen out; the postman
+    is asked for the parcel and not let in. The referee plays them and scores every visit."""
+    import json as json_module
+    import tempfile
+    from pathlib import Path
+
+    visitors = [
+        {"role": "doctor", "face": 1, "shirt_rgb": [60, 120, 200]},
+        {"role": "postman", "face": 0, "shirt_rgb": [220, 170, 50]},
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "visitors.json"
+        path.write_text(json_module.dumps(visitors))
+        result = run_hri("scenario", "welcoming", "--visitors", str(path), "--json", timeout_s=400)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json_module.loads(result.stdout.strip().splitlines()[-1])
+    assert report["state"] == "done"
+    doctor, postman = report["tasks"]
+    assert doctor["achievements"] == [
+        "went to the door",
+        "recognised",
+        "guided to Granny",
+        "saw them out",
+        "said goodbye",
+    ]
+    assert postman["achievements"] == [
+        "went to the door",
+        "recognised",
+        "asked for the parcel",
+        "not let in",
+        "said goodbye",
+    ]
+    assert doctor["penalties"] == postman["penalties"] == []
+    assert doctor["sighting"]["face"] == "Dr. Kimble" and postman["sighting"]["uniform"] == "postman"
+    assert doctor["robot_said"][0] == "Hello Dr. Kimble. Please come in and follow me to Granny Annie."
+    assert (report["achievements"], report["max_achievements"]) == (10, 10)
+
+
+def test_the_referee_scores_what_happened_at_the_door():
+    """The rules, on facts: greeting a stranger as the deli man and leading them in costs two
+    penalties; a doctor never guided to Granny gets no credit for it."""
+    from console.scenarios.welcoming import Visitor, VisitorResult, WelcomingVisitors
+
+    stranger = VisitorResult("unknown", max_achievements=4)
+    said = "Hello. You are the deli man: please come in and follow me to the kitchen. Goodbye."
+    WelcomingVisitors._score(
+        Visitor("unknown", 0, (240, 240, 240)),
+        stranger,
+        said,
+        at_door=True,
+        entered=True,
+        left=True,
+        nearest_m=9.0,
+    )
+    assert stranger.achievements == ["went to the door", "said goodbye"]
+    assert stranger.penalties == ["wrong role", "let a stranger in"]
+    doctor = VisitorResult("doctor", max_achievements=5)
+    WelcomingVisitors._score(
+        Visitor("doctor", 1, (60, 120, 200)),
+        doctor,
+        "Hello Dr. Kimble.",
+        at_door=True,
+        entered=False,
+        left=False,
+        nearest_m=3.0,
+    )
+    assert doctor.achievements == ["went to the door", "recognised"]
+    assert doctor.penalties == ["visitor stayed"]
+
+
+def test_welcoming_is_refused_where_the_camera_cannot_see_a_face():
+    runtime, feature = _console()  # 64x48, looking 15 deg down
+    runtime.add_feature(ScenarioFeature(runtime, feature))
+    runtime.start()
+    try:
+        with TestClient(create_api(runtime, token=TOKEN)) as client:
+            refused = client.post("/api/scenarios/welcoming", headers=AUTH)
+            assert refused.status_code == 409 and "--people" in refused.json()["detail"]
+            assert client.post("/api/scenarios/dancing", headers=AUTH).status_code == 404
+            assert client.get("/api/scenarios/welcoming", headers=AUTH).json() == {"state": "idle"}
+    finally:
+        runtime.stop()

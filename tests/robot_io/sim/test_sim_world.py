@@ -183,3 +183,38 @@ def test_a_failing_render_does_not_stop_the_loop(caplog: pytest.LogCaptureFixtur
         sim.disconnect()
     assert len(queue) >= 5
     assert "renderer exploded" in caplog.text
+
+
+def test_a_visitor_rings_waits_outside_walks_where_sent_and_leaves() -> None:
+    """The Welcoming-visitors scenario's visitors: they wait outside the door, facing the robot,
+    walk only where they are sent (through the doorway the robot cannot pass), and are gone
+    once they have walked out."""
+    sim = SimBackend(realtime=False, people=0, image_size=(64, 48))
+    sim.set_pose(Pose2D(x_m=3.15, y_m=0.6, yaw_rad=-math.pi / 2))
+    pid = sim.ring_doorbell(shirt_rgb=(220, 170, 50), face=0)
+    assert len(sim.doorbell) == 1
+    waiting = sim.visitor_state(pid)
+    assert waiting is not None and not waiting.in_room and waiting.y_m < 0
+    for _ in range(40):
+        sim.step(0.05)
+    still = sim.visitor_state(pid)
+    assert still is not None and (still.x_m, still.y_m) == (waiting.x_m, waiting.y_m)  # no wandering
+    assert abs(still.yaw_rad - math.pi / 2) < 0.05  # facing the robot, north of them
+    assert sim.visitor_walk_to(pid, 2.2, 2.9)
+    for _ in range(40):
+        sim.step(0.05)
+    blocked = sim.visitor_state(pid)
+    assert blocked is not None and not blocked.in_room  # the robot in the doorway: they wait
+    sim.set_pose(Pose2D(x_m=4.5, y_m=2.5, yaw_rad=0.0))  # out of the way
+    for _ in range(200):
+        sim.step(0.05)
+    inside = sim.visitor_state(pid)
+    assert inside is not None and inside.in_room and math.hypot(inside.x_m - 2.2, inside.y_m - 2.9) < 0.2
+    assert sim.visitor_leave(pid)
+    for _ in range(300):
+        sim.step(0.05)
+        if sim.visitor_state(pid) is None:
+            break
+    assert sim.visitor_state(pid) is None
+    assert not sim.visitor_walk_to(pid, 2.2, 2.9) and not sim.visitor_leave(pid)  # gone
+    assert not sim.visitor_walk_to(12345, 2.2, 2.9)  # nobody of that id
