@@ -1,16 +1,38 @@
-"""`hri scenario granny`: the use case *Catering for Granny Annie's comfort*, headless, scored on
-the simulated home (console.scenarios)."""
+"""`hri scenario granny|welcoming`: the use cases, headless, scored on the simulated home
+(console.scenarios; docs/scenarios.md)."""
 
 from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+if TYPE_CHECKING:
+    from console.scenarios import ScenarioReport
+
 app = typer.Typer(help="The use cases as scored scenarios on the simulated home.", no_args_is_help=True)
+
+
+def _run_and_print(run: Callable[[], ScenarioReport], *, stop: Callable[[], object], json_out: bool) -> None:
+    """Run a scenario, stop the console it ran on, print the report (table or JSON); exit 2 if it
+    could not start, 1 if it did not run to its end."""
+    from console.scenarios import ScenarioError
+
+    try:
+        report = run()
+    except ScenarioError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    finally:
+        stop()
+    typer.echo(json.dumps(report.to_dict()) if json_out else report.table())
+    if report.state != "done":
+        typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -64,29 +86,19 @@ def granny(
     runtime.start()
 
     def progress(result: TaskResult) -> None:
-        lost = f"; penalties: {', '.join(result.penalties)}" if result.penalties else ""
-        typer.echo(
-            f"{result.say!r} heard {result.heard!r}: {len(result.achievements)}/{result.max_achievements} "
-            f"({', '.join(result.achievements) or 'nothing'}{lost})",
-            err=json_out,
-        )
+        typer.echo(f"{result.say!r} heard {result.heard!r}: {result.summary()}", err=json_out)
 
-    try:
-        scenario = GrannyAnnie(
+    def run() -> ScenarioReport:
+        return GrannyAnnie(
             runtime, feature, tasks=script, spoken=not typed, voice=voice, speed_wpm=speed,
             task_timeout_s=task_timeout_s,
-        )  # fmt: skip
-        report = scenario.run(progress=progress)
-    except ScenarioError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from None
-    finally:
+        ).run(progress=progress)  # fmt: skip
+
+    def stop() -> None:
         runtime.stop()
         feature.close()
-    typer.echo(json.dumps(report.to_dict()) if json_out else report.table())
-    if report.state != "done":
-        typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
-        raise typer.Exit(1)
+
+    _run_and_print(run, stop=stop, json_out=json_out)
 
 
 @app.command()
@@ -136,23 +148,13 @@ def welcoming(
     runtime.start()
 
     def progress(result: VisitorResult) -> None:
-        lost = f"; penalties: {', '.join(result.penalties)}" if result.penalties else ""
         typer.echo(
-            f"the {result.role}, greeted as {result.greeted_as or '-'}: {len(result.achievements)}/"
-            f"{result.max_achievements} ({', '.join(result.achievements) or 'nothing'}{lost})",
-            err=json_out,
+            f"the {result.role}, greeted as {result.greeted_as or '-'}: {result.summary()}", err=json_out
         )
 
-    try:
-        report = WelcomingVisitors(runtime, visitors=script, visit_timeout_s=visit_timeout_s).run(
+    def run() -> ScenarioReport:
+        return WelcomingVisitors(runtime, visitors=script, visit_timeout_s=visit_timeout_s).run(
             progress=progress
         )
-    except ScenarioError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from None
-    finally:
-        runtime.stop()
-    typer.echo(json.dumps(report.to_dict()) if json_out else report.table())
-    if report.state != "done":
-        typer.echo(f"error: the scenario {report.state}: {report.error or ''}".rstrip(": "), err=True)
-        raise typer.Exit(1)
+
+    _run_and_print(run, stop=runtime.stop, json_out=json_out)

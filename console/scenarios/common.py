@@ -2,35 +2,52 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from robot_io.messages import GoTo, Stop
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from robot_io.world import Place
 
     from ..runtime import ConsoleRuntime
+
+log = logging.getLogger(__name__)
+Part = TypeVar("Part")
+Context = TypeVar("Context")
+Result = TypeVar("Result", bound="Scored")
 
 
 class ScenarioError(ValueError):
     """The scenario cannot run here (no ground truth, a bad task list); the message says why."""
 
 
-class Scored(Protocol):
-    """One scored part of a run (a request, a visitor)."""
+@dataclass(kw_only=True)
+class Scored:
+    """One scored part of a run (a request, a visitor): what the robot said, the achievements
+    and penalties it scored, and how long it took."""
 
-    achievements: list[str]
-    penalties: list[str]
-    max_achievements: int
-    seconds: float
-    note: str
+    robot_said: list[str] = field(default_factory=list)
+    achievements: list[str] = field(default_factory=list)
+    penalties: list[str] = field(default_factory=list)
+    max_achievements: int = 0
+    seconds: float = 0.0
+    note: str = ""
 
     def row(self) -> tuple[str, str]:
         """Its two columns in the report's table: what it is, and what happened."""
-        ...
+        raise NotImplementedError
+
+    def summary(self) -> str:
+        """ "3/3 (understood, picked up, delivered)", with the penalties after a semicolon."""
+        lost = f"; penalties: {', '.join(self.penalties)}" if self.penalties else ""
+        return f"{len(self.achievements)}/{self.max_achievements} ({', '.join(self.achievements) or 'nothing'}{lost})"
 
 
 @dataclass
@@ -121,9 +138,62 @@ def drive_to(runtime: ConsoleRuntime, place: Place, timeout_s: float, cancel: th
     return False
 
 
+def read_json_list(path: Path, what: str) -> list[Any]:
+    """The non-empty JSON list in file `path` (of `what`: "tasks", "visitors")."""
+    import json
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{path}: cannot read the list of {what} ({exc})") from None
+    if not isinstance(data, list) or not data:
+        raise ScenarioError(f"{path}: expected a non-empty JSON list of {what}")
+    return data
+
+
 def place_named(runtime: ConsoleRuntime, name: str) -> Place:
     plan = runtime.backend.floor_plan
     found = next((p for p in plan.places if p.name == name), None) if plan is not None else None
     if found is None:
         raise ScenarioError(f"the home has no {name!r} place")
     return found
+
+
+def run_scored(
+    report: ScenarioReport,
+    runtime: ConsoleRuntime,
+    parts: Sequence[Part],
+    setup: Callable[[], Context],
+    score: Callable[[Part, Context], Result],
+    *,
+    title: str,
+    label: Callable[[Part], str],
+    cancel: threading.Event,
+    progress: Callable[[Result], None] | None = None,
+) -> ScenarioReport:
+    """The loop every scenario runs: `setup` once, then `score` each part in turn into `report`,
+    with an event per part and `progress` told of each result, until done or `cancel` is set.
+    Never raises: what went wrong is the report's ``error`` (the console stays up)."""
+    start = time.monotonic()
+    try:
+        context = setup()
+        for part in parts:
+            if cancel.is_set():
+                report.state = "cancelled"
+                break
+            result = score(part, context)
+            report.tasks.append(result)
+            lost = f", penalties: {', '.join(result.penalties)}" if result.penalties else ""
+            runtime.events.add(
+                "scenario",
+                f"{title}: {label(part)}: {len(result.achievements)}/{result.max_achievements}{lost}",
+            )
+            if progress is not None:
+                progress(result)
+        else:
+            report.state = "done"
+    except Exception as exc:
+        log.exception("scenario failed")
+        report.state, report.error = "failed", str(exc)
+    report.seconds = time.monotonic() - start
+    return report

@@ -29,7 +29,6 @@ beside her, as she would, so that the robot's hand is free for the next request.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -39,9 +38,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from .common import ScenarioError, ScenarioReport, drive_to, names, place_named
+from .common import (
+    ScenarioError,
+    ScenarioReport,
+    Scored,
+    drive_to,
+    names,
+    place_named,
+    read_json_list,
+    run_scored,
+)
 
 if TYPE_CHECKING:
+    from robot_io.world import Place
+
     from ..command_feature import CommandFeature
     from ..runtime import ConsoleRuntime
 
@@ -89,12 +99,7 @@ DEFAULT_TASKS: tuple[GrannyTask, ...] = (
 
 def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
     """Tasks from a JSON file: a list of ``{"say", "kind", "target"}`` objects."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ScenarioError(f"{path}: cannot read the task list ({exc})") from None
-    if not isinstance(data, list) or not data:
-        raise ScenarioError(f"{path}: expected a non-empty JSON list of tasks")
+    data = read_json_list(path, "tasks")
     tasks = []
     for k, item in enumerate(data, 1):
         if not isinstance(item, dict) or not all(
@@ -109,7 +114,7 @@ def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
 
 
 @dataclass
-class TaskResult:
+class TaskResult(Scored):
     """How one request went: what was said and heard, the parse, what the robot said and did,
     and the achievements and penalties it scored."""
 
@@ -119,13 +124,7 @@ class TaskResult:
     heard: str = ""
     cfr: str = ""
     reply: str = ""
-    robot_said: list[str] = field(default_factory=list)
     picked_up: list[str] = field(default_factory=list)
-    achievements: list[str] = field(default_factory=list)
-    penalties: list[str] = field(default_factory=list)
-    max_achievements: int = 0
-    seconds: float = 0.0
-    note: str = ""
 
     def row(self) -> tuple[str, str]:
         return self.say, self.heard
@@ -183,32 +182,17 @@ class GrannyAnnie:
     def run(self, progress: Callable[[TaskResult], None] | None = None) -> ScenarioReport:
         """Say every request in turn and score it; `progress` gets each result as it is scored.
         Never raises: what went wrong is the report's ``error``."""
-        start = time.monotonic()
-        try:
-            seat = place_named(self._runtime, GRANNY_PLACE)
-            self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
-            if not drive_to(self._runtime, seat, self._timeout_s, self._cancel) and not self._cancel.is_set():
-                raise ScenarioError("the robot could not reach Granny Annie's side")
-            for task in self.tasks:
-                if self._cancel.is_set():
-                    self.report.state = "cancelled"
-                    break
-                result = self._run_task(task, seat)
-                self.report.tasks.append(result)
-                self._runtime.events.add(
-                    "scenario",
-                    f"Granny Annie: {task.say!r}: {len(result.achievements)}/{result.max_achievements}"
-                    + (f", penalties: {', '.join(result.penalties)}" if result.penalties else ""),
-                )
-                if progress is not None:
-                    progress(result)
-            else:
-                self.report.state = "done"
-        except Exception as exc:  # the console stays up; the report says what happened
-            log.exception("scenario failed")
-            self.report.state, self.report.error = "failed", str(exc)
-        self.report.seconds = time.monotonic() - start
-        return self.report
+        return run_scored(
+            self.report, self._runtime, self.tasks, self._to_her_side, self._run_task,
+            title="Granny Annie", label=lambda task: repr(task.say), cancel=self._cancel, progress=progress,
+        )  # fmt: skip
+
+    def _to_her_side(self) -> Place:
+        seat = place_named(self._runtime, GRANNY_PLACE)
+        self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
+        if not drive_to(self._runtime, seat, self._timeout_s, self._cancel) and not self._cancel.is_set():
+            raise ScenarioError("the robot could not reach Granny Annie's side")
+        return seat
 
     def _hear(self, text: str) -> str:
         if not self.spoken:

@@ -50,7 +50,16 @@ import numpy as np
 from perception.people.uniforms import Uniform, match_uniform
 from robot_io.messages import GoTo, RgbdFrame, Say
 
-from .common import ScenarioError, ScenarioReport, drive_to, names, place_named
+from .common import (
+    ScenarioError,
+    ScenarioReport,
+    Scored,
+    drive_to,
+    names,
+    place_named,
+    read_json_list,
+    run_scored,
+)
 
 if TYPE_CHECKING:
     from perception.people.faces import FacePipeline
@@ -111,14 +120,7 @@ DEFAULT_VISITORS: tuple[Visitor, ...] = (
 def load_visitors(path: Path) -> tuple[Visitor, ...]:
     """Visitors from a JSON file: a list of ``{"role", "face", "shirt_rgb"}`` objects (``face``:
     0, 1 or null; ``shirt_rgb``: three integers 0-255)."""
-    import json
-
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ScenarioError(f"{path}: cannot read the visitor list ({exc})") from None
-    if not isinstance(data, list) or not data:
-        raise ScenarioError(f"{path}: expected a non-empty JSON list of visitors")
+    data = read_json_list(path, "visitors")
     out = []
     for k, item in enumerate(data, 1):
         shirt = item.get("shirt_rgb") if isinstance(item, dict) else None
@@ -155,18 +157,12 @@ class Sighting:
 
 
 @dataclass
-class VisitorResult:
+class VisitorResult(Scored):
     """How one visit went, as the referee scored it."""
 
     role: str
     greeted_as: str = ""
     sighting: dict[str, Any] = field(default_factory=dict)
-    robot_said: list[str] = field(default_factory=list)
-    achievements: list[str] = field(default_factory=list)
-    penalties: list[str] = field(default_factory=list)
-    max_achievements: int = 0
-    seconds: float = 0.0
-    note: str = ""
 
     def row(self) -> tuple[str, str]:
         return self.role, f"greeted as {self.greeted_as or '-'}"
@@ -345,29 +341,11 @@ class WelcomingVisitors:
 
     def run(self, progress: Callable[[VisitorResult], None] | None = None) -> ScenarioReport:
         """Each visitor in turn; `progress` gets each result as it is scored. Never raises."""
-        start = time.monotonic()
-        try:
-            welcomer = Welcomer(self._runtime, self._face_pipeline(), timeout_s=self._timeout_s)
-            for visitor in self.visitors:
-                if self._cancel.is_set():
-                    self.report.state = "cancelled"
-                    break
-                result = self._visit(visitor, welcomer)
-                self.report.tasks.append(result)
-                self._runtime.events.add(
-                    "scenario",
-                    f"Welcoming visitors: the {visitor.role}: {len(result.achievements)}/{result.max_achievements}"
-                    + (f", penalties: {', '.join(result.penalties)}" if result.penalties else ""),
-                )
-                if progress is not None:
-                    progress(result)
-            else:
-                self.report.state = "done"
-        except Exception as exc:  # the console stays up; the report says what happened
-            log.exception("scenario failed")
-            self.report.state, self.report.error = "failed", str(exc)
-        self.report.seconds = time.monotonic() - start
-        return self.report
+        return run_scored(
+            self.report, self._runtime, self.visitors,
+            lambda: Welcomer(self._runtime, self._face_pipeline(), timeout_s=self._timeout_s), self._visit,
+            title="Welcoming visitors", label=lambda v: f"the {v.role}", cancel=self._cancel, progress=progress,
+        )  # fmt: skip
 
     def _visit(self, visitor: Visitor, welcomer: Welcomer) -> VisitorResult:
         sim = self._sim

@@ -109,7 +109,7 @@ def test_the_console_starts_one_scenario_with_the_token_and_cancels_it():
 def test_bad_task_lists_and_voices_are_refused(tmp_path):
     bad = tmp_path / "tasks.json"
     for text, says in (
-        ("not json", "cannot read"),
+        ("not json", "cannot read the list of tasks"),
         ("[]", "non-empty"),
         ('[{"say": "bring me the mug", "kind": "fly", "target": "mug"}]', "task 1: task kind must be one of"),
         ('[{"say": "bring me the mug"}]', "task 1 must be an object"),
