@@ -172,7 +172,8 @@ def run_scored(
     progress: Callable[[Result], None] | None = None,
 ) -> ScenarioReport:
     """The loop every scenario runs: `setup` once, then `score` each part in turn into `report`,
-    with an event per part and `progress` told of each result, until done or `cancel` is set.
+    with an event per part and `progress` told of each result, until done, `cancel` is set or
+    the emergency stop is engaged.
     Never raises: what went wrong is the report's ``error`` (the console stays up)."""
     start = time.monotonic()
     try:
@@ -180,6 +181,9 @@ def run_scored(
         for part in parts:
             if cancel.is_set():
                 report.state = "cancelled"
+                break
+            if runtime.gate.estop_engaged:  # nothing more is asked of a robot that was stopped
+                report.state, report.error = "failed", "the emergency stop is engaged"
                 break
             result = score(part, context)
             report.tasks.append(result)

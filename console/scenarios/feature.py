@@ -7,6 +7,8 @@ import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from pydantic import BaseModel
+
 from ..features import Feature
 from .common import ScenarioError, ScenarioReport
 from .granny import GrannyAnnie
@@ -20,6 +22,13 @@ if TYPE_CHECKING:
 
 #: the scenarios by the name their routes take
 SCENARIOS: tuple[str, ...] = ("granny", "welcoming")
+
+
+class StartRequest(BaseModel):
+    """The body of ``POST /api/scenarios/{name}`` (optional): Granny Annie's requests spoken
+    (synthesised and recognised) or typed."""
+
+    spoken: bool = True
 
 
 class ScenarioFeature(Feature):
@@ -80,10 +89,6 @@ class ScenarioFeature(Feature):
 
     def router(self, require_token: Callable[..., None]) -> APIRouter:
         from fastapi import APIRouter, Depends, HTTPException
-        from pydantic import BaseModel
-
-        class StartRequest(BaseModel):
-            spoken: bool = True
 
         router = APIRouter(dependencies=[Depends(require_token)])
 

@@ -191,6 +191,8 @@ class GrannyAnnie:
         seat = place_named(self._runtime, GRANNY_PLACE)
         self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
         if not drive_to(self._runtime, seat, self._timeout_s, self._cancel) and not self._cancel.is_set():
+            if self._runtime.gate.estop_engaged:
+                raise ScenarioError("the emergency stop is engaged")
             raise ScenarioError("the robot could not reach Granny Annie's side")
         return seat
 

@@ -372,7 +372,7 @@ class WelcomingVisitors:
         target = targets.get(visitor.role)
         deadline = begun + self._timeout_s
         while (robot.is_alive() or (mode == "leave" and not left)) and time.monotonic() < deadline:
-            if self._cancel.is_set():
+            if self._cancel.is_set() or self._runtime.gate.estop_engaged:
                 break
             for _, text in sim.spoken[heard:]:
                 said = text.lower()
@@ -406,7 +406,7 @@ class WelcomingVisitors:
                     last_sent = now
             time.sleep(0.1)
         if robot.is_alive():
-            if not self._cancel.is_set():
+            if not self._cancel.is_set() and not self._runtime.gate.estop_engaged:
                 result.penalties.append("timeout")
             stop_robot.set()  # the robot's side of this visit ends where it is
             robot.join(timeout=10.0)

@@ -257,3 +257,26 @@ def test_welcoming_is_refused_where_the_camera_cannot_see_a_face():
             assert client.get("/api/scenarios/welcoming", headers=AUTH).json() == {"state": "idle"}
     finally:
         runtime.stop()
+
+
+def test_the_emergency_stop_ends_a_running_scenario():
+    """The e-stop stops the robot, and the scenario with it: the report says why, at once."""
+    runtime, feature = _console()
+    scenario = ScenarioFeature(runtime, feature)
+    runtime.add_feature(scenario)
+    runtime.start()
+    try:
+        with TestClient(create_api(runtime, token=TOKEN)) as client:
+            assert (
+                client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH).status_code == 200
+            )
+            time.sleep(0.5)  # on its way to Granny Annie's side
+            client.post("/api/estop", json={"engaged": True}, headers=AUTH)
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and scenario.last.state == "running":
+                time.sleep(0.1)
+            report = client.get("/api/scenarios/granny", headers=AUTH).json()
+            assert report["state"] == "failed" and report["error"] == "the emergency stop is engaged", report
+            client.post("/api/estop", json={"engaged": False}, headers=AUTH)
+    finally:
+        runtime.stop()
