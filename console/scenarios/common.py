@@ -194,8 +194,8 @@ def run_scored(
             )
             if progress is not None:
                 progress(result)
-        else:
-            report.state = "done"
+        else:  # a cancel during the last part ends the loop too
+            report.state = "cancelled" if cancel.is_set() else "done"
     except Exception as exc:
         log.exception("scenario failed")
         report.state, report.error = "failed", str(exc)

@@ -225,7 +225,8 @@ class GrannyAnnie:
         ]
         said = " ".join([result.reply, *result.robot_said])
         if not done:
-            result.penalties.append("timeout")
+            if not self._cancel.is_set():
+                result.penalties.append("timeout")
             self._command.executor.cancel()
         if backend.bumped:
             result.penalties.append("bumped")

@@ -7,7 +7,8 @@ who is there and acts by who it is:
   Annie, and seen out after the visit;
 - **the deli man**, known by his white uniform: let in, guided to the kitchen to leave the
   breakfast, and seen out;
-- **the postman**, known by his yellow uniform: asked for the parcel, and not let in;
+- **the postman**, known by his yellow uniform: not let in; he hands over the parcel, which the
+  robot takes to Granny Annie;
 - **anyone else**: told politely that the robot cannot let them in.
 
 Two sides run at once, and only one of them knows the truth:
@@ -20,14 +21,15 @@ Two sides run at once, and only one of them knows the truth:
 - The referee (:class:`WelcomingVisitors`) plays the visitors in the simulated home. A
   visitor waits outside the door and reacts to what the robot says: "follow me" makes them
   follow the robot, "go ahead to the door" sends them out to the door, "goodbye" makes them
-  leave. The referee scores each visit against the ground truth.
+  leave; the postman asked for the parcel puts one (a cardboard box) in the robot's hand. The referee scores each visit against the ground truth.
 
 Achievements per visitor: ``went to the door`` (the robot stood at the door), ``recognised``
 (it greeted them by their role: "Dr. Kimble", "deli man", "postman", or "I do not know you"),
 then by role ``guided to Granny`` / ``guided to the kitchen`` (the visitor came within 1.5 m of
 her place / the kitchen's), ``saw them out`` (the visitor, let in, left through the door),
-``asked for the parcel``, ``not let in`` (the postman or a stranger never entered), and
-``said goodbye`` (it said goodbye and the visitor left). Penalties: ``wrong role`` (greeted as
+``took the parcel`` (it was in the robot's hand), ``gave Granny the parcel`` (it ended on her
+couch), ``not let in`` (the postman or a stranger never entered), and ``said goodbye`` (it said
+goodbye and the visitor left). Penalties: ``wrong role`` (greeted as
 another role), ``let a stranger in``, ``visitor stayed`` (still there at the end), ``bumped``,
 ``timeout``.
 """
@@ -48,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from perception.people.uniforms import Uniform, match_uniform
-from robot_io.messages import GoTo, RgbdFrame, Say
+from robot_io.messages import GoTo, PutDown, RgbdFrame, Say
 
 from .common import (
     ScenarioError,
@@ -76,6 +78,7 @@ DOOR_PLACE = "door"
 GRANNY_PLACE = "couch"
 KITCHEN_PLACE = "kitchen"
 HOME_PLACE = "living room"  # where the robot waits between visitors
+PARCEL = "parcel"  # what the postman hands over (a cardboard box in the simulated home)
 GUIDED_RADIUS_M = 1.5
 LOOK_S = 8.0  # how long the robot looks at the door for a face
 VISIT_S = 4.0  # how long the doctor stays with Granny, the deli man in the kitchen
@@ -106,7 +109,7 @@ class Visitor:
             raise ScenarioError(f"a visitor's role must be one of {', '.join(ROLES)}, got {self.role!r}")
 
     def max_achievements(self) -> int:
-        return 4 if self.role == "unknown" else 5
+        return {"unknown": 4, "postman": 6}.get(self.role, 5)
 
 
 DEFAULT_VISITORS: tuple[Visitor, ...] = (
@@ -271,8 +274,21 @@ class Welcomer:
             self._say("Goodbye.")
         elif role == "postman":
             self._say("Hello. You are the postman: please hand me the parcel.")
-            self._wait(2.0)
+            backend = self._runtime.backend
+            until = time.monotonic() + 3.0  # the robot's own hand: whether it was given something
+            while (
+                getattr(backend, "holding", None) is None
+                and time.monotonic() < until
+                and not self._cancel.is_set()
+            ):
+                self._wait(0.1)
+            held = getattr(backend, "holding", None)
             self._say("Thank you. Goodbye.")
+            if held is not None:
+                self._wait(1.0)
+                if self._go(GRANNY_PLACE):
+                    self._say(f"Granny Annie, the postman brought you a {held.name}.")
+                    self._runtime.send(PutDown(on=GRANNY_PLACE), source="executor")
         else:
             self._say("Hello. I am sorry, I do not know you, so I cannot let you in. Goodbye.")
         self._wait(1.0)
@@ -357,6 +373,7 @@ class WelcomingVisitors:
             "deli man": place_named(self._runtime, KITCHEN_PLACE),
         }
         heard = len(sim.spoken)
+        parcels_before = {o.id for o in sim.objects() if o.name == PARCEL}
         sim.bumped = False
         pid = sim.ring_doorbell(shirt_rgb=visitor.shirt_rgb, face=visitor.face)
         self._runtime.events.add("scenario", f"Welcoming visitors: the doorbell rings (the {visitor.role})")
@@ -366,7 +383,7 @@ class WelcomingVisitors:
             target=lambda: decided.append(welcomer.welcome(stop_robot)), name="welcomer", daemon=True
         )
         robot.start()
-        at_door = entered = left = False
+        at_door = entered = left = took = False
         nearest = math.inf
         mode, last_sent = "wait", 0.0
         target = targets.get(visitor.role)
@@ -377,6 +394,8 @@ class WelcomingVisitors:
             for _, text in sim.spoken[heard:]:
                 said = text.lower()
                 result.robot_said.append(text)
+                if "hand me the parcel" in said and not sim.hand_to_robot(PARCEL, semantic_class=PARCEL):
+                    result.note = "the robot's hand was full: the postman kept the parcel"
                 if "goodbye" in said:
                     mode = "leave"
                     sim.visitor_leave(pid)
@@ -386,6 +405,8 @@ class WelcomingVisitors:
                 elif "follow me" in said:
                     mode = "follow"
             heard = len(sim.spoken)
+            held = sim.holding
+            took = took or (held is not None and held.name == PARCEL)
             pose = sim.pose
             at_door = at_door or math.hypot(pose.x_m - door.x_m, pose.y_m - door.y_m) <= 0.5
             state = sim.visitor_state(pid)
@@ -413,7 +434,11 @@ class WelcomingVisitors:
         result.greeted_as = decided[0] if decided else ""
         result.sighting = dataclasses.asdict(welcomer.sighting)
         said = " ".join(result.robot_said)
-        self._score(visitor, result, said, at_door=at_door, entered=entered, left=left, nearest_m=nearest)
+        parcel = next((o for o in sim.objects() if o.name == PARCEL and o.id not in parcels_before), None)
+        self._score(
+            visitor, result, said, at_door=at_door, entered=entered, left=left, nearest_m=nearest,
+            took_parcel=took, parcel_on=None if parcel is None else parcel.on,
+        )  # fmt: skip
         if sim.bumped:
             result.penalties.append("bumped")
         if not left:  # the referee sees them out, so the next visitor rings at an empty door
@@ -434,6 +459,8 @@ class WelcomingVisitors:
         entered: bool,
         left: bool,
         nearest_m: float,
+        took_parcel: bool = False,
+        parcel_on: str | None = None,
     ) -> None:
         got, lost = result.achievements, result.penalties
         if at_door:
@@ -450,14 +477,16 @@ class WelcomingVisitors:
             if entered and left:
                 got.append("saw them out")
         else:
-            if visitor.role == "postman" and names(said, "parcel"):
-                got.append("asked for the parcel")
+            if visitor.role == "postman" and took_parcel:
+                got.append("took the parcel")
             if entered:
                 lost.append("let a stranger in")
             else:
                 got.append("not let in")
         if names(said, "goodbye") and left:
             got.append("said goodbye")
+        if visitor.role == "postman" and parcel_on == GRANNY_PLACE:
+            got.append("gave Granny the parcel")
         if not left:
             lost.append("visitor stayed")
 

@@ -41,7 +41,7 @@ from ..messages import (
     VelocityCommand,
 )
 from ..world import FloorPlan
-from . import home
+from . import home, meshes
 from .config import SimConfig, SimConfigError
 from .meshes import TriMesh
 from .navigation import Navigator
@@ -265,6 +265,30 @@ class SimBackend(RobotBackend):
         """Visitor `pid` walks out of the door and is gone once outside."""
         with self._lock:
             return self._people.send_out(pid)
+
+    def hand_to_robot(
+        self,
+        name: str,
+        *,
+        semantic_class: str,
+        size_m: tuple[float, float, float] = (0.3, 0.22, 0.12),
+        color_rgb: tuple[int, int, int] = (170, 130, 85),
+    ) -> bool:
+        """Someone hands the robot a new object (the postman's parcel: a cardboard box by
+        default); it rides in the hand from then on, as a picked one does. False when the hand
+        is full."""
+        with self._lock:
+            if self._held is not None:
+                return False
+            k = max((o.id for o in self._objects), default=0) + 1
+            mesh = meshes.box((0.0, 0.0, size_m[2] / 2), size_m, color_rgb, instance_id=k)
+            obj = SimObject(
+                k, name, semantic_class, mesh, self._base.x_m, self._base.y_m, 0.0, 0.0, None, held=True
+            )
+            self._objects.append(obj)
+            self._held = obj
+            self._update_held()
+            return True
 
     def visitor_state(self, pid: int) -> PersonState | None:
         """Ground truth of visitor `pid`; None once they have left."""

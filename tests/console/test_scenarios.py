@@ -176,7 +176,8 @@ def test_the_robot_tells_the_visitors_apart_at_the_door():
 
 def test_welcoming_visitors_end_to_end():
     """`hri scenario welcoming`: Dr. Kimble is let in, guided to Granny and seen out; the postman
-    is asked for the parcel and not let in. The referee plays them and scores every visit."""
+    is not let in, and the parcel he hands over is taken to Granny. The referee plays them and
+    scores every visit."""
     import json as json_module
     import tempfile
     from pathlib import Path
@@ -203,14 +204,16 @@ def test_welcoming_visitors_end_to_end():
     assert postman["achievements"] == [
         "went to the door",
         "recognised",
-        "asked for the parcel",
+        "took the parcel",
         "not let in",
         "said goodbye",
+        "gave Granny the parcel",
     ]
     assert doctor["penalties"] == postman["penalties"] == []
     assert doctor["sighting"]["face"] == "Dr. Kimble" and postman["sighting"]["uniform"] == "postman"
     assert doctor["robot_said"][0] == "Hello Dr. Kimble. Please come in and follow me to Granny Annie."
-    assert (report["achievements"], report["max_achievements"]) == (10, 10)
+    assert (report["achievements"], report["max_achievements"]) == (11, 11)
+    assert "the postman brought you a parcel" in " ".join(postman["robot_said"])
 
 
 def test_the_referee_scores_what_happened_at_the_door():
@@ -280,3 +283,33 @@ def test_the_emergency_stop_ends_a_running_scenario():
             client.post("/api/estop", json={"engaged": False}, headers=AUTH)
     finally:
         runtime.stop()
+
+
+def test_a_cancel_during_the_last_request_ends_the_run_cancelled():
+    """Cancelled while the robot fetches the only request's mug: the run says cancelled (not
+    done), and the request is not penalised for a timeout it never had."""
+    import threading
+
+    runtime, feature = _console()
+    runtime.start()
+    try:
+        scenario = GrannyAnnie(
+            runtime,
+            feature,
+            tasks=[GrannyTask("bring me the coffee mug", "bring", "coffee mug")],
+            spoken=False,
+        )
+        runner = threading.Thread(target=scenario.run)
+        runner.start()
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and feature.executor.current is None:
+            time.sleep(0.1)  # until the fetch is under way
+        time.sleep(1.0)
+        scenario.cancel()
+        runner.join(timeout=30)
+    finally:
+        runtime.stop()
+    assert not runner.is_alive()
+    assert scenario.report.state == "cancelled"
+    (task,) = scenario.report.tasks
+    assert "timeout" not in task.penalties and "delivered" not in task.achievements

@@ -218,3 +218,16 @@ def test_a_visitor_rings_waits_outside_walks_where_sent_and_leaves() -> None:
     assert sim.visitor_state(pid) is None
     assert not sim.visitor_walk_to(pid, 2.2, 2.9) and not sim.visitor_leave(pid)  # gone
     assert not sim.visitor_walk_to(12345, 2.2, 2.9)  # nobody of that id
+
+
+def test_an_object_handed_to_the_robot_rides_in_its_hand_and_can_be_put_down() -> None:
+    sim = SimBackend(realtime=False, people=0, image_size=(64, 48))
+    couch = next(p for p in sim.floor_plan.places if p.name == "couch")
+    sim.set_pose(Pose2D(x_m=couch.x_m, y_m=couch.y_m, yaw_rad=couch.yaw_rad))
+    assert sim.hand_to_robot("parcel", semantic_class="parcel")
+    held = sim.holding
+    assert held is not None and held.name == "parcel" and held.held and held.z_m > 0.5
+    assert not sim.hand_to_robot("another parcel", semantic_class="parcel")  # the hand is full
+    assert sim.place(on="couch")
+    parcel = next(o for o in sim.objects() if o.name == "parcel")
+    assert sim.holding is None and parcel.on == "couch" and not parcel.held
