@@ -89,8 +89,8 @@ class GrannyTask:
 #: the requests of the use case in DESIGN.md ("bring me the coffee mug", "switch on the lamp",
 #: "where are my glasses?") and two more of the same kinds
 DEFAULT_TASKS: tuple[GrannyTask, ...] = (
-    GrannyTask("bring me the coffee mug", "bring", "coffee mug"),
     GrannyTask("where is the banana", "find", "banana"),
+    GrannyTask("bring me the coffee mug", "bring", "coffee mug"),
     GrannyTask("switch on the lamp", "device", "lamp"),
     GrannyTask("where are my glasses", "find", "glasses"),
     GrannyTask("bring me the water bottle", "bring", "water bottle"),

@@ -355,7 +355,8 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
 
 def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
     """Run Granny Annie (typed, to leave the CPU to the sim): the page follows the run through
-    the status, lists each request with its score as it is scored, and Cancel stops it."""
+    the status, lists each request with its score as it is scored, and Cancel stops it (during
+    the second request, a fetch)."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
@@ -383,11 +384,11 @@ def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
             "document.getElementById('scenario-state').textContent.startsWith('running')", timeout=20_000
         )
         assert page.locator("#scenario-start").is_disabled()
-        # the first request, "bring me the coffee mug", is fetched and scored
-        page.wait_for_function("document.querySelectorAll('#scenario-tasks li').length >= 1", timeout=180_000)
+        # the first request, "where is the banana", is answered and scored
+        page.wait_for_function("document.querySelectorAll('#scenario-tasks li').length >= 1", timeout=120_000)
         first = page.locator("#scenario-tasks li").first.inner_text()
-        assert "bring me the coffee mug" in first and "3/3" in first, first
-        assert "understood, picked up, delivered" in first
+        assert "where is the banana" in first and "2/2" in first, first
+        assert "understood, told where" in first
         page.locator("#scenario-tasks").screenshot(path=str(ARTIFACTS / "browser" / "granny.png"))
         page.locator("#scenario-cancel").click()
         page.wait_for_function(
