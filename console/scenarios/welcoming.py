@@ -309,6 +309,80 @@ def _greeted_as(said: str) -> str:
     return ""
 
 
+class _PlayedVisitor:
+    """One visitor as the referee plays them in the simulated home: rung in at the door, moved
+    by what the robot says (:meth:`hear`), and watched for the score (:meth:`step`)."""
+
+    def __init__(self, runtime: ConsoleRuntime, visitor: Visitor) -> None:
+        from robot_io.sim.backend import SimBackend
+
+        assert isinstance(runtime.backend, SimBackend)
+        self._sim = runtime.backend
+        self._door = place_named(runtime, DOOR_PLACE)
+        target = {"doctor": GRANNY_PLACE, "deli man": KITCHEN_PLACE}.get(visitor.role)
+        self._target = None if target is None else place_named(runtime, target)
+        self._mode = "wait"  # wait | follow | out | leave
+        self._last_sent = 0.0
+        self.pid = self._sim.ring_doorbell(shirt_rgb=visitor.shirt_rgb, face=visitor.face)
+        # what the referee saw, for the score
+        self.robot_at_door = self.entered = self.left = self.took_parcel = False
+        self.nearest_m = math.inf  # closest they came to where they were to be guided
+
+    @property
+    def leaving(self) -> bool:
+        """Told goodbye and not gone yet."""
+        return self._mode == "leave" and not self.left
+
+    def hear(self, text: str) -> bool:
+        """React to what the robot said; False when the postman could not hand the parcel over."""
+        said, handed = text.lower(), True
+        if "hand me the parcel" in said:
+            handed = self._sim.hand_to_robot(PARCEL, semantic_class=PARCEL)
+        if "goodbye" in said:
+            self._mode = "leave"
+            self._sim.visitor_leave(self.pid)
+        elif "go ahead to the door" in said:
+            self._mode = "out"
+            self._sim.visitor_walk_to(self.pid, self._door.x_m, self._door.y_m - 1.8)
+        elif "follow me" in said:
+            self._mode = "follow"
+        return handed
+
+    def step(self) -> None:
+        """Watch the robot and the visitor, and keep a follower 1 m short of the robot."""
+        sim = self._sim
+        held = sim.holding
+        self.took_parcel = self.took_parcel or (held is not None and held.name == PARCEL)
+        pose = sim.pose
+        near_door = math.hypot(pose.x_m - self._door.x_m, pose.y_m - self._door.y_m) <= 0.5
+        self.robot_at_door = self.robot_at_door or near_door
+        state = sim.visitor_state(self.pid)
+        if state is None:
+            self.left = True
+            return
+        self.entered = self.entered or state.in_room
+        if self._target is not None:
+            self.nearest_m = min(
+                self.nearest_m, math.hypot(state.x_m - self._target.x_m, state.y_m - self._target.y_m)
+            )
+        now = time.monotonic()
+        if self._mode == "follow" and now - self._last_sent > 0.5:
+            gap = math.hypot(pose.x_m - state.x_m, pose.y_m - state.y_m)
+            if gap > FOLLOW_GAP_M + 0.3:  # to 1 m short of the robot, from their side
+                k = FOLLOW_GAP_M / gap
+                sim.visitor_walk_to(
+                    self.pid, pose.x_m + (state.x_m - pose.x_m) * k, pose.y_m + (state.y_m - pose.y_m) * k
+                )
+            self._last_sent = now
+
+    def see_out(self, timeout_s: float = 20.0) -> None:
+        """Walk them out and wait until they are gone (or `timeout_s` has passed)."""
+        self._sim.visitor_leave(self.pid)
+        until = time.monotonic() + timeout_s
+        while self._sim.visitor_state(self.pid) is not None and time.monotonic() < until:
+            time.sleep(0.1)
+
+
 class WelcomingVisitors:
     """The referee: rings the doorbell for each visitor, plays them, scores each visit."""
 
@@ -367,15 +441,10 @@ class WelcomingVisitors:
         sim = self._sim
         result = VisitorResult(visitor.role, max_achievements=visitor.max_achievements())
         begun = time.monotonic()
-        door = place_named(self._runtime, DOOR_PLACE)
-        targets = {
-            "doctor": place_named(self._runtime, GRANNY_PLACE),
-            "deli man": place_named(self._runtime, KITCHEN_PLACE),
-        }
         heard = len(sim.spoken)
         parcels_before = {o.id for o in sim.objects() if o.name == PARCEL}
         sim.bumped = False
-        pid = sim.ring_doorbell(shirt_rgb=visitor.shirt_rgb, face=visitor.face)
+        played = _PlayedVisitor(self._runtime, visitor)
         self._runtime.events.add("scenario", f"Welcoming visitors: the doorbell rings (the {visitor.role})")
         decided: list[str] = []
         stop_robot = threading.Event()
@@ -383,48 +452,16 @@ class WelcomingVisitors:
             target=lambda: decided.append(welcomer.welcome(stop_robot)), name="welcomer", daemon=True
         )
         robot.start()
-        at_door = entered = left = took = False
-        nearest = math.inf
-        mode, last_sent = "wait", 0.0
-        target = targets.get(visitor.role)
         deadline = begun + self._timeout_s
-        while (robot.is_alive() or (mode == "leave" and not left)) and time.monotonic() < deadline:
+        while (robot.is_alive() or played.leaving) and time.monotonic() < deadline:
             if self._cancel.is_set() or self._runtime.gate.estop_engaged:
                 break
             for _, text in sim.spoken[heard:]:
-                said = text.lower()
                 result.robot_said.append(text)
-                if "hand me the parcel" in said and not sim.hand_to_robot(PARCEL, semantic_class=PARCEL):
+                if not played.hear(text):
                     result.note = "the robot's hand was full: the postman kept the parcel"
-                if "goodbye" in said:
-                    mode = "leave"
-                    sim.visitor_leave(pid)
-                elif "go ahead to the door" in said:
-                    mode = "out"
-                    sim.visitor_walk_to(pid, door.x_m, door.y_m - 1.8)
-                elif "follow me" in said:
-                    mode = "follow"
             heard = len(sim.spoken)
-            held = sim.holding
-            took = took or (held is not None and held.name == PARCEL)
-            pose = sim.pose
-            at_door = at_door or math.hypot(pose.x_m - door.x_m, pose.y_m - door.y_m) <= 0.5
-            state = sim.visitor_state(pid)
-            if state is None:
-                left = True
-            else:
-                entered = entered or state.in_room
-                if target is not None:
-                    nearest = min(nearest, math.hypot(state.x_m - target.x_m, state.y_m - target.y_m))
-                now = time.monotonic()
-                if mode == "follow" and now - last_sent > 0.5:
-                    gap = math.hypot(pose.x_m - state.x_m, pose.y_m - state.y_m)
-                    if gap > FOLLOW_GAP_M + 0.3:  # to 1 m short of the robot, from their side
-                        k = FOLLOW_GAP_M / gap
-                        sim.visitor_walk_to(
-                            pid, pose.x_m + (state.x_m - pose.x_m) * k, pose.y_m + (state.y_m - pose.y_m) * k
-                        )
-                    last_sent = now
+            played.step()
             time.sleep(0.1)
         if robot.is_alive():
             if not self._cancel.is_set() and not self._runtime.gate.estop_engaged:
@@ -433,19 +470,16 @@ class WelcomingVisitors:
             robot.join(timeout=10.0)
         result.greeted_as = decided[0] if decided else ""
         result.sighting = dataclasses.asdict(welcomer.sighting)
-        said = " ".join(result.robot_said)
         parcel = next((o for o in sim.objects() if o.name == PARCEL and o.id not in parcels_before), None)
         self._score(
-            visitor, result, said, at_door=at_door, entered=entered, left=left, nearest_m=nearest,
-            took_parcel=took, parcel_on=None if parcel is None else parcel.on,
+            visitor, result, " ".join(result.robot_said), at_door=played.robot_at_door,
+            entered=played.entered, left=played.left, nearest_m=played.nearest_m,
+            took_parcel=played.took_parcel, parcel_on=None if parcel is None else parcel.on,
         )  # fmt: skip
         if sim.bumped:
             result.penalties.append("bumped")
-        if not left:  # the referee sees them out, so the next visitor rings at an empty door
-            sim.visitor_leave(pid)
-            until = time.monotonic() + 20.0
-            while sim.visitor_state(pid) is not None and time.monotonic() < until:
-                time.sleep(0.1)
+        if not played.left:  # the referee sees them out, so the next visitor rings at an empty door
+            played.see_out()
         result.seconds = time.monotonic() - begun
         return result
 
