@@ -1,6 +1,7 @@
 """The use case Granny Annie as a scored scenario: real speech (espeak-ng), the real recogniser,
 parser and executor, the simulated home's ground truth as the referee."""
 
+import contextlib
 import json
 import time
 
@@ -22,6 +23,20 @@ def _console():
     feature = CommandFeature(runtime)
     runtime.add_feature(feature)
     return runtime, feature
+
+
+@contextlib.contextmanager
+def _served_console():
+    """A started console with the scenario feature, and an API client to it."""
+    runtime, feature = _console()
+    scenario = ScenarioFeature(runtime, feature)
+    runtime.add_feature(scenario)
+    runtime.start()
+    try:
+        with TestClient(create_api(runtime, token=TOKEN)) as client:
+            yield scenario, client
+    finally:
+        runtime.stop()
 
 
 def test_the_default_script_spoken_end_to_end():
@@ -80,30 +95,23 @@ def test_wrong_things_are_penalised_by_the_ground_truth():
 
 
 def test_the_console_starts_one_scenario_with_the_token_and_cancels_it():
-    runtime, feature = _console()
-    scenario = ScenarioFeature(runtime, feature)
-    runtime.add_feature(scenario)
-    runtime.start()
-    try:
-        with TestClient(create_api(runtime, token=TOKEN)) as client:
-            assert client.post("/api/scenarios/granny", json={"spoken": False}).status_code == 401
-            assert client.get("/api/scenarios/granny").status_code == 401
-            assert client.get("/api/scenarios/granny", headers=AUTH).json() == {"state": "idle"}
-            started = client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH)
-            assert started.status_code == 200 and started.json()["state"] == "running"
-            again = client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH)
-            assert again.status_code == 409 and "already running" in again.json()["detail"]
-            status = client.get("/api/status", headers=AUTH).json()["scenario"]
-            assert status["state"] == "running" and status["of"] == 5
-            assert client.post("/api/scenarios/granny/cancel", headers=AUTH).json() == {"cancelled": True}
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and scenario.last.state == "running":
-                time.sleep(0.1)
-            report = client.get("/api/scenarios/granny", headers=AUTH).json()
-            assert report["state"] == "cancelled", report
-            assert client.post("/api/scenarios/granny/cancel", headers=AUTH).json() == {"cancelled": False}
-    finally:
-        runtime.stop()
+    with _served_console() as (scenario, client):
+        assert client.post("/api/scenarios/granny", json={"spoken": False}).status_code == 401
+        assert client.get("/api/scenarios/granny").status_code == 401
+        assert client.get("/api/scenarios/granny", headers=AUTH).json() == {"state": "idle"}
+        started = client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH)
+        assert started.status_code == 200 and started.json()["state"] == "running"
+        again = client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH)
+        assert again.status_code == 409 and "already running" in again.json()["detail"]
+        status = client.get("/api/status", headers=AUTH).json()["scenario"]
+        assert status["state"] == "running" and status["of"] == 5
+        assert client.post("/api/scenarios/granny/cancel", headers=AUTH).json() == {"cancelled": True}
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and scenario.last.state == "running":
+            time.sleep(0.1)
+        report = client.get("/api/scenarios/granny", headers=AUTH).json()
+        assert report["state"] == "cancelled", report
+        assert client.post("/api/scenarios/granny/cancel", headers=AUTH).json() == {"cancelled": False}
 
 
 def test_bad_task_lists_and_voices_are_refused(tmp_path):
@@ -249,40 +257,25 @@ def test_the_referee_scores_what_happened_at_the_door():
 
 
 def test_welcoming_is_refused_where_the_camera_cannot_see_a_face():
-    runtime, feature = _console()  # 64x48, looking 15 deg down
-    runtime.add_feature(ScenarioFeature(runtime, feature))
-    runtime.start()
-    try:
-        with TestClient(create_api(runtime, token=TOKEN)) as client:
-            refused = client.post("/api/scenarios/welcoming", headers=AUTH)
-            assert refused.status_code == 409 and "--people" in refused.json()["detail"]
-            assert client.post("/api/scenarios/dancing", headers=AUTH).status_code == 404
-            assert client.get("/api/scenarios/welcoming", headers=AUTH).json() == {"state": "idle"}
-    finally:
-        runtime.stop()
+    with _served_console() as (_, client):
+        refused = client.post("/api/scenarios/welcoming", headers=AUTH)
+        assert refused.status_code == 409 and "--people" in refused.json()["detail"]
+        assert client.post("/api/scenarios/dancing", headers=AUTH).status_code == 404
+        assert client.get("/api/scenarios/welcoming", headers=AUTH).json() == {"state": "idle"}
 
 
 def test_the_emergency_stop_ends_a_running_scenario():
     """The e-stop stops the robot, and the scenario with it: the report says why, at once."""
-    runtime, feature = _console()
-    scenario = ScenarioFeature(runtime, feature)
-    runtime.add_feature(scenario)
-    runtime.start()
-    try:
-        with TestClient(create_api(runtime, token=TOKEN)) as client:
-            assert (
-                client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH).status_code == 200
-            )
-            time.sleep(0.5)  # on its way to Granny Annie's side
-            client.post("/api/estop", json={"engaged": True}, headers=AUTH)
-            deadline = time.monotonic() + 10
-            while time.monotonic() < deadline and scenario.last.state == "running":
-                time.sleep(0.1)
-            report = client.get("/api/scenarios/granny", headers=AUTH).json()
-            assert report["state"] == "failed" and report["error"] == "the emergency stop is engaged", report
-            client.post("/api/estop", json={"engaged": False}, headers=AUTH)
-    finally:
-        runtime.stop()
+    with _served_console() as (scenario, client):
+        assert client.post("/api/scenarios/granny", json={"spoken": False}, headers=AUTH).status_code == 200
+        time.sleep(0.5)  # on its way to Granny Annie's side
+        client.post("/api/estop", json={"engaged": True}, headers=AUTH)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and scenario.last.state == "running":
+            time.sleep(0.1)
+        report = client.get("/api/scenarios/granny", headers=AUTH).json()
+        assert report["state"] == "failed" and report["error"] == "the emergency stop is engaged", report
+        client.post("/api/estop", json={"engaged": False}, headers=AUTH)
 
 
 def test_a_cancel_during_the_last_request_ends_the_run_cancelled():
