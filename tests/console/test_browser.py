@@ -1,5 +1,6 @@
 """The operator page in real headless Chromium, driven by Playwright, against `hri run`."""
 
+import contextlib
 import os
 import subprocess
 import time
@@ -91,22 +92,56 @@ def wait_until(predicate, timeout_s: float, what: str):
     pytest.fail(f"timed out waiting for {what}")
 
 
-def test_operator_drives_and_stops_the_robot(console):
-    from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
+@contextlib.contextmanager
+def _page(
+    console: str,
+    *,
+    with_3d_view: bool = False,
+    chromium_args: tuple[str, ...] = (),
+    permissions: tuple[str, ...] = (),
+    **context_options,
+):
+    """A headless Chromium tab on the operator page, and the page errors it reports. Without
+    the 3D view (the default) its address is refused: viser's software WebGL would take the
+    CPU the rest of the page and the console need on a 2-core machine."""
     from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM, args=[*CHROMIUM_ARGS, *chromium_args], headless=True
+        )
+        context = browser.new_context(**{"viewport": {"width": 1280, "height": 900}, **context_options})
+        if permissions:
+            context.grant_permissions(list(permissions))
+        if not with_3d_view:
+            viser_port = httpx.get(f"{console}/api/ui-config", timeout=5).json()["viser_port"]
+            context.route(f"http://127.0.0.1:{viser_port}/**", lambda route: route.abort())
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"{console}/?token={TOKEN}")
+        assert "token=" not in page.url  # the token leaves the address bar
+        try:
+            page.wait_for_function(
+                "document.getElementById('fps').textContent.includes('fps')", timeout=60_000
+            )
+        except Exception:
+            pytest.fail(f"the operator page never showed a status; page errors: {errors}")
+        try:
+            yield page, errors
+        finally:
+            browser.close()
+
+
+def test_the_3d_view_shows_the_cloud_and_has_its_own_controls(console):
+    """The viser view in the page: the point cloud reaches it and is drawn; its own e-stop
+    button engages the latch; its drive controls appear only once the tab has entered the
+    token, and its release button clears the latch."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
     out_dir = ARTIFACTS / "browser"
     out_dir.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        page = browser.new_page(viewport={"width": 1280, "height": 800})
-        console_lines: list[str] = []
-        page.on("console", lambda m: console_lines.append(f"{m.type}: {m.text}"))
-        page.on("pageerror", lambda e: console_lines.append(f"pageerror: {e}"))
-        page.goto(f"{console}/?token={TOKEN}")
-        assert "token=" not in page.url  # the token leaves the address bar
-
-        # The 3D view comes up and the point cloud reaches the browser.
+    with _page(console, with_3d_view=True, viewport={"width": 1280, "height": 800}) as (page, errors):
         view = page.frame_locator("#view")
         view.locator("canvas").first.wait_for(state="visible", timeout=60_000)
         wait_until(lambda: (status(console)["viewer"] or {}).get("clients", 0) >= 1, 30, "a viser client")
@@ -114,14 +149,6 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(
             lambda: status(console)["viewer"]["frames_sent"] > sent_before + 5, 30, "point cloud frames"
         )
-        try:
-            page.wait_for_function(
-                "document.getElementById('fps').textContent.includes('fps')", timeout=60_000
-            )
-        except Exception:
-            pytest.fail(
-                "the operator page never showed a status; browser console:\n" + "\n".join(console_lines)
-            )
         time.sleep(2.0)  # let WebGL draw a few frames before the screenshot
         shot = page.locator("#view").screenshot(path=str(out_dir / "console.png"), timeout=120_000)
         import cv2
@@ -129,6 +156,38 @@ def test_operator_drives_and_stops_the_robot(console):
         pixels = cv2.imdecode(np.frombuffer(shot, np.uint8), cv2.IMREAD_COLOR)
         assert pixels.std() > 10, "the 3D view looks blank"
 
+        view.get_by_role("button", name="EMERGENCY STOP").click()
+        wait_until(lambda: status(console)["estop"], 5, "the e-stop from the 3D view")
+        page.wait_for_selector("#estop.engaged", timeout=15_000)  # the page shows it too
+
+        # The 3D view's own drive controls appear only once this tab has entered the token.
+        assert view.get_by_role("button", name="Forward").count() == 0
+        view.get_by_role("textbox").first.fill("not the token")
+        view.get_by_role("button", name="Unlock controls").click()
+        view.get_by_text("Wrong token.").wait_for(timeout=10_000)
+        view.get_by_role("textbox").first.fill(TOKEN)
+        view.get_by_role("button", name="Unlock controls").click()
+        # On a loaded 2-core machine the viser page (software WebGL) can leave one click
+        # pending past its timeout; releasing is idempotent, so click again until it lands.
+        release = view.get_by_role("button", name="Release e-stop")
+        deadline = time.monotonic() + 90
+        force = False
+        while status(console)["estop"] and time.monotonic() < deadline:
+            try:  # after a timeout, click without waiting for the page to look settled
+                release.click(timeout=15_000, force=force)
+            except PlaywrightTimeoutError:
+                force = True
+                continue
+            time.sleep(0.5)
+        wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
+        assert view.get_by_role("button", name="Forward").count() == 1
+    assert not errors, errors
+
+
+def test_operator_drives_and_stops_the_robot(console):
+    """The page's own controls: hold Forward and the robot drives, release it and it stops;
+    the emergency stop latches against a held Forward; a typed command is answered."""
+    with _page(console, viewport={"width": 1280, "height": 800}) as (page, errors):
         # Hold the forward button: the robot moves; release it: the robot stops.
         start = status(console)["pose"]
         forward = page.locator("#btn-forward").bounding_box()
@@ -165,7 +224,7 @@ def test_operator_drives_and_stops_the_robot(console):
         assert np.hypot(after["x_m"] - before["x_m"], after["y_m"] - before["y_m"]) < 0.01
         # 15 s: on a loaded 2-core machine the page's polling was seen to starve past 5 s
         page.wait_for_selector("#estop.engaged", timeout=15_000)
-        page.screenshot(path=str(out_dir / "estop.png"))
+        page.screenshot(path=str(ARTIFACTS / "browser" / "estop.png"))
 
         # A typed command is parsed, answered and shown.
         page.locator("#release").click()
@@ -179,49 +238,17 @@ def test_operator_drives_and_stops_the_robot(console):
         assert "BEING_LOCATED" in page.locator("#command-cfr").text_content()
         page.locator("#estop").click()
         wait_until(lambda: status(console)["estop"], 5, "the e-stop")
-
-        # Release from the page; engage again from the 3D view's own GUI button.
         page.locator("#release").click()
         wait_until(lambda: not status(console)["estop"], 5, "the release")
-        view.get_by_role("button", name="EMERGENCY STOP").click()
-        wait_until(lambda: status(console)["estop"], 5, "the e-stop from the 3D view")
-
-        # The 3D view's own drive controls appear only once this tab has entered the token.
-        assert view.get_by_role("button", name="Forward").count() == 0
-        view.get_by_role("textbox").first.fill("not the token")
-        view.get_by_role("button", name="Unlock controls").click()
-        view.get_by_text("Wrong token.").wait_for(timeout=10_000)
-        view.get_by_role("textbox").first.fill(TOKEN)
-        view.get_by_role("button", name="Unlock controls").click()
-        # On a loaded 2-core machine the viser page (software WebGL) can leave one click
-        # pending past its timeout; releasing is idempotent, so click again until it lands.
-        release = view.get_by_role("button", name="Release e-stop")
-        deadline = time.monotonic() + 90
-        force = False
-        while status(console)["estop"] and time.monotonic() < deadline:
-            try:  # after a timeout, click without waiting for the page to look settled
-                release.click(timeout=15_000, force=force)
-            except PlaywrightTimeoutError:
-                force = True
-                continue
-            time.sleep(0.5)
-        wait_until(lambda: not status(console)["estop"], 5, "the release from the 3D view")
-        assert view.get_by_role("button", name="Forward").count() == 1
-        browser.close()
+    assert not errors, errors
 
 
 def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
     """The dialogue log: a wrong parse corrected, a refused correction explained, a right one
     confirmed, and the labels downloaded as JSONL that the trainer reads."""
-    from playwright.sync_api import sync_playwright
-
     from dialogue.nlu.data import read_jsonl
 
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        page = browser.new_page(viewport={"width": 1280, "height": 900}, accept_downloads=True)
-        page.goto(f"{console}/?token={TOKEN}")
-        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+    with _page(console, accept_downloads=True) as (page, errors):
         before = int(page.locator("#label-count").text_content())
 
         def say(text: str):
@@ -279,7 +306,7 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
             page.locator("#export-jsonl").click()
         path = tmp_path / "labels.jsonl"
         download.value.save_as(path)
-        browser.close()
+    assert not errors, errors
     labels = read_jsonl(path)
     assert [c.text for c in labels][-2:] == ["where is the coffee mug?", "where is the book?"]
     assert labels[-2].command_frames()[0].frame == "Locating"
@@ -292,8 +319,6 @@ def test_operator_labels_what_a_command_should_have_meant(console, tmp_path):
 def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
     """Hold Talk: the page's WebAudio capture (Chromium's fake microphone playing an espeak-ng
     WAV), 16 kHz int16 chunks over the WebSocket, recognised and acted on; the reply is shown."""
-    from playwright.sync_api import sync_playwright
-
     from dialogue.audio import Audio, write_wav
     from dialogue.tts import EspeakTts
 
@@ -305,20 +330,9 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
     samples = np.concatenate([np.zeros(rate // 4, np.int16), words, np.zeros(3 * rate, np.int16)])
     wav = tmp_path / "where_is_the_book.wav"
     write_wav(wav, Audio(samples, speech.sample_rate_hz))
-    args = [*CHROMIUM_ARGS, "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
-            f"--use-file-for-fake-audio-capture={wav}", "--autoplay-policy=no-user-gesture-required"]  # fmt: skip
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
-        context = browser.new_context(viewport={"width": 1280, "height": 900})
-        context.grant_permissions(["microphone"])
-        # no 3D view: its software WebGL would take the CPU the page's audio capture needs
-        viser_port = httpx.get(f"{console}/api/ui-config", timeout=5).json()["viser_port"]
-        context.route(f"http://127.0.0.1:{viser_port}/**", lambda route: route.abort())
-        page = context.new_page()
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(f"{console}/?token={TOKEN}")
-        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+    args = ("--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+            f"--use-file-for-fake-audio-capture={wav}", "--autoplay-policy=no-user-gesture-required")  # fmt: skip
+    with _page(console, chromium_args=args, permissions=("microphone",)) as (page, errors):
         talk = page.locator("#ptt").bounding_box()
         assert talk is not None
         page.mouse.move(talk["x"] + talk["width"] / 2, talk["y"] + talk["height"] / 2)
@@ -347,7 +361,6 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
             "/expects [0-9]+ labelled sentences?\\)/.test(document.getElementById('asr-lm').textContent)",
             timeout=10_000,
         )
-        browser.close()
     assert not errors, errors
     assert "where is the book" in heard, (heard, reply)
     assert "the book" in reply and "BEING_LOCATED" in cfr, (heard, reply, cfr)
@@ -357,18 +370,7 @@ def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
     """Run Granny Annie (typed, to leave the CPU to the sim): the page follows the run through
     the status, lists each request with its score as it is scored, and Cancel stops it (during
     the second request, a fetch)."""
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        context = browser.new_context(viewport={"width": 1280, "height": 900})
-        viser_port = httpx.get(f"{console}/api/ui-config", timeout=5).json()["viser_port"]
-        context.route(f"http://127.0.0.1:{viser_port}/**", lambda route: route.abort())
-        page = context.new_page()
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(f"{console}/?token={TOKEN}")
-        page.wait_for_function("document.getElementById('fps').textContent.includes('fps')", timeout=60_000)
+    with _page(console) as (page, errors):
         # this console's camera (160x120, looking down) cannot see faces: the page says why
         page.locator("#scenario-name").select_option("welcoming")
         assert page.locator("#scenario-spoken").is_hidden()  # visitors are not spoken to
@@ -397,6 +399,5 @@ def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
         assert (
             page.locator("#scenario-cancel").is_hidden() and not page.locator("#scenario-start").is_disabled()
         )
-        browser.close()
     assert not errors, errors
     assert status(console)["scenario"]["state"] == "cancelled"
