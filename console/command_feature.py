@@ -255,6 +255,8 @@ class CommandFeature(Feature):
                 self._runtime.send(Say(text=reply), source="executor")
             elif any(p.chosen for p in plans):  # "something to drink": the reply names it
                 reply = confirmation([p.frame for p in plans])
+            elif plans and all(p.nothing_to_do for p in plans):  # "The lamp is already on."
+                reply = " ".join(p.answer for p in plans if p.answer)
             if problems and element is None:
                 reply = f"Sorry, {problems[0]}."
                 done = confirmation([p.frame for p in plans[:first]])
@@ -263,7 +265,8 @@ class CommandFeature(Feature):
                 elif done:  # only acknowledged: "OK, a book is on the shelf. Sorry, ..."
                     reply = f"{done} {reply}"
             if plans:
-                self.executor.start(plans, announce=None if problems else reply)
+                quiet = problems or all(p.nothing_to_do for p in plans)  # the answer is said
+                self.executor.start(plans, announce=None if quiet else reply)
             for plan in plans:
                 if plan.problem:  # the robot stops there: what follows is not done
                     break

@@ -1,8 +1,8 @@
 """The task executor: command frames -> a plan of robot steps, run one task at a time.
 
 Every step goes through the runtime (and so the safety gate): navigation is ``GoTo`` to a
-standing place from the floor plan, manipulation is ``PickUp`` / ``PutDown``, replies are
-``Say``. An engaged emergency stop aborts the running task; a new command replaces it.
+standing place from the floor plan, manipulation is ``PickUp`` / ``PutDown``, a lamp or a
+light is switched with ``SwitchDevice`` at its switch, replies are ``Say``. An engaged emergency stop aborts the running task; a new command replaces it.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dialogue.manager import (
     progressive,
     second_person,
 )
-from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop
+from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop, SwitchDevice
 from robot_io.world import Place
 
 from .runtime import ConsoleRuntime
@@ -87,6 +87,9 @@ class Plan:
     chosen: Entity | None = None
     # asks the map again when the answer is due: what is said after the steps before it
     recheck: Callable[[], str] | None = field(default=None, repr=False)
+    # nothing needs doing ("switch on the lamp" when it is on): the answer is the reply, with
+    # no "I will ..." before it
+    nothing_to_do: bool = False
 
     def answer_from_map(self, question: Callable[[], str]) -> None:
         """Answer `question` now (the reply shows it) and again when it is said, after the
@@ -285,9 +288,46 @@ class TaskExecutor:
             plan.answer_from_map(lambda: self._what_is_at(here))
         elif name == "Perception_active":
             self._face(plan, by_element.get("Phenomenon"))
-        else:  # device states, doors and the like: the simulated home has none to act on or see
+        elif name == "Change_operational_state" and by_element.get("Device") is not None:
+            self._switch(plan, frame, by_element["Device"])
+        else:  # doors and the like: the simulated home has none to act on or see
             plan.problem = f"I cannot {describe(frame)} yet"
         return plan
+
+    def _switch(self, plan: Plan, frame: CommandFrame, device: Grounding) -> None:
+        """ "switch on the lamp": go to its switch and switch it (already on: said so); "the
+        light" with two lights: asked which; a thing that is no device: the devices it can."""
+        devices = [e for e in self._world.entities() if e.id.startswith("device:")]
+        tied = (
+            [e for e, _ in device.candidates if e.id.startswith("device:")] if device.entity is None else []
+        )
+        if len(tied) > 1:
+            plan.problem = f"Which {_head_noun(device.text)} do you mean: {_either(tied)}?"
+            plan.ask = device.element
+            return
+        entity = _entity(device)
+        if entity is None or not entity.id.startswith("device:"):
+            can = (
+                f"; I can switch {_either_words([_name_of(e) for e in devices], 'and')}"
+                if devices
+                else " yet"
+            )
+            plan.problem = f"I cannot {describe(frame)}{can}"
+            return
+        name = entity.id.removeprefix("device:")
+        said = (frame.get("Operational_state") or "").lower().split()
+        wanted = {"on": True, "off": False}.get(said[-1] if said else "")
+        if wanted is None:
+            plan.problem = f"I do not know whether to switch the {name} on or off"
+            return
+        state = "on" if wanted else "off"
+        if self._world.device_on(entity) is wanted and not plan.steps:
+            plan.answer, plan.nothing_to_do = f"The {name} is already {state}.", True
+            return
+        if self._go(plan, replace(device, entity=entity, status="grounded"), "go to") is None:
+            return
+        plan.steps.append(Step(f"switch {state} the {name}", SwitchDevice(device=name, on=wanted)))
+        plan.answer = f"The {name} is {state} now."
 
     def _move(self, plan: Plan, frame: CommandFrame) -> None:
         """A move without a goal: "move forward 2 meters", "go back", "come back" (to the

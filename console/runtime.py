@@ -185,6 +185,7 @@ class ConsoleRuntime:
             "room": snap.room,
             "last_command_reason": None if last is None else last.reason,
             "viewer": None if self.viewer_stats is None else self.viewer_stats(),
+            "devices": self._devices(),
             "counts": {
                 "observations": snap.observations,
                 "frames": snap.frames,
@@ -205,6 +206,14 @@ class ConsoleRuntime:
             for w in self._workers
         }
         return body
+
+    def _devices(self) -> list[dict[str, Any]] | None:
+        """The lamps and lights the backend can switch, and whether they are on; None where it
+        has none to tell of."""
+        devices = getattr(self.backend, "devices", None)
+        if not callable(devices):
+            return None
+        return [{"name": d.name, "kind": d.kind, "on": d.on} for d in devices()]
 
     def summary(self, elapsed_s: float) -> dict[str, Any]:
         """The one-line JSON summary printed by `hri run --duration-s`."""

@@ -1,7 +1,7 @@
 """The console's answer to dialogue's WorldModel: entities from the map the robot knows.
 
-Entities come from the backend's floor plan (places, areas, furniture), from the backend's
-object list where it has one (the simulated home's ground truth stands in for a semantic
+Entities come from the backend's floor plan (places, areas, furniture, the devices it can
+switch), from the backend's object list where it has one (the simulated home's ground truth stands in for a semantic
 map), from features that know objects (the semantic map, people), and the user ("me").
 """
 
@@ -31,6 +31,8 @@ class Location:
     area: str | None
     near: str | None
     place: Place | None
+    relation: str = "on"
+    """How the entity is to what it is near: "on" the table, "next to" the couch."""
 
 
 class ConsoleWorldModel:
@@ -64,6 +66,10 @@ class ConsoleWorldModel:
             for box in plan.furniture:
                 names = (box.name, *(a for a, of in aliases.items() if of == box.name))
                 out.append(Entity(f"furniture:{box.name}", box.semantic_class, names, box.center_m))
+            for device in plan.devices:
+                out.append(
+                    Entity(f"device:{device.name}", device.kind, device.references(), device.position_m)
+                )
         objects = getattr(self._backend, "objects", None)
         if callable(objects):
             for obj in objects():
@@ -85,6 +91,14 @@ class ConsoleWorldModel:
         if not callable(objects) or not entity.id.startswith("object:"):
             return None
         return next((_object_colour(obj) for obj in objects() if f"object:{obj.id}" == entity.id), None)
+
+    def device_on(self, entity: Entity) -> bool | None:
+        """Whether the device `entity` is on now; None where the backend cannot tell."""
+        devices = getattr(self._backend, "devices", None)
+        if not callable(devices) or not entity.id.startswith("device:"):
+            return None
+        name = entity.id.removeprefix("device:")
+        return next((d.on for d in devices() if d.name == name), None)
 
     def where_is(self, name: str) -> Entity | None:
         from dialogue.grounding import ground_element
@@ -109,6 +123,19 @@ class ConsoleWorldModel:
         if entity.id.startswith("area:"):
             area = entity.id.removeprefix("area:")
             return Location(area=area, near=None, place=plan.place(area) or _nearest_place(plan, x, y))
+        device = plan.device(entity.id.removeprefix("device:")) if entity.id.startswith("device:") else None
+        if device is not None:  # a lamp stands next to furniture; a light is on the ceiling
+            if device.kind == "light":
+                return Location(area=plan.area_at(x, y), near="ceiling", place=device.switch_place)
+            box = min(
+                plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y), default=None
+            )
+            near = (
+                box.name
+                if box is not None and math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5
+                else None
+            )
+            return Location(area=plan.area_at(x, y), near=near, place=device.switch_place, relation="next to")
         near = None
         if not entity.id.startswith("furniture:") and plan.furniture:
             near = _resting_on(plan.furniture, entity.position_m)
@@ -123,7 +150,7 @@ class ConsoleWorldModel:
         loc = self.locate(entity)
         parts = []
         if loc.near:
-            parts.append(f"on the {loc.near}")
+            parts.append(f"{loc.relation} the {loc.near}")
         if loc.area:
             parts.append(f"in {area_phrase(loc.area)}")
         return ", ".join(parts) if parts else "somewhere I cannot describe"

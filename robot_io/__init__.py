@@ -20,6 +20,7 @@ from .messages import PutDown as PutDown
 from .messages import RgbdFrame as RgbdFrame
 from .messages import Say as Say
 from .messages import Stop as Stop
+from .messages import SwitchDevice as SwitchDevice
 from .messages import VelocityCommand as VelocityCommand
 from .safety import SafetyGate as SafetyGate
 from .safety import SafetyLimits as SafetyLimits

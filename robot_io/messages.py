@@ -297,7 +297,22 @@ class PutDown:
     on: str | None = None
 
 
-Command = VelocityCommand | GoTo | Stop | Say | PickUp | PutDown
+@dataclass(frozen=True, kw_only=True)
+class SwitchDevice:
+    """Switch the device named ``device`` (a lamp, a light) on or off; the robot must stand
+    at its switch."""
+
+    device: str
+    on: bool
+
+    def __post_init__(self) -> None:
+        if not self.device.strip():
+            raise MessageError("SwitchDevice.device must not be empty")
+        if not isinstance(self.on, bool):
+            raise MessageError(f"SwitchDevice.on must be true or false, got {self.on!r}")
+
+
+Command = VelocityCommand | GoTo | Stop | Say | PickUp | PutDown | SwitchDevice
 
 
 @dataclass(frozen=True, kw_only=True)

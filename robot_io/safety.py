@@ -2,7 +2,8 @@
 
 - Velocity limits: linear and angular speeds are clipped to configured bounds.
 - Emergency stop: engaging it stops the base at once and latches; while engaged every motion
-  command is replaced by a stop. Only an explicit ``release_estop`` clears it.
+  command is replaced by a stop, and a goal, a grasp, a put-down or the switching of a device
+  is refused. Only an explicit ``release_estop`` clears it.
 - Teleop watchdog: when the operator's velocity stream goes quiet for longer than
   ``watchdog_timeout_s`` while the base is moving, the gate stops the base itself.
 
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from .backend import RobotBackend
-from .messages import AppliedCommand, Command, GoTo, PickUp, PutDown, Stop, VelocityCommand
+from .messages import AppliedCommand, Command, GoTo, PickUp, PutDown, Stop, SwitchDevice, VelocityCommand
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +99,7 @@ class SafetyGate:
         with self._lock:
             if isinstance(command, VelocityCommand):
                 return self._send_velocity(command, source)
-            if isinstance(command, GoTo | PickUp | PutDown) and self._estop_engaged:
+            if isinstance(command, GoTo | PickUp | PutDown | SwitchDevice) and self._estop_engaged:
                 return self._refuse(command, source, "emergency stop engaged")
             return self._apply(command, command, source=source)
 

@@ -1,4 +1,4 @@
-"""The static description of a home: walls, areas (rooms), furniture and named places.
+"""The static description of a home: walls, areas (rooms), furniture, named places, devices.
 
 A backend that knows its map (the simulator, a robot with a saved map) exposes one so the
 console can draw the floor plan, the executor can plan paths and name places, and the
@@ -67,14 +67,42 @@ class Place:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Device:
+    """Something in the home the robot can switch on and off (a lamp, a ceiling light): what
+    it is called, where it is, and where the robot stands to work its switch."""
+
+    name: str
+    kind: str
+    position_m: tuple[float, float, float]
+    switch_place: Place
+    names: tuple[str, ...] = ()
+    """Other words for it ("floor lamp"); `name` and `kind` name it too."""
+
+    def references(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys((self.name, *self.names, self.kind)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class DeviceState:
+    """A device and whether it is on now."""
+
+    name: str
+    kind: str
+    on: bool
+    position_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
 class FloorPlan:
-    """Walls as segments ((x0, y0), (x1, y1)) with a height, plus areas, furniture, places."""
+    """Walls as segments ((x0, y0), (x1, y1)) with a height, plus areas, furniture, places and
+    the devices the robot can switch."""
 
     walls: tuple[tuple[tuple[float, float], tuple[float, float]], ...]
     wall_height_m: float
     areas: tuple[Area, ...]
     furniture: tuple[Box, ...]
     places: tuple[Place, ...]
+    devices: tuple[Device, ...] = ()
 
     def area_at(self, x_m: float, y_m: float) -> str | None:
         for area in self.areas:
@@ -85,6 +113,10 @@ class FloorPlan:
     def place(self, name: str) -> Place | None:
         key = name.strip().lower()
         return next((p for p in self.places if p.name.lower() == key), None)
+
+    def device(self, name: str) -> Device | None:
+        key = name.strip().lower().removeprefix("the ")
+        return next((d for d in self.devices if d.name.lower() == key), None)
 
     def bounds_m(self) -> tuple[float, float, float, float]:
         """(x_min, y_min, x_max, y_max) over all walls."""

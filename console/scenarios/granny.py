@@ -15,13 +15,15 @@ Achievements, per kind of request (:class:`GrannyTask`):
 - ``find``: ``understood`` (a Locating or Being_located), ``told where`` (what the robot says names
   the furniture the thing is on, or its room). For a thing the home does not have:
   ``said unknown`` (the robot says it does not know of it);
-- ``device``: ``understood`` (a Change_operational_state of that device), ``switched`` (never
-  reached: the simulated home has no devices, so the robot can only say it cannot).
+- ``device``: ``understood`` (a Change_operational_state of that device, to the state asked
+  for), ``switched`` (at the end the device is in that state: on, unless the task's ``state``
+  says off). For a device the home does not have: ``said unknown`` (the robot says it cannot).
 
 Penalties: ``wrong object`` (something else was picked up), ``wrong place`` (the robot named a
 place where the thing is not), ``made up a place`` (it named one for a thing the home does not
-have), ``promised`` (it said it would switch a device it cannot), ``bumped`` (the base touched
-furniture, a wall or a person), ``timeout`` (the task did not end in ``task_timeout_s``).
+have), ``wrong device`` (another device was switched), ``promised`` (it said it would switch a
+device and switched nothing), ``bumped`` (the base touched furniture, a wall or a person),
+``timeout`` (the task did not end in ``task_timeout_s``).
 
 Granny takes what is handed to her: once a ``bring`` is scored, the thing is put on the couch
 beside her, as she would, so that the robot's hand is free for the next request.
@@ -75,12 +77,16 @@ class GrannyTask:
     say: str
     kind: TaskKind
     target: str
+    state: str = "on"
+    """What a ``device`` task wants the device to end: "on" or "off"."""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ScenarioError(f"task kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if not self.say.strip() or not self.target.strip():
             raise ScenarioError("a task needs both 'say' and 'target'")
+        if self.state not in ("on", "off"):
+            raise ScenarioError(f"a task's state must be 'on' or 'off', got {self.state!r}")
 
     def max_achievements(self) -> int:
         return 3 if self.kind == "bring" else 2
@@ -98,7 +104,8 @@ DEFAULT_TASKS: tuple[GrannyTask, ...] = (
 
 
 def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
-    """Tasks from a JSON file: a list of ``{"say", "kind", "target"}`` objects."""
+    """Tasks from a JSON file: a list of ``{"say", "kind", "target"}`` objects (a ``device``
+    task may add ``"state": "off"``)."""
     data = read_json_list(path, "tasks")
     tasks = []
     for k, item in enumerate(data, 1):
@@ -106,8 +113,10 @@ def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
             isinstance(item.get(key), str) for key in ("say", "kind", "target")
         ):
             raise ScenarioError(f"{path}: task {k} must be an object with string 'say', 'kind' and 'target'")
+        if not isinstance(item.get("state", "on"), str):
+            raise ScenarioError(f'{path}: task {k}: \'state\' must be "on" or "off"')
         try:
-            tasks.append(GrannyTask(item["say"], item["kind"], item["target"]))
+            tasks.append(GrannyTask(item["say"], item["kind"], item["target"], item.get("state", "on")))
         except ScenarioError as exc:
             raise ScenarioError(f"{path}: task {k}: {exc}") from None
     return tuple(tasks)
@@ -188,7 +197,12 @@ class GrannyAnnie:
         )  # fmt: skip
 
     def _to_her_side(self) -> Place:
+        """Drive to Granny's side (at the start, and before a request where the one before
+        left the robot elsewhere: at a lamp's switch)."""
         seat = place_named(self._runtime, GRANNY_PLACE)
+        pose = self._sim.pose
+        if math.hypot(pose.x_m - seat.x_m, pose.y_m - seat.y_m) <= DELIVERY_RADIUS_M / 2:
+            return seat
         self._runtime.events.add("scenario", "Granny Annie: the robot goes to her side")
         if not drive_to(self._runtime, seat, self._timeout_s, self._cancel) and not self._cancel.is_set():
             if self._runtime.gate.estop_engaged:
@@ -206,9 +220,11 @@ class GrannyAnnie:
         backend = self._sim
         result = TaskResult(task.say, task.kind, task.target, max_achievements=task.max_achievements())
         truth = {o.name: o for o in backend.objects()}
-        if task.kind != "device" and task.target not in truth:
-            result.max_achievements = 1  # nothing to bring or tell where: only "said unknown"
+        switched_before = {d.name: d.on for d in backend.devices()}
+        if task.target not in (switched_before if task.kind == "device" else truth):
+            result.max_achievements = 1  # nothing to bring, tell where or switch: only "said unknown"
         begun = time.monotonic()
+        self._to_her_side()  # she asks with the robot beside her
         seq, _ = self._runtime.events.since(1 << 62)
         backend.bumped = False
         result.heard = self._hear(task.say)
@@ -235,7 +251,7 @@ class GrannyAnnie:
         elif task.kind == "find":
             self._score_find(task, result, truth, frames, said)
         else:
-            self._score_device(task, result, body)
+            self._score_device(task, result, body, switched_before)
         result.seconds = time.monotonic() - begun
         return result
 
@@ -300,14 +316,31 @@ class GrannyAnnie:
         if wrong:
             result.penalties.append("wrong place")
 
-    def _score_device(self, task: GrannyTask, result: TaskResult, body: dict[str, Any]) -> None:
-        devices = [
-            f["elements"].get("Device", "")
-            for f in body.get("frames", [])
-            if f["frame"] == "Change_operational_state"
-        ]
-        if any(names(d, task.target) for d in devices):
+    def _score_device(
+        self, task: GrannyTask, result: TaskResult, body: dict[str, Any], before: dict[str, bool]
+    ) -> None:
+        now = {d.name: d.on for d in self._sim.devices()}
+        wanted = task.state == "on"
+        others = [name for name in now if name != task.target and now[name] != before[name]]
+        if others:
+            result.penalties.append("wrong device")
+            result.note = f"switched the {', '.join(others)}"
+        # said it would switch something, and nothing was switched
+        promised = result.reply.lower().startswith(("i will", "ok")) and now == before
+        if task.target not in now:  # the home has no such device: the robot must say so
+            if any(u in result.reply.lower() for u in ("cannot", "know of no", "do not know")):
+                result.achievements.append("said unknown")
+            if promised:
+                result.penalties.append("promised")
+            return
+        asked = [f["elements"] for f in body.get("frames", []) if f["frame"] == "Change_operational_state"]
+        if any(
+            names(e.get("Device", ""), task.target)
+            and (e.get("Operational_state") or "").split()[-1:] == [task.state]
+            for e in asked
+        ):
             result.achievements.append("understood")
-        if result.reply.lower().startswith(("i will", "ok")):
+        if now[task.target] == wanted:
+            result.achievements.append("switched")
+        elif promised:
             result.penalties.append("promised")
-        result.note = "the simulated home has no devices to switch"

@@ -111,6 +111,9 @@ class ViewerApp:
                 if start >= next_panel_s:
                     self.status.refresh()
                     self.safety.refresh()
+                    devices = getattr(self.runtime.backend, "devices", None)
+                    if callable(devices):  # the lamps and lights, and whether they are on
+                        self.scene.update_devices(devices())
                     next_panel_s = start + 0.5
             except Exception:
                 log.warning("display update failed; dropping this frame", exc_info=True)

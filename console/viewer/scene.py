@@ -9,6 +9,7 @@ the frustum line up with what was sensed) with ``/world/camera/points``, and
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +17,7 @@ import viser
 import viser.transforms as vtf
 
 from robot_io.messages import CameraIntrinsics, LaserScan, Odometry, RgbdFrame
-from robot_io.world import FloorPlan
+from robot_io.world import DeviceState, FloorPlan
 
 from .cloud import CloudEncoder, EncodedCloud
 
@@ -61,6 +62,8 @@ class SceneView:
         self._scan: viser.PointCloudHandle | None = None
         self.points_sent = 0
         self.frames_sent = 0
+        # device name -> (whether it is on, its sphere, its label) as drawn
+        self.devices_shown: dict[str, tuple[bool, viser.IcosphereHandle, viser.LabelHandle]] = {}
         scene.set_up_direction("+z")
         if floor_plan is not None:
             self._draw_floor_plan(floor_plan)
@@ -124,6 +127,27 @@ class SceneView:
                 opacity=0.25,
                 wireframe=False,
             )
+
+    def update_devices(self, devices: Sequence[DeviceState]) -> None:
+        """A sphere per device where it is, warm yellow when on and grey when off, labelled
+        with its state; redrawn only when a state changed."""
+        for device in devices:
+            shown = self.devices_shown.get(device.name)
+            if shown is not None and shown[0] is device.on:
+                continue
+            slug = device.name.replace(" ", "_")
+            state = "on" if device.on else "off"
+            sphere = self._scene.add_icosphere(
+                f"/world/devices/{slug}",
+                radius=0.09,
+                color=(255, 214, 90) if device.on else (130, 130, 130),
+                position=device.position_m,
+                opacity=0.9,
+            )
+            label = self._scene.add_label(
+                f"/world/devices/{slug}/label", f"{device.name}: {state}", position=(0.0, 0.0, 0.15)
+            )
+            self.devices_shown[device.name] = (device.on, sphere, label)
 
     def update_odometry(self, odom: Odometry) -> None:
         self._robot.position = (odom.pose.x_m, odom.pose.y_m, 0.0)

@@ -9,6 +9,9 @@ frame. Public surface, beyond :class:`robot_io.backend.RobotBackend`:
 - ``people_states()`` -> list of :class:`PersonState` (id, x, y, yaw, in_room, visible)
 - ``goal_status`` / ``goal_failure`` for the last GoTo; ``spoken`` [(stamp_s, text)]
 - ``pick(name_or_id)``, ``place(on=None)``; ``holding``
+- ``devices()`` -> list of :class:`robot_io.world.DeviceState` (the lamp, two ceiling lights);
+  ``switch(name, on)`` from the device's switch place (``SwitchDevice``), ``set_device``
+  anywhere (tests); a lamp that is on lights the room in the camera
 - deterministic mode (``realtime=False``): ``step(dt_s)``, ``render_rgbd()``,
   ``render_scan()``, ``odometry()``, ``set_pose(pose)``
 

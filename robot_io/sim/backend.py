@@ -38,9 +38,10 @@ from ..messages import (
     RgbdFrame,
     Say,
     Stop,
+    SwitchDevice,
     VelocityCommand,
 )
-from ..world import FloorPlan
+from ..world import DeviceState, FloorPlan
 from . import home, meshes
 from .config import SimConfig, SimConfigError
 from .meshes import TriMesh
@@ -62,6 +63,9 @@ log = logging.getLogger(__name__)
 
 _MAX_SUBSTEP_S = 0.02
 _CARRY_M = (0.0, 0.0, 0.85)  # where a carried object rides, in base_link
+#: a lit device's light at 1 m, as a share of full white (the room light is 0.25-0.70)
+_LAMP_STRENGTH = {"lamp": 0.45, "light": 0.9}
+_SWITCH_REACH_M = 0.5  # how far from a device's switch place the robot can still work the switch
 _PLACE_AHEAD_M = 0.9  # objects are put down about here in front of the base, in the camera's view
 
 
@@ -89,6 +93,7 @@ class SimBackend(RobotBackend):
                    ((d0 - 1.0, -home.HALLWAY_DEPTH_M), (d1 + 1.0, -home.HALLWAY_DEPTH_M)),
                    ((d1 + 1.0, -home.HALLWAY_DEPTH_M), (d1 + 1.0, 0.0))]  # fmt: skip
         boxes = [b for b in self._plan.furniture if b.semantic_class != "sink"]
+        boxes += home.device_footprints()
         # The robot stays in the room: its collision world closes the doorway.
         self._robot_world = CollisionWorld.build([*walls, ((d0, 0.0), (d1, 0.0))], boxes)
         self._people_world = CollisionWorld.build([*walls, *hallway], boxes)
@@ -101,6 +106,11 @@ class SimBackend(RobotBackend):
         )
         self._base = BaseState(cfg.start_pose.x_m, cfg.start_pose.y_m, cfg.start_pose.yaw_rad)
         self._objects = initial_objects()
+        known = {d.name for d in self._plan.devices}
+        unknown_devices = sorted(set(cfg.devices_on) - known)
+        if unknown_devices:
+            raise SimConfigError(f"devices_on: no device {unknown_devices}; the home has {sorted(known)}")
+        self._device_on = {d.name: d.name in cfg.devices_on for d in self._plan.devices}
         self._held: SimObject | None = None
         self._renderer = Renderer(
             self._static_mesh(),
@@ -108,6 +118,7 @@ class SimBackend(RobotBackend):
             light_color_rgb=cfg.light_color_rgb,
             light_direction=cfg.light_direction,
         )
+        self._renderer.set_lamps(self._lamps_on())
         self._people = People(
             cfg.people,
             seed=cfg.seed,
@@ -202,6 +213,9 @@ class SimBackend(RobotBackend):
             if self.place(command.on):
                 return command
             return Stop(reason=f"cannot put it down on {command.on or 'a surface'} from here")
+        if isinstance(command, SwitchDevice):
+            refused = self.switch(command.device, command.on)
+            return command if refused is None else Stop(reason=refused)
         raise BackendError(f"the sim backend cannot execute {type(command).__name__}")
 
     @property
@@ -305,6 +319,41 @@ class SimBackend(RobotBackend):
         with self._lock:
             return None if self._held is None else self._held.state()
 
+    # --- devices -------------------------------------------------------------------------
+
+    def devices(self) -> list[DeviceState]:
+        """Every device of the home and whether it is on (the ground truth)."""
+        with self._lock:
+            return [
+                DeviceState(name=d.name, kind=d.kind, on=self._device_on[d.name], position_m=d.position_m)
+                for d in self._plan.devices
+            ]
+
+    def switch(self, device: str, on: bool) -> str | None:
+        """Switch `device` (its name) on or off from where the robot stands: None when done,
+        else why not (no such device, or the robot is not at its switch)."""
+        with self._lock:
+            found = self._plan.device(device)
+            if found is None:
+                return f"there is no device called {device!r}"
+            at = found.switch_place
+            if math.hypot(at.x_m - self._base.x_m, at.y_m - self._base.y_m) > _SWITCH_REACH_M:
+                return f"the switch of the {found.name} is out of reach from here"
+            self.set_device(found.name, on)
+            return None
+
+    def set_device(self, name: str, on: bool) -> None:
+        """Set a device's state wherever the robot is (tests, scenario setup); KeyError if
+        the home has no such device."""
+        with self._lock:
+            if name not in self._device_on:
+                raise KeyError(f"no device {name!r}; the home has {sorted(self._device_on)}")
+            if self._device_on[name] != on:
+                self._device_on[name] = on
+                self._renderer.set_static(self._static_mesh())
+                self._renderer.set_lamps(self._lamps_on())
+                log.info("sim: the %s is %s", name, "on" if on else "off")
+
     # --- manipulation --------------------------------------------------------------------
 
     def _find(self, key: str | int) -> SimObject | None:
@@ -378,8 +427,21 @@ class SimBackend(RobotBackend):
             self._held.x_m, self._held.y_m, self._held.z_m = float(p[0]), float(p[1]), float(p[2])
             self._held.yaw_rad = self._base.yaw_rad
 
+    def _lamps_on(self) -> list[tuple[tuple[float, float, float], float]]:
+        """The point lights of the devices that are on: a lamp's bulb in its shade, a ceiling
+        light just under its panel."""
+        out = []
+        for d in self._plan.devices:
+            if self._device_on[d.name]:
+                x, y, z = d.position_m
+                out.append(((x, y, z - 0.05), _LAMP_STRENGTH[d.kind]))
+        return out
+
     def _static_mesh(self) -> TriMesh:
-        return TriMesh.concat([self._structure, *(o.world_mesh() for o in self._objects if not o.held)])
+        devices = [home.device_mesh(d, self._device_on[d.name]) for d in self._plan.devices]
+        return TriMesh.concat(
+            [self._structure, *devices, *(o.world_mesh() for o in self._objects if not o.held)]
+        )
 
     def _moving_meshes(self) -> list[TriMesh]:
         """People and the carried object, each a separate world-frame mesh."""

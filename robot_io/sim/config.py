@@ -47,6 +47,7 @@ class SimConfig:
     goto_angular_radps: float = 1.0
     pick_reach_m: float = 0.8  # from the robot's edge to the object
     # world
+    devices_on: tuple[str, ...] = ()  # the devices (by name) switched on at the start
     people: int = 0
     seed: int = 0
     realtime: bool = True  # False: no thread; the caller steps the simulation
@@ -95,6 +96,9 @@ class SimConfig:
             raise SimConfigError(f"light_color_rgb must be in [0, 2] per channel, got {self.light_color_rgb}")
         if math.hypot(*self.light_direction) < 1e-6:
             raise SimConfigError("light_direction must not be the zero vector")
+        if isinstance(self.devices_on, str) or not all(isinstance(d, str) for d in self.devices_on):
+            raise SimConfigError(f"devices_on must be a list of device names, got {self.devices_on!r}")
+        object.__setattr__(self, "devices_on", tuple(self.devices_on))
         if not (isinstance(self.people, int) and 0 <= self.people <= 20):
             raise SimConfigError(f"people must be an integer in [0, 20], got {self.people!r}")
         if not isinstance(self.seed, int):

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..world import Area, Box, FloorPlan, Place
+from ..world import Area, Box, Device, FloorPlan, Place
 from .meshes import TriMesh, box
 
 ROOM_X_M = 5.95
@@ -82,6 +82,25 @@ PLACES = (
 )
 
 
+# What the robot can switch: a floor lamp at the couch's north end (its switch on its pole)
+# and a ceiling light over the kitchen and over the dining table (their switches on the walls
+# beside the robot's places there). All start off.
+DEVICES = (
+    Device(name="lamp", kind="lamp", position_m=(0.25, 2.75, 1.45),
+           switch_place=Place(name="lamp", x_m=1.05, y_m=2.9, yaw_rad=math.atan2(-0.15, -0.8)),
+           names=("floor lamp", "reading lamp", "standing lamp")),
+    Device(name="kitchen light", kind="light", position_m=(1.3, 4.3, 2.47),
+           switch_place=Place(name="kitchen", x_m=1.5, y_m=4.0, yaw_rad=_HALF_PI),
+           names=("kitchen lamp", "kitchen ceiling light")),
+    Device(name="dining light", kind="light", position_m=(4.3, 4.4, 2.47),
+           switch_place=Place(name="dining table", x_m=4.3, y_m=3.4, yaw_rad=_HALF_PI),
+           names=("dining room light", "dining lamp")),
+)  # fmt: skip
+#: The lamp's footprint, which the robot and people go round.
+LAMP_BASE_M = 0.3
+_LAMP_SHADE_RGB = {False: (214, 206, 186), True: (255, 238, 170)}
+_CEILING_LIGHT_RGB = {False: (205, 205, 200), True: (255, 246, 205)}
+
 # Where the scripted people like to stand (kept off the robot's places).
 PEOPLE_SPOTS: tuple[tuple[float, float], ...] = (
     (1.0, 3.6), (2.75, 4.2), (3.9, 2.5), (5.2, 2.3), (1.3, 0.45), (5.4, 3.3), (2.2, 2.9), (0.4, 3.4),
@@ -96,7 +115,31 @@ def floor_plan() -> FloorPlan:
         areas=AREAS,
         furniture=tuple(b for b, _ in FURNITURE),
         places=PLACES,
+        devices=DEVICES,
     )
+
+
+def device_footprints() -> tuple[Box, ...]:
+    """The devices that stand on the floor, as boxes to collide with (the lamp's base)."""
+    return tuple(
+        Box(name=d.name, semantic_class=d.kind, center_m=(d.position_m[0], d.position_m[1], 0.75),
+            size_m=(LAMP_BASE_M, LAMP_BASE_M, 1.5))
+        for d in DEVICES
+        if d.kind == "lamp"
+    )  # fmt: skip
+
+
+def device_mesh(device: Device, on: bool) -> TriMesh:
+    """A device as drawn: a floor lamp (base, pole, shade) or a ceiling light's panel, its
+    shade or panel bright when it is on."""
+    x, y, z = device.position_m
+    if device.kind == "lamp":
+        return TriMesh.concat([
+            box((x, y, 0.015), (LAMP_BASE_M, LAMP_BASE_M, 0.03), (40, 40, 42)),
+            box((x, y, (z - 0.12) / 2), (0.03, 0.03, z - 0.12), (60, 60, 62)),
+            box((x, y, z), (0.36, 0.36, 0.26), _LAMP_SHADE_RGB[on]),
+        ])  # fmt: skip
+    return box((x, y, z), (0.45, 0.45, 0.04), _CEILING_LIGHT_RGB[on])
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """GoTo for the simulated base: plan with A*, then follow the waypoints, then turn.
 
 The follower turns on the spot toward the next waypoint when it is far off, drives with a
-proportional heading correction otherwise, stops within 5 cm of the goal, and finally turns
-to the requested heading. It waits while a person stands right ahead, re-plans around people
+proportional heading correction otherwise, takes a waypoint as passed within 15 cm of it
+(5 cm where heading on from there would cut the corner into the plan's clearance), stops
+within 5 cm of the goal, and finally turns to the requested heading. It waits while a person stands right ahead, re-plans around people
 every 1.5 s of waiting, and gives up (status "blocked") when it bumps into furniture or a
 wall or has waited 15 s in all.
 """
@@ -86,7 +87,13 @@ class Navigator:
         dx, dy = tx - base.x_m, ty - base.y_m
         dist = math.hypot(dx, dy)
         last = len(self._path) == 1
-        if dist < (GOAL_TOLERANCE_M if last else WAYPOINT_TOLERANCE_M):
+        # a waypoint counts as reached near it, unless heading for the next one from here
+        # would cut the corner it turns round closer to furniture than the plan allows
+        if dist < GOAL_TOLERANCE_M or (
+            not last
+            and dist < WAYPOINT_TOLERANCE_M
+            and self._planner.line_free((base.x_m, base.y_m), self._path[1])
+        ):
             self._path.pop(0)
             base.linear_mps = 0.0
             return

@@ -27,6 +27,7 @@ except ImportError as exc:  # pragma: no cover - open3d is a required dependency
 _LIGHT = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])).astype(np.float32)
 _BACKGROUND = np.array([0.0, 0.0, 0.0], np.float32)
 _CHUNK_RAYS = 76_800  # one 320x240 image
+_LAMP_RGB = np.array([1.0, 0.86, 0.62], np.float32)  # a warm (about 3000 K) bulb
 _GLOSS = 0.35  # strength of the specular highlight on smooth-shaded (household) objects
 
 
@@ -161,7 +162,9 @@ class Renderer:
 
     ``light_intensity`` scales the room light (ambient + key light, not the headlight),
     ``light_color_rgb`` tints it per channel and ``light_direction`` points towards the key
-    light in the world frame; the defaults give the original shading exactly.
+    light in the world frame; the defaults give the original shading exactly. Lamps switched
+    on (:meth:`set_lamps`) add warm point lights: Lambertian, falling off with distance, no
+    shadows.
     """
 
     def __init__(
@@ -180,6 +183,7 @@ class Renderer:
         self._room_light = float(light_intensity)
         self._tint = np.asarray(light_color_rgb, np.float32)
         self._static = _Scene(static, light)
+        self._lamps: list[tuple[npt.NDArray[np.float32], float]] = []
         self._dirs_cache: dict[CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = {}
         self._cols_cache: dict[
             CameraIntrinsics, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]
@@ -188,6 +192,25 @@ class Renderer:
     def set_static(self, static: TriMesh) -> None:
         """Replace the static scene (after an object moved)."""
         self._static = _Scene(static, self._light)
+
+    def set_lamps(self, lamps: Sequence[tuple[tuple[float, float, float], float]]) -> None:
+        """The point lights that are on: (world position, strength at 1 m); () for none."""
+        self._lamps = [(np.asarray(pos, np.float32), float(strength)) for pos, strength in lamps]
+
+    def _lamp_light(
+        self, rays: npt.NDArray[np.float32], t: npt.NDArray[np.float32], nrm: npt.NDArray[np.float32]
+    ) -> npt.NDArray[np.float32]:
+        """The lamps' light at each ray's hit, (N,): two-sided Lambertian, strength / (1 + d^2)."""
+        hit = np.isfinite(t)
+        points = rays[:, :3] + np.where(hit, t, 0.0)[:, None] * rays[:, 3:]
+        light = np.zeros(len(t), np.float32)
+        for pos, strength in self._lamps:
+            v = pos - points
+            d2 = np.einsum("ij,ij->i", v, v) + np.float32(1e-6)
+            cos = np.abs(np.einsum("ij,ij->i", nrm, v)) / np.sqrt(d2)
+            light += np.float32(strength) * cos / (np.float32(1.0) + d2)
+        light[~hit] = 0.0
+        return light
 
     def _dirs_columns(
         self, k: CameraIntrinsics
@@ -266,7 +289,12 @@ class Renderer:
                         key[idx[smooth]] = np.abs(sn @ self._light)
                         glossy[idx[smooth]] = True
         head = np.abs(np.einsum("ij,ij->i", nrm, rays[:, 3:])) * inv_len
-        if self._room_light == 1.0 and np.all(self._tint == 1.0):
+        if self._lamps:  # warm light from the lamps that are on, on top of the room's
+            room = (0.25 + 0.45 * key) * np.float32(self._room_light)
+            lamp = self._lamp_light(rays, t, nrm)
+            lit = room[:, None] * self._tint + lamp[:, None] * _LAMP_RGB + (0.35 * head)[:, None]
+            rgb = (colors * np.minimum(lit, 1.0) * 255.0).astype(np.uint8)
+        elif self._room_light == 1.0 and np.all(self._tint == 1.0):
             shade = np.minimum(0.25 + 0.45 * key + 0.35 * head, 1.0) * 255.0
             rgb = (colors * shade[:, None]).astype(np.uint8)
         else:

@@ -46,6 +46,11 @@ def test_health_and_status(client):
     assert set(status["pose"]) == {"x_m", "y_m", "yaw_rad"}
     assert status["estop"] is False
     assert "frames_per_s" in status and "latency_ms" in status
+    assert status["devices"] == [  # what the simulated home can switch, all off at the start
+        {"name": "lamp", "kind": "lamp", "on": False},
+        {"name": "kitchen light", "kind": "light", "on": False},
+        {"name": "dining light", "kind": "light", "on": False},
+    ]
 
 
 @pytest.mark.parametrize(

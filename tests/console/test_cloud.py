@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from console.viewer.cloud import CloudEncoder
 from perception.geometry import depth_to_points
@@ -44,3 +45,32 @@ def test_large_clouds_are_downsampled_under_the_cap():
 def test_all_invalid_depth_gives_an_empty_cloud():
     cloud = CloudEncoder().encode(make_frame(np.full((12, 16), np.nan, np.float32)))
     assert cloud.points_in_camera.shape == (0, 3) and cloud.source_points == 0
+
+
+def test_the_3d_view_marks_the_devices_and_redraws_one_only_when_it_is_switched():
+    import viser
+
+    from console.viewer.scene import SceneView
+    from robot_io.sim import SimBackend
+    from tests.support import free_port
+
+    sim = SimBackend(realtime=False, image_size=(32, 24))
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        view = SceneView(server, sim.floor_plan)
+        view.update_devices(sim.devices())
+        assert {name: on for name, (on, _, _) in view.devices_shown.items()} == {
+            "lamp": False, "kitchen light": False, "dining light": False,
+        }  # fmt: skip
+        lamp_sphere = view.devices_shown["lamp"][1]
+        assert lamp_sphere.name == "/world/devices/lamp"
+        assert tuple(lamp_sphere.position) == pytest.approx(sim.floor_plan.device("lamp").position_m)
+        view.update_devices(sim.devices())  # nothing changed: nothing is sent again
+        assert view.devices_shown["lamp"][1] is lamp_sphere
+        sim.set_device("lamp", True)
+        kitchen = view.devices_shown["kitchen light"][1]
+        view.update_devices(sim.devices())
+        assert view.devices_shown["lamp"][0] is True and view.devices_shown["lamp"][1] is not lamp_sphere
+        assert view.devices_shown["kitchen light"][1] is kitchen
+    finally:
+        server.stop()

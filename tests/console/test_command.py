@@ -1185,3 +1185,61 @@ def test_an_answer_after_steps_is_asked_of_the_map_when_it_is_said(console):
     assert command(client, "what is on the coffee machine")["actions"][-1]["text"] == (
         "I know of nothing on the coffee machine."
     )
+
+
+def test_lamps_and_lights_are_switched_at_their_switch(console):
+    """ "switch on the lamp": the robot drives to the lamp's switch and switches it on (the
+    simulated home's ground truth says so); again, it says it is already on and does nothing;
+    "the light" of a home with two lights is asked about; a thing that is no device, or a
+    switching with no state said, is explained, not guessed."""
+    runtime, feature, client = console
+    sim = runtime.backend
+
+    def is_on(name):
+        return next(d.on for d in sim.devices() if d.name == name)
+
+    try:
+        body = command(client, "switch on the lamp")
+        assert body["cfr"] == 'CHANGE_OPERATIONAL_STATE(operational_state:"on",device:"the lamp")'
+        assert body["reply"] == "I will switch on the lamp."
+        assert [(a["step"], a["command"]) for a in body["actions"]] == [
+            ("go to lamp", "GoTo"), ("switch on the lamp", "SwitchDevice"), ("answer", "Say"),
+        ]  # fmt: skip
+        assert feature.executor.wait(60) and feature.executor.last_result == "done"
+        assert is_on("lamp") and sim.spoken[-1][1] == "The lamp is on now."
+        at = sim.floor_plan.device("lamp").switch_place
+        assert math.hypot(sim.pose.x_m - at.x_m, sim.pose.y_m - at.y_m) < 0.2
+
+        again = command(client, "turn the lamp on")
+        assert again["reply"] == "The lamp is already on."
+        assert [a["command"] for a in again["actions"]] == ["Say"]
+
+        ask = command(client, "switch on the light")
+        assert ask["dialogue_state"] == "ask"
+        assert ask["reply"] == "Which light do you mean: the kitchen light or the dining light?"
+        done = command(client, "the kitchen light")
+        assert [a["command"] for a in done["actions"]] == ["GoTo", "SwitchDevice", "Say"]
+        assert feature.executor.wait(60) and is_on("kitchen light") and not is_on("dining light")
+
+        off = command(client, "turn off the light in the kitchen")
+        assert [a["step"] for a in off["actions"]][-2:] == ["switch off the kitchen light", "answer"]
+        assert feature.executor.wait(60) and not is_on("kitchen light")
+
+        tv = command(client, "turn on the tv")
+        assert tv["reply"] == (
+            "Sorry, I cannot switch on the tv; I can switch the lamp, the kitchen light and the dining light."
+        )
+        vague = command(client, "switch the lamp")
+        assert vague["reply"] == "Sorry, I do not know whether to switch the lamp on or off."
+        assert command(client, "where is the lamp")["actions"][-1]["text"] == (
+            "The lamp is next to the couch, in the living room."
+        )
+        # the emergency stop holds the home as it holds the base
+        runtime.gate.engage_estop("test")
+        command(client, "switch off the lamp")
+        feature.executor.wait(30)
+        assert is_on("lamp")
+    finally:
+        runtime.gate.release_estop()
+        for d in sim.devices():  # the rest of the module sees the home as it was
+            sim.set_device(d.name, False)

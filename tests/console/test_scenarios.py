@@ -41,8 +41,8 @@ def _served_console():
 
 def test_the_default_script_spoken_end_to_end():
     """`hri scenario granny --json`: the five requests, said by espeak-ng and heard by
-    pocketsphinx. What the home cannot do (it has no lamp) is understood but not achieved, and
-    the thing it does not have (glasses) is said to be unknown, not placed somewhere."""
+    pocketsphinx. The lamp is switched on at its switch (the sim's ground truth says so), and
+    the thing the home does not have (glasses) is said to be unknown, not placed somewhere."""
     result = run_hri("scenario", "granny", "--json", timeout_s=400)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout.strip().splitlines()[-1])
@@ -51,11 +51,11 @@ def test_the_default_script_spoken_end_to_end():
     assert got == {
         "bring me the coffee mug": (["understood", "picked up", "delivered"], []),
         "where is the banana": (["understood", "told where"], []),
-        "switch on the lamp": (["understood"], []),
+        "switch on the lamp": (["understood", "switched"], []),
         "where are my glasses": (["said unknown"], []),
         "bring me the water bottle": (["understood", "picked up", "delivered"], []),
     }
-    assert (report["achievements"], report["max_achievements"], report["penalties"]) == (10, 11, 0)
+    assert (report["achievements"], report["max_achievements"], report["penalties"]) == (11, 11, 0)
     mug = next(t for t in report["tasks"] if t["target"] == "coffee mug")
     assert mug["heard"] == "bring me the coffee mug" and mug["picked_up"] == ["coffee mug"]
     assert any(
@@ -74,18 +74,24 @@ def test_wrong_things_are_penalised_by_the_ground_truth():
         tasks = [
             GrannyTask("where is the laptop", "find", "banana"),  # names the coffee table: wrong
             GrannyTask("where is my phone", "find", "phone"),  # the home has none
-            GrannyTask("turn on the tv", "device", "tv"),
+            GrannyTask("turn on the tv", "device", "tv"),  # the home has none
+            GrannyTask("turn on the kitchen light", "device", "lamp"),  # switches the wrong one
+            GrannyTask("switch off the lamp", "device", "lamp", state="off"),  # it is off already
             GrannyTask("bring me the banana", "bring", "coffee mug"),  # fetches the banana
         ]
         report = GrannyAnnie(runtime, feature, tasks=tasks, spoken=False).run()
     finally:
         runtime.stop()
     assert report.state == "done", report.error
-    laptop, phone, tv, banana = report.tasks
+    laptop, phone, tv, light, lamp, banana = report.tasks
     assert (laptop.achievements, laptop.penalties) == (["understood"], ["wrong place"])
     assert (phone.achievements, phone.penalties, phone.max_achievements) == (["said unknown"], [], 1)
-    assert (tv.achievements, tv.penalties) == (["understood"], [])
-    assert tv.reply.startswith("Sorry") and "no devices" in tv.note
+    assert (tv.achievements, tv.penalties, tv.max_achievements) == (["said unknown"], [], 1)
+    assert tv.reply.startswith("Sorry, I cannot switch on the tv")
+    assert (light.achievements, light.penalties) == ([], ["wrong device"])
+    assert "kitchen light" in light.note
+    assert (lamp.achievements, lamp.penalties) == (["understood", "switched"], [])
+    assert lamp.reply == "The lamp is already off."
     assert banana.picked_up == ["banana"]
     assert (banana.achievements, banana.penalties) == ([], ["wrong object"])
     # Granny took what she was handed: it is beside her on the couch, the hand is free

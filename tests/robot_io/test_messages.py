@@ -12,6 +12,7 @@ from robot_io.messages import (
     Pose2D,
     RgbdFrame,
     Say,
+    SwitchDevice,
     VelocityCommand,
 )
 
@@ -108,6 +109,10 @@ def test_laser_rejects_empty_and_bad_ranges():
 def test_commands_validate():
     with pytest.raises(MessageError):
         VelocityCommand(linear_mps=float("inf"), angular_radps=0.0)
+    with pytest.raises(MessageError, match="device must not be empty"):
+        SwitchDevice(device=" ", on=True)
+    with pytest.raises(MessageError, match="true or false"):
+        SwitchDevice(device="lamp", on="yes")  # type: ignore[arg-type]
     with pytest.raises(MessageError):
         Say(text="   ")
     with pytest.raises(MessageError):

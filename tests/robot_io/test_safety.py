@@ -8,7 +8,7 @@ exercised in tests/console/test_api.py.
 import pytest
 
 from robot_io.backend import RobotBackend
-from robot_io.messages import Command, GoTo, Say, Stop, VelocityCommand
+from robot_io.messages import Command, GoTo, Say, Stop, SwitchDevice, VelocityCommand
 from robot_io.safety import SafetyGate, SafetyLimits
 
 
@@ -83,6 +83,9 @@ def test_estop_latches_until_released(rig):
         assert result.applied == v(0.0, 0.0) and result.clipped
         assert result.reason == "emergency stop engaged"
     assert gate.send(GoTo(x_m=1.0, y_m=1.0)).applied is None
+    switch = gate.send(SwitchDevice(device="lamp", on=True))  # the home is not worked either
+    assert switch.applied is None and switch.reason == "emergency stop engaged"
+    assert not any(isinstance(c, SwitchDevice) for c in backend.received)
     assert gate.estop_engaged
     gate.release_estop()
     assert not gate.estop_engaged

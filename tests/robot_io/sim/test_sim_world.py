@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from perception.geometry import depth_to_points, transform_points
-from robot_io import LaserScan, Odometry, RgbdFrame, VelocityCommand, create_backend
-from robot_io.messages import Pose2D, Stop
+from robot_io import LaserScan, Odometry, RgbdFrame, VelocityCommand, create_backend, ros_msgs
+from robot_io.messages import Pose2D, Stop, SwitchDevice
 from robot_io.sim import SimBackend, SimConfig, SimConfigError
 
 
@@ -132,6 +132,7 @@ def test_deterministic_under_seed() -> None:
         ({"people": -1}, "people"),
         ({"depth_min_m": 5.0}, "depth_min_m"),
         ({"depth_noise_m": -0.1}, "depth_noise_m"),
+        ({"devices_on": "lamp"}, "devices_on must be a list"),
     ],
 )
 def test_bad_config_raises_a_clear_error(options: dict, match: str) -> None:
@@ -231,3 +232,44 @@ def test_an_object_handed_to_the_robot_rides_in_its_hand_and_can_be_put_down() -
     assert sim.place(on="couch")
     parcel = next(o for o in sim.objects() if o.name == "parcel")
     assert sim.holding is None and parcel.on == "couch" and not parcel.held
+
+
+def test_a_device_is_switched_only_from_its_switch_and_a_lamp_lights_the_room() -> None:
+    """The lamp by the couch: out of reach it is refused (and stays off); at its switch it goes
+    on, its shade and the wall beside it get brighter in the camera, and the ground truth says
+    it is on. The command travels to a robot agent as JSON on hri/command unchanged."""
+    sim = SimBackend(realtime=False, people=0, image_size=(160, 120), camera_pitch_deg=0.0)
+    assert [(d.name, d.kind, d.on) for d in sim.devices()] == [
+        ("lamp", "lamp", False), ("kitchen light", "light", False), ("dining light", "light", False),
+    ]  # fmt: skip
+    refused = sim.send(SwitchDevice(device="lamp", on=True))  # from the start pose, 3 m away
+    assert isinstance(refused, Stop) and "out of reach" in refused.reason
+    assert isinstance(sim.send(SwitchDevice(device="tv", on=True)), Stop)
+    lamp = sim.floor_plan.device("the lamp")
+    assert lamp is not None
+    at = lamp.switch_place
+    sim.set_pose(Pose2D(x_m=at.x_m + 0.3, y_m=at.y_m - 0.1, yaw_rad=math.pi * 0.8))  # the lamp in view
+    dark = sim.render_rgbd()
+    assert sim.send(SwitchDevice(device="lamp", on=True)) == SwitchDevice(device="lamp", on=True)
+    lit = sim.render_rgbd()
+    assert next(d for d in sim.devices() if d.name == "lamp").on
+    brighter = lit.rgb.astype(int).sum(axis=2) - dark.rgb.astype(int).sum(axis=2)
+    assert brighter.min() >= 0 and (brighter > 30).mean() > 0.05, (brighter > 30).mean()
+    np.testing.assert_array_equal(lit.depth_m, dark.depth_m)  # light, not geometry
+    assert sim.send(SwitchDevice(device="lamp", on=False)) == SwitchDevice(device="lamp", on=False)
+    np.testing.assert_array_equal(sim.render_rgbd().rgb, dark.rgb)  # off again: as before
+    # over the network: the same command comes out of the robot agent's decoder
+    (message,) = ros_msgs.command_messages(SwitchDevice(device="lamp", on=True), stamp_s=0.0)
+    assert message.topic == ros_msgs.TOPIC_COMMAND
+    assert ros_msgs.command_from_ros(message.topic, message.msg) == SwitchDevice(device="lamp", on=True)
+    # the lamp's foot is in the way: driving into it bumps, and the base stops short of it
+    sim.set_pose(Pose2D(x_m=0.9, y_m=2.75, yaw_rad=math.pi))
+    sim.connect()
+    sim.send(VelocityCommand(linear_mps=0.3, angular_radps=0.0))
+    for _ in range(150):
+        sim.step(0.02)
+    assert sim.bumped and sim.pose.x_m > 0.25 + 0.15 + 0.2
+    # switched on from the start
+    assert next(d for d in SimBackend(realtime=False, devices_on=("lamp",)).devices() if d.on).name == "lamp"
+    with pytest.raises(SimConfigError, match="no device"):
+        SimBackend(realtime=False, devices_on=("tv",))
