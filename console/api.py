@@ -103,8 +103,11 @@ def create_api(runtime: ConsoleRuntime, *, token: str, viser_port: int | None = 
 
     @app.get("/api/ui-config")
     def ui_config() -> dict[str, Any]:
-        """What the operator page needs to find the 3D view."""
-        return {"viser_port": viser_port, "limits": runtime.gate.limits.__dict__}
+        """What the operator page needs: where the 3D view is, the speed limits, and the rooms
+        of the floor plan (suggested names for room labels)."""
+        plan = runtime.backend.floor_plan
+        rooms = sorted({a.name for a in plan.areas}) if plan is not None else []
+        return {"viser_port": viser_port, "limits": runtime.gate.limits.__dict__, "rooms": rooms}
 
     @app.post("/api/teleop", dependencies=authorized)
     def teleop(body: TeleopRequest) -> TeleopResponse:

@@ -147,6 +147,10 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .people_feature import people_features
 
     features += people_features(runtime, options)  # people tracks, faces, enrolment (issue 7)
+    from .room_labels import RoomLabelFeature
+
+    # the operator labels the camera's frames with the room they show, for `hri scene train`
+    features.append(RoomLabelFeature(Path(getattr(options, "data_dir", None) or default_data_dir())))
     from .registration_feature import RegistrationFeature
 
     features.append(RegistrationFeature())  # POST /api/register, models in the 3D view (issue 6)

@@ -32,6 +32,27 @@ async function post(path, body) {
   return response.json();
 }
 
+// POST with the token: the response's status and JSON body (null after a 401, which asks for the token).
+async function postJson(path, body) {
+  const response = await fetch(path, {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    body: JSON.stringify(body),
+  });
+  if (response.status === 401) { askToken(); return null; }
+  return { ok: response.ok, status: response.status, body: await response.json().catch(() => ({})) };
+}
+
+// Save a response's body as a file the browser downloads.
+async function saveAs(response, filename) {
+  const url = URL.createObjectURL(await response.blob());
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
 function velocityFor(dir) {
   const v = parseFloat($("speed").value), w = parseFloat($("turn").value);
   return { forward: [v, 0], back: [-v, 0], left: [0, w], right: [0, -w], stop: [0, 0] }[dir];
@@ -219,12 +240,7 @@ async function download(format) {
     { headers: { Authorization: `Bearer ${token}` } });
   if (response.status === 401) { askToken(); return; }
   if (!response.ok) { $("retrain-state").textContent = `export failed: HTTP ${response.status}`; return; }
-  const url = URL.createObjectURL(await response.blob());
-  const a = document.createElement("a");
-  a.href = url;
-  a.download = format === "jsonl" ? "command-labels.jsonl" : "command-labels-huric.zip";
-  a.click();
-  setTimeout(() => URL.revokeObjectURL(url), 1000);
+  await saveAs(response, format === "jsonl" ? "command-labels.jsonl" : "command-labels-huric.zip");
 }
 $("retrain").addEventListener("click", async () => {
   const response = await fetch("/api/nlu/retrain", { method: "POST", headers: { Authorization: `Bearer ${token}` } });
@@ -324,6 +340,7 @@ function showStatus(s) {
   $("asr-lm").textContent = lm ? ` (the recogniser expects ${lm.label_sentences} labelled sentence${lm.label_sentences === 1 ? "" : "s"})` : "";
   if (s.dialogue) showRetrain(s.dialogue.retrain);
   showScenario(s.scenario);
+  showRoomLabels(s.room_labels);
   for (const e of (s.dialogue && s.dialogue.log) || []) {
     if (e.seq !== undefined) addExchange(e.seq, e.text, e.cfr, e.reply, e.source);
   }
@@ -335,6 +352,39 @@ function showStatus(s) {
   link.className = `pill ${s.connected ? "up" : "down"}`;
 }
 
+// Room labels: the camera's frames kept as the room named, from Label to Stop (room_labels in the status).
+$("room-start").addEventListener("click", async () => {
+  const r = await postJson("/api/annotations/rooms", { room: $("room-name").value });
+  if (!r) return;
+  if (!r.ok) { $("room-state").textContent = `not labelling: ${r.body.detail || r.status}`; return; }
+  showRoomLabels(r.body);
+});
+$("room-stop").addEventListener("click", () => post("/api/annotations/rooms", { room: null }));
+$("export-rooms").addEventListener("click", async (e) => {
+  e.preventDefault();
+  const response = await fetch("/api/annotations/rooms/export", { headers: { Authorization: `Bearer ${token}` } });
+  if (response.status === 401) { askToken(); return; }
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({}));
+    $("room-state").textContent = `not exported: ${body.detail || response.status}`;
+    return;
+  }
+  await saveAs(response, "room-labels.zip");
+});
+
+function showRoomLabels(r) {
+  if (!r) return;
+  $("room-count").textContent = String(r.count);
+  const labelling = r.labelling !== null && r.labelling !== undefined;
+  $("room-start").hidden = labelling;
+  $("room-stop").hidden = !labelling;
+  $("room-name").disabled = labelling;
+  const rooms = Object.entries(r.by_room || {}).map(([room, n]) => `${room} ${n}`).join(", ");
+  if (labelling) $("room-state").textContent = `labelling as ${r.labelling}: ${r.frames} frame${r.frames === 1 ? "" : "s"}`;
+  else if (r.error) $("room-state").textContent = `stopped: ${r.error}`;
+  else $("room-state").textContent = rooms ? `labelled: ${rooms}` : "";
+}
+
 // The use case: started here, followed through the status (scenario), its table fetched when a
 // request has been scored.
 let scenarioShown = -1;
@@ -344,16 +394,11 @@ $("scenario-name").addEventListener("change", () => {
 });
 $("scenario-start").addEventListener("click", async () => {
   scenarioName = $("scenario-name").value;
-  const response = await fetch(`/api/scenarios/${scenarioName}`, {
-    method: "POST",
-    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
-    body: JSON.stringify({ spoken: $("scenario-spoken").checked }),
-  });
-  if (response.status === 401) { askToken(); return; }
-  const body = await response.json().catch(() => ({}));
-  if (!response.ok) { $("scenario-state").textContent = `not started: ${body.detail || response.status}`; return; }
+  const r = await postJson(`/api/scenarios/${scenarioName}`, { spoken: $("scenario-spoken").checked });
+  if (!r) return;
+  if (!r.ok) { $("scenario-state").textContent = `not started: ${r.body.detail || r.status}`; return; }
   scenarioShown = -1;
-  showScenario({ ...body, done: 0, of: null });
+  showScenario({ ...r.body, done: 0, of: null });
 });
 $("scenario-cancel").addEventListener("click", () => post(`/api/scenarios/${scenarioName}/cancel`, {}));
 
@@ -447,6 +492,11 @@ async function start() {
   const config = await (await fetch("/api/ui-config")).json();
   if (config.viser_port) {
     $("view").src = `${location.protocol}//${location.hostname}:${config.viser_port}/`;
+  }
+  for (const room of config.rooms || []) {  // suggestions for room labels: the floor plan's areas
+    const option = document.createElement("option");
+    option.value = room;
+    $("room-names").append(option);
   }
   if (config.limits) {
     $("speed").max = config.limits.max_linear_mps;

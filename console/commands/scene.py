@@ -274,3 +274,87 @@ def sweep(
     typer.echo(json.dumps({k: v for k, v in result["summary"].items() if k == "error_reduction"}))
     if any(result.get("not_done", {}).values()):
         typer.echo(f"not done (time limit): {json.dumps(result['not_done'])}")
+
+
+labels_app = typer.Typer(
+    help="Frames the operator labelled with the room they show (the page's Room labels): list "
+    "the ranges, delete one, export them as a dataset for 'hri scene train --data'.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(labels_app, name="labels")
+
+DataDirOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--data-dir", help="The console's data dir (default: $HRI_DATA_DIR, else ~/.local/share/hri-console)."
+    ),
+]
+
+
+@contextmanager
+def _room_store(data_dir: Path | None) -> Iterator[Any]:
+    from ..annotations import DB_NAME
+    from ..auth import default_data_dir
+    from ..room_labels import FRAMES_DIR, RoomLabelError, RoomLabelStore
+
+    root = data_dir if data_dir is not None else default_data_dir()
+    if not (root / DB_NAME).is_file():
+        raise _fail(f"no labels at {root} (the console keeps them there once a room is labelled)")
+    try:
+        store = RoomLabelStore(root / DB_NAME, root / FRAMES_DIR)
+    except RoomLabelError as exc:
+        raise _fail(str(exc)) from None
+    try:
+        yield store
+    finally:
+        store.close()
+
+
+@labels_app.command("list")
+def list_labels(
+    data_dir: DataDirOpt = None,
+    json_output: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Each labelled range of frames: its room, how many frames, when."""
+    import time
+
+    with _room_store(data_dir) as store:
+        ranges, by_room = store.sequences(), store.by_room()
+    if json_output:
+        typer.echo(json.dumps({"sequences": ranges, "by_room": by_room}))
+        return
+    for r in ranges:
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(r["first_stamp_s"]))
+        span = r["last_stamp_s"] - r["first_stamp_s"]
+        typer.echo(f"{r['sequence']}  {r['room']:<16} {r['frames']:>5} frames  from {when}, {span:.0f} s")
+    typer.echo(", ".join(f"{room}: {n}" for room, n in by_room.items()) or "no labelled frames")
+
+
+@labels_app.command("delete")
+def delete_labels(
+    sequence: Annotated[str, typer.Argument(help="The range's sequence name (see 'list').")],
+    data_dir: DataDirOpt = None,
+) -> None:
+    """Forget a labelled range and its images."""
+    with _room_store(data_dir) as store:
+        n = store.delete_sequence(sequence)
+    if not n:
+        raise _fail(f"no labelled range {sequence!r}")
+    typer.echo(f"deleted {n} frames of {sequence}")
+
+
+@labels_app.command("export")
+def export_labels(
+    out: Annotated[Path, typer.Option(help="Folder to write the dataset to (must not hold one yet).")],
+    data_dir: DataDirOpt = None,
+) -> None:
+    """Write the labelled frames as a scene dataset (labels.csv, intrinsics.json, the images)."""
+    from ..room_labels import RoomLabelError
+
+    with _room_store(data_dir) as store:
+        try:
+            n = store.export(out)
+        except RoomLabelError as exc:
+            raise _fail(str(exc)) from None
+    typer.echo(f"{n} frames written to {out}: hri scene train --data {out} --out MODEL.npz")

@@ -366,6 +366,40 @@ def test_push_to_talk_in_the_page_is_heard_and_done(console, tmp_path):
     assert "the book" in reply and "BEING_LOCATED" in cfr, (heard, reply, cfr)
 
 
+def test_the_operator_labels_a_room_and_downloads_the_frames(console, tmp_path):
+    """Room labels: the floor plan's rooms are suggested, Label keeps the camera's frames as
+    the room named, Stop ends the range, and the download is a dataset the trainer reads."""
+    import zipfile
+
+    from perception.scene.dataset import load_dataset
+
+    with _page(console, accept_downloads=True) as (page, errors):
+        suggested = page.locator("#room-names option").evaluate_all("os => os.map(o => o.value)")
+        assert suggested == ["dining", "kitchen", "living room"]
+        page.locator("#room-name").fill("living room")
+        page.locator("#room-start").click()
+        page.wait_for_function(
+            "/labelling as living room: [2-9]/.test(document.getElementById('room-state').textContent)",
+            timeout=30_000,
+        )
+        assert page.locator("#room-start").is_hidden() and page.locator("#room-name").is_disabled()
+        page.locator("#room-stop").click()
+        page.wait_for_function(
+            "document.getElementById('room-state').textContent.startsWith('labelled: living room ')",
+            timeout=15_000,
+        )
+        count = int(page.locator("#room-count").text_content())
+        assert count >= 2
+        with page.expect_download() as download:
+            page.locator("#export-rooms").click()
+        archive = tmp_path / "room-labels.zip"
+        download.value.save_as(archive)
+    assert not errors, errors
+    zipfile.ZipFile(archive).extractall(tmp_path / "out")
+    dataset = load_dataset(tmp_path / "out" / "room-labels")
+    assert dataset.classes == ("living room",) and len(dataset) == count
+
+
 def test_the_operator_runs_the_granny_annie_use_case_from_the_page(console):
     """Run Granny Annie (typed, to leave the CPU to the sim): the page follows the run through
     the status, lists each request with its score as it is scored, and Cancel stops it (during
