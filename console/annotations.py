@@ -106,6 +106,17 @@ def _entity_of(d: dict[str, Any]) -> Entity:
     return Entity(str(d["id"]), str(d["type"]), tuple(d.get("names") or ()), tuple(pos) if pos else None)
 
 
+def connect_labels_db(path: Path | str, schema: str) -> sqlite3.Connection:
+    """The labels' SQLite file, opened for any thread, in WAL mode with every commit on disk
+    (a label is on disk when it is acknowledged), with `schema` made. sqlite3.DatabaseError if
+    the file is not a database."""
+    conn = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("PRAGMA synchronous=FULL")
+    conn.executescript(schema)
+    return conn
+
+
 class AnnotationStore:
     """The SQLite file of command labels. Thread-safe; every call that writes commits."""
 
@@ -117,10 +128,7 @@ class AnnotationStore:
                 os.close(os.open(self.path, os.O_CREAT | os.O_WRONLY, 0o600))
         self._lock = threading.Lock()
         try:
-            self._conn = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
-            self._conn.execute("PRAGMA journal_mode=WAL")
-            self._conn.execute("PRAGMA synchronous=FULL")  # a label is on disk when it is acknowledged
-            self._conn.executescript(_SCHEMA)
+            self._conn = connect_labels_db(path, _SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise AnnotationError(f"{path}: not an annotations database ({exc})") from None
 

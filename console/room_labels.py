@@ -36,7 +36,7 @@ from pydantic import BaseModel, Field
 
 from robot_io.messages import CameraIntrinsics, RgbdFrame
 
-from .annotations import DB_NAME
+from .annotations import DB_NAME, connect_labels_db
 from .features import Feature
 
 if TYPE_CHECKING:
@@ -96,10 +96,7 @@ class RoomLabelStore:
         if str(db_path) != ":memory:":
             Path(db_path).parent.mkdir(parents=True, exist_ok=True)
         try:
-            self._conn = sqlite3.connect(str(db_path), check_same_thread=False, isolation_level=None)
-            self._conn.execute("PRAGMA journal_mode=WAL")
-            self._conn.execute("PRAGMA synchronous=FULL")
-            self._conn.executescript(_SCHEMA)
+            self._conn = connect_labels_db(db_path, _SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise RoomLabelError(f"{db_path}: not an annotations database ({exc})") from None
 
