@@ -314,7 +314,11 @@ def fit_classifier(
     except ValueError:
         folds = []
     for train, test in folds:
-        if len(np.unique(y[train])) < 2:
+        # a fold that holds out every frame of a class cannot score it: its out-of-fold scores
+        # would teach the calibration that the right class is never the best one (on a dataset
+        # of one block per class, as one labelled range per room gives, every class was then
+        # predicted as another: 0% on its own training frames)
+        if len(np.unique(y[train])) < 2 or not set(np.unique(y[test])) <= set(np.unique(y[train])):
             folds = []
             break
         raw = _fit_raw(xf[train], y[train], len(cls), p)

@@ -44,6 +44,21 @@ def test_calibrated_classifier_learns_and_gives_probabilities(kind: str) -> None
     assert abs(conf.mean() - right.mean()) < 0.08
 
 
+def test_one_block_per_class_calibrates_on_the_training_scores_not_against_them() -> None:
+    """One labelled range per room (the console's room labels) is one CV block per class: no
+    fold can score a class it held out entirely, so the calibration must not learn from such
+    folds. It did, and every class came out as another (0% on its own training frames)."""
+    x, y = blobs(90, 3)
+    order = np.argsort(y, kind="stable")
+    x, y = x[order], [y[i] for i in order]
+    groups = np.unique(y, return_inverse=True)[1]  # the blocks are the classes
+    clf = fit_classifier(x, y, groups=groups)
+    xt, yt = blobs(90, 4)
+    assert np.mean(np.array(clf.predict(x)) == np.array(y)) > 0.9
+    assert np.mean(np.array(clf.predict(xt)) == np.array(yt)) > 0.75  # chance: 0.33
+    assert clf.cv_accuracy is None  # no honest cross-validation was possible
+
+
 def test_missing_class_in_training_and_single_class_error() -> None:
     x, y = blobs(120, 2)
     clf = fit_classifier(x, y, groups=np.arange(120) // 30, classes=("a", "b", "c", "d"))
