@@ -45,7 +45,7 @@ def _label(client, feature, room, frames):
     return started.json()
 
 
-def test_the_operator_labels_two_rooms_and_exports_a_dataset(console, tmp_path):
+def test_the_operator_labels_three_rooms_and_trains_on_the_export(console, tmp_path):
     runtime, feature, client = console
     sim = runtime.backend
     assert client.post("/api/annotations/rooms", json={"room": "kitchen"}).status_code == 401
@@ -61,18 +61,23 @@ def test_the_operator_labels_two_rooms_and_exports_a_dataset(console, tmp_path):
     sim.set_pose(Pose2D(x_m=kitchen.x_m, y_m=kitchen.y_m, yaw_rad=kitchen.yaw_rad))
     time.sleep(0.3)  # the frames of the move stay out: the range ends when the next begins
     _label(client, feature, "kitchen", 3)
+    dining = sim.floor_plan.place("dining")
+    sim.set_pose(Pose2D(x_m=dining.x_m, y_m=dining.y_m, yaw_rad=dining.yaw_rad))
+    time.sleep(0.3)
+    _label(client, feature, "dining", 3)
     stopped = client.post("/api/annotations/rooms", json={"room": None}, headers=AUTH).json()
     assert stopped["labelling"] is None
     count = stopped["count"]
     time.sleep(0.5)
     assert feature.store.count() == count  # nothing is kept after Stop
     status = client.get("/api/status").json()["room_labels"]
-    assert status["by_room"].keys() == {"kitchen", "living room"} and status["count"] == count
+    assert status["by_room"].keys() == {"dining", "kitchen", "living room"} and status["count"] == count
 
     listed = client.get("/api/annotations/rooms", headers=AUTH).json()
     assert [(r["room"], r["frames"] >= 3) for r in listed["sequences"]] == [
         ("living room", True),
         ("kitchen", True),
+        ("dining", True),
     ]
     assert sum(r["frames"] for r in listed["sequences"]) == count
 
@@ -81,7 +86,7 @@ def test_the_operator_labels_two_rooms_and_exports_a_dataset(console, tmp_path):
     assert download.status_code == 200 and download.headers["content-type"] == "application/zip"
     zipfile.ZipFile(io.BytesIO(download.content)).extractall(tmp_path / "unzipped")
     dataset = load_dataset(tmp_path / "unzipped" / "room-labels")
-    assert dataset.classes == ("kitchen", "living room") and len(dataset) == count
+    assert dataset.classes == ("dining", "kitchen", "living room") and len(dataset) == count
     assert {s.sequence for s in dataset.samples} == {r["sequence"] for r in listed["sequences"]}
     assert dataset.intrinsics == sim.intrinsics
     import cv2
@@ -90,6 +95,17 @@ def test_the_operator_labels_two_rooms_and_exports_a_dataset(console, tmp_path):
     rgb = cv2.imread(str(first.rgb_path))
     depth = cv2.imread(str(first.depth_path), cv2.IMREAD_UNCHANGED)
     assert rgb.shape == (48, 64, 3) and depth.dtype == np.uint16 and depth.max() > 0
+
+    # the trainer reads it back, and the model knows the rooms it was shown (a calibration
+    # fold holding out a whole room once made every room come out as another: 0%)
+    model = tmp_path / "rooms.npz"
+    # (a handful of 64x48 frames: a global descriptor, too few local features for a dictionary)
+    trained = run_hri(
+        "scene", "train", "--data", str(dataset.root), "--out", str(model), "--descriptor", "rgb-cnn192"
+    )
+    assert trained.returncode == 0, trained.stderr[-2000:]
+    scored = run_hri("scene", "eval", "--model", str(model), "--data", str(dataset.root), "--json")
+    assert json.loads(scored.stdout.strip().splitlines()[-1])["accuracy"] > 0.8
 
     # what was acknowledged is on disk: a store opened afresh on the files has every frame
     again = RoomLabelStore(tmp_path / "annotations.sqlite", tmp_path / "room_frames")
@@ -102,7 +118,7 @@ def test_the_operator_labels_two_rooms_and_exports_a_dataset(console, tmp_path):
     assert deleted["deleted"] == listed["sequences"][0]["frames"]
     assert not (tmp_path / "room_frames" / living_range).exists()
     assert client.delete("/api/annotations/rooms/nope", headers=AUTH).status_code == 404
-    assert feature.store.by_room().keys() == {"kitchen"}
+    assert feature.store.by_room().keys() == {"dining", "kitchen"}
 
 
 def test_a_full_store_stops_labelling_and_says_why(console, monkeypatch):
