@@ -152,6 +152,8 @@ class TaskExecutor:
                 x, y, yaw0 = start
                 yaw = math.atan2(math.sin(yaw0 + angle), math.cos(yaw0 + angle))
                 plan.steps.append(Step(f"turn {direction}", GoTo(x_m=x, y_m=y, yaw_rad=yaw)))
+        elif (state := self._device_state(frame)) is not None:  # "is the lamp on"
+            plan.answer, plan.nothing_to_do = state, True
         elif name == "Being_located" and frame.mood == "statement":
             plan.answer = self._check_statement(by_element)
         elif name == "Being_located" and _asks_what(frame.get("Theme")) and by_element.get("Location"):
@@ -296,16 +298,28 @@ class TaskExecutor:
 
     def _switch(self, plan: Plan, frame: CommandFrame, device: Grounding) -> None:
         """ "switch on the lamp": go to its switch and switch it (already on: said so); "the
-        light" with two lights: asked which; a thing that is no device: the devices it can."""
+        light" with two lights: asked which, "all the lights" / "the lights": each in turn; a
+        thing that is no device: the devices it can."""
         devices = [e for e in self._world.entities() if e.id.startswith("device:")]
         tied = (
             [e for e, _ in device.candidates if e.id.startswith("device:")] if device.entity is None else []
         )
-        if len(tied) > 1:
+        last = device.text.split()[-1].lower() if device.text.split() else ""
+        every = re.search(r"\b(?:all|both|every)\b", device.text, re.I) is not None or (
+            last.endswith("s") and phrase_head(device.text) == last[:-1]  # a plural: "the lights"
+        )
+        if len(tied) > 1 and not every:
             plan.problem = f"Which {_head_noun(device.text)} do you mean: {_either(tied)}?"
             plan.ask = device.element
             return
-        entity = _entity(device)
+        head = phrase_head(device.text)
+        if every:  # every device the head noun names, however the phrase was grounded
+            tied = [
+                e
+                for e in devices
+                if e.type == head or any(phrase_head(r) == head for r in e.lexical_references)
+            ]
+        entity = _entity(device) if len(tied) < 2 else tied[0]
         if entity is None or not entity.id.startswith("device:"):
             can = (
                 f"; I can switch {_either_words([_name_of(e) for e in devices], 'and')}"
@@ -314,20 +328,50 @@ class TaskExecutor:
             )
             plan.problem = f"I cannot {describe(frame)}{can}"
             return
-        name = entity.id.removeprefix("device:")
+        targets = tied if len(tied) > 1 else [entity]
+        names = _either_words([_name_of(e) for e in targets], "and")
         said = (frame.get("Operational_state") or "").lower().split()
         wanted = {"on": True, "off": False}.get(said[-1] if said else "")
         if wanted is None:
-            plan.problem = f"I do not know whether to switch the {name} on or off"
+            plan.problem = f"I do not know whether to switch {names} on or off"
             return
-        state = "on" if wanted else "off"
-        if self._world.device_on(entity) is wanted and not plan.steps:
-            plan.answer, plan.nothing_to_do = f"The {name} is already {state}.", True
+        state, be = ("on" if wanted else "off"), ("are" if len(targets) > 1 else "is")
+        todo = [e for e in targets if self._world.device_on(e) is not wanted]
+        if not todo and not plan.steps:
+            plan.answer, plan.nothing_to_do = f"{_capital(names)} {be} already {state}.", True
             return
-        if self._go(plan, replace(device, entity=entity, status="grounded"), "go to") is None:
-            return
-        plan.steps.append(Step(f"switch {state} the {name}", SwitchDevice(device=name, on=wanted)))
-        plan.answer = f"The {name} is {state} now."
+        for each in todo:
+            named = replace(device, text=_name_of(each), entity=each, status="grounded", unknown_words=())
+            if self._go(plan, named, "go to") is None:
+                return
+            name = each.id.removeprefix("device:")
+            plan.steps.append(Step(f"switch {state} the {name}", SwitchDevice(device=name, on=wanted)))
+        plan.answer = f"{_capital(names)} {be} {state} now."
+
+    def _device_state(self, frame: CommandFrame) -> str | None:
+        """ "is the lamp on", "check if the lamp is on", "are the lights off": the answer from
+        the devices' states; None where the frame asks no such thing (or of no device)."""
+        if frame.frame == "Being_located" and frame.mood != "statement":
+            words = (frame.get("Theme") or "").split()
+            said, state = " ".join(words[:-1]), (words[-1].lower() if words else "")
+        elif frame.frame == "Inspecting":
+            said = frame.get("Ground") or ""
+            state = ((frame.get("Desired_state") or "").lower().split() or [""])[-1]
+        else:
+            return None
+        if state not in ("on", "off") or not said.strip():
+            return None
+        devices = [e for e in self._world.entities() if e.id.startswith("device:")]
+        grounding = ground_element("Device", said, devices)
+        named = [grounding.entity] if grounding.entity is not None else [e for e, _ in grounding.candidates]
+        states = [(e, self._world.device_on(e)) for e in named]
+        if not states or any(on is None for _, on in states):
+            return None
+        wanted = state == "on"
+        parts = [f"{_name_of(e)} is {'on' if on else 'off'}" for e, on in states]
+        yes = "Yes, " if all(on is wanted for _, on in states) else ""
+        yes = "No, " if all(on is not wanted for _, on in states) else yes
+        return _capital(yes + _either_words(parts, "and")) + "."
 
     def _move(self, plan: Plan, frame: CommandFrame) -> None:
         """A move without a goal: "move forward 2 meters", "go back", "come back" (to the

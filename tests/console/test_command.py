@@ -1225,6 +1225,23 @@ def test_lamps_and_lights_are_switched_at_their_switch(console):
         assert [a["step"] for a in off["actions"]][-2:] == ["switch off the kitchen light", "answer"]
         assert feature.executor.wait(60) and not is_on("kitchen light")
 
+        # a question about a device is answered from its state, with nothing done
+        asked = command(client, "is the lamp on")
+        assert asked["reply"] == "Yes, the lamp is on." and [a["command"] for a in asked["actions"]] == [
+            "Say"
+        ]
+        assert command(client, "check if the kitchen light is on")["reply"] == "No, the kitchen light is off."
+        # "all the lights": each in turn
+        every = command(client, "turn on all the lights")
+        assert [a["step"] for a in every["actions"] if a["command"] == "SwitchDevice"] == [
+            "switch on the kitchen light", "switch on the dining light",
+        ]  # fmt: skip
+        assert feature.executor.wait(90) and is_on("kitchen light") and is_on("dining light")
+        assert sim.spoken[-1][1] == "The kitchen light and the dining light are on now."
+        assert command(client, "are the lights on")["reply"] == (
+            "Yes, the kitchen light is on and the dining light is on."
+        )
+
         tv = command(client, "turn on the tv")
         assert tv["reply"] == (
             "Sorry, I cannot switch on the tv; I can switch the lamp, the kitchen light and the dining light."
