@@ -10,6 +10,11 @@ persisted in ``<data dir>/semantic_map.sqlite`` (restored at start). It serves
 class, probability and history in the "Semantic map" panel, which also lists each class's
 best location. Map objects are entities for grounding spoken commands ("where is the mug?").
 
+The operator corrects an object's class: click it, then **Relabel** in the 3D view's "Map
+labels" controls (a tab that has the token), or ``POST /api/map/objects/{id}/class {"class"}``
+(token). The map keeps the detector's class too (``detected_as``), so the detector's next
+sightings raise the corrected object rather than validating a new one at the same spot.
+
 Opt-in (it costs more than 30 ms per frame with real models): ``HRI_MAP=detector|rgs|cpc|
 sliding`` (or a ``map_method`` field of the console options); ``HRI_MAP_DETECTOR=yolo|
 ground-truth`` picks the detector method's boxes (ground truth: sim oracle).
@@ -19,11 +24,14 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from pydantic import BaseModel, Field
 
 from robot_io.messages import Observation, RgbdFrame
 
@@ -38,10 +46,19 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+#: an object class as an operator types it: a few words ("mug", "coffee can", "t-shirt")
+_CLASS = re.compile(r"^[a-z0-9][a-z0-9 \-]{0,39}$")
+
 MAP_ENV = "HRI_MAP"
 DETECTOR_ENV = "HRI_MAP_DETECTOR"
 BOXES_ENV = "HRI_MAP_BOXES"  # detector method: "verify" (--verify-boxes) or "relabel" (--relabel-boxes)
 DB_NAME = "semantic_map.sqlite"
+
+
+class ClassBody(BaseModel):
+    """``POST /api/map/objects/{id}/class``: the operator's class for the object."""
+
+    semantic_class: str = Field(alias="class", max_length=200)
 
 
 class MapFeature(Feature):
@@ -64,6 +81,7 @@ class MapFeature(Feature):
         self.last_hypotheses = 0
         self.version = 0  # bumped whenever the map changed
         self.now_s = 0.0
+        self.selected_id: int | None = None  # the object last clicked in the 3D view
 
     def process(self, observation: Observation) -> None:
         if not isinstance(observation, RgbdFrame):
@@ -137,6 +155,16 @@ class MapFeature(Feature):
                 raise HTTPException(404, f"no map object {object_id}")
             return {"id": object_id, "history": [e.__dict__ for e in events]}
 
+        @router.post("/api/map/objects/{object_id}/class", dependencies=[Depends(require_token)])
+        def relabel(object_id: int, body: ClassBody) -> dict[str, Any]:
+            """The operator's class for a map object; the detector's is kept as detected_as."""
+            try:
+                return self.relabel(object_id, body.semantic_class)
+            except KeyError:
+                raise HTTPException(404, f"no map object {object_id}") from None
+            except ValueError as exc:
+                raise HTTPException(422, str(exc)) from None
+
         @router.post("/api/map/clear", dependencies=[Depends(require_token)])
         def clear() -> dict[str, Any]:
             self.map.clear()
@@ -146,8 +174,29 @@ class MapFeature(Feature):
 
         return router
 
+    def relabel(self, object_id: int, semantic_class: str) -> dict[str, Any]:
+        """Give map object `object_id` the operator's class; its JSON. KeyError if there is no
+        such object, ValueError for a class that is not a few words."""
+        cls = " ".join(semantic_class.split()).lower()
+        if not _CLASS.match(cls):
+            raise ValueError(
+                f"a class is 1-40 letters, digits, spaces or - (for example 'mug'), got {semantic_class[:60]!r}"
+            )
+        with self._lock:
+            now = self.now_s
+        obj = self.map.relabel(object_id, cls, now)
+        if obj is None:
+            raise KeyError(object_id)
+        with self._lock:
+            self.version += 1
+        log.info("semantic map: object %d labelled %r by the operator", object_id, cls)
+        return obj.as_json(now)
+
     def panel(self, server: viser.ViserServer) -> MapPanel:
         return MapPanel(server, self)
+
+    def controls(self, gui: viser.GuiApi) -> MapLabelControls:
+        return MapLabelControls(gui, self)
 
     def close(self) -> None:
         if self.map.store is not None:
@@ -176,6 +225,7 @@ class MapPanel:
         return _COLOURS[sum(map(ord, cls)) % len(_COLOURS)]
 
     def show(self, object_id: int) -> None:
+        self._feature.selected_id = object_id
         o = self._feature.map.get(object_id)
         if o is None:
             self.selected.content = f"object {object_id} is gone"
@@ -183,8 +233,9 @@ class MapPanel:
         hist = self._feature.map.history(object_id)[-6:]
         lines = [f"{e.event} p={e.probability:.2f} @ {e.stamp_s:.1f} s" for e in hist]
         x, y, z = o.position_m
+        detected = f" (detected as {o.detected_as})" if o.detected_as else ""
         self.selected.content = (
-            f"**{o.semantic_class}** #{o.id}: p = {o.probability:.2f}, at ({x:.2f}, {y:.2f}, {z:.2f}), "
+            f"**{o.semantic_class}**{detected} #{o.id}: p = {o.probability:.2f}, at ({x:.2f}, {y:.2f}, {z:.2f}), "
             f"seen {o.n_seen}x  \n<small>" + "<br>".join(lines) + "</small>"
         )
 
@@ -229,6 +280,36 @@ class MapPanel:
             )
             or "<small>no objects yet</small>"
         )
+
+
+class MapLabelControls:
+    """Per unlocked tab: correct the class of the map object last clicked in the 3D view."""
+
+    def __init__(self, gui: viser.GuiApi, feature: MapFeature) -> None:
+        self._feature = feature
+        with gui.add_folder("Map labels", order=3.5):
+            self.cls = gui.add_text("Class", initial_value="")
+            self.button = gui.add_button("Relabel the selected object")
+            self.state = gui.add_markdown("<small>click an object, type its class, Relabel</small>")
+        self.button.on_click(lambda _event: self.apply())
+
+    def apply(self) -> None:
+        oid = self._feature.selected_id
+        if oid is None:
+            self.state.content = "click an object in the 3D view first"
+            return
+        try:
+            obj = self._feature.relabel(oid, self.cls.value)
+        except KeyError:
+            self.state.content = f"object {oid} is gone"
+        except ValueError as exc:
+            self.state.content = str(exc)
+        else:
+            was = f" (detected as {obj['detected_as']})" if "detected_as" in obj else ""
+            self.state.content = f"#{oid} is a **{obj['class']}**{was}"
+
+    def refresh(self) -> None:
+        pass
 
 
 def map_features(runtime: Any, options: Any) -> list[Feature]:

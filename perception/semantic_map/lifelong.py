@@ -215,7 +215,8 @@ class SemanticMap:
             created, seen = [], set()
             for h in sorted(hyps, key=lambda h: -h.probability):
                 pos = np.asarray(h.centroid_m)
-                cands = [o for o in objs.values() if o.semantic_class == h.semantic_class]
+                # an object the operator relabelled is still found by what the detector calls it
+                cands = [o for o in objs.values() if h.semantic_class in (o.semantic_class, o.detected_as)]
                 best = min(
                     cands, key=lambda o: float(np.linalg.norm(np.asarray(o.position_m) - pos)), default=None
                 )
@@ -333,6 +334,29 @@ class SemanticMap:
         return float(inside_w * inside_h / (max(u1 - u0, 1e-6) * max(v1 - v0, 1e-6))), float(
             max(u1 - u0, v1 - v0)
         )
+
+    def relabel(self, object_id: int, semantic_class: str, stamp_s: float) -> MapObject | None:
+        """The operator's class for a map object (None if there is no such object). The
+        detector's class is kept as ``detected_as``, so that its detections go on raising this
+        object instead of validating a new one of that class at the same spot; persisted."""
+        cls = semantic_class.strip().lower()
+        if not cls:
+            raise ValueError("the class must not be empty")
+        with self._lock:
+            o = self._objects.get(object_id)
+            if o is None:
+                return None
+            detected = o.detected_as if o.detected_as is not None else o.semantic_class
+            new = dataclasses.replace(
+                o, semantic_class=cls, detected_as=None if detected == cls else detected
+            )
+            event = HistoryEvent(o.id, stamp_s, "labelled", new.probability, new.position_m)
+            if self.store is not None:
+                self.store.write([new], [event], [])
+            else:
+                self._history.setdefault(o.id, []).append(event)
+            self._objects[o.id] = new
+            return new
 
     def clear(self) -> None:
         """Forget everything (not persisted objects' history)."""

@@ -16,7 +16,7 @@ CREATE TABLE IF NOT EXISTS map_objects (
   x_m REAL NOT NULL, y_m REAL NOT NULL, z_m REAL NOT NULL,
   extent_json TEXT NOT NULL, probability REAL NOT NULL,
   first_seen_s REAL NOT NULL, last_seen_s REAL NOT NULL, n_seen INTEGER NOT NULL,
-  active INTEGER NOT NULL DEFAULT 1
+  active INTEGER NOT NULL DEFAULT 1, detected_as TEXT
 );
 CREATE TABLE IF NOT EXISTS map_history (
   object_id INTEGER NOT NULL, stamp_s REAL NOT NULL, event TEXT NOT NULL, probability REAL NOT NULL,
@@ -41,6 +41,9 @@ class MapStore:
             self._conn.execute("PRAGMA journal_mode=WAL")
             self._conn.execute("PRAGMA synchronous=NORMAL")
             self._conn.executescript(_SCHEMA)
+            columns = {r[1] for r in self._conn.execute("PRAGMA table_info(map_objects)")}
+            if "detected_as" not in columns:  # a map stored before operators could relabel
+                self._conn.execute("ALTER TABLE map_objects ADD COLUMN detected_as TEXT")
         except sqlite3.DatabaseError as exc:
             raise MapStoreError(f"cannot open the map database {self.path}: {exc}") from exc
         self._lock = threading.Lock()
@@ -56,10 +59,13 @@ class MapStore:
             try:
                 self._conn.execute("BEGIN IMMEDIATE")
                 self._conn.executemany(
-                    "INSERT INTO map_objects VALUES (?,?,?,?,?,?,?,?,?,?,1) ON CONFLICT(id) DO UPDATE SET "
+                    "INSERT INTO map_objects (id, semantic_class, x_m, y_m, z_m, extent_json, probability, "
+                    "first_seen_s, last_seen_s, n_seen, active, detected_as) VALUES (?,?,?,?,?,?,?,?,?,?,1,?) "
+                    "ON CONFLICT(id) DO UPDATE SET "
                     "semantic_class=excluded.semantic_class, x_m=excluded.x_m, y_m=excluded.y_m, z_m=excluded.z_m, "
                     "extent_json=excluded.extent_json, probability=excluded.probability, "
-                    "last_seen_s=excluded.last_seen_s, n_seen=excluded.n_seen, active=1",
+                    "last_seen_s=excluded.last_seen_s, n_seen=excluded.n_seen, active=1, "
+                    "detected_as=excluded.detected_as",
                     [
                         (
                             o.id,
@@ -70,6 +76,7 @@ class MapStore:
                             o.first_seen_s,
                             o.last_seen_s,
                             o.n_seen,
+                            o.detected_as,
                         )
                         for o in objects
                     ],
@@ -88,8 +95,8 @@ class MapStore:
         """The active map objects."""
         with self._lock:
             rows = self._conn.execute(
-                "SELECT id, semantic_class, x_m, y_m, z_m, extent_json, probability, first_seen_s, last_seen_s, n_seen "
-                "FROM map_objects WHERE active=1 ORDER BY id"
+                "SELECT id, semantic_class, x_m, y_m, z_m, extent_json, probability, first_seen_s, last_seen_s, n_seen, "
+                "detected_as FROM map_objects WHERE active=1 ORDER BY id"
             ).fetchall()
         return [
             MapObject(
@@ -101,6 +108,7 @@ class MapStore:
                 first_seen_s=r[7],
                 last_seen_s=r[8],
                 n_seen=r[9],
+                detected_as=r[10],
             )
             for r in rows
         ]

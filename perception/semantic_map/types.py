@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-Event = Literal["created", "seen", "missed", "forgotten"]
+Event = Literal["created", "seen", "missed", "forgotten", "labelled"]
 
 
 @dataclass(frozen=True)
@@ -22,6 +22,9 @@ class MapObject:
     first_seen_s: float
     last_seen_s: float
     n_seen: int
+    detected_as: str | None = None
+    """The class the detector gives it, where an operator corrected ``semantic_class``: its
+    detections still find it."""
 
     def distance_xy_m(self, x_m: float, y_m: float) -> float:
         return math.hypot(self.position_m[0] - x_m, self.position_m[1] - y_m)
@@ -39,6 +42,8 @@ class MapObject:
         }
         if now_s is not None:
             d["age_s"] = round(max(now_s - self.last_seen_s, 0.0), 3)
+        if self.detected_as is not None:
+            d["detected_as"] = self.detected_as
         return d
 
 

@@ -4,7 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
-from fastapi import FastAPI
+from fastapi import FastAPI, HTTPException
 from fastapi.testclient import TestClient
 
 from console.map_feature import MapFeature, map_features
@@ -77,6 +77,54 @@ def test_viser_markers_and_panel(feature: MapFeature) -> None:
         assert panel._nodes == {}
     finally:
         server.stop()
+
+
+def test_the_operator_corrects_an_objects_class_and_it_stays_corrected(feature: MapFeature) -> None:
+    """Through the API (token) and the 3D view's controls (the object last clicked): the map
+    object the ground-truth detector calls a mug becomes a cup; the detector's next frames
+    raise the cup and make no new mug; the panel says what it was detected as."""
+    import viser
+
+    from robot_io.sim import SimBackend
+
+    def require_token() -> None:
+        raise HTTPException(401, "missing or wrong token")
+
+    app = FastAPI()
+    app.include_router(feature.router(require_token))
+    locked = TestClient(app)
+    mug = next(o for o in feature.map.objects() if o.semantic_class == "mug")
+    assert locked.post(f"/api/map/objects/{mug.id}/class", json={"class": "cup"}).status_code == 401
+    open_app = FastAPI()
+    open_app.include_router(feature.router(_no_token))
+    client = TestClient(open_app)
+    assert client.post("/api/map/objects/999/class", json={"class": "cup"}).status_code == 404
+    bad = client.post(f"/api/map/objects/{mug.id}/class", json={"class": "cup; DROP"})
+    assert bad.status_code == 422 and "a class is 1-40 letters" in bad.text
+    body = client.post(f"/api/map/objects/{mug.id}/class", json={"class": "Coffee Cup"}).json()
+    assert (body["class"], body["detected_as"]) == ("coffee cup", "mug")
+
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        panel, controls = feature.panel(server), feature.controls(server.gui)
+        controls.apply()
+        assert "click an object" in controls.state.content
+        panel.show(mug.id)  # what a click on its box does
+        assert "detected as mug" in panel.selected.content
+        controls.cls.value = "cup"
+        controls.apply()
+        assert controls.state.content == f"#{mug.id} is a **cup** (detected as mug)"
+    finally:
+        server.stop()
+    sim = SimBackend(realtime=False)
+    sim.set_pose(Pose2D(x_m=4.3, y_m=3.4, yaw_rad=math.pi / 2))
+    seen = feature.map.get(mug.id).n_seen
+    for _ in range(4):
+        sim.step(0.1)
+        feature.process(sim.render_rgbd())
+    assert {o.semantic_class for o in feature.map.objects()} == {"cup", "mustard bottle"}
+    assert feature.map.get(mug.id).n_seen > seen
+    assert {e.type for e in feature.entities()} == {"cup", "mustard bottle"}  # "where is the cup"
 
 
 def test_opt_in_and_bad_models(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -252,3 +252,53 @@ def test_config_validation() -> None:
         MapConfig(miss_interval_s=-1.0)
     with pytest.raises(ValueError):
         MapConfig(min_miss_size_fraction=2.0)
+
+
+def test_an_operators_class_sticks_and_the_detectors_sightings_still_find_the_object(tmp_path: Path) -> None:
+    """The detector calls it a mug; the operator says it is a bowl. Later "mug" detections at
+    that spot raise the bowl instead of validating a new mug there; the correction and the
+    detector's class survive a restart; labelling it back as a mug clears detected_as."""
+    m = SemanticMap(MapConfig(confirm_count=2), store=MapStore(tmp_path / "m.sqlite"))
+    for t in range(2):
+        m.update(frame(t * 0.1), [hyp("mug", 2.0)])
+    (mug,) = m.objects()
+    assert m.relabel(999, "bowl", 1.0) is None
+    with pytest.raises(ValueError, match="empty"):
+        m.relabel(mug.id, "  ", 1.0)
+    bowl = m.relabel(mug.id, " Bowl ", 1.0)
+    assert bowl is not None and (bowl.semantic_class, bowl.detected_as) == ("bowl", "mug")
+    for t in range(4):
+        u = m.update(frame(2.0 + t * 0.1), [hyp("mug", 2.01)])
+        assert not u.created and u.seen == (mug.id,)
+    (only,) = m.objects()
+    assert only.semantic_class == "bowl" and only.probability > bowl.probability and m.pending == 0
+    assert [o.id for o in m.where_is("bowl")] == [mug.id] and m.where_is("mug") == []
+    assert "labelled" in [e.event for e in m.history(mug.id)]
+    m.store.close()
+    again = SemanticMap(MapConfig(confirm_count=2), store=MapStore(tmp_path / "m.sqlite"))
+    (restored,) = again.objects()
+    assert (restored.semantic_class, restored.detected_as) == ("bowl", "mug")
+    back = again.relabel(mug.id, "mug", 3.0)
+    assert back is not None and back.detected_as is None
+    again.store.close()
+
+
+def test_a_map_stored_before_relabelling_existed_opens_and_gains_the_column(tmp_path: Path) -> None:
+    path = tmp_path / "old.sqlite"
+    conn = sqlite3.connect(path)
+    conn.executescript(
+        "CREATE TABLE map_objects (id INTEGER PRIMARY KEY, semantic_class TEXT NOT NULL, x_m REAL NOT NULL,"
+        " y_m REAL NOT NULL, z_m REAL NOT NULL, extent_json TEXT NOT NULL, probability REAL NOT NULL,"
+        " first_seen_s REAL NOT NULL, last_seen_s REAL NOT NULL, n_seen INTEGER NOT NULL,"
+        " active INTEGER NOT NULL DEFAULT 1);"
+        "INSERT INTO map_objects VALUES (7, 'mug', 1, 2, 0.8, '[0.1, 0.1, 0.1]', 0.6, 0, 1, 3, 1);"
+    )
+    conn.commit()
+    conn.close()
+    store = MapStore(path)
+    (old,) = store.load()
+    assert (old.id, old.semantic_class, old.detected_as) == (7, "mug", None)
+    m = SemanticMap(store=store)
+    assert m.relabel(7, "cup", 2.0) is not None
+    assert store.load()[0].detected_as == "mug"
+    store.close()
