@@ -305,8 +305,8 @@ class RoomLabelFeature(Feature):
         def list_rooms() -> dict[str, Any]:
             return {**self.status(), "sequences": self.store.sequences()}
 
-        @router.get("/api/annotations/rooms/export", dependencies=auth)
-        def export_rooms() -> FileResponse:
+        @router.get("/api/annotations/rooms/export", dependencies=auth, response_class=FileResponse)
+        def export_rooms():  # no return annotation: FastAPI would read it as the body's model
             """The labelled frames as a zip of the dataset (written to a temporary file, which
             goes once it is sent: a long labelling is gigabytes, not held in memory)."""
             fd, name = tempfile.mkstemp(prefix="hri-room-labels-", suffix=".zip")
