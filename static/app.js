@@ -335,6 +335,8 @@ function showStatus(s) {
   $("latency").textContent = s.latency_ms === null ? "latency –" : `latency ${s.latency_ms.toFixed(0)} ms`;
   $("pose").textContent = s.pose ? `x ${s.pose.x_m.toFixed(2)}  y ${s.pose.y_m.toFixed(2)}  θ ${s.pose.yaw_rad.toFixed(2)}` : "";
   $("room").textContent = s.room ? `room: ${s.room}` : "";
+  // the devices the robot can switch: "lamp on · kitchen light off"
+  $("devices").textContent = (s.devices || []).map((d) => `${d.name} ${d.on ? "on" : "off"}`).join(" · ");
   if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
   const lm = s.dialogue && s.dialogue.asr_lm;
   $("asr-lm").textContent = lm ? ` (the recogniser expects ${lm.label_sentences} labelled sentence${lm.label_sentences === 1 ? "" : "s"})` : "";

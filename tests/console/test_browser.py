@@ -240,6 +240,8 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(lambda: status(console)["estop"], 5, "the e-stop")
         page.locator("#release").click()
         wait_until(lambda: not status(console)["estop"], 5, "the release")
+        # the devices of the home and their states are in the status bar
+        assert page.locator("#devices").text_content() == "lamp off · kitchen light off · dining light off"
     assert not errors, errors
 
 
