@@ -125,12 +125,13 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .command_feature import CommandFeature
     from .replay_feature import issue8_features
 
+    data_dir = Path(getattr(options, "data_dir", None) or default_data_dir())
     command = CommandFeature(
         runtime,
         asr_engine=getattr(options, "asr_engine", "pocketsphinx"),
         vosk_model=getattr(options, "vosk_model", None),
         nlu_model=getattr(options, "nlu_model", None),
-        data_dir=Path(getattr(options, "data_dir", None) or default_data_dir()),
+        data_dir=data_dir,
         nlu_corpus=tuple(getattr(options, "nlu_corpus", ())),
     )
     features: list[Feature] = [command]
@@ -150,7 +151,7 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     from .room_labels import RoomLabelFeature
 
     # the operator labels the camera's frames with the room they show, for `hri scene train`
-    features.append(RoomLabelFeature(Path(getattr(options, "data_dir", None) or default_data_dir())))
+    features.append(RoomLabelFeature(data_dir))
     from .registration_feature import RegistrationFeature
 
     features.append(RegistrationFeature())  # POST /api/register, models in the 3D view (issue 6)

@@ -17,7 +17,7 @@ them as a scene dataset, ``labels.csv`` (frame, label, sequence, depth) and
 from __future__ import annotations
 
 import csv
-import json
+import io
 import logging
 import os
 import re
@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, Field
 
-from robot_io.messages import CameraIntrinsics, RgbdFrame
+from robot_io.messages import RgbdFrame
 
 from .annotations import DB_NAME, connect_labels_db
 from .features import Feature
@@ -106,7 +106,7 @@ class RoomLabelStore:
 
     def add(self, frame: RgbdFrame, room: str, sequence: str) -> int:
         """Keep `frame` as a frame of `room` in `sequence`; its row id."""
-        from perception.scene.dataset import write_rgbd
+        from perception.scene.dataset import intrinsics_json, write_rgbd
 
         room = check_room(room)
         if self.count() >= MAX_FRAMES:
@@ -118,13 +118,11 @@ class RoomLabelStore:
         stem = f"{time.time_ns()}"
         rgb, depth = f"{sequence}/{stem}.png", f"{sequence}/{stem}_depth.png"
         write_rgbd(self.frames_dir / rgb, self.frames_dir / depth, frame.rgb, frame.depth_m)
-        k = frame.intrinsics
-        intr = {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height}
         with self._lock:
             cur = self._conn.execute(
                 "INSERT INTO room_frames (created_s, stamp_s, room, sequence, rgb, depth, intrinsics)"
                 " VALUES (?, ?, ?, ?, ?, ?, ?)",
-                (time.time(), frame.stamp_s, room, sequence, rgb, depth, json.dumps(intr)),
+                (time.time(), frame.stamp_s, room, sequence, rgb, depth, intrinsics_json(frame.intrinsics)),
             )
             return int(cur.lastrowid or 0)
 
@@ -158,52 +156,65 @@ class RoomLabelStore:
             shutil.rmtree(folder, ignore_errors=True)
         return int(n)
 
-    def export(self, out: Path) -> int:
-        """Write the labelled frames to `out` as a scene dataset (labels.csv, intrinsics.json,
-        the images); how many frames. RoomLabelError when there are none, when `out` holds a
-        dataset already, or when the frames come from cameras of different intrinsics."""
+    def _dataset(self) -> tuple[list[dict[str, str]], str]:
+        """The rows of ``labels.csv`` and the text of ``intrinsics.json``; RoomLabelError when
+        no frame is labelled or the frames come from cameras of different intrinsics."""
         with self._lock:
             rows = self._conn.execute(
                 "SELECT room, sequence, rgb, depth, intrinsics FROM room_frames ORDER BY id"
             ).fetchall()
         if not rows:
             raise RoomLabelError("no frames are labelled yet: label a room from the page first")
-        if (out / "labels.csv").exists():
-            raise RoomLabelError(f"{out / 'labels.csv'}: a dataset is already there; choose an empty folder")
         cameras = {intr for *_, intr in rows}
         if len(cameras) > 1:
             raise RoomLabelError(
                 f"the labelled frames come from {len(cameras)} camera set-ups (sizes or intrinsics);"
                 " a dataset holds one: delete the ranges of the others first"
             )
-        out.mkdir(parents=True, exist_ok=True)
-        lines = []
-        for room, sequence, rgb, depth, _ in rows:
-            for rel in (rgb, depth):
-                if rel is None:
-                    continue
-                (out / rel).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(self.frames_dir / rel, out / rel)
-            lines.append({"frame": rgb, "label": room, "sequence": sequence, "depth": depth or ""})
-        with (out / "labels.csv").open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["frame", "label", "sequence", "depth"])
-            writer.writeheader()
-            writer.writerows(lines)
-        from perception.scene.dataset import write_intrinsics
+        lines = [
+            {"frame": rgb, "label": room, "sequence": sequence, "depth": depth or ""}
+            for room, sequence, rgb, depth, _ in rows
+        ]
+        return lines, next(iter(cameras))
 
-        write_intrinsics(out / "intrinsics.json", CameraIntrinsics(**json.loads(next(iter(cameras)))))
+    @staticmethod
+    def _labels_csv(lines: list[dict[str, str]]) -> str:
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=["frame", "label", "sequence", "depth"], lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(lines)
+        return text.getvalue()
+
+    @staticmethod
+    def _files(lines: list[dict[str, str]]) -> list[str]:
+        """The image files of the rows, relative to the frames folder."""
+        return [rel for line in lines for rel in (line["frame"], line["depth"]) if rel]
+
+    def export(self, out: Path) -> int:
+        """Write the labelled frames to `out` as a scene dataset (labels.csv, intrinsics.json,
+        the images); how many frames. RoomLabelError when there are none, when `out` holds a
+        dataset already, or when the frames come from cameras of different intrinsics."""
+        if (out / "labels.csv").exists():
+            raise RoomLabelError(f"{out / 'labels.csv'}: a dataset is already there; choose an empty folder")
+        lines, intrinsics = self._dataset()
+        out.mkdir(parents=True, exist_ok=True)
+        for rel in self._files(lines):
+            (out / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(self.frames_dir / rel, out / rel)
+        (out / "labels.csv").write_text(self._labels_csv(lines))
+        (out / "intrinsics.json").write_text(intrinsics)
         return len(lines)
 
     def to_zip(self, path: Path) -> int:
-        """Write the export as a zip archive to `path` (the page's download); how many frames."""
-        with tempfile.TemporaryDirectory() as tmp:
-            root = Path(tmp) / "room-labels"
-            n = self.export(root)
-            with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:  # PNGs are compressed already
-                for file in sorted(root.rglob("*")):
-                    if file.is_file():
-                        z.write(file, f"room-labels/{file.relative_to(root).as_posix()}")
-        return n
+        """Write the export as a zip archive to `path` (the page's download), the images read
+        from where they are kept; how many frames."""
+        lines, intrinsics = self._dataset()
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:  # PNGs are compressed already
+            z.writestr("room-labels/labels.csv", self._labels_csv(lines))
+            z.writestr("room-labels/intrinsics.json", intrinsics)
+            for rel in self._files(lines):
+                z.write(self.frames_dir / rel, f"room-labels/{rel}")
+        return len(lines)
 
 
 class RoomLabelFeature(Feature):
@@ -270,11 +281,12 @@ class RoomLabelFeature(Feature):
     def status(self) -> dict[str, Any]:
         with self._lock:
             labelling, frames, error = self._room, self._frames, self.error
+        by_room = self.store.by_room()  # one query per status poll: the count is its sum
         return {
             "labelling": labelling,
             "frames": frames,
-            "count": self.store.count(),
-            "by_room": self.store.by_room(),
+            "count": sum(by_room.values()),
+            "by_room": by_room,
             "error": error,
         }
 

@@ -127,22 +127,11 @@ class ConsoleWorldModel:
         if device is not None:  # a lamp stands next to furniture; a light is on the ceiling
             if device.kind == "light":
                 return Location(area=plan.area_at(x, y), near="ceiling", place=device.switch_place)
-            box = min(
-                plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y), default=None
-            )
-            near = (
-                box.name
-                if box is not None and math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5
-                else None
-            )
+            near = _nearest_furniture(plan.furniture, x, y)
             return Location(area=plan.area_at(x, y), near=near, place=device.switch_place, relation="next to")
         near = None
-        if not entity.id.startswith("furniture:") and plan.furniture:
-            near = _resting_on(plan.furniture, entity.position_m)
-            if near is None:
-                box = min(plan.furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y))
-                if math.hypot(box.center_m[0] - x, box.center_m[1] - y) < 1.5:
-                    near = box.name
+        if not entity.id.startswith("furniture:"):
+            near = _resting_on(plan.furniture, entity.position_m) or _nearest_furniture(plan.furniture, x, y)
         return Location(area=plan.area_at(x, y), near=near, place=_nearest_place(plan, x, y))
 
     def describe_location(self, entity: Entity) -> str:
@@ -193,6 +182,14 @@ def _object_colour(obj: object) -> str | None:
 def area_phrase(area: str) -> str:
     """How a reply names an area: "the kitchen area", "the living room"."""
     return f"the {area}" + ("" if area.endswith("room") else " area")
+
+
+def _nearest_furniture(furniture: Sequence[Box], x: float, y: float, *, within_m: float = 1.5) -> str | None:
+    """The piece of furniture whose centre is nearest to (x, y), if within `within_m`."""
+    box = min(furniture, key=lambda b: math.hypot(b.center_m[0] - x, b.center_m[1] - y), default=None)
+    if box is None or math.hypot(box.center_m[0] - x, box.center_m[1] - y) >= within_m:
+        return None
+    return box.name
 
 
 def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | None:

@@ -145,12 +145,15 @@ def read_intrinsics(path: Path) -> CameraIntrinsics:
         raise SceneDataError(f"{path}: not a valid intrinsics file ({exc})") from exc
 
 
-def write_intrinsics(path: Path, k: CameraIntrinsics) -> None:
-    path.write_text(
-        json.dumps(
-            {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height}, indent=1
-        )
+def intrinsics_json(k: CameraIntrinsics) -> str:
+    """The text of an ``intrinsics.json``."""
+    return json.dumps(
+        {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height}, indent=1
     )
+
+
+def write_intrinsics(path: Path, k: CameraIntrinsics) -> None:
+    path.write_text(intrinsics_json(k))
 
 
 def intrinsics_for(width: int, height: int, given: CameraIntrinsics | None) -> CameraIntrinsics:
