@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import socket
 import sys
@@ -49,6 +50,9 @@ class ConsoleOptions:
     seed: int = 0
     data_dir: Path | None = None
     map_method: Literal["detector", "rgs", "cpc", "sliding"] | None = None
+    knowledge: Literal["auto", "truth", "map"] = "auto"
+    """What the robot knows of the objects: the simulator's truth or its semantic map ("auto":
+    the map where ``map_method`` builds one); see :mod:`console.world_model`."""
     max_points: int = 350_000  # points per cloud sent to the 3D view; more are decimated
     # recording, replay and the network link (issue 8)
     record: Path | None = None
@@ -72,6 +76,12 @@ class ConsoleOptions:
             raise ValueError(f"max_points must be at least 1000, got {self.max_points}")
         if self.map_method not in (None, "detector", "rgs", "cpc", "sliding"):
             raise ValueError(f"--map must be detector, rgs, cpc or sliding, got {self.map_method!r}")
+        if self.knowledge not in ("auto", "truth", "map"):
+            raise ValueError(f"--knowledge must be auto, truth or map, got {self.knowledge!r}")
+        if self.knowledge == "map" and self.map_method is None and not os.environ.get("HRI_MAP"):
+            raise ValueError(
+                "--knowledge map needs a semantic map: add --map detector (or rgs, cpc, sliding)"
+            )
         if self.duration_s is not None and self.duration_s <= 0:
             raise ValueError(f"duration_s must be positive, got {self.duration_s}")
         self._check_speech()

@@ -41,7 +41,7 @@ from .annotations import DB_NAME as ANNOTATIONS_DB
 from .annotations import AnnotationError, AnnotationStore, CommandLabel
 from .executor import TaskExecutor
 from .features import Feature
-from .world_model import ConsoleWorldModel
+from .world_model import ConsoleWorldModel, Knowledge
 
 if TYPE_CHECKING:
     import viser
@@ -121,12 +121,15 @@ class CommandFeature(Feature):
         nlu_model: Path | None = None,
         data_dir: Path | None = None,
         nlu_corpus: Sequence[Path] = (),
+        knowledge: Knowledge = "auto",
     ) -> None:
         """`asr_engine` / `vosk_model`: the recogniser of push-to-talk (created on first use);
         `nlu_model`: a frame-parser model directory instead of the shipped one; `data_dir`: where
         the command labels (annotations.sqlite) and a retrained parser (nlu-model/) are kept
         (None: labels in memory only, the retrained parser in a temporary directory);
-        `nlu_corpus`: HuRIC directories / JSONL files the parser is retrained on, with the labels."""
+        `nlu_corpus`: HuRIC directories / JSONL files the parser is retrained on, with the labels;
+        `knowledge`: what the robot knows of the objects, the backend's truth or its semantic map
+        (see :mod:`console.world_model`)."""
         self._runtime = runtime
         self._data_dir = data_dir
         self.annotations = AnnotationStore(data_dir / ANNOTATIONS_DB if data_dir is not None else ":memory:")
@@ -136,7 +139,12 @@ class CommandFeature(Feature):
         self._scratch: tempfile.TemporaryDirectory[str] | None = None
         # Features that know things (the semantic map, people) add their entities.
         self.world = ConsoleWorldModel(
-            runtime.backend, sources=[lambda: [e for f in runtime.features for e in f.entities()]]
+            runtime.backend,
+            sources=[lambda: [e for f in runtime.features for e in f.entities()]],
+            semantic_map=lambda: next(
+                (getattr(f, "map", None) for f in runtime.features if f.name == "semantic_map"), None
+            ),
+            knowledge=knowledge,
         )
         self.manager = DialogueManager(is_place=self._is_place)
         self.executor = TaskExecutor(runtime, self.world)
@@ -449,6 +457,7 @@ class CommandFeature(Feature):
             "asr_engine": self._asr_engine,
             "asr_lm": dict(self._asr_lm) if self._asr_lm is not None else None,
             "nlu_model": str(self._nlu_model) if self._nlu_model is not None else "shipped",
+            "knowledge": self.world.objects_from,
             "busy": self.executor.current is not None,
             "task": self.executor.current,
             "last_result": self.executor.last_result,

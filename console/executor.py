@@ -3,6 +3,11 @@
 Every step goes through the runtime (and so the safety gate): navigation is ``GoTo`` to a
 standing place from the floor plan, manipulation is ``PickUp`` / ``PutDown``, a lamp or a
 light is switched with ``SwitchDevice`` at its switch, replies are ``Say``. An engaged emergency stop aborts the running task; a new command replaces it.
+
+Where the robot knows the objects from its semantic map (``ConsoleWorldModel.objects_from``
+"map"), a thing is fetched from where the map has it, and searched for where it is not there
+(or where the map has none of its class yet): the map's other candidates first, then every
+standing place, looking around at each, until the map sees one (:meth:`TaskExecutor._search`).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 from dialogue.asr.domain import number_to_words
 from dialogue.frames import CommandFrame
@@ -32,7 +38,10 @@ from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop, SwitchD
 from robot_io.world import Place
 
 from .runtime import ConsoleRuntime
-from .world_model import COLOUR_TERMS, USER, ConsoleWorldModel, area_phrase
+from .world_model import COLOUR_TERMS, MAP_OBJECT, USER, ConsoleWorldModel, area_phrase
+
+if TYPE_CHECKING:
+    from perception.semantic_map import MapObject
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +65,26 @@ _PLACE_ELEMENTS = ("Goal", "Location", "Place", "Source", "Ground", "Area")
 #: "ninety" -> 90, ... (spoken angles), longest phrases first
 _NUMBER_WORDS = sorted(((number_to_words(n), n) for n in range(361)), key=lambda kv: -len(kv[0]))
 TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
+#: Searching for a thing: the most standing places looked from, the headings looked at from
+#: each (about a camera's field of view apart), how long the robot looks at each, how probable
+#: the map must hold a sighting to go for it, and how near a spot already tried a sighting is
+#: taken for the thing that was not there (the map's position of an object it saw again)
+SEARCH_MAX_VIEWPOINTS = 12
+SEARCH_HEADINGS_RAD = (0.0, 1.0, -1.0)
+SEARCH_LOOK_S = 1.2
+SEARCH_MIN_PROBABILITY = 0.5
+SEARCH_TRIED_M = 0.3
+#: An exploration place this near one looked around from already is not looked from again
+SEARCH_COVERED_M = 0.8
+
+
+@dataclass(frozen=True)
+class Search:
+    """What a step searches for where it cannot be had as planned: a thing of the map's class
+    `semantic_class`, not the one at `tried_m` (where the map had it, if it had it)."""
+
+    semantic_class: str
+    tried_m: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -66,6 +95,9 @@ class Step:
     command: Command
     follow: str | None = None  # entity id of a tracked person to follow after ``command``
     handed: str | None = None  # what a hand-over holds out to the user ("the banana")
+    # a PickUp of a thing the map has, searched for where it is not within reach; or the
+    # announcement (a Say) that the robot will look for a thing the map has none of yet
+    search: Search | None = None
 
     def to_dict(self) -> dict[str, str]:
         return {"step": self.description, "command": type(self.command).__name__}
@@ -952,7 +984,15 @@ class TaskExecutor:
             return None
         entity = _entity(theme) or entity
         tied = _tied_objects(theme)
+        if len(tied) > 1 and all(e.id.startswith(MAP_OBJECT) and e.type == tied[0].type for e in tied):
+            # "the mug" and the map has seen a mug at two spots: the likelier one (searched on
+            # from there); the map cannot tell two mugs apart by name
+            entity, tied = max(tied, key=self._map_probability), []
+            theme = replace(theme, status="grounded", entity=entity) if theme is not None else None
         if entity is None or not (entity.id.startswith("object:") or tied):
+            unseen = self._unseen_class(theme)
+            if unseen is not None and theme is not None:  # the map has no mug yet: look for one
+                return Entity(f"{MAP_OBJECT}unseen", unseen, (unseen,), None), theme
             plan.problem = f"I cannot find {said}"
             return None
         asked = _count_asked(said)
@@ -1021,13 +1061,43 @@ class TaskExecutor:
         if found is None:
             return None
         entity, theme = found
+        if entity.position_m is None:  # a thing of a class the map has not seen yet
+            plan.steps.append(
+                Step(
+                    f"look for {_text(theme)}",
+                    Say(text=f"I have not seen {_indefinite(entity.type)} yet. I will look for one."),
+                    search=Search(entity.type),
+                )
+            )
+            return theme
         if self._go(plan, theme, "go to") is None:
             return None
         on = self._world.locate(entity).near
         if on is not None:
             self._taken_from[entity.id] = on
-        plan.steps.append(Step(f"pick up {_text(theme)}", PickUp(target=entity.id.removeprefix("object:"))))
+        search = None
+        if entity.id.startswith(MAP_OBJECT):  # where the map saw it: looked for if it is not there now
+            search = Search(entity.type, (entity.position_m[0], entity.position_m[1]))
+        plan.steps.append(
+            Step(f"pick up {_text(theme)}", PickUp(target=self._world.pick_target(entity)), search=search)
+        )
         return theme
+
+    def _map_probability(self, entity: Entity) -> float:
+        obj = self._world.map_object(entity)
+        return 0.0 if obj is None else obj.probability
+
+    def _unseen_class(self, theme: Grounding | None) -> str | None:
+        """The map's class a phrase names where the robot knows the objects from its map and the
+        map holds none of it ("the banana" before any was seen), else None."""
+        if theme is None or self._world.objects_from != "map" or self._world.semantic_map is None:
+            return None
+        words = re.findall(r"[a-z]+", _LOCATIVE.split(_text(theme, bare=True).lower())[0])
+        for cls in sorted(self._world.map_classes(), key=lambda c: -len(c.split())):
+            n = len(cls.split())
+            if words[-n:] == cls.split() or (n == 1 and words and words[-1] == f"{cls}s"):
+                return cls
+        return None
 
     def _put_back(self, plan: Plan, theme: Grounding | None) -> None:
         """ "put it back": onto the furniture the object was on when the console picked it up."""
@@ -1325,11 +1395,20 @@ class TaskExecutor:
             log.exception("answer could not be asked again")
             return plan.answer or ""
 
-    def _do(self, step: Step) -> bool:
+    def _do(self, step: Step, *, until: Callable[[], object] | None = None) -> bool:
+        """Send the step's command (a GoTo: and wait for the goal, or until `until()` is true);
+        False, said why, where it failed or the task was cancelled or stopped."""
         if self._runtime.gate.estop_engaged:
             self.last_result = "aborted: emergency stop"
             return False
         result = self._runtime.send(step.command, source="executor")
+        if step.search is not None and result.applied is not None and isinstance(result.applied, Stop):
+            # not where the map had it: looked for
+            what = step.search.semantic_class
+            self._say(f"The {what} is not where I saw it. I will look for it.")
+            return self._search(step.search)
+        if step.search is not None and isinstance(step.command, Say):  # "I have not seen a mug yet"
+            return self._search(step.search)
         if step.follow is not None:
             from .people_feature import follow_entity
 
@@ -1346,14 +1425,117 @@ class TaskExecutor:
             self.last_result = reason
             return False
         if isinstance(step.command, GoTo):
-            return self._wait_for_goal(step)
+            return self._wait_for_goal(step, until=until)
         return True
 
-    def _wait_for_goal(self, step: Step) -> bool:
+    def _search(self, search: Search) -> bool:
+        """Look for a thing of `search`'s class and pick it up: from where the map's other
+        candidates are seen (likeliest first), then from every standing place (nearest first),
+        turning to look around at each, until the map holds one it saw during the search at
+        `SEARCH_MIN_PROBABILITY` or more; then to it, and PickUp. False (said why) where none is
+        found, it cannot be picked up, or the task is cancelled or stopped."""
+        from perception.semantic_map import plan_active_search
+
+        what = search.semantic_class
+        semantic_map, floor_plan = self._world.semantic_map, self._world.floor_plan
+        odom = self._runtime.backend.latest_odometry
+        if semantic_map is None or floor_plan is None or odom is None:
+            self._say(f"Sorry, I cannot look for the {what}: I have no map to look with.")
+            self.last_result = "no map to search with"
+            return False
+        tried = [search.tried_m] if search.tried_m is not None else []
+        seen_before = {o.id: o.n_seen for o in semantic_map.where_is(what)}
+        places, poses = [], set()
+        for p in floor_plan.places:  # each standing place once ("table" is the dining table's)
+            if p.name != "door" and (key := (round(p.x_m, 2), round(p.y_m, 2))) not in poses:
+                poses.add(key)
+                places.append((p.name, p.x_m, p.y_m, p.yaw_rad))
+        viewpoints = plan_active_search(
+            semantic_map, what, robot_xy=(odom.pose.x_m, odom.pose.y_m), places=places
+        )
+
+        def seen() -> MapObject | None:
+            return self._sighting(what, seen_before, tried)
+
+        visited: list[tuple[float, float]] = []
+        for vp in viewpoints:
+            if vp.target_m is not None and any(math.dist(vp.target_m, t) < SEARCH_TRIED_M for t in tried):
+                continue  # the candidate that was not there
+            if vp.target_m is None and any(
+                math.dist((vp.x_m, vp.y_m), v) < SEARCH_COVERED_M for v in visited
+            ):
+                continue  # looked around from next to it already
+            if len(visited) == SEARCH_MAX_VIEWPOINTS:
+                break
+            visited.append((vp.x_m, vp.y_m))
+            found = seen()
+            for turn in SEARCH_HEADINGS_RAD:
+                if found is not None:
+                    break
+                yaw = math.remainder(vp.yaw_rad + turn, math.tau)
+                look = Step(f"look for the {what}", GoTo(x_m=vp.x_m, y_m=vp.y_m, yaw_rad=yaw))
+                if not self._do(look, until=seen) or not self._pause(SEARCH_LOOK_S, until=seen):
+                    return False
+                found = seen()  # on the way there, or there
+            if found is None:
+                continue
+            entity = Entity(f"{MAP_OBJECT}{found.id}", what, (what,), found.position_m)
+            stand = self._world.locate(entity).place
+            x, y = found.position_m[0], found.position_m[1]
+            self._runtime.events.add("task", f"found {_indefinite(what)} at ({x:.2f}, {y:.2f})")
+            if stand is not None and not self._do(
+                Step(f"go to the {what}", GoTo(x_m=stand.x_m, y_m=stand.y_m, yaw_rad=stand.yaw_rad))
+            ):
+                return False
+            result = self._runtime.send(PickUp(target=what), source="executor")
+            if result.applied is None:
+                self._say(f"Sorry, I could not pick up the {what}: {result.reason or 'it failed'}.")
+                self.last_result = result.reason or "refused"
+                return False
+            if not isinstance(result.applied, Stop):
+                return True
+            tried.append((x, y))  # seen, and not to be had from there: on with the search
+        self._say(f"Sorry, I could not find {_indefinite(what)}.")
+        self.last_result = f"no {what} found"
+        return False
+
+    def _sighting(
+        self, what: str, seen_before: dict[int, int], tried: Sequence[tuple[float, float]]
+    ) -> MapObject | None:
+        """An object of class `what` the map saw since the search began (new, or seen again)
+        and holds at `SEARCH_MIN_PROBABILITY` or more, not at a spot already tried."""
+        semantic_map = self._world.semantic_map
+        if semantic_map is None:
+            return None
+        for obj in semantic_map.where_is(what):
+            if (
+                obj.probability >= SEARCH_MIN_PROBABILITY
+                and obj.n_seen > seen_before.get(obj.id, 0)
+                and all(math.dist(obj.position_m[:2], t) >= SEARCH_TRIED_M for t in tried)
+            ):
+                return obj
+        return None
+
+    def _pause(self, seconds: float, *, until: Callable[[], object]) -> bool:
+        """Wait `seconds` or until `until()` is true; False where the task was cancelled or the
+        emergency stop engaged meanwhile."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not until():
+            if self._cancel.is_set():
+                return False
+            if self._runtime.gate.estop_engaged:
+                self.last_result = "aborted: emergency stop"
+                return False
+            time.sleep(0.1)
+        return True
+
+    def _wait_for_goal(self, step: Step, *, until: Callable[[], object] | None = None) -> bool:
         backend = self._runtime.backend
         deadline = time.monotonic() + GOAL_TIMEOUT_S
         time.sleep(0.05)
         while time.monotonic() < deadline:
+            if until is not None and until():
+                return True  # what the robot went for is had on the way: the next goal replaces this
             if self._cancel.is_set():
                 self._runtime.send(Stop(reason="task cancelled"), source="executor")
                 return False
@@ -1674,6 +1856,11 @@ def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list
             for part in parts
         ]  # fmt: skip
     return [frame]
+
+
+def _indefinite(noun: str) -> str:
+    """ "a mug", "an apple"."""
+    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
 
 
 def _capital(text: str) -> str:

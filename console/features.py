@@ -133,6 +133,7 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
         nlu_model=getattr(options, "nlu_model", None),
         data_dir=data_dir,
         nlu_corpus=tuple(getattr(options, "nlu_corpus", ())),
+        knowledge=getattr(options, "knowledge", "auto"),
     )
     features: list[Feature] = [command]
     from .scenarios import ScenarioFeature

@@ -1,8 +1,20 @@
 """The console's answer to dialogue's WorldModel: entities from the map the robot knows.
 
 Entities come from the backend's floor plan (places, areas, furniture, the devices it can
-switch), from the backend's object list where it has one (the simulated home's ground truth stands in for a semantic
-map), from features that know objects (the semantic map, people), and the user ("me").
+switch), from what the robot knows of the objects, from features that know things (people),
+and the user ("me").
+
+What the robot knows of the objects (``knowledge``) is either
+
+- ``"truth"``: the backend's object list (the simulated home's ground truth: every object,
+  where it is now, by its own name, "the coffee mug"), or
+- ``"map"``: the semantic map the robot builds from its camera (issue 5): the objects it has
+  seen, where it saw them last, by their class ("the mug"), each as probable as the map holds
+  it. An object moved since is still where the map has it, until the robot looks again; the
+  task executor then searches for it (:mod:`perception.semantic_map.search`).
+
+``"auto"`` (the default) is the map where the console builds one (``hri run --map``), else the
+truth.
 """
 
 from __future__ import annotations
@@ -13,15 +25,25 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from types import MappingProxyType
+from typing import TYPE_CHECKING, Literal
 
 from dialogue.grounding import Entity
 from dialogue.manager import BASIC_COLOURS
 from robot_io.backend import RobotBackend
 from robot_io.world import Box, FloorPlan, Place
 
+if TYPE_CHECKING:
+    from perception.semantic_map import MapObject, SemanticMap
+
 USER = Entity(id="person:user", type="person", lexical_references=("me", "myself", "i", "us"))
 
 EntitySource = Callable[[], Sequence[Entity]]
+Knowledge = Literal["auto", "truth", "map"]
+KNOWLEDGE = ("auto", "truth", "map")
+#: Map objects less probable than this are not known (the map's own floor for an answer)
+MAP_MIN_PROBABILITY = 0.3
+#: The id prefix of an object the semantic map holds, as an entity: "object:map-12"
+MAP_OBJECT = "object:map-"
 
 
 @dataclass(frozen=True)
@@ -38,10 +60,53 @@ class Location:
 class ConsoleWorldModel:
     """Implements :class:`dialogue.grounding.WorldModel` for the running console."""
 
-    def __init__(self, backend: RobotBackend, *, sources: Sequence[EntitySource] = ()) -> None:
+    def __init__(
+        self,
+        backend: RobotBackend,
+        *,
+        sources: Sequence[EntitySource] = (),
+        semantic_map: Callable[[], SemanticMap | None] | None = None,
+        knowledge: Knowledge = "auto",
+    ) -> None:
+        """`sources`: features' entities; `semantic_map`: the console's semantic map, if it
+        builds one (asked each time: the feature may start later); `knowledge`: see the module
+        docstring."""
+        if knowledge not in KNOWLEDGE:
+            raise ValueError(f"knowledge must be one of {', '.join(KNOWLEDGE)}, got {knowledge!r}")
         self._backend = backend
         self._sources = list(sources)
+        self._semantic_map = semantic_map or (lambda: None)
+        self.knowledge: Knowledge = knowledge
         self.user_place: Place | None = None  # where "me" is; set when a command arrives
+
+    @property
+    def semantic_map(self) -> SemanticMap | None:
+        return self._semantic_map()
+
+    @property
+    def objects_from(self) -> Literal["truth", "map"]:
+        """Where the objects known come from now: "map" or "truth" (see the module docstring)."""
+        if self.knowledge == "auto":
+            return "map" if self.semantic_map is not None else "truth"
+        return self.knowledge
+
+    def map_object(self, entity: Entity) -> MapObject | None:
+        """The semantic map's object an entity stands for (None for any other entity)."""
+        semantic_map = self.semantic_map
+        if semantic_map is None or not entity.id.startswith(MAP_OBJECT):
+            return None
+        return semantic_map.get(int(entity.id.removeprefix(MAP_OBJECT)))
+
+    def map_classes(self) -> tuple[str, ...]:
+        """The classes the semantic map names objects by (the shipped semantic table's)."""
+        return _map_classes()
+
+    def pick_target(self, entity: Entity) -> str:
+        """What a PickUp names to grasp the object `entity`: the backend's own id for an object
+        of its list, the class for one of the map (the robot grasps the one within reach)."""
+        if entity.id.startswith(MAP_OBJECT):
+            return entity.type
+        return entity.id.removeprefix("object:")
 
     @property
     def floor_plan(self) -> FloorPlan | None:
@@ -70,8 +135,11 @@ class ConsoleWorldModel:
                 out.append(
                     Entity(f"device:{device.name}", device.kind, device.references(), device.position_m)
                 )
+        from_map = self.objects_from == "map"
         objects = getattr(self._backend, "objects", None)
-        if callable(objects):
+        if from_map:
+            out.extend(self._map_entities())
+        elif callable(objects):
             for obj in objects():
                 if getattr(obj, "held", False):
                     continue
@@ -81,15 +149,25 @@ class ConsoleWorldModel:
                     refs += (f"{colour} {obj.semantic_class}",)
                 out.append(Entity(f"object:{obj.id}", obj.semantic_class, refs, (obj.x_m, obj.y_m, obj.z_m)))
         for source in self._sources:
-            out.extend(source())
+            # the map's objects are known as objects already (from_map), or not at all
+            out.extend(e for e in source() if not e.id.startswith("map:") or not from_map)
         return out
+
+    def _map_entities(self) -> list[Entity]:
+        semantic_map = self.semantic_map
+        if semantic_map is None:
+            return []
+        return [
+            Entity(f"{MAP_OBJECT}{o.id}", o.semantic_class, (o.semantic_class,), o.position_m)
+            for o in semantic_map.objects(min_probability=MAP_MIN_PROBABILITY)
+        ]
 
     def colour_of(self, entity: Entity) -> str | None:
         """The basic colour term of an object the backend knows the colour of ("red" for the
         simulated coffee mug), else None."""
         objects = getattr(self._backend, "objects", None)
-        if not callable(objects) or not entity.id.startswith("object:"):
-            return None
+        if not callable(objects) or not entity.id.startswith("object:") or entity.id.startswith(MAP_OBJECT):
+            return None  # the map keeps no colours
         return next((_object_colour(obj) for obj in objects() if f"object:{obj.id}" == entity.id), None)
 
     def device_on(self, entity: Entity) -> bool | None:
@@ -209,6 +287,13 @@ def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | 
         ):
             best = (top, box.name)
     return None if best is None else best[1]
+
+
+@lru_cache(maxsize=1)
+def _map_classes() -> tuple[str, ...]:
+    from perception.objects.labels import SemanticTable
+
+    return SemanticTable.load().classes
 
 
 @lru_cache(maxsize=8)

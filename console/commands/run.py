@@ -52,6 +52,14 @@ def run(
             "(off by default: it costs more than 30 ms per frame).",
         ),
     ] = None,
+    knowledge: Annotated[
+        str,
+        typer.Option(
+            help="What the robot knows of the objects: 'truth' (the simulator's object list), 'map' "
+            "(only what its semantic map has seen, where it saw it; moved objects are searched for) "
+            "or 'auto' (the map with --map, else the truth).",
+        ),
+    ] = "auto",
     max_points: Annotated[
         int,
         typer.Option(
@@ -128,6 +136,7 @@ def run(
             seed=seed,
             data_dir=data_dir,
             map_method=map_method,  # type: ignore[arg-type]  # checked by ConsoleOptions
+            knowledge=knowledge,  # type: ignore[arg-type]  # checked by ConsoleOptions
             max_points=max_points,
             record=record,
             rerun=rerun,
