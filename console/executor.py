@@ -1483,6 +1483,7 @@ class TaskExecutor:
             stand = self._world.locate(entity).place
             x, y = found.position_m[0], found.position_m[1]
             self._runtime.events.add("task", f"found {_indefinite(what)} at ({x:.2f}, {y:.2f})")
+            self._say(f"I found {_indefinite(what)} {self._world.describe_location(entity)}.")
             if stand is not None and not self._do(
                 Step(f"go to the {what}", GoTo(x_m=stand.x_m, y_m=stand.y_m, yaw_rad=stand.yaw_rad))
             ):
