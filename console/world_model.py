@@ -33,6 +33,7 @@ from robot_io.backend import RobotBackend
 from robot_io.world import Box, FloorPlan, Place
 
 if TYPE_CHECKING:
+    from perception.objects.labels import SemanticTable
     from perception.semantic_map import MapObject, SemanticMap
 
 USER = Entity(id="person:user", type="person", lexical_references=("me", "myself", "i", "us"))
@@ -157,8 +158,9 @@ class ConsoleWorldModel:
         semantic_map = self.semantic_map
         if semantic_map is None:
             return []
+        # by its class, and the recogniser's labels that name kinds of it ("coffee mug")
         return [
-            Entity(f"{MAP_OBJECT}{o.id}", o.semantic_class, (o.semantic_class,), o.position_m)
+            Entity(f"{MAP_OBJECT}{o.id}", o.semantic_class, _map_names(o.semantic_class), o.position_m)
             for o in semantic_map.objects(min_probability=MAP_MIN_PROBABILITY)
         ]
 
@@ -290,10 +292,21 @@ def _resting_on(furniture: Sequence[Box], position_m: Sequence[float]) -> str | 
 
 
 @lru_cache(maxsize=1)
-def _map_classes() -> tuple[str, ...]:
+def _semantic_table() -> SemanticTable:
     from perception.objects.labels import SemanticTable
 
-    return SemanticTable.load().classes
+    return SemanticTable.load()
+
+
+def _map_classes() -> tuple[str, ...]:
+    return _semantic_table().classes
+
+
+@lru_cache(maxsize=64)
+def _map_names(semantic_class: str) -> tuple[str, ...]:
+    table = _semantic_table()
+    kinds = table.kinds(semantic_class) if semantic_class in table.classes else ()
+    return (semantic_class, *kinds)
 
 
 @lru_cache(maxsize=8)

@@ -84,6 +84,18 @@ class SemanticTable:
         if missing:
             raise SemanticTableError(f"labels not in the model label sets: {', '.join(missing)}")
 
+    def kinds(self, semantic_class: str) -> tuple[str, ...]:
+        """The models' labels of a class that name a kind of it: those that end in the class's
+        name ("coffee mug" of mug; "water bottle", "beer bottle" of bottle; not "cup", nor the
+        "sunscreen" that votes for the mustard bottle by its look, nor a "milk can" for the soup
+        can). Names people may call a map object by, which the recogniser files under the class."""
+        synsets, names = imagenet_labels()
+        index = {s: i for i, s in enumerate(synsets)}
+        labels = [names[index[s]] for s, c in self.imagenet.items() if c == semantic_class and s in index]
+        labels += [n for n, c in self.coco.items() if c == semantic_class]
+        kinds = (label.lower() for label in labels)
+        return tuple(dict.fromkeys(k for k in kinds if k.endswith(f" {semantic_class}")))
+
     def imagenet_indices(self) -> dict[str, list[int]]:
         """Map class -> the ImageNet output indices that vote for it."""
         index = {s: i for i, s in enumerate(imagenet_labels()[0])}

@@ -93,6 +93,9 @@ def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
         # where the map saw it, though it was moved since: the robot has not looked again
         body = command(client, "where is the mug?")
         assert body["actions"][-1]["text"] == "The mug is on the dining table, in the dining area."
+        # by a name the recogniser files under its class, too
+        body = command(client, "where is the coffee mug?")
+        assert body["actions"][-1]["text"].endswith("is on the dining table, in the dining area."), body
         # the banana, on the kitchen counter in the simulator's truth, is not known
         body = command(client, "where is the banana?")
         assert "kitchen" not in body["reply"] and "do not know where the banana" in body["reply"]

@@ -54,3 +54,14 @@ def test_bad_tables(tmp_path: Path) -> None:
     p.write_text("{not json")
     with pytest.raises(SemanticTableError, match="cannot read"):
         SemanticTable.load(p)
+
+
+def test_the_kinds_of_a_class_are_the_labels_that_end_in_its_name() -> None:
+    """The names a map object may be called by besides its class: "coffee mug" is a mug and a
+    "wine bottle" a bottle, but the "cup" that votes for the mug, the "sunscreen" that votes for
+    the mustard bottle by its look and a "milk can" are no kinds of them."""
+    table = SemanticTable.load()
+    assert table.kinds("mug") == ("coffee mug",)
+    assert set(table.kinds("bottle")) == {"water bottle", "pop bottle", "beer bottle", "wine bottle"}
+    assert table.kinds("mustard bottle") == () and table.kinds("soup can") == ()
+    assert table.kinds("sofa") == ()  # no such class
