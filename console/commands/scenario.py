@@ -57,6 +57,26 @@ def granny(
     ] = None,
     task_timeout_s: Annotated[float, typer.Option(help="Longest a request may take, seconds.")] = 180.0,
     seed: Annotated[int, typer.Option(help="Seed of the simulated home.")] = 0,
+    knowledge: Annotated[
+        str,
+        typer.Option(
+            help="What the robot knows the objects from: 'truth' (the simulator's object list) or 'map' "
+            "(its semantic map, built by a tour of the home before she asks; moved things are searched for)."
+        ),
+    ] = "truth",
+    move: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="With --knowledge map: carry a thing to a piece of furniture after the tour, unseen by the "
+            'robot, e.g. --move "coffee mug=coffee table" (repeatable).'
+        ),
+    ] = None,
+    detector: Annotated[
+        str,
+        typer.Option(
+            help="With --knowledge map: the map's detector boxes, 'ground-truth' (the simulator's) or 'yolo'."
+        ),
+    ] = "ground-truth",
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Granny Annie asks the robot for things from the couch: each request is said (espeak-ng),
@@ -66,7 +86,14 @@ def granny(
     scenario could not run to its end."""
     from console.command_feature import CommandFeature
     from console.runtime import ConsoleRuntime
-    from console.scenarios import DEFAULT_TASKS, GrannyAnnie, ScenarioError, TaskResult, load_tasks
+    from console.scenarios import (
+        DEFAULT_TASKS,
+        GrannyAnnie,
+        ScenarioError,
+        TaskResult,
+        load_tasks,
+        mapped_home,
+    )
 
     logging.basicConfig(level=logging.WARNING)
     if speed < 80 or speed > 450:
@@ -75,13 +102,37 @@ def granny(
     if task_timeout_s <= 0:
         typer.echo("error: --task-timeout-s must be > 0", err=True)
         raise typer.Exit(2)
+    if knowledge not in ("truth", "map"):
+        typer.echo(f"error: --knowledge must be truth or map, got {knowledge!r}", err=True)
+        raise typer.Exit(2)
+    moves = []
+    for spec in move or []:
+        thing, sep, onto = (part.strip() for part in spec.partition("="))
+        if not sep or not thing or not onto:
+            typer.echo(
+                f'error: --move takes "THING=FURNITURE" (e.g. "coffee mug=coffee table"), got {spec!r}',
+                err=True,
+            )
+            raise typer.Exit(2)
+        moves.append((thing, onto))
+    if moves and knowledge != "map":
+        typer.echo("error: --move needs --knowledge map (the truth knows where everything is)", err=True)
+        raise typer.Exit(2)
     try:
         script = DEFAULT_TASKS if tasks is None else load_tasks(tasks)
     except ScenarioError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
-    runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=seed)
-    feature = CommandFeature(runtime, asr_engine=asr_engine, vosk_model=vosk_model)
+    if knowledge == "map":  # the camera feeds the map: larger, more frequent frames
+        runtime = ConsoleRuntime.from_name("sim", image_size=(160, 120), camera_rate_hz=6.0, seed=seed)
+        try:
+            runtime.add_feature(mapped_home(runtime, moves=moves, detector=detector))
+        except ScenarioError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+    else:
+        runtime = ConsoleRuntime.from_name("sim", image_size=(64, 48), camera_rate_hz=2.0, seed=seed)
+    feature = CommandFeature(runtime, asr_engine=asr_engine, vosk_model=vosk_model, knowledge=knowledge)  # type: ignore[arg-type]
     runtime.add_feature(feature)
     runtime.start()
 
@@ -89,10 +140,13 @@ def granny(
         typer.echo(f"{result.say!r} heard {result.heard!r}: {result.summary()}", err=json_out)
 
     def run() -> ScenarioReport:
-        return GrannyAnnie(
+        scenario = GrannyAnnie(
             runtime, feature, tasks=script, spoken=not typed, voice=voice, speed_wpm=speed,
             task_timeout_s=task_timeout_s,
-        ).run(progress=progress)  # fmt: skip
+        )  # fmt: skip
+        if knowledge == "map":
+            scenario.report.setup["moved"] = dict(moves)
+        return scenario.run(progress=progress)
 
     def stop() -> None:
         runtime.stop()

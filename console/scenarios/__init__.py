@@ -3,7 +3,7 @@ Annie's comfort* (:mod:`.granny`) and *Welcoming visitors* (:mod:`.welcoming`)."
 
 from .common import ScenarioError, ScenarioReport
 from .feature import ScenarioFeature
-from .granny import DEFAULT_TASKS, GrannyAnnie, GrannyTask, TaskResult, load_tasks
+from .granny import DEFAULT_TASKS, GrannyAnnie, GrannyTask, TaskResult, load_tasks, mapped_home
 from .welcoming import DEFAULT_VISITORS, Visitor, VisitorResult, Welcomer, WelcomingVisitors, load_visitors
 
 __all__ = [
@@ -21,4 +21,5 @@ __all__ = [
     "WelcomingVisitors",
     "load_tasks",
     "load_visitors",
+    "mapped_home",
 ]

@@ -61,6 +61,9 @@ class ScenarioReport:
     state: str = "running"  # running | done | failed | cancelled
     error: str | None = None
     seconds: float = 0.0
+    setup: dict[str, Any] = field(default_factory=dict)
+    """How the run was set up, where it differs by more than its tasks: what the robot knew the
+    objects from ("knowledge"), what was moved before it began ("moved": thing -> furniture)."""
 
     @property
     def achievements(self) -> int:
@@ -84,13 +87,15 @@ class ScenarioReport:
             "penalties": self.penalties,
             "seconds": round(self.seconds, 1),
             "error": self.error,
+            "setup": dict(self.setup),
             "tasks": [asdict(t) | {"seconds": round(t.seconds, 1)} for t in self.tasks],
         }
 
     def table(self) -> str:
         """The report as a plain-text table (what `hri scenario ...` prints)."""
         first, second = self.columns
-        lines = [f"{first:<34} {second:<34} {'score':>5}  achievements / penalties"]
+        lines = [f"{key}: {_setup_text(value)}" for key, value in self.setup.items()]
+        lines.append(f"{first:<34} {second:<34} {'score':>5}  achievements / penalties")
         for t in self.tasks:
             label, detail = t.row()
             got = ", ".join(t.achievements) or "-"
@@ -103,6 +108,12 @@ class ScenarioReport:
             f"{self.penalties} penalties, {self.seconds:.0f} s ({self.state})"
         )
         return "\n".join(lines)
+
+
+def _setup_text(value: Any) -> str:
+    if isinstance(value, dict):
+        return ", ".join(f"{k} -> {v}" for k, v in value.items()) or "none"
+    return str(value)
 
 
 def words(text: str) -> str:

@@ -27,6 +27,13 @@ device and switched nothing), ``bumped`` (the base touched furniture, a wall or 
 
 Granny takes what is handed to her: once a ``bring`` is scored, the thing is put on the couch
 beside her, as she would, so that the robot's hand is free for the next request.
+
+By default the robot knows the objects from the simulator's truth. With :func:`mapped_home` it
+knows only its semantic map instead (``hri scenario granny --knowledge map``): the map is built
+by a tour of the home before she asks, and things may then be moved (``--move "coffee
+mug=coffee table"``) without the robot seeing it. It fetches a moved thing from where its map
+has it, finds it gone, and searches for it; a ``find`` task about a moved thing is answered
+from the map, and scored against the truth (``wrong place`` where the map is out of date).
 """
 
 from __future__ import annotations
@@ -55,6 +62,7 @@ if TYPE_CHECKING:
     from robot_io.world import Place
 
     from ..command_feature import CommandFeature
+    from ..map_feature import MapFeature
     from ..runtime import ConsoleRuntime
 
 log = logging.getLogger(__name__)
@@ -101,6 +109,54 @@ DEFAULT_TASKS: tuple[GrannyTask, ...] = (
     GrannyTask("where are my glasses", "find", "glasses"),
     GrannyTask("bring me the water bottle", "bring", "water bottle"),
 )
+
+
+def mapped_home(
+    runtime: ConsoleRuntime, *, moves: Sequence[tuple[str, str]] = (), detector: str = "ground-truth"
+) -> MapFeature:
+    """The semantic map of the simulated home as a tour of it leaves it (every standing place,
+    looking around: :func:`perception.semantic_map.sim_eval.run_tour`), then each (thing,
+    furniture) of `moves` carried there unseen; a feature that goes on mapping once the console
+    runs. Call before ``runtime.start()`` (the tour steps the simulator itself). `detector`:
+    the detector method's boxes, "ground-truth" (the simulator's oracle) or "yolo".
+    ScenarioError for a thing or furniture the home lacks, or one that cannot be moved there."""
+    from perception.objects.efficientnet import ModelError
+    from perception.objects.factory import RecognitionOptions, build_segmenter
+    from perception.semantic_map import MapPipeline, SemanticMap, map_config_for
+    from perception.semantic_map.sim_eval import move_objects, run_tour
+    from robot_io.sim.backend import SimBackend
+
+    from ..map_feature import MapFeature
+
+    sim = runtime.backend
+    if not isinstance(sim, SimBackend):
+        raise ScenarioError("a mapped home needs the simulated home (--backend sim)")
+    things = {o.name for o in sim.objects()}
+    furniture = {b.name for b in sim.floor_plan.furniture}
+    for thing, onto in moves:
+        if thing not in things:
+            raise ScenarioError(f"--move: the home has no {thing!r}; it has {', '.join(sorted(things))}")
+        if onto not in furniture:
+            raise ScenarioError(
+                f"--move: the home has no {onto!r} to put it on; it has {', '.join(sorted(furniture))}"
+            )
+    try:
+        segmenter = build_segmenter("detector", RecognitionOptions(detector=detector))  # type: ignore[arg-type]
+    except (ModelError, ValueError) as exc:
+        raise ScenarioError(f"the semantic map cannot be built: {exc}") from None
+    pipeline = MapPipeline(segmenter, SemanticMap(map_config_for(segmenter)))
+    start = sim.pose
+    toured = run_tour(sim, pipeline)
+    moved = move_objects(sim, list(moves))
+    if len(moved) != len(moves):
+        failed = [thing for thing, _ in moves if thing not in moved]
+        raise ScenarioError(f"--move: could not move the {', '.join(failed)}")
+    sim.set_pose(start)
+    log.info(
+        "mapped home: %d objects from %d frames; moved %s",
+        len(pipeline.map.objects(min_probability=0.5)), toured["frames"], ", ".join(moved) or "nothing",
+    )  # fmt: skip
+    return MapFeature(pipeline, method="detector")
 
 
 def load_tasks(path: Path) -> tuple[GrannyTask, ...]:
@@ -173,6 +229,7 @@ class GrannyAnnie:
         self._timeout_s = task_timeout_s
         self._cancel = threading.Event()
         self.report = ScenarioReport(self.name, spoken)
+        self.report.setup["knowledge"] = command.world.objects_from
         self._tts: Any = None
         if spoken:  # a voice espeak-ng lacks, or no espeak-ng, is said now, not mid-run
             from dialogue.tts import EspeakConfig, EspeakTts, TtsError
@@ -270,12 +327,14 @@ class GrannyAnnie:
         seat: Any,
     ) -> None:
         backend = self._sim
-        picks = [a for a in body.get("actions", []) if a.get("command") == "PickUp"]
-        if (
-            executing
-            and frames & {"Bringing", "Giving"}
-            and any(names(a["step"], task.target) for a in picks)
-        ):
+        # a pick-up of the thing, or a search for it (a robot that knows its map, and has not
+        # seen one yet)
+        gets = [
+            a
+            for a in body.get("actions", [])
+            if a.get("command") == "PickUp" or a.get("step", "").startswith("look for ")
+        ]
+        if executing and frames & {"Bringing", "Giving"} and any(names(a["step"], task.target) for a in gets):
             result.achievements.append("understood")
         if task.target in result.picked_up:
             result.achievements.append("picked up")

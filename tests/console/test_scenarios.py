@@ -3,6 +3,7 @@ parser and executor, the simulated home's ground truth as the referee."""
 
 import contextlib
 import json
+import math
 import time
 
 import pytest
@@ -11,7 +12,7 @@ from fastapi.testclient import TestClient
 from console.api import create_api
 from console.command_feature import CommandFeature
 from console.runtime import ConsoleRuntime
-from console.scenarios import GrannyAnnie, GrannyTask, ScenarioError, ScenarioFeature, load_tasks
+from console.scenarios import GrannyAnnie, GrannyTask, ScenarioError, ScenarioFeature, load_tasks, mapped_home
 from tests.console.test_cli import run_hri
 
 TOKEN = "scenario-test-token-0123456789"
@@ -138,6 +139,56 @@ def test_bad_task_lists_and_voices_are_refused(tmp_path):
     good = tmp_path / "one.json"
     good.write_text('[{"say": "where is the book", "kind": "find", "target": "book"}]')
     assert load_tasks(good) == (GrannyTask("where is the book", "find", "book"),)
+
+
+def test_a_robot_that_knows_only_its_map_searches_for_what_was_moved():
+    """--knowledge map: the map from a tour of the home, then the coffee mug carried to the
+    kitchen counter unseen. The banana is told from the map; the mug is fetched from the dining
+    table, where the map had it, found gone, searched for, found and brought (a quicker robot:
+    0.8 m/s, 2 rad/s)."""
+    runtime = ConsoleRuntime.from_name(
+        "sim", image_size=(160, 120), camera_rate_hz=6.0, seed=0, goto_linear_mps=0.8, goto_angular_radps=2.0
+    )
+    with pytest.raises(ScenarioError, match="the home has no 'teapot'"):
+        mapped_home(runtime, moves=[("teapot", "couch")])
+    with pytest.raises(ScenarioError, match="no 'roof' to put it on"):
+        mapped_home(runtime, moves=[("banana", "roof")])
+    mapping = mapped_home(runtime, moves=[("coffee mug", "kitchen counter")])
+    assert {o.semantic_class for o in mapping.map.objects(min_probability=0.5)} == {
+        o.semantic_class for o in runtime.backend.objects()
+    }  # the tour saw every kind of thing
+    feature = CommandFeature(runtime, knowledge="map")
+    runtime.add_feature(mapping)
+    runtime.add_feature(feature)
+    runtime.start()
+    try:
+        tasks = [
+            GrannyTask("where is the banana", "find", "banana"),
+            GrannyTask("bring me the coffee mug", "bring", "coffee mug"),
+        ]
+        report = GrannyAnnie(runtime, feature, tasks=tasks, spoken=False).run()
+    finally:
+        runtime.stop()
+    assert report.state == "done", report.error
+    assert report.setup == {"knowledge": "map"} and report.table().startswith("knowledge: map")
+    banana, mug = report.tasks
+    assert (banana.achievements, banana.penalties) == (["understood", "told where"], [])
+    assert (mug.achievements, mug.penalties) == (["understood", "picked up", "delivered"], [])
+    assert "The mug is not where I saw it. I will look for it." in mug.robot_said
+    assert "I found a mug on the kitchen counter, in the kitchen area." in mug.robot_said
+    # the map learnt both: the mug at the old spot is no longer believed, the one on the counter is
+    mugs = [(o.probability, o.position_m) for o in mapping.map.where_is("mug")]
+    assert all(p < 0.5 for p, at in mugs if math.dist(at[:2], (4.0, 4.2)) < 0.3), mugs
+    assert any(p >= 0.5 and abs(at[1] - 5.35) < 0.2 for p, at in mugs), mugs
+
+
+def test_the_mapped_scenario_options_are_checked():
+    result = run_hri("scenario", "granny", "--typed", "--move", "coffee mug=couch")
+    assert result.returncode == 2 and "--move needs --knowledge map" in result.stderr
+    result = run_hri("scenario", "granny", "--typed", "--knowledge", "map", "--move", "coffee mug")
+    assert result.returncode == 2 and '--move takes "THING=FURNITURE"' in result.stderr
+    result = run_hri("scenario", "granny", "--typed", "--knowledge", "oracle")
+    assert result.returncode == 2 and "--knowledge must be truth or map" in result.stderr
 
 
 # --- Welcoming visitors ---------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """Objects known from the semantic map, and searched for where they are not: the real parser,
 the real simulated home (a quicker robot: 0.8 m/s, 2 rad/s), the real map pipeline on the
-simulator's ground-truth boxes, and the real gate."""
+simulator's ground-truth boxes, and the real gate. A search that finds a moved thing and brings
+it is tested with Granny Annie (tests/console/test_scenarios.py)."""
 
 import math
 import time
@@ -116,25 +117,6 @@ def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
         assert feature.status()["knowledge"] == "truth"
         body = command(client, "where is the banana?")
         assert body["actions"][-1]["text"] == "The banana is on the kitchen counter, in the kitchen area."
-
-
-def test_a_moved_thing_is_searched_for_and_found(parser) -> None:
-    """The mug, moved to the kitchen counter: the robot goes to the dining table, where the map
-    had it; the map sees it is not there; the robot looks for it, finds it, and picks it up."""
-    with console(parser, move_mug_to="kitchen counter") as (runtime, feature, client, semantic_map):
-        body = command(client, "pick up the mug")
-        assert body["reply"] == "I will take the mug."
-        assert feature.executor.wait(90)
-        assert feature.executor.last_result == "done"
-        held = runtime.backend.holding
-        assert held is not None and held.name == "coffee mug"
-        spoken = said(runtime)
-        assert "The mug is not where I saw it. I will look for it." in spoken
-        assert "I found a mug on the kitchen counter, in the kitchen area." in spoken
-        # the map learnt both: the old spot's mug is no longer believed, the new one is
-        assert all(p < 0.5 for p in mugs(semantic_map, OLD_MUG_M))
-        found = [o for o in semantic_map.where_is("mug") if o.probability >= 0.5]
-        assert len(found) == 1 and abs(found[0].position_m[1] - 5.35) < 0.2  # on the counter
 
 
 def test_a_search_that_finds_nothing_says_so(parser, monkeypatch: pytest.MonkeyPatch) -> None:
