@@ -34,6 +34,7 @@ from dialogue.manager import (
     progressive,
     second_person,
 )
+from perception.semantic_map.search import SearchPolicy
 from robot_io.messages import Command, GoTo, PickUp, PutDown, Say, Stop, SwitchDevice
 from robot_io.world import Place
 
@@ -65,17 +66,11 @@ _PLACE_ELEMENTS = ("Goal", "Location", "Place", "Source", "Ground", "Area")
 #: "ninety" -> 90, ... (spoken angles), longest phrases first
 _NUMBER_WORDS = sorted(((number_to_words(n), n) for n in range(361)), key=lambda kv: -len(kv[0]))
 TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "back": math.pi}
-#: Searching for a thing: the most standing places looked from, the headings looked at from
-#: each (about a camera's field of view apart), how long the robot looks at each, how probable
-#: the map must hold a sighting to go for it, and how near a spot already tried a sighting is
-#: taken for the thing that was not there (the map's position of an object it saw again)
-SEARCH_MAX_VIEWPOINTS = 12
-SEARCH_HEADINGS_RAD = (0.0, 1.0, -1.0)
+#: Searching for a thing: where the robot looks from (perception.semantic_map.SearchPolicy),
+#: how long it looks at each heading, and how probable the map must hold a sighting to go for it
+SEARCH_POLICY = SearchPolicy()
 SEARCH_LOOK_S = 1.2
 SEARCH_MIN_PROBABILITY = 0.5
-SEARCH_TRIED_M = 0.3
-#: An exploration place this near one looked around from already is not looked from again
-SEARCH_COVERED_M = 0.8
 
 
 @dataclass(frozen=True)
@@ -1434,7 +1429,7 @@ class TaskExecutor:
         turning to look around at each, until the map holds one it saw during the search at
         `SEARCH_MIN_PROBABILITY` or more; then to it, and PickUp. False (said why) where none is
         found, it cannot be picked up, or the task is cancelled or stopped."""
-        from perception.semantic_map import plan_active_search
+        from perception.semantic_map import search_looks, standing_places
 
         what = search.semantic_class
         semantic_map, floor_plan = self._world.semantic_map, self._world.floor_plan
@@ -1445,36 +1440,23 @@ class TaskExecutor:
             return False
         tried = [search.tried_m] if search.tried_m is not None else []
         seen_before = {o.id: o.n_seen for o in semantic_map.where_is(what)}
-        places, poses = [], set()
-        for p in floor_plan.places:  # each standing place once ("table" is the dining table's)
-            if p.name != "door" and (key := (round(p.x_m, 2), round(p.y_m, 2))) not in poses:
-                poses.add(key)
-                places.append((p.name, p.x_m, p.y_m, p.yaw_rad))
-        viewpoints = plan_active_search(
-            semantic_map, what, robot_xy=(odom.pose.x_m, odom.pose.y_m), places=places
+        looks = search_looks(
+            semantic_map,
+            what,
+            robot_xy=(odom.pose.x_m, odom.pose.y_m),
+            places=standing_places(floor_plan),
+            tried=tried,
+            policy=SEARCH_POLICY,
         )
 
         def seen() -> MapObject | None:
             return self._sighting(what, seen_before, tried)
 
-        visited: list[tuple[float, float]] = []
-        for vp in viewpoints:
-            if vp.target_m is not None and any(math.dist(vp.target_m, t) < SEARCH_TRIED_M for t in tried):
-                continue  # the candidate that was not there
-            if vp.target_m is None and any(
-                math.dist((vp.x_m, vp.y_m), v) < SEARCH_COVERED_M for v in visited
-            ):
-                continue  # looked around from next to it already
-            if len(visited) == SEARCH_MAX_VIEWPOINTS:
-                break
-            visited.append((vp.x_m, vp.y_m))
-            found = seen()
-            for turn in SEARCH_HEADINGS_RAD:
-                if found is not None:
-                    break
-                yaw = math.remainder(vp.yaw_rad + turn, math.tau)
-                look = Step(f"look for the {what}", GoTo(x_m=vp.x_m, y_m=vp.y_m, yaw_rad=yaw))
-                if not self._do(look, until=seen) or not self._pause(SEARCH_LOOK_S, until=seen):
+        found = seen()  # on its way to where the map had it, maybe
+        for look in (None, *looks):
+            if found is None and look is not None:
+                step = Step(f"look for the {what}", GoTo(x_m=look.x_m, y_m=look.y_m, yaw_rad=look.yaw_rad))
+                if not self._do(step, until=seen) or not self._pause(SEARCH_LOOK_S, until=seen):
                     return False
                 found = seen()  # on the way there, or there
             if found is None:
@@ -1496,6 +1478,7 @@ class TaskExecutor:
             if not isinstance(result.applied, Stop):
                 return True
             tried.append((x, y))  # seen, and not to be had from there: on with the search
+            found = None
         self._say(f"Sorry, I could not find {_indefinite(what)}.")
         self.last_result = f"no {what} found"
         return False
@@ -1512,7 +1495,7 @@ class TaskExecutor:
             if (
                 obj.probability >= SEARCH_MIN_PROBABILITY
                 and obj.n_seen > seen_before.get(obj.id, 0)
-                and all(math.dist(obj.position_m[:2], t) >= SEARCH_TRIED_M for t in tried)
+                and all(math.dist(obj.position_m[:2], t) >= SEARCH_POLICY.tried_m for t in tried)
             ):
                 return obj
         return None

@@ -9,8 +9,12 @@ from .pipeline import FrameResult as FrameResult
 from .pipeline import MapPipeline as MapPipeline
 from .pipeline import map_config_for as map_config_for
 from .search import Location as Location
+from .search import Look as Look
+from .search import SearchPolicy as SearchPolicy
 from .search import Viewpoint as Viewpoint
 from .search import plan_active_search as plan_active_search
+from .search import search_looks as search_looks
+from .search import standing_places as standing_places
 from .search import where_is as where_is
 from .store import MapStore as MapStore
 from .store import MapStoreError as MapStoreError

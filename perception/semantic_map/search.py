@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 from .lifelong import SemanticMap
@@ -88,3 +88,76 @@ def plan_active_search(
         plan.append(Viewpoint(nxt[0], nxt[1], nxt[2], nxt[3], "explore"))
         pos = (nxt[1], nxt[2])
     return plan
+
+
+@dataclass(frozen=True)
+class SearchPolicy:
+    """How a robot looks for a thing: from how many standing places at most, at which headings
+    from each (offsets from the place's own yaw, about a camera's field of view apart), which
+    exploration places it skips as looked at already (one this near a place it looked around
+    from), and how near a spot already tried a candidate is taken for the thing that was not
+    there. ``benchmarks/search.py`` compares policies on the simulated home."""
+
+    max_viewpoints: int = 12
+    headings_rad: tuple[float, ...] = (0.0, 1.0, -1.0)
+    covered_m: float = 0.8
+    tried_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.max_viewpoints < 1 or not self.headings_rad:
+            raise ValueError("a search policy needs at least one viewpoint and one heading")
+
+
+@dataclass(frozen=True)
+class Look:
+    """One pose to look from during a search (world frame), and the viewpoint it belongs to."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    viewpoint: Viewpoint
+
+
+def search_looks(
+    semantic_map: SemanticMap,
+    semantic_class: str,
+    *,
+    robot_xy: tuple[float, float],
+    places: Sequence[tuple[str, float, float, float]],
+    tried: Iterable[tuple[float, float]] = (),
+    policy: SearchPolicy | None = None,
+) -> list[Look]:
+    """The poses to look for `semantic_class` from, in order: the map's candidates first (not
+    those at a spot in `tried`, where the thing was not: their viewpoints count as looked
+    around from), then exploration of the `places` (:func:`plan_active_search`), each viewpoint
+    at every heading of the `policy`."""
+    policy = policy or SearchPolicy()
+    tried = list(tried)
+    looks: list[Look] = []
+    visited: list[tuple[float, float]] = []
+    for vp in plan_active_search(semantic_map, semantic_class, robot_xy=robot_xy, places=places):
+        if vp.target_m is not None and any(math.dist(vp.target_m, t) < policy.tried_m for t in tried):
+            visited.append((vp.x_m, vp.y_m))  # the candidate that was not there: seen from here
+            continue
+        if vp.target_m is None and any(math.dist((vp.x_m, vp.y_m), v) < policy.covered_m for v in visited):
+            continue  # looked around from next to it already
+        if len(looks) == policy.max_viewpoints * len(policy.headings_rad):
+            break
+        visited.append((vp.x_m, vp.y_m))
+        looks += [
+            Look(vp.x_m, vp.y_m, math.remainder(vp.yaw_rad + turn, math.tau), vp)
+            for turn in policy.headings_rad
+        ]
+    return looks
+
+
+def standing_places(plan: object) -> list[tuple[str, float, float, float]]:
+    """A floor plan's standing places to search from, each pose once ("table" stands where the
+    dining table's place does), the door left out: (name, x_m, y_m, yaw_rad)."""
+    out, poses = [], set()
+    for p in getattr(plan, "places", ()):
+        key = (round(p.x_m, 2), round(p.y_m, 2))
+        if p.name != "door" and key not in poses:
+            poses.add(key)
+            out.append((p.name, p.x_m, p.y_m, p.yaw_rad))
+    return out

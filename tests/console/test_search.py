@@ -21,7 +21,7 @@ from console.world_model import MAP_OBJECT, ConsoleWorldModel
 from perception.objects.detectors import GroundTruthBoxes
 from perception.objects.labels import SemanticTable
 from perception.objects.segmentation import DetectorBoxes
-from perception.semantic_map import MapPipeline, SemanticMap
+from perception.semantic_map import MapPipeline, SearchPolicy, SemanticMap
 from perception.semantic_map.sim_eval import move_objects
 from robot_io.messages import Pose2D
 
@@ -122,7 +122,7 @@ def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
 def test_a_search_that_finds_nothing_says_so(parser, monkeypatch: pytest.MonkeyPatch) -> None:
     """One standing place looked from (the dining area's), and the mug is on the coffee table,
     which cannot be seen from there: the robot says it could not find one, holding nothing."""
-    monkeypatch.setattr(executor_module, "SEARCH_MAX_VIEWPOINTS", 1)
+    monkeypatch.setattr(executor_module, "SEARCH_POLICY", SearchPolicy(max_viewpoints=1))
     with console(parser, move_mug_to="coffee table") as (runtime, feature, client, semantic_map):
         command(client, "pick up the mug")
         assert feature.executor.wait(60)

@@ -12,11 +12,15 @@ from perception.semantic_map import (
     MapConfig,
     MapStore,
     MapStoreError,
+    SearchPolicy,
     SemanticMap,
     plan_active_search,
+    search_looks,
+    standing_places,
     where_is,
 )
 from robot_io.messages import CameraIntrinsics, RgbdFrame
+from robot_io.world import Place
 
 K = CameraIntrinsics.from_fov(width=64, height=48, hfov_rad=math.radians(58))
 # optical camera at (0, 0, 1) looking along world +x: x_cam = -y, y_cam = -z, z_cam = +x
@@ -241,6 +245,32 @@ def test_passive_and_active_search() -> None:
     v = plan[0]
     assert v.target_m is not None
     assert abs(math.atan2(v.target_m[1] - v.y_m, v.target_m[0] - v.x_m) - v.yaw_rad) < 1e-9
+
+
+def test_search_looks_skip_the_spot_tried_and_places_looked_around_from() -> None:
+    """The candidate where the thing was not is not looked at again; an exploration place next
+    to one looked around from is skipped; every viewpoint is looked from at each heading, up to
+    the policy's number of viewpoints."""
+    m = SemanticMap()
+    a = confirmed(m, "mug", 2.0)
+    places = [("p1", 1.0, 0.0, 0.0), ("p1b", 1.3, 0.0, 0.5), ("p2", 0.0, 3.0, 0.0), ("p3", 4.0, 3.0, 1.0)]
+    spot = tuple(m.get(a).position_m[:2])
+    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places)
+    assert looks[0].viewpoint.reason.startswith(f"candidate {a}") and len(looks) % 3 == 0
+    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, tried=[spot])
+    assert all(look.viewpoint.reason == "explore" for look in looks)
+    names = [look.viewpoint.name for look in looks]
+    # p1 saw the spot tried; p1b is 0.3 m from it, looked around from already
+    assert names == ["p2"] * 3 + ["p3"] * 3
+    assert [round(look.yaw_rad, 6) for look in looks[:3]] == [0.0, 1.0, -1.0]
+    one = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, tried=[spot],
+                       policy=SearchPolicy(max_viewpoints=1, headings_rad=(0.0,)))  # fmt: skip
+    assert [(look.viewpoint.name, look.yaw_rad) for look in one] == [("p2", 0.0)]
+    with pytest.raises(ValueError, match="at least one viewpoint and one heading"):
+        SearchPolicy(headings_rad=())
+    spots = [Place(name=n, x_m=x, y_m=0.0, yaw_rad=0.0) for n, x in (("a", 0.0), ("b", 0.0), ("door", 1.0))]
+    plan = type("Plan", (), {"places": spots})()
+    assert standing_places(plan) == [("a", 0.0, 0.0, 0.0)]  # one per pose, no door
 
 
 def test_config_validation() -> None:
