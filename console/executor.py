@@ -1486,19 +1486,15 @@ class TaskExecutor:
     def _sighting(
         self, what: str, seen_before: dict[int, int], tried: Sequence[tuple[float, float]]
     ) -> MapObject | None:
-        """An object of class `what` the map saw since the search began (new, or seen again)
-        and holds at `SEARCH_MIN_PROBABILITY` or more, not at a spot already tried."""
+        from perception.semantic_map import sighting
+
         semantic_map = self._world.semantic_map
         if semantic_map is None:
             return None
-        for obj in semantic_map.where_is(what):
-            if (
-                obj.probability >= SEARCH_MIN_PROBABILITY
-                and obj.n_seen > seen_before.get(obj.id, 0)
-                and all(math.dist(obj.position_m[:2], t) >= SEARCH_POLICY.tried_m for t in tried)
-            ):
-                return obj
-        return None
+        return sighting(
+            semantic_map, what, seen_before=seen_before, tried=tried,
+            min_probability=SEARCH_MIN_PROBABILITY, tried_m=SEARCH_POLICY.tried_m,
+        )  # fmt: skip
 
     def _pause(self, seconds: float, *, until: Callable[[], object]) -> bool:
         """Wait `seconds` or until `until()` is true; False where the task was cancelled or the

@@ -14,6 +14,7 @@ from .search import SearchPolicy as SearchPolicy
 from .search import Viewpoint as Viewpoint
 from .search import plan_active_search as plan_active_search
 from .search import search_looks as search_looks
+from .search import sighting as sighting
 from .search import standing_places as standing_places
 from .search import where_is as where_is
 from .store import MapStore as MapStore

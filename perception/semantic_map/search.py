@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 from .lifelong import SemanticMap
+from .types import MapObject
 
 
 @dataclass(frozen=True)
@@ -161,3 +162,25 @@ def standing_places(plan: object) -> list[tuple[str, float, float, float]]:
             poses.add(key)
             out.append((p.name, p.x_m, p.y_m, p.yaw_rad))
     return out
+
+
+def sighting(
+    semantic_map: SemanticMap,
+    semantic_class: str,
+    *,
+    seen_before: dict[int, int],
+    tried: Sequence[tuple[float, float]] = (),
+    min_probability: float = 0.5,
+    tried_m: float = 0.3,
+) -> MapObject | None:
+    """An object of `semantic_class` the map saw since a search began (new, or seen more often
+    than `seen_before`: object id -> ``n_seen`` then) and holds at `min_probability` or more, not
+    within `tried_m` of a spot already tried; None while there is none."""
+    for obj in semantic_map.where_is(semantic_class):
+        if (
+            obj.probability >= min_probability
+            and obj.n_seen > seen_before.get(obj.id, 0)
+            and all(math.dist(obj.position_m[:2], t) >= tried_m for t in tried)
+        ):
+            return obj
+    return None
