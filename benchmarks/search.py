@@ -57,6 +57,37 @@ def _home(size: tuple[int, int]) -> tuple[Any, Any]:
     return sim, pipeline
 
 
+def _carry(sim: Any, thing: str, onto: str) -> bool:
+    """Carry `thing` onto the furniture `onto` with the simulator's pick and place, the base
+    put by it (from the standing places nearest first, or 0.6 m from it); False where no free
+    spot is found there."""
+    from perception.semantic_map import standing_places
+    from robot_io.messages import Pose2D
+
+    obj = next(o for o in sim.objects() if o.name == thing)
+    places = standing_places(sim.floor_plan)
+    start = sim.pose
+    for _, x, y, yaw in sorted(places, key=lambda p: math.dist((p[1], p[2]), (obj.x_m, obj.y_m)))[:2]:
+        sim.set_pose(Pose2D(x_m=x, y_m=y, yaw_rad=yaw))
+        if sim.pick(thing):
+            break
+    else:
+        _, x, y, _ = min(places, key=lambda p: math.dist((p[1], p[2]), (obj.x_m, obj.y_m)))
+        d = math.dist((x, y), (obj.x_m, obj.y_m))
+        f = 0.6 / d if d > 0.6 else 1.0
+        sim.set_pose(Pose2D(x_m=obj.x_m + (x - obj.x_m) * f, y_m=obj.y_m + (y - obj.y_m) * f, yaw_rad=0.0))
+        if not sim.pick(thing):
+            sim.set_pose(start)
+            return False
+    box = next(b for b in sim.floor_plan.furniture if b.name == onto)
+    for _, x, y, yaw in sorted(places, key=lambda p: math.dist((p[1], p[2]), box.center_m[:2])):
+        sim.set_pose(Pose2D(x_m=x, y_m=y, yaw_rad=yaw))
+        if sim.place(on=onto):
+            return True
+    sim.place(on=None) or sim.set_pose(start)
+    return False
+
+
 def _search(
     thing: str,
     onto: str,
@@ -69,7 +100,6 @@ def _search(
 ) -> dict[str, Any]:
     """One search (``skipped``, why, where the case cannot be set up)."""
     from perception.semantic_map import search_looks, sighting, standing_places
-    from perception.semantic_map.sim_eval import move_objects
     from robot_io.messages import GoTo, Pose2D
 
     sim, pipeline = _home(size)
@@ -85,7 +115,7 @@ def _search(
     if not known:
         return {"thing": thing, "onto": onto, "skipped": "the tour did not map it"}
     old = known[0].position_m[:2]
-    if move_objects(sim, [(thing, onto)]) != [thing]:
+    if not _carry(sim, thing, onto):
         return {"thing": thing, "onto": onto, "skipped": "the simulator found no free spot for it there"}
     truth = next(o for o in sim.objects() if o.name == thing)
     places = standing_places(sim.floor_plan)
@@ -114,22 +144,36 @@ def _search(
         tick()
     found = None
     seen_before = {o.id: o.n_seen for o in pipeline.map.where_is(cls)}
-    for look in looks:
-        sim.send(GoTo(x_m=look.x_m, y_m=look.y_m, yaw_rad=look.yaw_rad))
+
+    def drive(x: float, y: float, yaw: float) -> None:
+        sim.send(GoTo(x_m=x, y_m=y, yaw_rad=yaw))
         while sim.goal_status == "active" and found is None and t < timeout_s:
             tick()
+
+    wrong, right = 0, False
+    for look in looks:
+        drive(look.x_m, look.y_m, look.yaw_rad)
         waited = 0.0
         while waited < look_s and found is None and t < timeout_s:
             tick()
             waited += DT_S
-        if found is not None or t >= timeout_s:
+        while found is not None and t < timeout_s:  # as the executor: to it, and on if it is not the thing
+            if math.dist(found.position_m[:2], (truth.x_m, truth.y_m)) < 0.3:
+                right = True
+                break
+            wrong += 1
+            spot = (found.position_m[0], found.position_m[1])
+            tried.append(spot)
+            found = None
+            _, sx, sy, syaw = min(places, key=lambda p: math.dist((p[1], p[2]), spot))
+            drive(sx, sy, syaw)
+        if right or t >= timeout_s:
             break
-    right = found is not None and math.dist(found.position_m[:2], (truth.x_m, truth.y_m)) < 0.3
     return {
         "thing": thing,
         "onto": onto,
-        "found": bool(right),
-        "wrong_sighting": found is not None and not right,
+        "found": right,
+        "wrong_sightings": wrong,
         "seconds": round(t, 1) if right else None,
         "driven_m": round(driven, 2),
         "looks": len(looks),
@@ -198,7 +242,7 @@ def main() -> None:
             "settings": asdict(SearchPolicy(**POLICIES[name])),
             "cases": len(cases),
             "found": sum(r["found"] for r in cases),
-            "wrong_sightings": sum(r["wrong_sighting"] for r in cases),
+            "wrong_sightings": sum(r["wrong_sightings"] for r in cases),
             "median_s": statistics.median(r["seconds"] for r in cases if r["found"]) if any(r["found"] for r in cases) else None,
             "mean_s_both_found": None if mean is None else round(mean, 1),
             "ratio_to_baseline": None if mean is None or not base_mean else round(mean / base_mean, 3),
