@@ -9,8 +9,9 @@ controller, in simulated time) and looks for ``--look-s`` at each, and the map i
 every ``1/--map-hz`` s on the way. A search ends at the first sighting (``sighting``: the
 executor's rule) or when the poses run out.
 
-Each policy is compared with the executor's (``SearchPolicy()``, the baseline) on the same
-cases: the share found, the median and mean simulated seconds to the sighting (over the cases
+Each policy is compared with the baseline, the executor's first policy (looking around at three
+headings from every standing place 0.8 m apart), on the same cases; the executor's policy now
+(``SearchPolicy()``) is marked: the share found, the median and mean simulated seconds to the sighting (over the cases
 both found), and their ratio. Writes ``report.json`` and ``report.md`` to --out.
 
     python benchmarks/search.py [--things all] [--surfaces all] [--out benchmarks/results/search]
@@ -28,17 +29,20 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-#: the policies compared with the executor's (the baseline), by name
+#: the policies compared, by name; the first is the baseline (the executor's first policy:
+#: looking around at three headings from every place 0.8 m apart); the executor's own now is
+#: SearchPolicy() (marked in the report)
 POLICIES: dict[str, dict[str, Any]] = {
-    "executor (baseline)": {},
-    "front only": {"headings_rad": (0.0,)},
-    "full circle": {"headings_rad": (0.0, 1.0, -1.0, 2.0, -2.0, math.pi)},
-    "every place": {"covered_m": 0.0},
-    "narrow turns": {"headings_rad": (0.0, 0.5, -0.5)},
+    "look around (baseline)": {"headings_rad": (0.0, 1.0, -1.0), "covered_m": 0.8},
+    "front only": {"headings_rad": (0.0,), "covered_m": 0.8},
+    "full circle": {"headings_rad": (0.0, 1.0, -1.0, 2.0, -2.0, math.pi), "covered_m": 0.8},
+    "look around, every place": {"headings_rad": (0.0, 1.0, -1.0), "covered_m": 0.0},
+    "narrow turns": {"headings_rad": (0.0, 0.5, -0.5), "covered_m": 0.8},
     "front only + places 1.5 m apart": {"headings_rad": (0.0,), "covered_m": 1.5},
-    "places 1.5 m apart": {"covered_m": 1.5},
+    "look around + places 1.5 m apart": {"headings_rad": (0.0, 1.0, -1.0), "covered_m": 1.5},
     "narrow turns + places 1.5 m apart": {"headings_rad": (0.0, 0.5, -0.5), "covered_m": 1.5},
 }
+BASELINE = next(iter(POLICIES))
 SURFACES = ("dining table", "kitchen counter", "coffee table", "bookshelf", "couch")
 DT_S = 0.1
 
@@ -205,7 +209,7 @@ def main() -> None:
         else args.things.split(",")
     )
     surfaces = list(SURFACES) if args.surfaces == "all" else args.surfaces.split(",")
-    names = list(POLICIES) if args.policies == "all" else ["executor (baseline)", *args.policies.split(",")]
+    names = list(POLICIES) if args.policies == "all" else [BASELINE, *args.policies.split(",")]
     names = list(dict.fromkeys(names))
     t0 = time.perf_counter()
     runs: dict[str, list[dict[str, Any]]] = {}
@@ -226,7 +230,7 @@ def main() -> None:
                     f"{name:<20} {thing:>15} -> {onto:<16} {r['seconds'] if r['found'] else 'not found'}",
                     flush=True,
                 )
-    base = {(r["thing"], r["onto"]): r for r in runs["executor (baseline)"]}
+    base = {(r["thing"], r["onto"]): r for r in runs[BASELINE]}
     rows = []
     for name in names:
         cases = runs[name]
@@ -240,6 +244,7 @@ def main() -> None:
         rows.append({
             "policy": name,
             "settings": asdict(SearchPolicy(**POLICIES[name])),
+            "executor": SearchPolicy(**POLICIES[name]) == SearchPolicy(),
             "cases": len(cases),
             "found": sum(r["found"] for r in cases),
             "wrong_sightings": sum(r["wrong_sightings"] for r in cases),
@@ -275,9 +280,10 @@ def main() -> None:
         "| policy | found | wrong sightings | median s | mean s (both found) | ratio to baseline | mean driven m |",
         "|---|---|---|---|---|---|---|",
     ]
+    mark = " (the executor's)"
     for r in rows:
         lines.append(
-            f"| {r['policy']} | {r['found']}/{r['cases']} | {r['wrong_sightings']} | {r['median_s']} | "
+            f"| {r['policy']}{mark if r['executor'] else ''} | {r['found']}/{r['cases']} | {r['wrong_sightings']} | {r['median_s']} | "
             f"{r['mean_s_both_found']} | {r['ratio_to_baseline']} | {r['mean_driven_m']} |"
         )
     (args.out / "report.md").write_text("\n".join(lines) + "\n")

@@ -144,11 +144,8 @@ def test_bad_task_lists_and_voices_are_refused(tmp_path):
 def test_a_robot_that_knows_only_its_map_searches_for_what_was_moved():
     """--knowledge map: the map from a tour of the home, then the coffee mug carried to the
     kitchen counter unseen. The banana is told from the map; the mug is fetched from the dining
-    table, where the map had it, found gone, searched for, found and brought (a quicker robot:
-    0.8 m/s, 2 rad/s)."""
-    runtime = ConsoleRuntime.from_name(
-        "sim", image_size=(160, 120), camera_rate_hz=6.0, seed=0, goto_linear_mps=0.8, goto_angular_radps=2.0
-    )
+    table, where the map had it, found gone, searched for, found and brought."""
+    runtime = ConsoleRuntime.from_name("sim", image_size=(160, 120), camera_rate_hz=6.0, seed=0)
     with pytest.raises(ScenarioError, match="the home has no 'teapot'"):
         mapped_home(runtime, moves=[("teapot", "couch")])
     with pytest.raises(ScenarioError, match="no 'roof' to put it on"):

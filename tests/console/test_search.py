@@ -1,5 +1,5 @@
 """Objects known from the semantic map, and searched for where they are not: the real parser,
-the real simulated home (a quicker robot: 0.8 m/s, 2 rad/s), the real map pipeline on the
+the real simulated home, the real map pipeline on the
 simulator's ground-truth boxes, and the real gate. A search that finds a moved thing and brings
 it is tested with Granny Annie (tests/console/test_scenarios.py)."""
 
@@ -44,9 +44,7 @@ def console(parser, *, move_mug_to: str | None = None, knowledge: str = "auto") 
     """A console whose map saw the dining table (the mug and the mustard bottle) from its place
     before it started, and nothing else; then, unseen by the robot, the mug was carried to
     `move_mug_to`. The robot starts in the dining area."""
-    runtime = ConsoleRuntime.from_name(
-        "sim", image_size=(160, 120), camera_rate_hz=6.0, seed=3, goto_linear_mps=0.8, goto_angular_radps=2.0
-    )
+    runtime = ConsoleRuntime.from_name("sim", image_size=(160, 120), camera_rate_hz=6.0, seed=3)
     sim = runtime.backend
     pipeline = MapPipeline(DetectorBoxes(GroundTruthBoxes(), SemanticTable.load()), SemanticMap())
     sim.set_pose(AT_TABLE)
@@ -120,8 +118,9 @@ def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
 
 
 def test_a_search_that_finds_nothing_says_so(parser, monkeypatch: pytest.MonkeyPatch) -> None:
-    """One standing place looked from (the dining area's), and the mug is on the coffee table,
-    which cannot be seen from there: the robot says it could not find one, holding nothing."""
+    """One standing place looked from (the first the policy gives, by the kitchen), and the mug
+    is on the coffee table, out of view from there: the robot says it could not find one,
+    holding nothing."""
     monkeypatch.setattr(executor_module, "SEARCH_POLICY", SearchPolicy(max_viewpoints=1))
     with console(parser, move_mug_to="coffee table") as (runtime, feature, client, semantic_map):
         command(client, "pick up the mug")

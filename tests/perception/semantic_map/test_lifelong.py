@@ -255,9 +255,10 @@ def test_search_looks_skip_the_spot_tried_and_places_looked_around_from() -> Non
     a = confirmed(m, "mug", 2.0)
     places = [("p1", 1.0, 0.0, 0.0), ("p1b", 1.3, 0.0, 0.5), ("p2", 0.0, 3.0, 0.0), ("p3", 4.0, 3.0, 1.0)]
     spot = tuple(m.get(a).position_m[:2])
-    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places)
+    around = SearchPolicy(headings_rad=(0.0, 1.0, -1.0), covered_m=0.8)
+    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, policy=around)
     assert looks[0].viewpoint.reason.startswith(f"candidate {a}") and len(looks) % 3 == 0
-    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, tried=[spot])
+    looks = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, tried=[spot], policy=around)
     assert all(look.viewpoint.reason == "explore" for look in looks)
     names = [look.viewpoint.name for look in looks]
     # p1 saw the spot tried; p1b is 0.3 m from it, looked around from already
@@ -266,6 +267,11 @@ def test_search_looks_skip_the_spot_tried_and_places_looked_around_from() -> Non
     one = search_looks(m, "mug", robot_xy=(0.0, 0.0), places=places, tried=[spot],
                        policy=SearchPolicy(max_viewpoints=1, headings_rad=(0.0,)))  # fmt: skip
     assert [(look.viewpoint.name, look.yaw_rad) for look in one] == [("p2", 0.0)]
+    # the default looks ahead only, from places 1.5 m apart
+    looks = search_looks(
+        m, "mug", robot_xy=(0.0, 0.0), places=[*places, ("p2b", 1.0, 3.0, 0.0)], tried=[spot]
+    )
+    assert [look.viewpoint.name for look in looks] == ["p2b", "p3"]  # p2 is 1 m from p2b
     with pytest.raises(ValueError, match="at least one viewpoint and one heading"):
         SearchPolicy(headings_rad=())
     spots = [Place(name=n, x_m=x, y_m=0.0, yaw_rad=0.0) for n, x in (("a", 0.0), ("b", 0.0), ("door", 1.0))]
