@@ -145,7 +145,10 @@ def build_features(runtime: ConsoleRuntime, options: Any) -> list[Feature]:
     features += scene_features(options)  # the live room label (issue 4)
     from .map_feature import map_features
 
-    features += map_features(runtime, options)  # semantic map, opt-in via HRI_MAP (issue 5)
+    mapping = map_features(runtime, options)  # semantic map, opt-in via HRI_MAP (issue 5)
+    features += mapping
+    if not mapping and getattr(options, "knowledge", "auto") == "map":
+        log.warning("--knowledge map, but no semantic map is built (see above): the robot knows no objects")
     from .people_feature import people_features
 
     features += people_features(runtime, options)  # people tracks, faces, enrolment (issue 7)
