@@ -6,8 +6,9 @@ light is switched with ``SwitchDevice`` at its switch, replies are ``Say``. An e
 
 Where the robot knows the objects from its semantic map (``ConsoleWorldModel.objects_from``
 "map"), a thing is fetched from where the map has it, and searched for where it is not there
-(or where the map has none of its class yet): the map's other candidates first, then every
-standing place, looking around at each, until the map sees one (:meth:`TaskExecutor._search`).
+(or where the map has none of its class yet): the map's other candidates first, then the
+standing places, nearest first (``SEARCH_POLICY``), until the map sees one
+(:meth:`TaskExecutor._search`).
 """
 
 from __future__ import annotations

@@ -159,3 +159,22 @@ def test_knowledge_is_checked() -> None:
     world = ConsoleWorldModel(SimBackend(realtime=False))
     assert world.objects_from == "truth"  # no map: the truth, as before
     assert "coffee mug" in {n for e in world.entities() for n in e.lexical_references}
+
+
+def test_of_two_mugs_the_map_cannot_tell_apart_the_likelier_is_fetched(parser) -> None:
+    """The map has seen a mug at two spots: "pick up the mug" goes for the more probable one
+    (searching on from there), not asking "which mug: the mug or the mug?"."""
+    from console.executor import TaskExecutor
+    from tests.perception.semantic_map.test_lifelong import confirmed, frame, hyp
+
+    semantic_map = SemanticMap()
+    confirmed(semantic_map, "mug", 2.0)
+    likelier = confirmed(semantic_map, "mug", 3.5)
+    semantic_map.update(frame(1.0, depth_m=None), [hyp("mug", 3.5)])  # seen once more
+    runtime = ConsoleRuntime.from_name("sim", image_size=(32, 24), seed=3)
+    world = ConsoleWorldModel(runtime.backend, semantic_map=lambda: semantic_map, knowledge="map")
+    (plan,) = TaskExecutor(runtime, world).plan_all(list(parser.parse("pick up the mug").frames))
+    assert plan.problem is None, plan.problem
+    pick = plan.steps[-1]
+    assert pick.command.target == "mug" and pick.search is not None
+    assert math.dist(pick.search.tried_m, semantic_map.get(likelier).position_m[:2]) < 1e-9
