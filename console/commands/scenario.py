@@ -67,8 +67,9 @@ def granny(
     move: Annotated[
         list[str] | None,
         typer.Option(
+            metavar="THING=FURNITURE",
             help="With --knowledge map: carry a thing to a piece of furniture after the tour, unseen by the "
-            'robot, e.g. --move "coffee mug=coffee table" (repeatable).'
+            'robot, e.g. --move "coffee mug=coffee table" (repeatable).',
         ),
     ] = None,
     detector: Annotated[
