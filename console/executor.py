@@ -77,10 +77,12 @@ SEARCH_MIN_PROBABILITY = 0.5
 @dataclass(frozen=True)
 class Search:
     """What a step searches for where it cannot be had as planned: a thing of the map's class
-    `semantic_class`, not the one at `tried_m` (where the map had it, if it had it)."""
+    `semantic_class`, not the one at `tried_m` (where the map had it, if it had it); picked up
+    when found, or (not `pick`: "find the banana") gone to and said where it is."""
 
     semantic_class: str
     tried_m: tuple[float, float] | None = None
+    pick: bool = True
 
 
 @dataclass(frozen=True)
@@ -202,7 +204,16 @@ class TaskExecutor:
             element = "Sought_entity" if name == "Locating" else "Theme"
             grounding, conflict = self._resolve_colour(by_element.get(element))
             entity = _entity(grounding)
-            if entity is None:
+            unseen = self._unseen_class(grounding) if entity is None and name == "Locating" else None
+            if unseen is not None:  # "find the banana", and the map has none yet: looked for
+                plan.steps.append(
+                    Step(
+                        f"look for {_text(grounding)}",
+                        Say(text=f"I have not seen {_indefinite(unseen)} yet. I will look for one."),
+                        search=Search(unseen, pick=False),
+                    )
+                )
+            elif entity is None:
                 plan.problem = f"I do not know where {_text(grounding)} {be_for(_text(grounding))}"
             elif entity.id == USER.id:  # "where am i", with nobody seen who could be the speaker
                 plan.answer = "I cannot see you, so I do not know where you are."
@@ -1425,7 +1436,7 @@ class TaskExecutor:
         return True
 
     def _search(self, search: Search) -> bool:
-        """Look for a thing of `search`'s class and pick it up: from where the map's other
+        """Look for a thing of `search`'s class and pick it up (or go to it: not `search.pick`): from where the map's other
         candidates are seen (likeliest first), then from every standing place (nearest first),
         turning to look around at each, until the map holds one it saw during the search at
         `SEARCH_MIN_PROBABILITY` or more; then to it, and PickUp. False (said why) where none is
@@ -1471,6 +1482,8 @@ class TaskExecutor:
                 Step(f"go to the {what}", GoTo(x_m=stand.x_m, y_m=stand.y_m, yaw_rad=stand.yaw_rad))
             ):
                 return False
+            if not search.pick:  # found, and shown where it is
+                return True
             result = self._runtime.send(PickUp(target=what), source="executor")
             if result.applied is None:
                 self._say(f"Sorry, I could not pick up the {what}: {result.reason or 'it failed'}.")

@@ -84,7 +84,7 @@ def mugs(semantic_map: SemanticMap, near: tuple[float, float]) -> list[float]:
 
 
 def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
-    with console(parser, move_mug_to="kitchen counter") as (runtime, feature, client, _):
+    with console(parser, move_mug_to="kitchen counter") as (_, feature, client, _):
         assert client.get("/api/status", headers=AUTH).json()["dialogue"]["knowledge"] == "map"
         objects = [e for e in feature.world.entities() if e.id.startswith("object:")]
         assert sorted(e.type for e in objects) == ["mug", "mustard bottle"]
@@ -99,20 +99,35 @@ def test_the_robot_knows_what_its_map_has_seen_and_only_that(parser) -> None:
         body = command(client, "where is the banana?")
         assert "kitchen" not in body["reply"] and "do not know where the banana" in body["reply"]
         # what the map has none of yet is looked for, and the mug is fetched from where the map has it
-        body = command(client, "bring me the banana")
-        assert body["reply"] == "I will bring the banana to you."
-        assert [a["step"] for a in body["actions"]][:1] == ["look for the banana"]
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and "I have not seen a banana yet" not in " ".join(said(runtime)):
-            time.sleep(0.05)
-        assert "I have not seen a banana yet. I will look for one." in said(runtime)
-        feature.executor.cancel()
+        (bring,) = feature.executor.plan_all(list(parser.parse("bring me the banana").frames))
+        assert [step.description for step in bring.steps][:1] == ["look for the banana"]
+        assert bring.steps[0].search is not None and bring.steps[0].search.pick
         plan = feature.executor.plan_all(list(parser.parse("pick up the mug").frames))[0]
         pick = plan.steps[-1]
         assert pick.command.target == "mug" and pick.search is not None
         assert math.dist(pick.search.tried_m, OLD_MUG_M) < 0.1
-    with console(parser, knowledge="truth") as (runtime, feature, client, _):  # the simulator's truth
+    with console(parser, knowledge="truth") as (_, feature, client, _):  # the simulator's truth
         assert feature.status()["knowledge"] == "truth"
+        body = command(client, "where is the banana?")
+        assert body["actions"][-1]["text"] == "The banana is on the kitchen counter, in the kitchen area."
+
+
+def test_find_looks_for_what_the_map_has_not_seen(parser) -> None:
+    """ "find the banana" and the map has none: the robot looks, finds it on the kitchen
+    counter, goes to it and says so, picking nothing up; the map then has it."""
+    with console(parser) as (runtime, feature, client, semantic_map):
+        body = command(client, "find the banana")
+        assert body["reply"] == "I will look for the banana."
+        assert feature.executor.wait(90)
+        assert feature.executor.last_result == "done"
+        assert said(runtime)[-2:] == [
+            "I have not seen a banana yet. I will look for one.",
+            "I found a banana on the kitchen counter, in the kitchen area.",
+        ]
+        assert runtime.backend.holding is None
+        assert [o.semantic_class for o in semantic_map.where_is("banana") if o.probability >= 0.5] == [
+            "banana"
+        ]
         body = command(client, "where is the banana?")
         assert body["actions"][-1]["text"] == "The banana is on the kitchen counter, in the kitchen area."
 
