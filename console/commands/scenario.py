@@ -124,8 +124,10 @@ def granny(
     except ScenarioError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
-    if knowledge == "map":  # the camera feeds the map: larger, more frequent frames
-        runtime = ConsoleRuntime.from_name("sim", image_size=(160, 120), camera_rate_hz=6.0, seed=seed)
+    if knowledge == "map":  # the camera feeds the map: larger, more frequent frames (the learnt
+        # detector maps the mug too at 320x240: 3 of the 9 things against 2 at 160x120)
+        size = (160, 120) if detector == "ground-truth" else (320, 240)
+        runtime = ConsoleRuntime.from_name("sim", image_size=size, camera_rate_hz=6.0, seed=seed)
         try:
             runtime.add_feature(mapped_home(runtime, moves=moves, detector=detector))
         except ScenarioError as exc:
