@@ -72,6 +72,8 @@ TURNS_RAD = {"left": math.pi / 2, "right": -math.pi / 2, "around": math.pi, "bac
 SEARCH_POLICY = SearchPolicy()
 SEARCH_LOOK_S = 1.2
 SEARCH_MIN_PROBABILITY = 0.5
+#: A thing the map saw longer ago than this is said to have been seen there then, not to be there
+SEEN_LONG_AGO_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -699,7 +701,9 @@ class TaskExecutor:
             nearest = f"the {entity.names()[0]} is {self._world.describe_location(entity)}"
             return f"I know of no {_bare_noun_phrase(_LOCATIVE.split(subject)[0])}. {_capital(nearest)}."
         tied = _tied_objects(said)
-        things = tied if len(tied) > 1 else [entity]
+        likelier = self._likelier(tied)  # the map's best candidate of the class
+        things = [likelier] if likelier is not None else tied if len(tied) > 1 else [entity]
+        entity = things[0] if likelier is not None else entity
         verdicts = set() if asked is None else {self._is_at(e, _entity(asked)) for e in things}
         verdict = None if None in verdicts or not verdicts else True in verdicts
         wheres = {self._world.describe_location(e) for e in things}
@@ -717,6 +721,9 @@ class TaskExecutor:
                 subject = f"the {entity.names()[0]}"
             be = "are" if len(things) > 1 else be_for(subject)
             where = f"{_capital(subject)} {be} {self._world.describe_location(entity)}."
+            ago = self._world.seen_ago_s(entity) if len(things) == 1 else None
+            if ago is not None and ago >= SEEN_LONG_AGO_S:  # the map's, and not of the last minute
+                where = f"I last saw {subject} {self._world.describe_location(entity)}, {_ago(ago)}."
         return where if verdict is None else ("Yes. " if verdict else "No. ") + where
 
     def _area_named(self, entity: Entity) -> str | None:
@@ -991,10 +998,8 @@ class TaskExecutor:
             return None
         entity = _entity(theme) or entity
         tied = _tied_objects(theme)
-        if len(tied) > 1 and all(e.id.startswith(MAP_OBJECT) and e.type == tied[0].type for e in tied):
-            # "the mug" and the map has seen a mug at two spots: the likelier one (searched on
-            # from there); the map cannot tell two mugs apart by name
-            entity, tied = max(tied, key=self._map_probability), []
+        if (likelier := self._likelier(tied)) is not None:  # searched on from there, if need be
+            entity, tied = likelier, []
             theme = replace(theme, status="grounded", entity=entity) if theme is not None else None
         if entity is None or not (entity.id.startswith("object:") or tied):
             unseen = self._unseen_class(theme)
@@ -1090,9 +1095,17 @@ class TaskExecutor:
         )
         return theme
 
-    def _map_probability(self, entity: Entity) -> float:
-        obj = self._world.map_object(entity)
-        return 0.0 if obj is None else obj.probability
+    def _likelier(self, tied: Sequence[Entity]) -> Entity | None:
+        """Of map objects of one class that a phrase names alike ("the mug", seen at two spots:
+        the map cannot tell them apart by name), the most probable; None for anything else."""
+        if len(tied) < 2 or not all(e.id.startswith(MAP_OBJECT) and e.type == tied[0].type for e in tied):
+            return None
+
+        def probability(entity: Entity) -> float:
+            obj = self._world.map_object(entity)
+            return 0.0 if obj is None else obj.probability
+
+        return max(tied, key=probability)
 
     def _unseen_class(self, theme: Grounding | None) -> str | None:
         """The map's class a phrase names where the robot knows the objects from its map and the
@@ -1850,6 +1863,19 @@ def _split_coordination(frame: CommandFrame, entities: Sequence[Entity]) -> list
             for part in parts
         ]  # fmt: skip
     return [frame]
+
+
+def _ago(seconds: float) -> str:
+    """ "2 minutes ago", "an hour ago", "3 days ago"."""
+    for unit, size in (("day", 86400.0), ("hour", 3600.0), ("minute", 60.0)):
+        if seconds >= size:
+            n = int(seconds // size)
+            return (
+                f"{'an' if unit == 'hour' else 'a'} {unit} ago"
+                if n == 1
+                else f"{number_to_words(n)} {unit}s ago"
+            )
+    return "just now"
 
 
 def _indefinite(noun: str) -> str:

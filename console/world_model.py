@@ -102,6 +102,15 @@ class ConsoleWorldModel:
         """The classes the semantic map names objects by (the shipped semantic table's)."""
         return _map_classes()
 
+    def seen_ago_s(self, entity: Entity) -> float | None:
+        """How long before the map's newest frame it last saw the map object `entity` (None for
+        any other entity, or a map that has taken no frame since it was opened)."""
+        obj = self.map_object(entity)
+        semantic_map = self.semantic_map
+        if obj is None or semantic_map is None or semantic_map.last_frame_s is None:
+            return None
+        return max(0.0, semantic_map.last_frame_s - obj.last_seen_s)
+
     def pick_target(self, entity: Entity) -> str:
         """What a PickUp names to grasp the object `entity`: the backend's own id for an object
         of its list, the class for one of the map (the robot grasps the one within reach)."""

@@ -158,6 +158,8 @@ class SemanticMap:
         self._next_id = 1
         self._history: dict[int, list[HistoryEvent]] = {}
         self._last_miss_s: dict[int, float] = {}
+        self.last_frame_s: float | None = None
+        """The stamp of the newest frame folded in ("now" for the objects' ``last_seen_s``)."""
         if store is not None:
             cap = self.config.max_probability
             for o in store.load():
@@ -205,6 +207,7 @@ class SemanticMap:
         from the frame's depth image; persisted before returning."""
         cfg = self.config
         now = frame.stamp_s
+        self.last_frame_s = now if self.last_frame_s is None else max(self.last_frame_s, now)
         bad = [h for h in hypotheses if not _finite(h)]
         if bad:
             log.warning("semantic map: dropped %d hypotheses with non-finite fields", len(bad))

@@ -178,7 +178,8 @@ def test_knowledge_is_checked() -> None:
 
 def test_of_two_mugs_the_map_cannot_tell_apart_the_likelier_is_fetched(parser) -> None:
     """The map has seen a mug at two spots: "pick up the mug" goes for the more probable one
-    (searching on from there), not asking "which mug: the mug or the mug?"."""
+    (searching on from there), not asking "which mug: the mug or the mug?"; "where is the mug"
+    answers with that one, and, asked long after the map saw it, says when it saw it there."""
     from console.executor import TaskExecutor
     from tests.perception.semantic_map.test_lifelong import confirmed, frame, hyp
 
@@ -193,3 +194,16 @@ def test_of_two_mugs_the_map_cannot_tell_apart_the_likelier_is_fetched(parser) -
     pick = plan.steps[-1]
     assert pick.command.target == "mug" and pick.search is not None
     assert math.dist(pick.search.tried_m, semantic_map.get(likelier).position_m[:2]) < 1e-9
+    # asked where it is five minutes after the map last saw it: said as seen then, not as there
+    semantic_map.update(frame(301.0, depth_m=None), [])
+    (where,) = TaskExecutor(runtime, world).plan_all(list(parser.parse("where is the mug").frames))
+    assert where.answer is not None and where.answer.startswith("I last saw the mug "), where.answer
+    assert where.answer.endswith(", five minutes ago."), where.answer
+
+
+def test_how_long_ago_is_said() -> None:
+    from console.executor import _ago
+
+    assert [_ago(s) for s in (30, 60, 150, 3600, 7300, 90000, 3 * 86400)] == [
+        "just now", "a minute ago", "two minutes ago", "an hour ago", "two hours ago", "a day ago", "three days ago",
+    ]  # fmt: skip
