@@ -337,6 +337,9 @@ function showStatus(s) {
   $("room").textContent = s.room ? `room: ${s.room}` : "";
   // the devices the robot can switch: "lamp on · kitchen light off"
   $("devices").textContent = (s.devices || []).map((d) => `${d.name} ${d.on ? "on" : "off"}`).join(" · ");
+  // what the robot knows the objects from: the truth, or only what its semantic map has seen
+  const knows = s.dialogue && s.dialogue.knowledge;
+  $("knowledge").textContent = knows ? `objects: ${knows === "map" ? "semantic map" : "ground truth"}` : "";
   if (s.dialogue && typeof s.dialogue.annotations === "number") $("label-count").textContent = String(s.dialogue.annotations);
   const lm = s.dialogue && s.dialogue.asr_lm;
   $("asr-lm").textContent = lm ? ` (the recogniser expects ${lm.label_sentences} labelled sentence${lm.label_sentences === 1 ? "" : "s"})` : "";

@@ -242,6 +242,8 @@ def test_operator_drives_and_stops_the_robot(console):
         wait_until(lambda: not status(console)["estop"], 5, "the release")
         # the devices of the home and their states are in the status bar
         assert page.locator("#devices").text_content() == "lamp off · kitchen light off · dining light off"
+        # and what the robot knows the objects from (no semantic map here: the simulator's truth)
+        assert page.locator("#knowledge").text_content() == "objects: ground truth"
     assert not errors, errors
 
 
