@@ -404,31 +404,35 @@ def collect_training_set(backend: Any, segmenters: Sequence[Any], *, n_poses: in
 
 def execute_active_search(backend: Any, pipeline: MapPipeline, semantic_class: str, *, min_probability: float = 0.5,
                           config: TourConfig | None = None, max_viewpoints: int = 20) -> dict[str, Any]:  # fmt: skip
-    """Active search in the simulator: plan viewpoints (map candidates first, then
-    exploration), drive to each with GoTo and look around until a candidate of the class is
-    seen (validated or raised) with probability >= ``min_probability`` during the search."""
-    from .search import plan_active_search
+    """Active search in the simulator with the console's policy (:func:`.search.search_looks`:
+    map candidates first, then exploration, at :class:`.search.SearchPolicy`'s headings): drive
+    to each look with GoTo and take ``frames_per_view`` frames there, until a candidate of the
+    class is seen (validated or raised) with probability >= ``min_probability``."""
+    from .search import SearchPolicy, search_looks
 
     cfg = config or TourConfig()
     pose = backend.pose
-    plan = plan_active_search(
-        pipeline.map, semantic_class, robot_xy=(pose.x_m, pose.y_m), places=tour_places(backend)
-    )
+    looks = search_looks(
+        pipeline.map, semantic_class, robot_xy=(pose.x_m, pose.y_m), places=tour_places(backend),
+        policy=SearchPolicy(max_viewpoints=max_viewpoints),
+    )  # fmt: skip
     visited = []
     t_start = backend.time_s if hasattr(backend, "time_s") else 0.0
-    for vp in plan[:max_viewpoints]:
-        drive_to(backend, vp.x_m, vp.y_m, vp.yaw_rad)
+    for look in looks:
+        drive_to(backend, look.x_m, look.y_m, look.yaw_rad)
         found = None
-        for frame in look_around(backend, cfg.yaw_offsets_rad, cfg.frames_per_view):
+        for frame in look_around(backend, (0.0,), cfg.frames_per_view):
             r = pipeline.process(frame)
             hits = set(r.update.created) | set(r.update.seen)
             for oid in hits:
                 o = pipeline.map.get(oid)
                 if o is not None and o.semantic_class == semantic_class and o.probability >= min_probability:
                     found = o
-        visited.append({"name": vp.name, "reason": vp.reason, "found": found is not None})
+        visited.append(
+            {"name": look.viewpoint.name, "reason": look.viewpoint.reason, "found": found is not None}
+        )
         if found is not None:
             return {"class": semantic_class, "found": True, "position_m": list(found.position_m),
-                    "probability": found.probability, "viewpoints": visited, "plan_length": len(plan),
+                    "probability": found.probability, "viewpoints": visited, "plan_length": len(looks),
                     "sim_time_s": (backend.time_s - t_start) if hasattr(backend, "time_s") else None}  # fmt: skip
-    return {"class": semantic_class, "found": False, "viewpoints": visited, "plan_length": len(plan)}
+    return {"class": semantic_class, "found": False, "viewpoints": visited, "plan_length": len(looks)}

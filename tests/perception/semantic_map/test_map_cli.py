@@ -74,3 +74,21 @@ def test_where_on_a_stored_map(tmp_path: Path) -> None:
         timeout=60,
     )
     assert r.returncode == 2 and "not found" in r.stderr
+
+
+def test_active_search_in_the_sim_finds_a_moved_mug() -> None:
+    """`hri map search mug --sim --move-to "coffee table"`: after a tour the mug is carried to
+    the coffee table; the search (the console's policy) looks where the map had it first, then
+    explores, and finds it within 10 cm of where it is."""
+    out = subprocess.run(
+        [HRI, "map", "search", "mug", "--sim", "--move-to", "coffee table", "--json"],
+        capture_output=True, text=True, timeout=240, check=True,
+    )  # fmt: skip
+    r = json.loads(out.stdout)
+    assert r["found"] and r["error_m"] < 0.10, r
+    first, *_, last = r["viewpoints"]
+    assert first["reason"].startswith("candidate") and not first["found"]  # the old spot: gone
+    assert last["found"] and last["name"] == "coffee table"
+    assert r["sim_time_s"] > 0
+    bad = subprocess.run([HRI, "map", "search", "sofa", "--sim"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "the sim has no object of class 'sofa'" in bad.stderr
