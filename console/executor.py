@@ -539,8 +539,7 @@ class TaskExecutor:
             if thing is None or not thing.id.startswith(("object:", "furniture:")):
                 return f"I do not know what {said} {be_for(said)}."
             kind = thing.type.replace("_", " ")
-            article = "an" if kind[:1] in "aeiou" else "a"
-            return f"The {thing.names()[0]} is {article} {kind}, {self._world.describe_location(thing)}."
+            return f"The {thing.names()[0]} is {_indefinite(kind)}, {self._world.describe_location(thing)}."
         here = self._robot_area()
         if item.lower() in ("this", "here", "this room", "it") and asked is not None and self._is_area(asked):
             if here is None:
@@ -1422,7 +1421,7 @@ class TaskExecutor:
             self.last_result = "aborted: emergency stop"
             return False
         result = self._runtime.send(step.command, source="executor")
-        if step.search is not None and result.applied is not None and isinstance(result.applied, Stop):
+        if step.search is not None and isinstance(result.applied, Stop):
             # not where the map had it: looked for
             what = step.search.semantic_class
             self._say(f"The {what} is not where I saw it. I will look for it.")
@@ -1449,11 +1448,12 @@ class TaskExecutor:
         return True
 
     def _search(self, search: Search) -> bool:
-        """Look for a thing of `search`'s class and pick it up (or go to it: not `search.pick`): from where the map's other
-        candidates are seen (likeliest first), then from every standing place (nearest first),
-        turning to look around at each, until the map holds one it saw during the search at
-        `SEARCH_MIN_PROBABILITY` or more; then to it, and PickUp. False (said why) where none is
-        found, it cannot be picked up, or the task is cancelled or stopped."""
+        """Look for a thing of `search`'s class and pick it up (not `search.pick`: go to it) at
+        the poses `SEARCH_POLICY` gives: from where the map's other candidates are seen
+        (likeliest first), then from the standing places (nearest first), until the map holds one
+        it saw during the search at `SEARCH_MIN_PROBABILITY` or more, maybe on the way; then to
+        it, and PickUp. False (said why) where none is found, it cannot be picked up, or the task
+        is cancelled or stopped."""
         from perception.semantic_map import search_looks, standing_places
 
         what = search.semantic_class
@@ -1477,14 +1477,17 @@ class TaskExecutor:
         def seen() -> MapObject | None:
             return self._sighting(what, seen_before, tried)
 
+        remaining = iter(looks)
         found = seen()  # on its way to where the map had it, maybe
-        for look in (None, *looks):
-            if found is None and look is not None:
+        while True:
+            if found is None:  # on to the next pose to look from
+                look = next(remaining, None)
+                if look is None:
+                    break
                 step = Step(f"look for the {what}", GoTo(x_m=look.x_m, y_m=look.y_m, yaw_rad=look.yaw_rad))
                 if not self._do(step, until=seen) or not self._pause(SEARCH_LOOK_S, until=seen):
                     return False
                 found = seen()  # on the way there, or there
-            if found is None:
                 continue
             entity = Entity(f"{MAP_OBJECT}{found.id}", what, (what,), found.position_m)
             stand = self._world.locate(entity).place

@@ -177,8 +177,9 @@ class ConsoleWorldModel:
         """The basic colour term of an object the backend knows the colour of ("red" for the
         simulated coffee mug), else None."""
         objects = getattr(self._backend, "objects", None)
-        if not callable(objects) or not entity.id.startswith("object:") or entity.id.startswith(MAP_OBJECT):
-            return None  # the map keeps no colours
+        if not callable(objects) or not entity.id.startswith("object:"):
+            return None
+        # a map object ("object:map-3") is none of the backend's: the map keeps no colours
         return next((_object_colour(obj) for obj in objects() if f"object:{obj.id}" == entity.id), None)
 
     def device_on(self, entity: Entity) -> bool | None:

@@ -157,13 +157,15 @@ def search_looks(
     return looks
 
 
-def standing_places(plan: object) -> list[tuple[str, float, float, float]]:
-    """A floor plan's standing places to search from, each pose once ("table" stands where the
-    dining table's place does), the door left out: (name, x_m, y_m, yaw_rad)."""
+def standing_places(
+    plan: object, *, skip: Sequence[str] = ("door",)
+) -> list[tuple[str, float, float, float]]:
+    """A floor plan's standing places to look from, each pose once ("table" stands where the
+    dining table's place does), those named in `skip` left out: (name, x_m, y_m, yaw_rad)."""
     out, poses = [], set()
     for p in getattr(plan, "places", ()):
         key = (round(p.x_m, 2), round(p.y_m, 2))
-        if p.name != "door" and key not in poses:
+        if p.name not in skip and key not in poses:
             poses.add(key)
             out.append((p.name, p.x_m, p.y_m, p.yaw_rad))
     return out

@@ -33,18 +33,12 @@ CAMERA_DT_S = 1.0 / 15.0
 
 
 def tour_places(backend: Any, *, skip: Sequence[str] = ("door",)) -> list[tuple[str, float, float, float]]:
-    """The floor plan's named places (duplicates by position removed) in nearest-first order
-    from the robot's pose: (name, x_m, y_m, yaw_rad)."""
-    seen: set[tuple[float, float]] = set()
-    places = []
-    for p in backend.floor_plan.places:
-        key = (round(p.x_m, 2), round(p.y_m, 2))
-        if p.name in skip or key in seen:
-            continue
-        seen.add(key)
-        places.append((p.name, p.x_m, p.y_m, p.yaw_rad))
+    """The floor plan's named places (duplicates by position removed: :func:`.search.standing_places`)
+    in nearest-first order from the robot's pose: (name, x_m, y_m, yaw_rad)."""
+    from .search import standing_places
+
     pose = backend.pose
-    return nearest_first(places, (pose.x_m, pose.y_m))
+    return nearest_first(standing_places(backend.floor_plan, skip=skip), (pose.x_m, pose.y_m))
 
 
 SURFACE_CLASSES = ("table", "counter", "bookshelf", "couch")
